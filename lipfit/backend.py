@@ -1,0 +1,156 @@
+"""The backend protocol and plugin discovery.
+
+A backend is one object registered in the entry-point group ``lipfit.backends``.  So that
+``lipfit backends`` and ``--method`` resolution need no import, a distribution also lists the
+backend's methods and layers as entry-point *names* in the groups ``lipfit.methods`` and
+``lipfit.layers``, written ``<backend>.<name>`` (their values are never loaded).  Only the backend
+that a command uses is imported; a broken plugin warns and the others still work
+(``LIPFIT_STRICT_PLUGINS=1`` re-raises instead).
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from importlib.metadata import EntryPoint, entry_points
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from .errors import LipfitError, unknown_choice
+
+if TYPE_CHECKING:
+    from .dataset import Dataset
+    from .model import ModelRecord
+
+Progress = Callable[[dict[str, Any]], None]
+"""Called by a backend during a fit with a dict of figures (e.g. {"step": 10, "eta": 4.9})."""
+
+
+@runtime_checkable
+class Predictor(Protocol):
+    """A loaded model: batched evaluation, and what it can prove about itself."""
+
+    n_in: int
+    n_out: int
+
+    def predict(self, x: np.ndarray) -> np.ndarray:
+        """(N, n) float64 -> (N, m) float64."""
+        ...
+
+    @property
+    def certified_lipschitz(self) -> float | None:
+        """A proven global Lipschitz upper bound (Euclidean norms), or None."""
+        ...
+
+
+class Backend(Protocol):
+    name: str
+    methods: tuple[str, ...]
+    layers: tuple[str, ...]
+    options: frozenset[str]
+    """Fit options the backend understands (besides ``method``)."""
+
+    def fit(self, dataset: "Dataset", method: str, options: dict[str, Any], progress: Progress) -> "ModelRecord":
+        ...
+
+    def load(self, record: "ModelRecord") -> Predictor:
+        ...
+
+
+@dataclass(frozen=True)
+class BackendInfo:
+    """What the entry-point metadata says about a backend (nothing imported)."""
+
+    name: str
+    distribution: str
+    version: str
+    methods: tuple[str, ...]
+    layers: tuple[str, ...]
+    entry_point: EntryPoint | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        return {"name": self.name, "distribution": self.distribution, "version": self.version,
+                "methods": list(self.methods), "layers": list(self.layers)}
+
+
+_IN_PROCESS: dict[str, tuple[BackendInfo, Any]] = {}
+
+
+def register_backend(obj: Any, distribution: str = "(in-process)", version: str = "") -> None:
+    """Register a backend object directly (tests, notebooks); :func:`unregister_backend` undoes it."""
+    info = BackendInfo(obj.name, distribution, version, tuple(obj.methods), tuple(obj.layers))
+    _IN_PROCESS[obj.name] = (info, obj)
+
+
+def unregister_backend(name: str) -> None:
+    _IN_PROCESS.pop(name, None)
+
+
+def _names(group: str, backend: str) -> tuple[str, ...]:
+    prefix = backend + "."
+    return tuple(sorted({ep.name[len(prefix):] for ep in entry_points(group=group)
+                         if ep.name.startswith(prefix)}))
+
+
+def discover() -> dict[str, BackendInfo]:
+    """All installed backends, from metadata only."""
+    found: dict[str, BackendInfo] = {}
+    for ep in entry_points(group="lipfit.backends"):
+        dist = getattr(ep, "dist", None)
+        found[ep.name] = BackendInfo(
+            ep.name,
+            dist.name if dist is not None else "?",
+            dist.version if dist is not None else "?",
+            _names("lipfit.methods", ep.name),
+            _names("lipfit.layers", ep.name),
+            ep,
+        )
+    for name, (info, _) in _IN_PROCESS.items():
+        found[name] = info
+    return dict(sorted(found.items()))
+
+
+def backend_for_method(method: str) -> str:
+    """The backend that provides ``method`` (method names are unique across backends)."""
+    owners = {m: b.name for b in discover().values() for m in b.methods}
+    if method not in owners:
+        raise unknown_choice("method", method, owners)
+    return owners[method]
+
+
+def load_backend(name: str) -> Backend:
+    """Import and return the backend object registered as ``name``."""
+    if name in _IN_PROCESS:
+        return _IN_PROCESS[name][1]
+    infos = discover()
+    if name not in infos:
+        raise unknown_choice("backend", name, infos)
+    ep = infos[name].entry_point
+    assert ep is not None
+    try:
+        obj = ep.load()
+    except Exception as exc:
+        if os.environ.get("LIPFIT_STRICT_PLUGINS") == "1":
+            raise
+        raise LipfitError(f"backend '{name}' failed to load: {type(exc).__name__}: {exc}") from exc
+    return obj() if isinstance(obj, type) else obj
+
+
+def check_plugins() -> list[str]:
+    """Import every backend and return warnings for those that fail (used by `backends --check`)."""
+    problems = []
+    for name in discover():
+        try:
+            load_backend(name)
+        except LipfitError as exc:
+            problems.append(str(exc))
+            warnings.warn(str(exc), stacklevel=2)
+    return problems
+
+
+def load_predictor(record: "ModelRecord") -> Predictor:
+    """Rebuild a model from its record through the backend that made it."""
+    return load_backend(record.backend).load(record)

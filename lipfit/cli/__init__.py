@@ -1,0 +1,31 @@
+"""The `lipfit` command line: a thin layer that parses, calls library functions and renders."""
+
+from __future__ import annotations
+
+import os
+from typing import Annotated
+
+import typer
+
+from ._common import app, version_callback
+from . import commands_data, commands_model  # noqa: F401  (register the commands)
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool, typer.Option("--version", callback=version_callback, is_eager=True, help="Show the version.")
+    ] = False,
+    debug: Annotated[bool, typer.Option("--debug", help="Show tracebacks for errors.")] = False,
+) -> None:
+    """lipfit: fit functions and vector fields with a certified Lipschitz constant, certify them,
+    simulate them and bound their error.
+
+    Pipeline: lipfit sample --domain examples/box.yaml --grid 3 --n 500 | lipfit fit | lipfit certify
+    """
+    if debug:
+        os.environ["LIPFIT_DEBUG"] = "1"
+
+
+def main() -> None:
+    app()

@@ -1,0 +1,105 @@
+"""Shared CLI plumbing: the Typer app, error handling, consoles and output helpers.
+
+Heavy libraries (numpy, h5py, scipy, torch) are imported inside commands, never here, so that
+``lipfit --help`` and shell completion stay fast.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+import sys
+import warnings
+from collections.abc import Callable
+from typing import Any
+
+import typer
+from rich.console import Console
+
+from .._version import __version__
+from ..errors import LipfitError
+
+app = typer.Typer(
+    name="lipfit",
+    help="Lipschitz-minimal interpolation with certified Lipschitz constants and error bounds.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+stderr = Console(stderr=True, highlight=False, soft_wrap=True)
+
+
+def stdout() -> Console:
+    return Console(highlight=False, soft_wrap=True)
+
+
+def debug_enabled() -> bool:
+    return os.environ.get("LIPFIT_DEBUG", "") not in ("", "0")
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
+    stderr.print(f"warning: {message}", markup=False)
+
+
+def error_line(message: str) -> None:
+    stderr.print(f"error: {message}", markup=False)
+
+
+def command(name: str | None = None, example: str = "", **kwargs: Any) -> Callable:
+    """Register a command whose library errors become one ``error:`` line and an exit code."""
+
+    def decorate(fn: Callable) -> Callable:
+        @functools.wraps(fn)
+        def wrapper(*args: Any, **kw: Any) -> Any:
+            warnings.showwarning = _show_warning
+            try:
+                return fn(*args, **kw)
+            except (typer.Exit, typer.Abort):
+                raise
+            except LipfitError as exc:
+                if debug_enabled():
+                    raise
+                error_line(str(exc))
+                raise typer.Exit(exc.exit_code) from None
+            except KeyboardInterrupt:
+                error_line("interrupted")
+                raise typer.Exit(130) from None
+            except MemoryError:
+                error_line("out of memory")
+                raise typer.Exit(1) from None
+            except Exception as exc:  # a bug: say so in one line; --debug shows the traceback
+                if debug_enabled():
+                    raise
+                error_line(f"internal error: {type(exc).__name__}: {exc} (run with --debug for a traceback)")
+                raise typer.Exit(1) from None
+
+        epilog = f"Example:  {example}" if example else None
+        app.command(name, epilog=epilog, **kwargs)(wrapper)
+        return fn
+
+    return decorate
+
+
+def print_json(obj: Any) -> None:
+    """Exactly one JSON document on stdout."""
+    sys.stdout.write(json.dumps(obj, indent=2, allow_nan=False, default=_json_default) + "\n")
+    sys.stdout.flush()
+
+
+def _json_default(o: Any) -> Any:
+    import numpy as np
+
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"cannot serialise {type(o).__name__}")
+
+
+def version_callback(value: bool) -> None:
+    if value:
+        typer.echo(f"lipfit {__version__}")
+        raise typer.Exit()

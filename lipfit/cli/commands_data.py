@@ -1,0 +1,108 @@
+"""`sample`, `info` and `backends`."""
+
+from __future__ import annotations
+
+from typing import Annotated, Optional
+
+import typer
+
+from ._common import command, print_json, stderr, stdout
+
+Out = Annotated[Optional[str], typer.Option("-o", "--output", help="Output file (default: stdout, if not a terminal).")]
+
+
+@command(example="lipfit sample --domain examples/box.yaml --grid 3 --n 500 --seed 0 -o data.h5")
+def sample(
+    domain: Annotated[Optional[str], typer.Option(help="Domain YAML (a box with named coordinates).")] = None,
+    generator: Annotated[Optional[str], typer.Option(help="NAME, module:function or file.py:function.")] = None,
+    grid: Annotated[Optional[int], typer.Option(help="K grid points per axis, endpoints included.")] = None,
+    n: Annotated[int, typer.Option("--n", help="Number of points drawn by --scheme.")] = 0,
+    scheme: Annotated[str, typer.Option(help="uniform, sobol, halton or maximin.")] = "uniform",
+    noise: Annotated[Optional[float], typer.Option(help="Bounded noise: ||y - g(x)|| <= EPS (recorded as eps-bar).")] = None,
+    seed: Annotated[Optional[int], typer.Option(help="Random seed (drawn and recorded if omitted).")] = None,
+    from_file: Annotated[Optional[str], typer.Option("--from", help="Import measurements: .csv, .npy, .npz or .h5.")] = None,
+    inputs: Annotated[Optional[str], typer.Option(help="With --from: input columns (names or indices, comma-separated).")] = None,
+    outputs: Annotated[Optional[str], typer.Option(help="With --from: output columns.")] = None,
+    output: Out = None,
+) -> None:
+    """Sample a generator on a box (grid and/or a design), or import measurements, into a dataset."""
+    from ..artifacts import refuse_terminal, write_dataset
+    from ..errors import UsageError
+    from ..provenance import make_provenance, sha256_file
+
+    refuse_terminal(output)
+    options = {"domain": domain, "generator": generator, "grid": grid, "n": n, "scheme": scheme,
+               "noise": noise, "from": from_file, "inputs": inputs, "outputs": outputs}
+    if from_file is not None:
+        from ..sampling import import_dataset
+
+        if grid is not None or n:
+            raise UsageError("--from imports measurements; it cannot be combined with --grid or --n")
+        ds, note = import_dataset(from_file, inputs, outputs, domain, noise)
+        inputs_hash = {from_file: sha256_file(from_file)}
+        used_seed = None
+        stderr.print(f"imported {ds.n_points} points from {from_file} ({note})", markup=False)
+    else:
+        from ..domain import load_domain
+        from ..sampling import draw_seed, plan_sample
+        from ..sampling import sample as run_sample
+
+        if inputs or outputs:
+            raise UsageError("--inputs/--outputs apply only with --from")
+        spec = load_domain(domain) if domain else None
+        used_seed = draw_seed(seed)
+        req = plan_sample(spec, generator, True, grid, n, scheme, noise, used_seed)
+        ds = run_sample(req)
+        inputs_hash = {domain: sha256_file(domain)} if domain else {}
+        parts = ([f"{grid ** req.box.dim} grid"] if grid else []) + ([f"{n} {scheme}"] if n else [])
+        stderr.print(f"sampled {ds.n_points} points ({' + '.join(parts)}) of '{req.system.name}' "
+                     f"on the {req.domain_source}, seed {used_seed}", markup=False)
+    options["seed"] = used_seed
+    prov = make_provenance("sample", options, used_seed, inputs_hash)
+    where = write_dataset(output, ds, prov)
+    label = "exact" if ds.lipschitz_data == ds.lipschitz_data_upper else f"<= {ds.lipschitz_data_upper:.6g}"
+    stderr.print(f"L_data = {ds.lipschitz_data:.6g} ({label}); wrote {where}", markup=False)
+
+
+@command(example="lipfit info data.h5 --json")
+def info(
+    file: Annotated[Optional[str], typer.Argument(help="A lipfit file (default: stdin).")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+) -> None:
+    """Describe a lipfit dataset, model or trajectories file."""
+    from ..describe import describe
+    from ..report import render_info
+
+    summary = describe(file)
+    if as_json:
+        print_json(summary)
+    else:
+        render_info(summary, stdout())
+
+
+@command(example="lipfit backends --json")
+def backends(
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+    check: Annotated[bool, typer.Option("--check", help="Also import each backend and report failures.")] = False,
+) -> None:
+    """List installed backends (read from plugin metadata; nothing is imported without --check)."""
+    from ..backend import check_plugins, discover
+
+    infos = discover()
+    broken = set()
+    if check:
+        for problem in check_plugins():
+            broken.add(problem.split("'")[1])
+    if as_json:
+        print_json([dict(i.to_json(), **({"ok": i.name not in broken} if check else {}))
+                    for i in infos.values()])
+        return
+    from rich.table import Table
+
+    table = Table(title="lipfit backends")
+    for col in ("backend", "distribution", "version", "methods", "layers"):
+        table.add_column(col)
+    for i in infos.values():
+        table.add_row(i.name + (" (broken)" if i.name in broken else ""), i.distribution, i.version,
+                      ", ".join(i.methods), ", ".join(i.layers) or "-")
+    stdout().print(table)

@@ -1,0 +1,74 @@
+"""The `fit` stage: pick the backend that owns the method, check options, run it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from .backend import Progress, backend_for_method, discover, load_backend
+from .dataset import Dataset
+from .errors import LipfitError, UsageError, unknown_choice
+from .model import ModelRecord
+
+DEFAULT_METHOD = "p1"
+
+
+def load_fit_config(path: str) -> dict[str, Any]:
+    """Options from a YAML mapping (keys as the CLI's long options, '-' or '_')."""
+    import yaml
+
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except OSError as exc:
+        raise LipfitError(f"cannot read config '{path}': {exc.strerror or exc}") from exc
+    except yaml.YAMLError as exc:
+        raise LipfitError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from exc
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise LipfitError(f"{path}: expected a mapping of option: value")
+    return {str(k).replace("-", "_"): v for k, v in data.items()}
+
+
+def resolve(method: str | None, backend: str | None) -> tuple[str, str]:
+    """(method, backend): method names are unique, so either one determines the pair."""
+    if method is None:
+        if backend is None:
+            method = DEFAULT_METHOD
+        else:
+            infos = discover()
+            if backend not in infos:
+                raise unknown_choice("backend", backend, infos)
+            if not infos[backend].methods:
+                raise LipfitError(f"backend '{backend}' declares no methods")
+            method = infos[backend].methods[0] if backend != "lipnet" else DEFAULT_METHOD
+    owner = backend_for_method(method)
+    if backend is not None and backend != owner:
+        raise UsageError(f"method '{method}' belongs to backend '{owner}', not '{backend}'")
+    return method, owner
+
+
+def fit(
+    dataset: Dataset,
+    method: str | None = None,
+    backend: str | None = None,
+    options: dict[str, Any] | None = None,
+    progress: Progress | None = None,
+) -> ModelRecord:
+    """Fit ``dataset`` with ``method``; ``options`` are the backend's (e.g. layer, rho, eps).
+
+    Raises :class:`UsageError` for an option the backend does not take, naming those it does.
+    """
+    method, owner = resolve(method, backend)
+    impl = load_backend(owner)
+    opts = {k: v for k, v in (options or {}).items() if v is not None}
+    unknown = sorted(set(opts) - set(impl.options))
+    if unknown:
+        takes = ", ".join("--" + o.replace("_", "-") for o in sorted(impl.options)) or "no options"
+        raise UsageError(
+            f"option --{unknown[0].replace('_', '-')} does not apply to method '{method}' "
+            f"(backend {owner}); it takes {takes}"
+        )
+    if "layer" in opts and opts["layer"] not in impl.layers:
+        raise unknown_choice("layer", str(opts["layer"]), impl.layers)
+    return impl.fit(dataset, method, opts, progress or (lambda info: None))

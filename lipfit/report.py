@@ -1,0 +1,65 @@
+"""Human-readable rendering (rich) of summaries; JSON output is produced elsewhere from the same dicts."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rich.console import Console
+from rich.table import Table
+
+
+def fmt(v: Any, digits: int = 4) -> str:
+    """Numbers as a person reads them in a table: 2 significant digits in e-notation when small."""
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        if v != v:
+            return "nan"
+        if v == 0:
+            return "0"
+        if abs(v) < 1e-2 or abs(v) >= 1e5:
+            return f"{v:.1e}"
+        return f"{v:.{digits}f}"
+    return str(v)
+
+
+def render_info(summary: dict[str, Any], console: Console) -> None:
+    table = Table(title=f"{summary['file']}  ({summary['format']} {summary['format_version']})",
+                  show_header=False)
+    table.add_column("key", style="bold")
+    table.add_column("value")
+    model = summary.get("model")
+    if model:
+        cert = model["certificate"]
+        table.add_row("backend / method", f"{model['backend']} / {model['method']}")
+        table.add_row("layer", model["layer"] or "-")
+        table.add_row("status", model["status"])
+        table.add_row("certified Lipschitz",
+                      f"{fmt(cert['lipschitz_upper'])} ({cert['method']}, {cert['domain']})"
+                      if cert["lipschitz_upper"] is not None else f"none ({cert['method'] or 'not certified'})")
+        table.add_row("parameters", str(model["n_parameters"]))
+    ds = summary.get("dataset")
+    if ds:
+        prefix = "training " if model else ""
+        table.add_row(f"{prefix}points", f"{ds['n']} ({ds['n_inputs']} -> {ds['n_outputs']})")
+        table.add_row("inputs", ", ".join(ds["input_names"]))
+        table.add_row("outputs", ", ".join(ds["output_names"]))
+        table.add_row("domain", " x ".join(f"[{fmt(lo)}, {fmt(hi)}]" for lo, hi in
+                                           zip(ds["domain"]["lower"], ds["domain"]["upper"]))
+                      + f"  ({ds['domain']['source']})")
+        exact = "exact" if ds["lipschitz_data_exact"] else f"bracket up to {fmt(ds['lipschitz_data_upper'])}"
+        table.add_row("L_data", f"{fmt(ds['lipschitz_data'], 6)} ({exact}; pair {ds['lipschitz_data_pair']})")
+        table.add_row("noise bound", fmt(ds["noise_bound"]))
+        table.add_row("generator", ds["generator"] or "-")
+    traj = summary.get("trajectories")
+    if traj:
+        for k, v in traj.items():
+            table.add_row(k, str(v))
+    prov = summary.get("provenance") or {}
+    if prov:
+        table.add_row("made by", f"lipfit {prov.get('lipfit_version', '?')} {prov.get('command', '')}")
+        table.add_row("seed", str(prov.get("seed")))
+        for name, digest in (prov.get("inputs") or {}).items():
+            table.add_row("input", f"{name}  sha256 {digest[:12]}…")
+    table.add_row("sha256", summary["sha256"])
+    console.print(table)

@@ -1,0 +1,156 @@
+"""The ``extension`` backend: exact minimal-Lipschitz interpolants, no training.
+
+Methods: ``mcshane`` (upper envelope), ``whitney`` (lower), ``midpoint`` (their mean) — scalar
+outputs, or componentwise for vectors — and ``kirszbraun`` (one Euclidean L-Lipschitz map for
+vector outputs).  Certificates are exact: L for scalar outputs and for Kirszbraun;
+sqrt(sum_k L_k^2) for componentwise vectors in the Euclidean norm (max_k L_k in the l-inf norm).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from lipfit.backend import Progress
+from lipfit.dataset import Dataset
+from lipfit.errors import LipfitError, UsageError, unknown_choice
+from lipfit.lipdata import lipschitz_data
+from lipfit.model import Certificate, ModelRecord
+
+from . import __version__
+from .cones import ConeEnvelope
+from .kirszbraun import Kirszbraun
+from .tolerance import smooth_targets, tolerant_lower_bound
+
+OUTPUT_NORMS = ("2", "inf")
+
+
+def _component_constants(x: np.ndarray, z: np.ndarray) -> np.ndarray:
+    return np.array([lipschitz_data(x, z[:, [k]]).value for k in range(z.shape[1])])
+
+
+class ExtensionPredictor:
+    """Evaluates a fitted extension; ``band`` gives the certified half-width (u - l)/2 of the
+    set of all L-Lipschitz fits (componentwise methods)."""
+
+    def __init__(self, rec: ModelRecord):
+        self.method = rec.method
+        x = rec.dataset.x
+        self.n_in, self.n_out = rec.dataset.n_in, rec.dataset.n_out
+        p = rec.parameters
+        constants = np.asarray(p.get("constants", np.empty(0)), dtype=np.float64).ravel()
+        names = ("targets",) if self.method == "kirszbraun" else ("upper_targets", "lower_targets")
+        for key in names:
+            if key not in p or np.shape(p[key]) != rec.dataset.y.shape:
+                raise LipfitError(f"{rec.name}: extension parameter '{key}' is missing or has the wrong shape")
+        if constants.size != (1 if self.method == "kirszbraun" else self.n_out) or not np.all(constants >= 0):
+            raise LipfitError(f"{rec.name}: extension parameter 'constants' does not match the dataset")
+        self._certified = rec.certificate.upper
+        if self.method == "kirszbraun":
+            self._kirszbraun = Kirszbraun(x, np.asarray(p["targets"], dtype=np.float64), float(constants[0]))
+        else:
+            up, lo = (np.asarray(p[k], dtype=np.float64) for k in names)
+            self._upper = [ConeEnvelope(x, up[:, k], float(constants[k])) for k in range(self.n_out)]
+            self._lower = [ConeEnvelope(x, lo[:, k], float(constants[k])) for k in range(self.n_out)]
+
+    @property
+    def certified_lipschitz(self) -> float | None:
+        return self._certified
+
+    def _envelopes(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        u = np.stack([c.upper(x) for c in self._upper], axis=1)
+        l = np.stack([c.lower(x) for c in self._lower], axis=1)
+        return u, l
+
+    def predict(self, x: np.ndarray) -> np.ndarray:
+        x = np.ascontiguousarray(np.atleast_2d(x), dtype=np.float64)
+        if self.method == "kirszbraun":
+            return self._kirszbraun(x)
+        if self.method == "mcshane":
+            return np.stack([c.upper(x) for c in self._upper], axis=1)
+        if self.method == "whitney":
+            return np.stack([c.lower(x) for c in self._lower], axis=1)
+        u, l = self._envelopes(x)
+        return 0.5 * (u + l)
+
+    def band(self, x: np.ndarray) -> np.ndarray | None:
+        """Per point, the Euclidean norm over outputs of (u - l)/2: every function with the
+        fit's component constants that fits the data (within eps) lies in [l, u].
+        None for Kirszbraun."""
+        if self.method == "kirszbraun":
+            return None
+        u, l = self._envelopes(np.ascontiguousarray(np.atleast_2d(x), dtype=np.float64))
+        return np.sqrt((((u - l) / 2) ** 2).sum(axis=1))
+
+
+class ExtensionBackend:
+    name = "extension"
+    methods = ("mcshane", "whitney", "midpoint", "kirszbraun")
+    layers: tuple[str, ...] = ()
+    options = frozenset({"lipschitz", "eps", "output_norm"})
+    version = __version__
+
+    def fit(self, ds: Dataset, method: str, options: dict[str, Any], progress: Progress) -> ModelRecord:
+        if method not in self.methods:
+            raise unknown_choice("method", method, self.methods)
+        eps = float(options.get("eps", 0.0))
+        if not eps >= 0:
+            raise UsageError(f"--eps must be >= 0, got {eps}")
+        norm = str(options.get("output_norm", "2"))
+        if norm not in OUTPUT_NORMS:
+            raise unknown_choice("output norm", norm, OUTPUT_NORMS)
+        if not np.isfinite(ds.lipschitz_data_upper):
+            raise LipfitError("L_data of this dataset is only bracketed with no finite upper end; "
+                              "resample without a time limit")
+        user_l = options.get("lipschitz")
+        x, y = ds.x, ds.y
+        config: dict[str, Any] = {"eps": eps, "output_norm": norm}
+        if method == "kirszbraun":
+            if norm != "2":
+                raise UsageError("--output-norm inf applies to the componentwise methods; kirszbraun is Euclidean")
+            if eps > 0:
+                progress({"stage": "smoothing targets"})
+                sm = smooth_targets(x, y, eps)
+                z, needed = sm.z, sm.lipschitz
+                config.update(lipschitz_reached=sm.lipschitz, lipschitz_lower_bound=sm.lower)
+            else:
+                z, needed = y.copy(), ds.lipschitz_data_upper
+            L = self._constant(user_l, needed, "L_data" if eps == 0 else "the smoothed targets' L_data")
+            params = {"targets": z, "constants": np.array([L])}
+            cert = Certificate(L, "Kirszbraun extension (exact)")
+        else:
+            if eps > 0:  # shifted data: the envelopes stay within eps of every y_i
+                lks = np.array([tolerant_lower_bound(x, y[:, [k]], eps) for k in range(y.shape[1])])
+                upper_t, lower_t = y + eps, y - eps
+            else:
+                lks = _component_constants(x, y) if y.shape[1] > 1 else np.array([ds.lipschitz_data_upper])
+                upper_t = lower_t = y
+            if user_l is not None:
+                lks = np.full(y.shape[1], self._constant(user_l, float(lks.max()),
+                                                         "the largest component's L_data"))
+            config["lipschitz_inf"] = float(lks.max())
+            euclid = float(np.sqrt((lks**2).sum()))
+            how = ("McShane/Whitney extension (exact)" if y.shape[1] == 1
+                   else "componentwise extension: sqrt(sum of component constants^2)")
+            cert = Certificate(euclid, how)
+            params = {"upper_targets": upper_t, "lower_targets": lower_t, "constants": lks}
+        return ModelRecord(
+            backend=self.name, method=method, layer=None, config=config,
+            parameters=params, certificate=cert, dataset=ds,
+        )
+
+    @staticmethod
+    def _constant(user_l: Any, needed: float, what: str) -> float:
+        if user_l is None:
+            return float(needed)
+        L = float(user_l)
+        if not L >= needed * (1 - 1e-12):
+            raise UsageError(f"--lipschitz {L:g} is below {what} = {needed:.6g}; an interpolant needs L >= it")
+        return max(L, float(needed))
+
+    def load(self, rec: ModelRecord) -> ExtensionPredictor:
+        return ExtensionPredictor(rec)
+
+
+BACKEND = ExtensionBackend()

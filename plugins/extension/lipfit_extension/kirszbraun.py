@@ -1,0 +1,145 @@
+"""One global L-Lipschitz extension of vector data (Kirszbraun), evaluated exactly.
+
+Azagra, Le Gruyer and Mudarra (arXiv 1810.10288) give an explicit formula for an extension with
+the same Lipschitz constant.  For finitely many data every piece of their convex envelope is a
+quadratic with one common Hessian, which reduces the value at a query x to a quadratic programme
+over the simplex (derivation in docs/algorithms.md):
+
+    lambda* = argmin_{lambda in simplex}  sum_i lambda_i c_i(x) + || sum_i lambda_i z_i ||^2,
+    c_i(x) = ||x_i||^2 - ||y_i||^2 / L^2 - 4 <x_i, x>,    z_i = (x_i, y_i / L),
+    F(x)   = sum_i lambda*_i y_i.
+
+F interpolates, has Lipschitz constant L on all of R^n, and is one function: its value at x
+does not depend on which other points are queried (unlike per-query minimax centres).  The
+primal of this QP is strongly concave in the output, so F(x) is unique even when lambda* is not.
+
+The QP is solved exactly (up to floating point) by a primal active-set method on a small
+candidate set (the query's nearest data points), grown by constraint generation until the KKT
+conditions hold for all N points; the final value is recomputed from the final active set alone,
+so it is a deterministic function of x.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+
+def _null_basis(k: int) -> np.ndarray:
+    """Orthonormal basis (k, k-1) of {p : sum(p) = 0}."""
+    q, _ = np.linalg.qr(np.ones((k, 1)), mode="complete")
+    return q[:, 1:]
+
+
+def _eqp_step(hf: np.ndarray, gf: np.ndarray, tol: float) -> tuple[np.ndarray, bool]:
+    """Minimiser step p of g.p + p.H.p over sum(p) = 0.  Returns (p, is_ray): for a ray (a
+    direction of zero curvature and descent) the caller moves to the nearest bound."""
+    k = gf.size
+    if k == 1:
+        return np.zeros(1), False
+    nb = _null_basis(k)
+    red = nb.T @ hf @ nb
+    r = nb.T @ gf
+    evals, evecs = np.linalg.eigh((red + red.T) / 2)
+    rt = evecs.T @ r
+    flat = evals <= tol * max(1.0, evals.max(initial=0.0))
+    if np.any(flat & (np.abs(rt) > tol * max(1.0, np.abs(gf).max()))):
+        wt = np.where(flat, -rt, 0.0)
+        return nb @ (evecs @ wt), True
+    wt = np.where(flat, 0.0, -rt / np.where(flat, 1.0, 2 * evals))
+    return nb @ (evecs @ wt), False
+
+
+def simplex_qp(c: np.ndarray, z: np.ndarray, max_iter: int = 500) -> np.ndarray:
+    """argmin over the simplex of c.lam + ||z^T lam||^2 by a primal active-set method."""
+    k = c.size
+    h = z @ z.T
+    scale = max(1.0, np.abs(c).max(), np.abs(h).max())
+    tol = 1e-13
+    lam = np.zeros(k)
+    j = int(np.argmin(c + np.diag(h)))
+    lam[j] = 1.0
+    free = np.zeros(k, dtype=bool)
+    free[j] = True
+    at_min = True  # a single vertex is the minimiser on its own face
+    for _ in range(max_iter):
+        g = c + 2 * h @ lam
+        f_idx = np.flatnonzero(free)
+        if at_min:
+            # stationary on the current face: a negative multiplier frees one more point
+            nu = float(lam[f_idx] @ g[f_idx])
+            mu = np.where(free, np.inf, g - nu)
+            j = int(np.argmin(mu))
+            if mu[j] >= -1e-12 * scale:
+                return lam
+            free[j] = True
+            at_min = False
+            continue
+        p, ray = _eqp_step(h[np.ix_(f_idx, f_idx)], g[f_idx], tol)
+        neg = p < 0
+        steps = np.where(neg, -lam[f_idx] / np.where(neg, p, -1.0), np.inf)
+        block = int(np.argmin(steps))
+        alpha = steps[block] if ray else min(1.0, steps[block])
+        lam[f_idx] = lam[f_idx] + alpha * p
+        if alpha == steps[block]:
+            lam[f_idx[block]] = 0.0
+            free[f_idx[block]] = False
+        else:
+            at_min = True  # a full Newton step reached the face's minimiser
+        lam[f_idx] = np.maximum(lam[f_idx], 0.0)
+        lam /= lam.sum()
+    raise RuntimeError("Kirszbraun QP: active-set method did not converge")
+
+
+def _polish(c: np.ndarray, z: np.ndarray, support: np.ndarray) -> np.ndarray:
+    """The minimiser on the affine hull of the support, computed from the support alone."""
+    cs, zs = c[support], z[support]
+    k = support.size
+    lam0 = np.full(k, 1.0 / k)
+    h = zs @ zs.T
+    p, ray = _eqp_step(h, cs + 2 * h @ lam0, 1e-13)
+    lam = lam0 + (0.0 if ray else p)
+    return lam
+
+
+class Kirszbraun:
+    """The extension F of data x (N, n) -> y (N, m) with constant L (L >= L_data required)."""
+
+    def __init__(self, x: np.ndarray, y: np.ndarray, L: float, n_candidates: int = 24):
+        self.x = np.ascontiguousarray(x, dtype=np.float64)
+        self.y = np.ascontiguousarray(y, dtype=np.float64)
+        if L <= 0:
+            raise ValueError("Kirszbraun extension needs L > 0")
+        self.L = float(L)
+        self.z = np.hstack([self.x, self.y / self.L])
+        self.a = np.einsum("ij,ij->i", self.x, self.x) - np.einsum("ij,ij->i", self.y, self.y) / self.L**2
+        self.k = min(n_candidates, self.x.shape[0])
+        self._tree = cKDTree(self.x)
+        self.scale = max(1.0, float(np.abs(self.a).max()), float(np.einsum("ij,ij->i", self.z, self.z).max()))
+
+    def weights(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Support indices and weights lambda* at one query point q (n,)."""
+        c_all = self.a - 4.0 * (self.x @ q)
+        cand = np.unique(np.atleast_1d(self._tree.query(q, k=self.k)[1]))
+        for _ in range(200):
+            lam = simplex_qp(c_all[cand], self.z[cand])
+            support = cand[lam > 0]
+            lam = _polish(c_all, self.z, support)
+            v = self.z[support].T @ lam
+            g = c_all + 2.0 * (self.z @ v)
+            nu = float(lam @ g[support])
+            viol = g < nu - 1e-12 * self.scale
+            if not viol.any():
+                return support, lam
+            worst = np.argsort(g)[: 8]
+            cand = np.union1d(cand, worst[viol[worst]])
+        raise RuntimeError("Kirszbraun QP: constraint generation did not converge")
+
+    def __call__(self, q: np.ndarray) -> np.ndarray:
+        """F at the rows of q (Q, n) -> (Q, m)."""
+        q = np.ascontiguousarray(np.atleast_2d(q), dtype=np.float64)
+        out = np.empty((q.shape[0], self.y.shape[1]))
+        for r in range(q.shape[0]):
+            support, lam = self.weights(q[r])
+            out[r] = lam @ self.y[support]
+        return out

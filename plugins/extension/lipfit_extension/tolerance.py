@@ -1,0 +1,85 @@
+"""Fitting within a tolerance eps: the least Lipschitz constant of a function with
+||f(x_i) - y_i|| <= eps, and data targets z_i that realise it.
+
+* Scalar outputs (closed form): L* = max_{i<j} (|y_i - y_j| - 2 eps)_+ / ||x_i - x_j||, and the
+  McShane envelope of the shifted data y + eps with constant L* lies within eps of every y_i
+  (likewise Whitney with y - eps, and their midpoint).
+* Vector outputs: the same pair formula is a lower bound on L*; targets z_i in the balls
+  B(y_i, eps) are found by minimising a smoothed maximum of the pair ratios by projected gradient
+  steps, and the constant reached, L_data(z), is computed exactly.  Both numbers are reported.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from lipfit.lipdata import lipschitz_data
+
+
+def tolerant_lower_bound(x: np.ndarray, y: np.ndarray, eps: float, chunk_pairs: int = 4_000_000) -> float:
+    """max_{i<j} (||y_i - y_j|| - 2 eps)_+ / ||x_i - x_j|| over all pairs (exact, O(N^2))."""
+    n = x.shape[0]
+    best = 0.0
+    rows = max(1, chunk_pairs // max(n, 1))
+    for s in range(0, n - 1, rows):
+        i = np.arange(s, min(s + rows, n - 1))
+        ii = np.repeat(i, n - 1 - i)
+        jj = np.concatenate([np.arange(k + 1, n) for k in i])
+        dy = np.sqrt(((y[ii] - y[jj]) ** 2).sum(axis=1))
+        dx = np.sqrt(((x[ii] - x[jj]) ** 2).sum(axis=1))
+        best = max(best, float((np.maximum(dy - 2 * eps, 0.0) / dx).max(initial=0.0)))
+    return best
+
+
+@dataclass(frozen=True)
+class Smoothed:
+    """Targets z with ||z_i - y_i|| <= eps; ``lipschitz`` = L_data(z) exactly; ``lower`` a lower
+    bound on the best constant any eps-fit can have."""
+
+    z: np.ndarray
+    lipschitz: float
+    lower: float
+
+
+def smooth_targets(x: np.ndarray, y: np.ndarray, eps: float, steps: int = 600, seed: int = 0) -> Smoothed:
+    """Vector case: move each y_i within its eps-ball to reduce the largest pair ratio."""
+    n = x.shape[0]
+    lower = tolerant_lower_bound(x, y, eps)
+    if eps == 0 or n < 2:
+        return Smoothed(y.copy(), lipschitz_data(x, y).value if n >= 2 else 0.0, lower)
+    i, j = np.triu_indices(n, k=1)
+    if i.size > 3_000_000:  # large N: the pairs of a k-nearest-neighbour graph plus the worst pairs
+        from scipy.spatial import cKDTree
+
+        _, nb = cKDTree(x).query(x, k=min(33, n))
+        i = np.repeat(np.arange(n), nb.shape[1] - 1)
+        j = nb[:, 1:].ravel()
+    dx = np.sqrt(((x[i] - x[j]) ** 2).sum(axis=1))
+    z = y.copy()
+    best_z, best_l = z.copy(), lipschitz_data(x, z).value
+    lr = eps / 10
+    m1 = np.zeros_like(z)
+    for t in range(steps):
+        diff = z[i] - z[j]
+        dist = np.sqrt((diff**2).sum(axis=1)) + 1e-300
+        r = dist / dx
+        temp = max(r.max() * 2e-3 * (1 - t / steps), 1e-9 * r.max())
+        w = np.exp((r - r.max()) / temp)
+        w /= w.sum()
+        coef = (w / (dx * dist))[:, None] * diff
+        grad = np.zeros_like(z)
+        np.add.at(grad, i, coef)
+        np.add.at(grad, j, -coef)
+        gn = np.sqrt((grad**2).sum()) + 1e-300
+        m1 = 0.9 * m1 + grad / gn
+        z = z - lr * (1 - t / steps) * m1
+        off = z - y
+        norm = np.sqrt((off**2).sum(axis=1, keepdims=True))
+        z = y + off * np.minimum(1.0, eps * (1 - 1e-12) / np.maximum(norm, 1e-300))
+        if t % 50 == 49 or t == steps - 1:
+            l_now = lipschitz_data(x, z).value
+            if l_now < best_l:
+                best_z, best_l = z.copy(), l_now
+    return Smoothed(best_z, best_l, lower)
