@@ -32,7 +32,8 @@ FORMAT_VERSION = "1.0"
 DATASET = "lipfit.dataset"
 MODEL = "lipfit.model"
 TRAJECTORIES = "lipfit.trajectories"
-KNOWN_FORMATS = (DATASET, MODEL, TRAJECTORIES)
+PREDICTIONS = "lipfit.predictions"
+KNOWN_FORMATS = (DATASET, MODEL, TRAJECTORIES, PREDICTIONS)
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 _COMPRESS_ABOVE = 200_000  # elements; gzip makes small arrays bigger
 
@@ -267,6 +268,7 @@ def write_dataset_group(g: h5py.Group, ds: Dataset) -> None:
     g.attrs["noise_bound"] = float(ds.noise_bound)
     g.attrs["generator"] = ds.generator or ""
     g.attrs["domain_source"] = ds.domain_source
+    set_json(g, "design", ds.design)
     d = g.create_group("domain")
     d.attrs["names"] = list(ds.box.names)
     d.attrs["lower"] = np.asarray(ds.box.lower)
@@ -307,8 +309,16 @@ def read_dataset_group(g: h5py.Group, where: str) -> Dataset:
         lipschitz_data_upper=get_attr(g, "lipschitz_data_upper", float, where, default=ld),
         lipschitz_pair=(int(pair[0]), int(pair[1])) if pair.size == 2 else (0, 0),
         lipschitz_method=get_attr(g, "lipschitz_data_method", str, where, default=""),
+        design=_design(g, where),
         provenance=read_provenance(g),
     )
+
+
+def _design(g: h5py.Group, where: str) -> dict[str, Any]:
+    design = get_json(g, "design", where, default={})
+    if not isinstance(design, dict):
+        raise LipfitError(f"{where}: attribute 'design' should be a JSON object")
+    return design
 
 
 def write_dataset(target: str | None, ds: Dataset, prov: dict[str, Any]) -> str:

@@ -32,6 +32,8 @@ class Dataset:
     lipschitz_data_upper: float = float("nan")
     lipschitz_pair: tuple[int, int] = (0, 0)
     lipschitz_method: str = ""
+    design: dict[str, Any] = field(default_factory=dict)
+    """How the inputs were chosen, e.g. {"grid": 3, "n": 500, "scheme": "uniform"} or {"imported": path}."""
     provenance: dict[str, Any] = field(default_factory=dict, compare=False)
 
     @property
@@ -96,6 +98,7 @@ def make_dataset(
     generator: str | None = None,
     domain_source: str = "given",
     time_limit: float | None = None,
+    design: dict[str, Any] | None = None,
 ) -> Dataset:
     """Validate, merge identical duplicates (with a warning) and compute L_data exactly."""
     x, y = validate_arrays(x, y, box)
@@ -114,7 +117,8 @@ def make_dataset(
     else:
         lo = hi = 0.0
         pair, method = (0, 0), "single point"
-    return Dataset(x, y, box, names, float(noise_bound), generator, domain_source, lo, hi, pair, method)
+    return Dataset(x, y, box, names, float(noise_bound), generator, domain_source, lo, hi, pair, method,
+                   dict(design or {}))
 
 
 def with_provenance(ds: Dataset, prov: dict[str, Any]) -> Dataset:

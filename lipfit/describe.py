@@ -27,6 +27,7 @@ def dataset_summary(ds: Dataset) -> dict[str, Any]:
         "lipschitz_data_method": ds.lipschitz_method,
         "noise_bound": ds.noise_bound,
         "generator": ds.generator,
+        "design": ds.design,
     }
 
 

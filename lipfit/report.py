@@ -63,3 +63,30 @@ def render_info(summary: dict[str, Any], console: Console) -> None:
             table.add_row("input", f"{name}  sha256 {digest[:12]}…")
     table.add_row("sha256", summary["sha256"])
     console.print(table)
+
+
+def render_bound(b: dict[str, Any], console: Console) -> None:
+    table = Table(title="lipfit bound", show_header=False)
+    table.add_column("term", style="bold")
+    table.add_column("value")
+    table.add_column("meaning")
+    h = b["covering_radius"]
+    table.add_row("covering radius h", f"[{fmt(h['lower'])}, {fmt(h['upper'])}]", "sup over D of the distance to the nearest training input (certified bracket)")
+    table.add_row("l_f", fmt(b["l_f"]), "the model's certified Lipschitz bound")
+    table.add_row("l_g", f"{fmt(b['l_g'])} ({b['l_g_source']})", b.get("l_g_note", ""))
+    table.add_row("noise", fmt(b["noise"]), "eps-bar: ||y_i - g(x_i)|| <= it")
+    table.add_row("train residual", fmt(b["train_residual"]), "eps: max ||f(x_i) - y_i||")
+    table.add_row("sup error bound", fmt(b["sup_error_bound"]), "(l_f + l_g) h + eps-bar + eps" + ("" if b["certified"] else "  — NOT certified: " + b.get("reason", "")))
+    if b.get("sup_error_bound_tight") is not None:
+        table.add_row("tight sup error bound", fmt(b["sup_error_bound_tight"]), "sup_x min_i [(l_f + l_g)||x - x_i|| + r_i] + eps-bar")
+    p = b.get("probability")
+    if p:
+        table.add_row(f"h w.p. >= {1 - p['delta']:g}", fmt(p["covering_radius"]), f"{p['n_uniform']} i.i.d. uniform points, grid {p['grid']}")
+        table.add_row("sup error w.p.", fmt(p["sup_error_bound"]), "the same bound with that h")
+    c = b.get("check")
+    if c:
+        table.add_row("observed sup error", fmt(c["observed_sup_error"]), f"{c['n']} dense points + local search (an observation)")
+    if b.get("plan"):
+        pl = b["plan"]
+        table.add_row("plan: samples N", str(pl["n"]), f"for sup error <= {pl['target']:g} w.p. >= {1 - pl['delta']:g}")
+    console.print(table)

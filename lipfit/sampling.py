@@ -149,7 +149,8 @@ def sample(req: SampleRequest) -> Dataset:
         noise_rng = np.random.default_rng([req.seed, 1])
         y = y + ball_noise(noise_rng, y.shape[0], y.shape[1], req.noise)
     names = tuple(f"y{k + 1}" for k in range(y.shape[1]))
-    return make_dataset(x, y, req.box, names, req.noise, req.system.name, req.domain_source)
+    design = {"grid": req.grid, "n": req.n, "scheme": req.scheme, "seed": req.seed}
+    return make_dataset(x, y, req.box, names, req.noise, req.system.name, req.domain_source, design=design)
 
 
 def draw_seed(seed: int | None) -> int:
@@ -220,5 +221,5 @@ def import_dataset(
     else:
         box, source = Box.bounding(x, imp.input_names), "bounding box of the data"
     eps = noise if noise is not None else (spec.noise if spec and spec.noise is not None else 0.0)
-    ds = make_dataset(x, y, box, imp.output_names, eps, None, source)
+    ds = make_dataset(x, y, box, imp.output_names, eps, None, source, design={"imported": path})
     return ds, f"{imp.note}; domain: {source}"

@@ -64,6 +64,9 @@ def fit(
     stderr.print(f"{owner}/{method}: certified Lipschitz "
                  f"{'none' if cert is None else f'{cert:.6g}'} (L_data {ds.lipschitz_data:.6g})"
                  f"{' [interrupted]' if rec.status != 'complete' else ''}; wrote {where}", markup=False)
+    if rec.status == "interrupted":
+        stderr.print(f"interrupted: continue with --resume {where}", markup=False)
+        raise typer.Exit(130)
 
 
 def _plugin_version(name: str) -> str:
@@ -71,3 +74,206 @@ def _plugin_version(name: str) -> str:
 
     info = discover().get(name)
     return info.version if info else "?"
+
+
+@command(example="lipfit certify mlp.h5 p1.h5 p2.h5 --test test.h5")
+def certify(
+    models: Annotated[Optional[list[str]], typer.Argument(help="Model files (default: one from stdin).")] = None,
+    test: Annotated[Optional[str], typer.Option(help="Test dataset for test MSE/Max.")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON (an array when several models).")] = False,
+    markdown: Annotated[bool, typer.Option("--markdown", help="Print a Markdown table.")] = False,
+    csv: Annotated[bool, typer.Option("--csv", help="Print CSV.")] = False,
+    seed: Annotated[int, typer.Option(help="Seed of the empirical searches (deterministic).")] = 0,
+    effort: Annotated[str, typer.Option(help="Empirical search effort: quick, normal or thorough.")] = "normal",
+) -> None:
+    """Certified upper and empirical lower Lipschitz bounds, and train/test errors, one row per model."""
+    from ..artifacts import read_dataset
+    from ..certify import caption, certify_record, rows_as_table, to_csv, to_markdown
+    from ..errors import UsageError
+    from ..model import read_model
+    from ._common import print_json, stdout
+
+    if sum([as_json, markdown, csv]) > 1:
+        raise UsageError("choose one of --json, --markdown, --csv")
+    test_ds = read_dataset(test)[0] if test else None
+    rows = []
+    for path in models or [None]:
+        rec, _ = read_model(path)
+        rows.append(certify_record(rec, test_ds, seed, effort))
+    if as_json:
+        print_json(rows[0] if len(rows) == 1 else rows)
+    elif markdown:
+        typer.echo(to_markdown(rows), nl=False)
+    elif csv:
+        typer.echo(to_csv(rows), nl=False)
+    else:
+        from rich.table import Table
+
+        header, body = rows_as_table(rows)
+        table = Table(title="lipfit certify", caption=caption(rows))
+        for h in header:
+            table.add_column(h, justify="left" if h in ("model", "setup", "layer") else "right")
+        for r in body:
+            table.add_row(*r)
+        stdout().print(table)
+
+
+@command(example="lipfit simulate p1.h5 --initial test.h5 --n 500 --t-final 10 --plot figs/p1 --json")
+def simulate(
+    model: Annotated[Optional[str], typer.Argument(help="Model file (default: stdin).")] = None,
+    generator: Annotated[Optional[str], typer.Option(help="True system (default: the dataset's generator).")] = None,
+    initial: Annotated[Optional[str], typer.Option(help="Dataset whose inputs are the initial conditions.")] = None,
+    n: Annotated[Optional[int], typer.Option("--n", help="Number of initial conditions (uniform in D, or the first N of --initial).")] = None,
+    seed: Annotated[int, typer.Option(help="Seed for sampled initial conditions.")] = 0,
+    t_final: Annotated[float, typer.Option(help="Final time.")] = 10.0,
+    dt: Annotated[float, typer.Option(help="Step (rk4) and output spacing.")] = 0.01,
+    method: Annotated[str, typer.Option(help="rk4 (fixed step, default) or dopri5 (adaptive).")] = "rk4",
+    rtol: Annotated[float, typer.Option(help="dopri5 relative tolerance.")] = 1e-6,
+    atol: Annotated[float, typer.Option(help="dopri5 absolute tolerance.")] = 1e-8,
+    stop_at_boundary: Annotated[bool, typer.Option(help="Stop learned trajectories when they leave D.")] = False,
+    output: Out = None,
+    plot: Annotated[Optional[str], typer.Option(help="Write PNG figures with this path prefix.")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the JSON summary on stdout.")] = False,
+) -> None:
+    """Integrate the learned and the true vector field from the same initial conditions."""
+    import numpy as np
+
+    from ..artifacts import read_dataset
+    from ..backend import load_predictor
+    from ..model import read_model
+    from ..provenance import make_provenance
+    from ..simulate import initial_conditions, simulate as run, true_system
+    from ..trajectories import write_trajectories
+    from ._common import print_json
+
+    if output is None and not as_json and plot is None:
+        from ..artifacts import refuse_terminal
+
+        refuse_terminal(None)
+    rec, digest = read_model(model)
+    pred = load_predictor(rec)
+    if rec.dataset.n_in != rec.dataset.n_out:
+        from ..errors import LipfitError
+
+        raise LipfitError(f"simulate needs a vector field (n inputs = n outputs); the model is "
+                          f"{rec.dataset.n_in} -> {rec.dataset.n_out}")
+    system, g = true_system(generator, rec.dataset.generator)
+    inputs = {model or "-": digest}
+    init = None
+    if initial:
+        test_ds, d2 = read_dataset(initial)
+        init, inputs[initial] = test_ds.x, d2
+    x0 = initial_conditions(rec.dataset.box, init, n, seed)
+    sim = run(pred.predict, g, x0, rec.dataset.box, t_final, dt, method, rtol=rtol, atol=atol,
+              stop_at_boundary=stop_at_boundary)
+    summary = sim.summary()
+    prov = make_provenance("simulate", {"generator": system.name, "n": int(x0.shape[0]), "t_final": t_final,
+                                        "dt": dt, "method": method, "rtol": rtol, "atol": atol,
+                                        "stop_at_boundary": stop_at_boundary}, seed, inputs)
+    if output is not None or not (as_json or plot):
+        write_trajectories(output, sim, {"generator": system.name, "model_backend": rec.backend,
+                                         "model_method": rec.method}, prov)
+    if plot:
+        from pathlib import Path
+
+        from .. import plots
+
+        label = f"{rec.backend}/{rec.method}" + (f" ({rec.layer})" if rec.layer else "")
+        prefix = Path(plot)
+        e = sim.errors()
+        files = [plots.error_over_time([(label + ", all", sim.t, e["mse"]),
+                                        (label + ", inside D", sim.t, e["mse_inside"])],
+                                       prefix.with_name(prefix.name + "_error.png"),
+                                       f"simulation error over {x0.shape[0]} initial conditions")]
+        files.append(plots.trajectory(sim.t, sim.model[:, 0], sim.truth[:, 0], rec.dataset.input_names,
+                                      prefix.with_name(prefix.name + "_trajectory.png"),
+                                      f"trajectory from x0 = {np.array2string(x0[0], precision=2)}"))
+        box = rec.dataset.box
+        a, b = 0, box.dim - 1
+        others = [k for k in range(box.dim) if k not in (a, b)]
+        for tag_, pick in (("mid", lambda k: (box.lo[k] + box.hi[k]) / 2), ("high", lambda k: box.hi[k])):
+            fixed = {k: float(pick(k)) for k in others}
+            files.append(plots.field_slices(pred.predict, g, box.lo, box.hi, (a, b), fixed, box.names,
+                                            rec.dataset.output_names,
+                                            prefix.with_name(f"{prefix.name}_field_{tag_}.png"),
+                                            f"{label}: vector field"))
+            if not others:
+                break
+        stderr.print("wrote " + ", ".join(files), markup=False)
+    stderr.print(f"{x0.shape[0]} trajectories to t = {t_final}: final MSE {summary['mse'][-1]}, "
+                 f"max {summary['max'][-1]}; {summary['left_domain']} left D", markup=False)
+    if as_json:
+        print_json(summary)
+
+
+@command(example="lipfit bound p1.h5 --check --json")
+def bound(
+    model: Annotated[Optional[str], typer.Argument(help="Model file (default: stdin).")] = None,
+    lg: Annotated[Optional[float], typer.Option(help="Lipschitz constant l_g of the true function (trusted).")] = None,
+    delta: Annotated[float, typer.Option(help="Failure probability for the random-sampling bound.")] = 0.05,
+    tolerance: Annotated[float, typer.Option(help="Relative width of the covering-radius bracket.")] = 1e-3,
+    check: Annotated[bool, typer.Option(help="Compare with the observed sup error (known generator).")] = False,
+    gain: Annotated[Optional[float], typer.Option(help="Incremental gain K of the true system (simulation bound).")] = None,
+    t_final: Annotated[float, typer.Option(help="Horizon of the simulation-error curves.")] = 10.0,
+    plan: Annotated[bool, typer.Option(help="Plan the number of uniform samples for --target.")] = False,
+    target: Annotated[Optional[float], typer.Option(help="With --plan: the sup error to guarantee.")] = None,
+    seed: Annotated[int, typer.Option(help="Seed of the estimates and the check.")] = 0,
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+) -> None:
+    """Certified a-priori error bounds: covering radius, sup error on D, with high probability, and
+    for simulations."""
+    from ..bounds import bound_model, plan_samples
+    from ..errors import UsageError
+    from ..model import read_model
+    from ._common import print_json, stdout
+
+    rec, _ = read_model(model)
+    out = bound_model(rec, lg, delta, tolerance, check, gain, t_final, seed)
+    if plan:
+        if target is None or out["l_f"] is None:
+            raise UsageError("--plan needs --target E and a model with a certified l_f")
+        budget = target - out["noise"] - out["train_residual"]
+        out["plan"] = {"target": target, **plan_samples(rec.dataset.box, out["l_f"] + out["l_g"], budget, delta)}
+    if as_json:
+        print_json(out)
+        return
+    from ..report import render_bound
+
+    render_bound(out, stdout())
+
+
+@command(example="lipfit predict p1.h5 points.csv --with-bound -o predictions.csv")
+def predict(
+    model: Annotated[str, typer.Argument(help="Model file.")],
+    points: Annotated[str, typer.Argument(help="Points: .csv, .npy or .h5.")],
+    with_bound: Annotated[bool, typer.Option("--with-bound", help="Add certified pointwise error bars.")] = False,
+    lg: Annotated[Optional[float], typer.Option(help="Lipschitz constant l_g of the true function.")] = None,
+    output: Annotated[Optional[str], typer.Option("-o", "--output", help="Output: .csv, .npy or .h5 (default: CSV on stdout).")] = None,
+) -> None:
+    """Evaluate a model at points, optionally with certified pointwise error bounds."""
+    from ..model import read_model
+    from ..predict import predict_with_bound, read_points, write_predictions
+    from ..provenance import make_provenance, sha256_file
+
+    rec, digest = read_model(model)
+    x = read_points(points, rec.dataset.n_in, rec.dataset.input_names)
+    res = predict_with_bound(rec, x, with_bound, lg)
+    if with_bound:
+        note = "certified" if res["certified"] else f"NOT certified (l_g from {res['l_g_source']})"
+        stderr.print(f"error bars with l_g = {res['l_g']:.6g} ({res['l_g_source']}): {note}"
+                     + (f"; {res['outside']} point(s) outside D" if res["outside"] else ""), markup=False)
+    if output is None:
+        import csv
+        import sys
+
+        w = csv.writer(sys.stdout)
+        w.writerow(list(rec.dataset.input_names) + list(rec.dataset.output_names) + (["bound"] if with_bound else []))
+        import numpy as np
+
+        w.writerows(np.hstack([x, res["y"]] + ([res["bound"][:, None]] if with_bound else [])).tolist())
+        return
+    prov = make_provenance("predict", {"with_bound": with_bound, "lg": lg}, None,
+                           {model: digest, points: sha256_file(points)})
+    files = write_predictions(output, x, res["y"], res["bound"], rec.dataset.input_names,
+                              rec.dataset.output_names, prov)
+    stderr.print("wrote " + ", ".join(files), markup=False)

@@ -19,7 +19,7 @@ from lipfit.lipdata import lipschitz_data
 from lipfit.model import Certificate, ModelRecord
 
 from . import __version__
-from .cones import ConeEnvelope
+from lipfit.cones import ConeEnvelope
 from .kirszbraun import Kirszbraun
 from .tolerance import smooth_targets, tolerant_lower_bound
 

@@ -91,15 +91,25 @@ def simplex_qp(c: np.ndarray, z: np.ndarray, max_iter: int = 500) -> np.ndarray:
     raise RuntimeError("Kirszbraun QP: active-set method did not converge")
 
 
-def _polish(c: np.ndarray, z: np.ndarray, support: np.ndarray) -> np.ndarray:
-    """The minimiser on the affine hull of the support, computed from the support alone."""
-    cs, zs = c[support], z[support]
-    k = support.size
-    lam0 = np.full(k, 1.0 / k)
-    h = zs @ zs.T
-    p, ray = _eqp_step(h, cs + 2 * h @ lam0, 1e-13)
-    lam = lam0 + (0.0 if ray else p)
-    return lam
+def _affine_weights(a: np.ndarray, x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """On a fixed support the minimiser is affine in the query q: lambda(q) = l0 + l1 q.
+
+    KKT on the support: 2 H lambda - nu 1 = -c(q) = -a + 4 X q and 1.lambda = 1, with H = Z Z^T.
+    Solving for both right-hand sides once makes F(q) an explicit affine map on the support, so
+    values at nearby queries differ by an exactly linear amount (no solver noise in differences).
+    """
+    k = a.size
+    h = z @ z.T
+    m = np.zeros((k + 1, k + 1))
+    m[:k, :k] = 2 * h
+    m[:k, k] = -1.0
+    m[k, :k] = 1.0
+    rhs = np.zeros((k + 1, 1 + x.shape[1]))
+    rhs[:k, 0] = -a
+    rhs[k, 0] = 1.0
+    rhs[:k, 1:] = 4.0 * x
+    sol = np.linalg.lstsq(m, rhs, rcond=1e-13)[0]
+    return sol[:k, 0], sol[:k, 1:]
 
 
 class Kirszbraun:
@@ -116,15 +126,25 @@ class Kirszbraun:
         self.k = min(n_candidates, self.x.shape[0])
         self._tree = cKDTree(self.x)
         self.scale = max(1.0, float(np.abs(self.a).max()), float(np.einsum("ij,ij->i", self.z, self.z).max()))
+        self._maps: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}
+
+    def _map(self, support: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        key = tuple(int(i) for i in support)
+        if key not in self._maps:
+            self._maps[key] = _affine_weights(self.a[support], self.x[support], self.z[support])
+        return self._maps[key]
 
     def weights(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Support indices and weights lambda* at one query point q (n,)."""
         c_all = self.a - 4.0 * (self.x @ q)
         cand = np.unique(np.atleast_1d(self._tree.query(q, k=self.k)[1]))
         for _ in range(200):
-            lam = simplex_qp(c_all[cand], self.z[cand])
-            support = cand[lam > 0]
-            lam = _polish(c_all, self.z, support)
+            lam_qp = simplex_qp(c_all[cand], self.z[cand])
+            support = cand[lam_qp > 0]
+            l0, l1 = self._map(support)
+            lam = l0 + l1 @ q
+            if lam.min() < -1e-9:  # degenerate support: keep the active-set solution
+                lam = lam_qp[lam_qp > 0]
             v = self.z[support].T @ lam
             g = c_all + 2.0 * (self.z @ v)
             nu = float(lam @ g[support])

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from lipfit.partition import balanced_tree, depth_for, node_boxes, padded_leaves
+from .partition import balanced_tree, depth_for, node_boxes, padded_leaves
 
 
 def upper_bruteforce(xd: np.ndarray, yd: np.ndarray, L: float, q: np.ndarray, chunk: int = 2048) -> np.ndarray:

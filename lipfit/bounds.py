@@ -1,0 +1,239 @@
+"""A-priori error bounds from the paper's theorems, computed rigorously.
+
+For a model f with certified Lipschitz bound l_f, a generator g with Lipschitz constant l_g,
+training residuals r_i = ||f(x_i) - y_i|| (max eps) and noise bound eps-bar (||y_i - g(x_i)|| <= it):
+
+* Lemma 1, pointwise: ||g(x) - f(x)|| <= min_i [(l_f + l_g) ||x - x_i|| + r_i] + eps-bar;
+* Corollary 1 / Theorems 1-2, on D: sup_D ||g - f|| <= (l_f + l_g) h + eps-bar + eps, with h the
+  covering radius (its certified upper end), and the tighter global form, the sup over D of the
+  pointwise bound (same branch-and-bound with per-point offsets);
+* Theorem 3 style, for N i.i.d. uniform points in the box: an explicit h that holds with
+  probability >= 1 - delta (grid union bound, every constant explicit), and its inverse (plan N);
+* simulation error (the paper's delta-BIBO proposition): Groenwall's bound and a user gain.
+
+A bound is ``certified`` only when l_f is proven and l_g is given by the user or known exactly.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .covering import covering_radius, weighted_covering
+from .domain import Box
+from .errors import LipfitError, UsageError
+
+
+@dataclass(frozen=True)
+class GeneratorConstant:
+    value: float
+    source: str  # user | system | estimated | data
+    note: str = ""
+
+    @property
+    def proven(self) -> bool:
+        return self.source in ("user", "system")
+
+
+def generator_constant(lg: float | None, generator: str | None, box: Box, l_data: float,
+                       seed: int = 0) -> GeneratorConstant:
+    """l_g from the user, an exact system constant, an estimate (max Jacobian norm on D), or
+    L_data (a lower bound on l_g only: the resulting bound is then not certified)."""
+    if lg is not None:
+        if not lg >= 0:
+            raise UsageError(f"--lg must be >= 0, got {lg}")
+        return GeneratorConstant(float(lg), "user", "given with --lg")
+    if generator:
+        from .systems import registered_systems
+
+        system = registered_systems().get(generator)
+        if system is not None:
+            exact = system.known_lipschitz(box)
+            if exact is not None:
+                return GeneratorConstant(float(exact), "system", f"exact constant of '{generator}' on D")
+            if system.jacobian is not None:
+                return GeneratorConstant(estimate_generator_constant(system, box, seed), "estimated",
+                                         f"max Jacobian norm of '{generator}' over dense points of D (an estimate)")
+    return GeneratorConstant(float(l_data), "data",
+                             "L_data only bounds l_g from below: the bound is not certified")
+
+
+def estimate_generator_constant(system, box: Box, seed: int = 0, n: int = 200_000) -> float:
+    rng = np.random.default_rng(seed)
+    pts = np.vstack([box.lo + rng.random((n, box.dim)) * box.widths, box.vertices()])
+    norms = np.linalg.norm(system.jacobian(pts), ord=2, axis=(1, 2))
+    return float(norms.max())
+
+
+def pointwise_bound(q: np.ndarray, x: np.ndarray, residuals: np.ndarray, c: float, noise: float) -> np.ndarray:
+    """min_i [c ||q - x_i|| + r_i] + eps-bar at each row of q (exact)."""
+    from .cones import ConeEnvelope
+
+    return ConeEnvelope(x, residuals, c).upper(q) + noise
+
+
+# --- Theorem 3: explicit high-probability covering radius -------------------------------------
+def _grid_bound(widths: np.ndarray, n: int, delta: float) -> tuple[float, list[int]]:
+    """Smallest cell diameter over congruent grids with M(1 - 1/M)^N <= delta."""
+    best, best_m = math.inf, [1] * widths.size
+    if n < 1:
+        return best, best_m
+    for s in np.geomspace(widths.max(), widths.max() * 1e-4, 2000):
+        m = np.maximum(1, np.floor(widths / s)).astype(int)
+        cells = float(np.prod(m.astype(float)))
+        if cells > 1 and cells * math.exp(n * math.log1p(-1.0 / cells)) > delta:
+            continue
+        diam = float(np.sqrt(((widths / m) ** 2).sum()))
+        if diam < best:
+            best, best_m = diam, m.tolist()
+    return best, best_m
+
+
+def probable_covering_radius(box: Box, n: int, delta: float) -> dict[str, Any]:
+    """h that holds with probability >= 1 - delta for n i.i.d. uniform points in the box: if every
+    one of M congruent cells holds a point, h <= the cell diameter, and
+    P[some cell empty] <= M (1 - 1/M)^n (union bound)."""
+    if not 0 < delta < 1:
+        raise UsageError(f"--delta must be in (0, 1), got {delta}")
+    h, m = _grid_bound(box.widths, n, delta)
+    return {"delta": delta, "n_uniform": n, "covering_radius": h, "grid": m}
+
+
+def plan_samples(box: Box, c: float, budget: float, delta: float) -> dict[str, Any]:
+    """Smallest N whose probable covering radius satisfies c * h <= budget."""
+    if budget <= 0:
+        raise LipfitError("the target is not above the noise and residual terms: no N can reach it")
+    lo, hi = 1, 1
+    while _grid_bound(box.widths, hi, delta)[0] * c > budget:
+        hi *= 2
+        if hi > 10**12:
+            raise LipfitError("the target needs more than 10^12 samples")
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if _grid_bound(box.widths, mid, delta)[0] * c <= budget:
+            hi = mid
+        else:
+            lo = mid + 1
+    h, m = _grid_bound(box.widths, lo, delta)
+    return {"n": lo, "covering_radius": h, "grid": m, "delta": delta}
+
+
+# --- simulation error --------------------------------------------------------------------------
+def simulation_bounds(delta_fit: float, l_f: float, t: np.ndarray, gain: float | None = None) -> dict[str, Any]:
+    """Curves bounding ||x_f(t) - x_g(t)|| given sup_D ||f - g|| <= delta_fit.
+
+    Groenwall (needs no domain check: x_g stays in D and l_f is global):
+    delta (e^{l_f t} - 1) / l_f.  A user-supplied linear incremental gain K of the true system
+    (valid while the learned trajectory stays in D): K delta.  The minimum of the valid curves
+    is reported."""
+    with np.errstate(over="ignore"):
+        gron = delta_fit * np.expm1(l_f * t) / l_f if l_f > 0 else delta_fit * t
+    curves = {"gronwall": {"values": gron, "assumes": "none (x_g stays in D, l_f global)"}}
+    if gain is not None:
+        curves["gain"] = {"values": np.full_like(t, gain * delta_fit),
+                          "assumes": "user gain K; learned trajectory stays in D"}
+    best = np.minimum.reduce([c["values"] for c in curves.values()])
+    return {"t": t, "curves": curves, "minimum": best}
+
+
+def sup_error(x: np.ndarray, box: Box, residuals: np.ndarray, l_f: float, l_g: float, noise: float,
+              tolerance: float) -> dict[str, Any]:
+    h = covering_radius(x, box, tolerance)
+    c = l_f + l_g
+    eps = float(residuals.max())
+    tight = weighted_covering(x, box, c, residuals, tolerance)
+    return {
+        "covering_radius": {"lower": h.lower, "upper": h.upper, "argmax": list(h.argmax)},
+        "sup_error_bound": c * h.upper + noise + eps,
+        "sup_error_bound_tight": tight.upper + noise,
+        "tight_bracket": {"lower": tight.lower + noise, "upper": tight.upper + noise},
+    }
+
+
+def _uniform_count(rec_dataset) -> int | None:
+    """How many of the dataset's points were drawn i.i.d. uniformly (from its design record)."""
+    d = rec_dataset.design or {}
+    if d.get("scheme") == "uniform" and isinstance(d.get("n"), int) and d["n"] > 0:
+        return int(d["n"])
+    return None
+
+
+def check_bound(pred, system, box: Box, seed: int = 0, n: int = 20000) -> dict[str, Any]:
+    """Observed sup error: a dense uniform test set, then a local search from its worst points."""
+    from .systems import evaluate
+
+    rng = np.random.default_rng(seed)
+    pts = np.vstack([box.lo + rng.random((n, box.dim)) * box.widths, box.vertices()])
+    err = np.linalg.norm(pred.predict(pts) - evaluate(system, pts), axis=1)
+    worst = pts[np.argsort(-err)[:16]]
+    w_err = np.sort(err)[::-1][:16]
+    step = 0.05 * box.widths
+    for _ in range(40):  # random local search: keep moves that increase the error
+        cand = np.clip(worst + rng.normal(size=worst.shape) * step, box.lo, box.hi)
+        ce = np.linalg.norm(pred.predict(cand) - evaluate(system, cand), axis=1)
+        better = ce > w_err
+        worst[better], w_err[better] = cand[better], ce[better]
+        step = step * 0.9
+    k = int(np.argmax(w_err))
+    observed = max(float(err.max()), float(w_err[k]))
+    return {"n": int(pts.shape[0]), "observed_sup_error": observed,
+            "argmax": (worst[k] if w_err[k] >= err.max() else pts[int(np.argmax(err))]).tolist()}
+
+
+def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: float = 1e-3,
+                check: bool = False, gain: float | None = None, t_final: float = 10.0,
+                seed: int = 0) -> dict[str, Any]:
+    """The `bound --json` document for a model record (keys as in the design contract)."""
+    from .backend import load_predictor
+
+    pred = load_predictor(rec)
+    ds = rec.dataset
+    residuals = np.linalg.norm(pred.predict(ds.x) - ds.y, axis=1)
+    gc = generator_constant(lg, ds.generator, ds.box, ds.lipschitz_data, seed)
+    l_f = pred.certified_lipschitz
+    out: dict[str, Any] = {
+        "l_f": l_f, "l_g": gc.value, "l_g_source": gc.source, "l_g_note": gc.note,
+        "noise": ds.noise_bound, "train_residual": float(residuals.max()),
+    }
+    if l_f is None:
+        h = covering_radius(ds.x, ds.box, tolerance)
+        out.update({"covering_radius": {"lower": h.lower, "upper": h.upper, "argmax": list(h.argmax)},
+                    "certified": False, "sup_error_bound": None,
+                    "reason": "the model has no certified Lipschitz bound l_f, so no error bound follows",
+                    "probability": None, "check": None})
+        return out
+    se = sup_error(ds.x, ds.box, residuals, l_f, gc.value, ds.noise_bound, tolerance)
+    out.update(se)
+    out["certified"] = gc.proven
+    if not gc.proven:
+        out["reason"] = gc.note
+    n_uni = _uniform_count(ds)
+    if n_uni:
+        p = probable_covering_radius(ds.box, n_uni, delta)
+        p["sup_error_bound"] = (l_f + gc.value) * p["covering_radius"] + ds.noise_bound + out["train_residual"]
+        out["probability"] = p
+    else:
+        out["probability"] = None
+        out["probability_note"] = "the dataset's points are not (all known to be) i.i.d. uniform"
+    t = np.linspace(0, t_final, 11)
+    sim = simulation_bounds(out["sup_error_bound_tight"], l_f, t, gain)
+    out["simulation"] = {"t": t.tolist(), "delta": out["sup_error_bound_tight"],
+                         "curves": {k: {"values": v["values"].tolist(), "assumes": v["assumes"]}
+                                    for k, v in sim["curves"].items()},
+                         "minimum": sim["minimum"].tolist()}
+    out["check"] = None
+    if check:
+        from .systems import resolve_generator
+
+        if not ds.generator:
+            raise UsageError("--check needs a known generator; the model's dataset records none")
+        system = resolve_generator(ds.generator, allow_import=False)
+        out["check"] = check_bound(pred, system, ds.box, seed)
+        sim_emp = simulation_bounds(out["check"]["observed_sup_error"], l_f, t, gain)
+        out["simulation"]["empirical_delta"] = {
+            "delta": out["check"]["observed_sup_error"], "label": "empirical (observed sup error), not certified",
+            "minimum": sim_emp["minimum"].tolist()}
+    return out

@@ -1,0 +1,150 @@
+"""`simulate`: learned (dx/dt = f(x)) versus true (dx/dt = g(x)) dynamics from the same initial
+conditions, the error over time, and which trajectories leave the domain D.
+
+The fit's guarantees hold on D only, so each trajectory's first exit time from D is recorded
+and error curves are reported for all trajectories and censored to those still inside D
+(``mse_inside``).  With ``stop_at_boundary`` the learned trajectories stop where they leave D.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .domain import Box
+from .errors import LipfitError, UsageError, unknown_choice
+from .integrate import INTEGRATORS, Solution, dopri5, rk4
+
+
+@dataclass
+class Simulation:
+    t: np.ndarray
+    x0: np.ndarray
+    model: np.ndarray        # (T, B, n)
+    truth: np.ndarray        # (T, B, n)
+    exit_time: np.ndarray    # (B,) first time the learned trajectory is outside D (inf: never)
+    truth_exit_time: np.ndarray
+    stopped: np.ndarray      # (B,) learned trajectory stopped (blow-up / boundary) at, inf: never
+    reason: np.ndarray
+    method: str
+    dt: float | None
+    n_evals: int
+
+    def errors(self) -> dict[str, np.ndarray]:
+        """Per output time: mean and max over trajectories of ||x_f - x_g||^2 and ||x_f - x_g||,
+        over all (finite) trajectories and over those inside D up to that time."""
+        err = np.linalg.norm(self.model - self.truth, axis=2)          # (T, B)
+        inside = self.t[:, None] < self.exit_time[None, :]
+        out = {}
+        for name, mask in (("", np.isfinite(err)), ("_inside", np.isfinite(err) & inside)):
+            sq = np.where(mask, err**2, np.nan)
+            with np.errstate(invalid="ignore"), _quiet():
+                out["mse" + name] = np.nanmean(sq, axis=1)
+                out["max" + name] = np.nanmax(np.where(mask, err, np.nan), axis=1)
+            out["count" + name] = mask.sum(axis=1)
+        return out
+
+    @property
+    def left_domain(self) -> int:
+        return int(np.isfinite(self.exit_time).sum())
+
+    def summary(self) -> dict[str, Any]:
+        e = self.errors()
+        clean = lambda a: [None if not np.isfinite(v) else float(v) for v in a]  # noqa: E731
+        return {
+            "n": int(self.x0.shape[0]),
+            "t": [float(v) for v in self.t],
+            "mse": clean(e["mse"]),
+            "max": clean(e["max"]),
+            "left_domain": self.left_domain,
+            "mse_inside": clean(e["mse_inside"]),
+            "max_inside": clean(e["max_inside"]),
+            "blown_up": int((self.reason == "blow-up").sum()),
+            "exit_times": [None if not np.isfinite(v) else float(v) for v in self.exit_time],
+            "method": self.method,
+            "dt": self.dt,
+        }
+
+
+class _quiet:
+    def __enter__(self):
+        import warnings
+
+        self._w = warnings.catch_warnings()
+        self._w.__enter__()
+        warnings.simplefilter("ignore", RuntimeWarning)
+
+    def __exit__(self, *a):
+        self._w.__exit__(*a)
+
+
+def _exit_times(sol: Solution, box: Box) -> np.ndarray:
+    outside = ~np.all((sol.x >= box.lo) & (sol.x <= box.hi), axis=2) & np.all(np.isfinite(sol.x), axis=2)
+    times = np.full(sol.x.shape[1], np.inf)
+    hit = outside.any(axis=0)
+    times[hit] = sol.t[np.argmax(outside[:, hit], axis=0)]
+    # a trajectory stopped at the boundary (or blown up) counts as having left at that time
+    left = np.isin(sol.reason, ["stop", "blow-up"])
+    times[left] = np.minimum(times[left], sol.stopped_at[left])
+    return times
+
+
+def simulate(model_field, true_field, x0: np.ndarray, box: Box, t_final: float, dt: float = 0.01,
+             method: str = "rk4", n_out: int | None = None, rtol: float = 1e-6, atol: float = 1e-8,
+             h_min: float = 1e-10, stop_at_boundary: bool = False, blowup: float = 1e6) -> Simulation:
+    """Integrate both fields from ``x0`` (B, n); outputs on a common grid of ``n_out + 1`` times
+    (default: every step of ``dt`` up to 1001 points)."""
+    if method not in INTEGRATORS:
+        raise unknown_choice("integration method", method, INTEGRATORS)
+    if not (t_final > 0 and dt > 0):
+        raise UsageError("--t-final and --dt must be > 0")
+    n_steps = int(round(t_final / dt))
+    if method == "rk4" and abs(n_steps * dt - t_final) > 1e-9 * t_final:
+        raise UsageError(f"--t-final {t_final} is not a multiple of --dt {dt}")
+    if n_out is None:
+        n_out = min(n_steps, 1000)
+    stride = max(1, n_steps // n_out)
+    t_out = dt * np.arange(0, n_steps + 1, stride)
+    if abs(t_out[-1] - t_final) > 1e-12:
+        t_out = np.append(t_out, t_final)
+    stop = (lambda x: ~box.contains(x)) if stop_at_boundary else None
+    if method == "rk4":
+        learned = rk4(model_field, x0, t_final, dt, t_out, blowup, stop)
+        truth = rk4(true_field, x0, t_final, dt, t_out, blowup)
+    else:
+        learned = dopri5(model_field, x0, t_final, t_out, rtol, atol, min(dt, 0.01), h_min, blowup, stop)
+        truth = dopri5(true_field, x0, t_final, t_out, rtol, atol, min(dt, 0.01), h_min, blowup)
+    if (truth.reason == "blow-up").any():
+        raise LipfitError("the true system blew up from some initial conditions; check the generator")
+    return Simulation(t_out, x0, learned.x, truth.x, _exit_times(learned, box), _exit_times(truth, box),
+                      learned.stopped_at, learned.reason, method, dt if method == "rk4" else None,
+                      learned.n_evals)
+
+
+def true_system(name: str | None, dataset_generator: str | None):
+    """The generator named on the command line (may import user code) or the one recorded in
+    the model's dataset (registered names only)."""
+    from .systems import evaluate, resolve_generator
+
+    if name is not None:
+        system = resolve_generator(name, allow_import=True)
+    elif dataset_generator:
+        system = resolve_generator(dataset_generator, allow_import=False)
+    else:
+        raise UsageError("the model's dataset records no generator; give --generator NAME")
+    return system, (lambda x: evaluate(system, x))
+
+
+def initial_conditions(box: Box, initial: np.ndarray | None, n: int | None, seed: int) -> np.ndarray:
+    if initial is not None:
+        if n is not None:
+            initial = initial[:n]
+        if initial.shape[1] != box.dim:
+            raise LipfitError(f"initial conditions have {initial.shape[1]} coordinates, the model {box.dim}")
+        return np.array(initial, dtype=np.float64)
+    if n is None or n < 1:
+        raise UsageError("give --initial TEST.h5 or --n N (>= 1)")
+    rng = np.random.default_rng(seed)
+    return box.lo + rng.random((n, box.dim)) * box.widths

@@ -1,0 +1,35 @@
+"""The ``lipfit.trajectories`` file: trajectories, error curves and domain exits."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import h5py
+import numpy as np
+
+from .artifacts import TRAJECTORIES, put_array, tag, write_output, write_provenance
+from .simulate import Simulation
+
+
+def write_trajectories(target: str | None, sim: Simulation, meta: dict[str, Any], prov: dict[str, Any]) -> str:
+    def build(f: h5py.File) -> None:
+        tag(f, TRAJECTORIES)
+        f.attrs["method"] = sim.method
+        f.attrs["dt"] = np.nan if sim.dt is None else sim.dt
+        f.attrs["n_trajectories"] = int(sim.x0.shape[0])
+        f.attrs["left_domain"] = sim.left_domain
+        for k, v in meta.items():
+            f.attrs[k] = v
+        put_array(f, "t", sim.t)
+        put_array(f, "x0", sim.x0)
+        put_array(f, "model", sim.model)
+        put_array(f, "truth", sim.truth)
+        put_array(f, "exit_time", sim.exit_time)
+        put_array(f, "stopped_at", sim.stopped)
+        e = sim.errors()
+        g = f.create_group("error")
+        for k, v in e.items():
+            put_array(g, k, v)
+        write_provenance(f, prov)
+
+    return write_output(target, build)

@@ -1,0 +1,276 @@
+"""Backends ``lipnet`` (methods p1, p2, p3; layers sandwich, orthogonal, spectral, sll, aol) and
+``mlp`` (method mse, the unconstrained baseline of the paper)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import torch
+
+from lipfit.backend import Progress
+from lipfit.dataset import Dataset
+from lipfit.errors import LipfitError, UsageError, unknown_choice
+from lipfit.model import Certificate, ModelRecord
+
+from . import __version__
+from .activations import ACTIVATIONS
+from .layers import LAYERS
+from .network import LipNet, MLPNet, NetConfig, certify_lipnet
+from .training import Problem, Settings, State, augmented_lagrangian, minimise_mse
+
+_TRAINER = "_trainer."
+_SETTINGS = set(Settings.__dataclass_fields__)
+_NET_DEFAULTS = {"layer": "sandwich", "width": 128, "depth": 6, "activation": "relu"}
+
+
+def pick_device(name: str | None) -> torch.device:
+    name = name or "cpu"
+    if name not in ("auto", "cpu", "cuda"):
+        raise unknown_choice("device", name, ("auto", "cpu", "cuda"))
+    if name == "auto":
+        name = "cuda" if torch.cuda.is_available() else "cpu"
+    if name == "cuda":
+        if not torch.cuda.is_available():
+            raise LipfitError("--device cuda: no CUDA device is available (try --device auto)")
+        torch.backends.cuda.matmul.allow_tf32 = False  # certificates need full float64 arithmetic
+        torch.backends.cudnn.allow_tf32 = False
+    return torch.device(name)
+
+
+def _positive_int(options: dict[str, Any], key: str, default: int) -> int:
+    v = options.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+        raise UsageError(f"--{key} must be a positive integer, got {v!r}")
+    return int(v)
+
+
+def _net_config(options: dict[str, Any], ds: Dataset, learn_eta: bool, layer_default: str) -> NetConfig:
+    layer = options.get("layer", layer_default)
+    if layer not in LAYERS:
+        raise unknown_choice("layer", str(layer), LAYERS)
+    act = options.get("activation", _NET_DEFAULTS["activation"])
+    if act not in ACTIVATIONS:
+        raise unknown_choice("activation", str(act), ACTIVATIONS)
+    return NetConfig(ds.n_in, ds.n_out, layer, _positive_int(options, "width", 128),
+                     _positive_int(options, "depth", 6), act, learn_eta)
+
+
+def _seed(options: dict[str, Any]) -> int:
+    from lipfit.sampling import draw_seed
+
+    return draw_seed(options.get("seed"))
+
+
+def _tensors(ds: Dataset, device: torch.device) -> tuple[torch.Tensor, torch.Tensor]:
+    return (torch.as_tensor(ds.x, dtype=torch.float64, device=device),
+            torch.as_tensor(ds.y, dtype=torch.float64, device=device))
+
+
+def _state_arrays(net: torch.nn.Module) -> dict[str, np.ndarray]:
+    return {k: v.detach().cpu().numpy() for k, v in net.state_dict().items()}
+
+
+def _load_state(net: torch.nn.Module, params: dict[str, np.ndarray], where: str) -> None:
+    state = {k: torch.as_tensor(np.asarray(v)) for k, v in params.items() if not k.startswith(_TRAINER)}
+    try:
+        net.load_state_dict(state, strict=True)
+    except RuntimeError as exc:
+        raise LipfitError(f"{where}: parameters do not match the stored configuration "
+                          f"({str(exc).splitlines()[0]})") from exc
+
+
+def _history(st: State) -> dict[str, np.ndarray]:
+    return {k: np.asarray(v) for k, v in st.history.items()}
+
+
+def _trainer_arrays(st: State) -> dict[str, np.ndarray]:
+    out = {_TRAINER + "mu": np.array(st.mu), _TRAINER + "lam_eta": np.array(st.lam_eta),
+           _TRAINER + "outer_done": np.array(st.outer_done), _TRAINER + "step": np.array(st.step)}
+    if st.lam is not None:
+        out[_TRAINER + "lam"] = st.lam.detach().cpu().numpy()
+    return out
+
+
+def _trainer_state(rec: ModelRecord, device) -> State:
+    p = rec.parameters
+    st = State(history={k: list(np.asarray(v, dtype=float)) for k, v in rec.history.items()})
+    if _TRAINER + "lam" in p:
+        st.lam = torch.as_tensor(np.asarray(p[_TRAINER + "lam"]), dtype=torch.float64, device=device)
+    st.mu = float(p.get(_TRAINER + "mu", 0.0))
+    st.lam_eta = float(p.get(_TRAINER + "lam_eta", 0.0))
+    st.outer_done = int(p.get(_TRAINER + "outer_done", 0))
+    st.step = int(p.get(_TRAINER + "step", 0))
+    return st
+
+
+class TorchPredictor:
+    """A loaded network: batched predict and Jacobian in float64."""
+
+    def __init__(self, net: torch.nn.Module, certified: float | None, factors: list[float] | None = None):
+        self.net = net.eval()
+        self.n_in, self.n_out = net.cfg.n_in, net.cfg.n_out
+        self._certified = certified
+        self.layer_factors = factors
+
+    @property
+    def certified_lipschitz(self) -> float | None:
+        return self._certified
+
+    def predict(self, x: np.ndarray, batch: int = 65536) -> np.ndarray:
+        x = np.ascontiguousarray(np.atleast_2d(x), dtype=np.float64)
+        out = []
+        with torch.no_grad():
+            for s in range(0, x.shape[0], batch):
+                out.append(self.net(torch.as_tensor(x[s : s + batch])).numpy())
+        return np.concatenate(out) if out else np.empty((0, self.n_out))
+
+    def certificates(self) -> list[dict]:
+        """Extra global bounds for a plain MLP (product, ECLipsE-Fast, LipSDP-Neuron)."""
+        if not isinstance(self.net, MLPNet):
+            return []
+        from .mlp_bounds import mlp_certificates
+
+        return mlp_certificates(self.net.weights())
+
+    def jacobian(self, x: np.ndarray, batch: int = 4096) -> np.ndarray:
+        """(N, m, n) Jacobians of the network at the rows of x."""
+        from torch.func import jacrev, vmap
+
+        fn = vmap(jacrev(lambda v: self.net(v[None])[0]))
+        x = np.ascontiguousarray(np.atleast_2d(x), dtype=np.float64)
+        out = [fn(torch.as_tensor(x[s : s + batch])).detach().numpy() for s in range(0, x.shape[0], batch)]
+        return np.concatenate(out) if out else np.empty((0, self.n_out, self.n_in))
+
+
+class _TorchBackend:
+    version = __version__
+    layers: tuple[str, ...] = ()
+
+    def _common(self, ds: Dataset, options: dict[str, Any]) -> tuple[int, torch.device]:
+        seed = _seed(options)
+        torch.manual_seed(seed)
+        return seed, pick_device(options.get("device"))
+
+    def _resume(self, options: dict[str, Any], method: str) -> ModelRecord | None:
+        path = options.get("resume")
+        if path is None:
+            return None
+        from lipfit.model import read_model
+
+        rec, _ = read_model(path)
+        if rec.backend != self.name or rec.method != method:
+            raise UsageError(f"--resume: '{path}' is a {rec.backend}/{rec.method} model, not {self.name}/{method}")
+        return rec
+
+
+class LipNetBackend(_TorchBackend):
+    name = "lipnet"
+    methods = ("p1", "p2", "p3")
+    layers = tuple(LAYERS)
+    options = frozenset({"layer", "width", "depth", "activation", "rho", "eps", "steps", "seed",
+                         "device", "resume"} | _SETTINGS - {"weight_decay", "history_every"})
+
+    def fit(self, ds: Dataset, method: str, options: dict[str, Any], progress: Progress) -> ModelRecord:
+        if method not in self.methods:
+            raise unknown_choice("method", method, self.methods)
+        l_data = float(ds.lipschitz_data_upper)
+        if not (math.isfinite(l_data) and l_data > 0):
+            raise LipfitError(f"L_data = {l_data}: a LipNet needs a finite, positive L_data")
+        if method == "p1" and "rho" in options:
+            raise UsageError("--rho applies to p2 and p3 (P1 minimises the bound itself)")
+        rho = float(options.get("rho", 0.1))
+        eps = float(options.get("eps", 0.0))
+        if rho < 0 or eps < 0:
+            raise UsageError("--rho and --eps must be >= 0")
+        previous = self._resume(options, method)
+        seed, device = self._common(ds, options)
+        defaults = {"outer": 1, "inner": 6000} if method == "p3" else {}
+        settings = Settings.from_options(options, defaults)
+        if previous is not None:
+            cfg = NetConfig(**previous.config["net"])
+        else:
+            cfg = _net_config(options, ds, learn_eta=method != "p3", layer_default="sandwich")
+        eta_max = l_data * (1 + rho)
+        eta0 = {"p1": settings.eta_init * l_data, "p2": eta_max, "p3": eta_max}[method]
+        net = LipNet(cfg, eta0, ds.box.lo * 0 + (ds.box.lo + ds.box.hi) / 2, ds.y.mean(axis=0)).double()
+        st = State()
+        if previous is not None:
+            _load_state(net, previous.parameters, previous.name)
+            st = _trainer_state(previous, device)
+        net.to(device).train()
+        x, y = _tensors(ds, device)
+        prob = Problem(method, l_data, eta_max if method == "p2" else None, eps)
+        status = "complete"
+        try:
+            if method == "p3":
+                minimise_mse(net, x, y, settings, st, progress, eps)
+            else:
+                augmented_lagrangian(net, x, y, prob, settings, st, progress)
+        except KeyboardInterrupt:
+            status = "interrupted"
+        net.eval().cpu()
+        bound, factors = certify_lipnet(net)
+        config = {"net": cfg.to_dict(), "settings": settings.to_dict(), "rho": rho if method != "p1" else None,
+                  "eps": eps, "seed": seed, "eta": float(net.eta.detach()), "layer_factors": factors,
+                  "device": str(device)}
+        return ModelRecord(self.name, method, cfg.layer, config,
+                           {**_state_arrays(net), **_trainer_arrays(st)},
+                           Certificate(bound, "LipNet: eta x verified 1-Lipschitz layer factors"),
+                           ds, _history(st), status)
+
+    def load(self, rec: ModelRecord) -> TorchPredictor:
+        cfg = NetConfig(**rec.config["net"])
+        dim = rec.dataset.n_in
+        net = LipNet(cfg, 1.0, np.zeros(dim), np.zeros(rec.dataset.n_out)).double()
+        _load_state(net, rec.parameters, rec.name)
+        bound, factors = certify_lipnet(net.eval())  # re-derived from the weights, not trusted
+        return TorchPredictor(net, bound, factors)
+
+
+class MLPBackend(_TorchBackend):
+    name = "mlp"
+    methods = ("mse",)
+    options = frozenset({"width", "depth", "activation", "steps", "seed", "device", "resume",
+                         "weight_decay"} | _SETTINGS)
+
+    def fit(self, ds: Dataset, method: str, options: dict[str, Any], progress: Progress) -> ModelRecord:
+        if method not in self.methods:
+            raise unknown_choice("method", method, self.methods)
+        previous = self._resume(options, method)
+        seed, device = self._common(ds, options)
+        settings = Settings.from_options(options, {"outer": 1, "inner": 6000, "lr": 1e-3, "lr_final": 1e-6})
+        if settings.weight_decay < 0:
+            raise UsageError("--weight-decay must be >= 0")
+        cfg = NetConfig(**previous.config["net"]) if previous else _net_config(
+            {**options, "layer": "sandwich"}, ds, learn_eta=False, layer_default="sandwich")
+        cfg = NetConfig(cfg.n_in, cfg.n_out, "dense", cfg.width, cfg.depth, cfg.activation, False)
+        net = MLPNet(cfg, (ds.box.lo + ds.box.hi) / 2, ds.y.mean(axis=0)).double()
+        st = State()
+        if previous is not None:
+            _load_state(net, previous.parameters, previous.name)
+            st = _trainer_state(previous, device)
+        net.to(device).train()
+        x, y = _tensors(ds, device)
+        status = "complete"
+        try:
+            minimise_mse(net, x, y, settings, st, progress)
+        except KeyboardInterrupt:
+            status = "interrupted"
+        net.eval().cpu()
+        config = {"net": cfg.to_dict(), "settings": settings.to_dict(), "seed": seed,
+                  "weight_decay": settings.weight_decay, "device": str(device)}
+        return ModelRecord(self.name, method, None, config, {**_state_arrays(net), **_trainer_arrays(st)},
+                           Certificate(None, "plain MLP: no certificate from training"), ds,
+                           _history(st), status)
+
+    def load(self, rec: ModelRecord) -> TorchPredictor:
+        cfg = NetConfig(**rec.config["net"])
+        net = MLPNet(cfg, np.zeros(rec.dataset.n_in), np.zeros(rec.dataset.n_out)).double()
+        _load_state(net, rec.parameters, rec.name)
+        return TorchPredictor(net, None)
+
+
+LIPNET = LipNetBackend()
+MLP = MLPBackend()

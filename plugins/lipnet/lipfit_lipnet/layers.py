@@ -1,0 +1,266 @@
+"""1-Lipschitz dense layers (Euclidean norms), each registered by name in :data:`LAYERS`.
+
+Every layer maps (N, n_in) -> (N, n_out) and is 1-Lipschitz by construction for any parameter
+values.  :meth:`certified_factor` returns a number >= the layer's true Lipschitz constant as
+computed in float64 from its explicit weights (exact spectral norms, an eigenvalue bound, or a
+Cholesky-verified LMI), so rounding in the construction can never make a certificate false.
+
+Explicit weights are cached only in eval mode and keyed on the parameters' version counters,
+dtype and device, so an optimiser step, ``load_state_dict`` or ``.to()`` invalidates them.
+
+References (maths only): Trockman & Kolter 2021 (Cayley), Wang & Manchester 2023 (Sandwich),
+Miyato et al. 2018 (spectral), Araujo et al. 2023 (SLL), Prach & Lampert 2022 (AOL).
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+from .activations import make_activation
+
+_ROUNDING = 1.0 + 1e-12  # margin for the rounding of an SVD / eigenvalue computation
+
+
+def cayley(w: torch.Tensor) -> torch.Tensor:
+    """Cayley map of a tall (m >= n) or wide matrix: Q^T Q = I (tall) or Q Q^T = I (wide)."""
+    m, n = w.shape
+    if m < n:
+        return cayley(w.T).T
+    u, v = w[:n], w[n:]
+    z = u - u.T + v.T @ v
+    eye = torch.eye(n, dtype=w.dtype, device=w.device)
+    # (I+Z)^-1 (I-Z) = 2 (I+Z)^-1 - I, so one inverse serves both blocks; I+Z is well
+    # conditioned (its symmetric part is I + V^T V >= I, so ||(I+Z)^-1|| <= 1).
+    m_inv = torch.linalg.inv(eye + z)
+    top = 2 * m_inv - eye
+    bottom = -2 * v @ m_inv
+    return torch.cat([top, bottom], dim=0)
+
+
+def spectral_norm(w: torch.Tensor) -> float:
+    """Largest singular value from a full SVD (exact to rounding, never an iteration estimate)."""
+    return float(torch.linalg.matrix_norm(w.detach().double(), ord=2)) * _ROUNDING
+
+
+class CachedWeights(nn.Module):
+    """Layers whose explicit weights are derived from parameters: cached in eval mode only."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._cache: tuple[tuple, tuple] | None = None
+
+    def explicit(self) -> tuple[torch.Tensor, ...]:
+        """The explicit weights, recomputed from the parameters (each layer defines its own)."""
+        raise TypeError(f"{type(self).__name__} must define explicit()")
+
+    def weights(self) -> tuple[torch.Tensor, ...]:
+        if self.training or torch.is_grad_enabled():
+            self._cache = None
+            return self.explicit()
+        key = tuple((p._version, p.data_ptr(), p.dtype, p.device) for p in self.parameters())
+        if self._cache is None or self._cache[0] != key:
+            self._cache = (key, tuple(t.detach() for t in self.explicit()))
+        return self._cache[1]
+
+    def _apply(self, fn, recurse=True):  # .to(), .double(), .cuda() drop the cache
+        self._cache = None
+        return super()._apply(fn, recurse)
+
+    def _load_from_state_dict(self, *args, **kwargs):
+        self._cache = None
+        return super()._load_from_state_dict(*args, **kwargs)
+
+
+def _scaled(w: torch.Tensor, alpha: torch.Tensor) -> torch.Tensor:
+    return alpha * w / torch.linalg.matrix_norm(w).clamp_min(1e-300)
+
+
+class SandwichLayer(CachedWeights):
+    """h -> sqrt(2) A^T Psi sigma(sqrt(2) Psi^-1 B h + b), with A A^T + B B^T = I from a Cayley
+    map; as an output layer (``last``) h -> B h + b with ||B|| <= 1."""
+
+    def __init__(self, n_in: int, n_out: int, activation: str = "relu", last: bool = False):
+        super().__init__()
+        self.n_in, self.n_out, self.last = n_in, n_out, last
+        self.xy = nn.Parameter(torch.empty(n_out + n_in, n_out))
+        nn.init.xavier_normal_(self.xy)
+        self.alpha = nn.Parameter(torch.linalg.matrix_norm(self.xy.detach()).reshape(()))
+        self.bias = nn.Parameter(torch.zeros(n_out))
+        if not last:
+            self.d = nn.Parameter(torch.zeros(n_out))
+            self.act = make_activation(activation)
+
+    def explicit(self) -> tuple[torch.Tensor, ...]:
+        """(W1^T, W2^T) in batch-row form: z = h W1^T + b, h' = sigma(z) W2^T, with
+        W1 = sqrt2 Psi^-1 B and W2 = sqrt2 A^T Psi (the output layer: B^T only)."""
+        q = cayley(_scaled(self.xy, self.alpha))
+        a_t, b_t = q[: self.n_out], q[self.n_out :]   # A^T (n_out, n_out), B^T (n_in, n_out)
+        if self.last:
+            return (b_t,)
+        psi = torch.exp(self.d.clamp(-20, 20))
+        return (math.sqrt(2) * b_t / psi[None, :], math.sqrt(2) * psi[:, None] * a_t.T)
+
+    def cayley_blocks(self) -> tuple[torch.Tensor, torch.Tensor]:
+        q = cayley(_scaled(self.xy, self.alpha))
+        return q[: self.n_out], q[self.n_out :]
+
+    def forward(self, h: torch.Tensor) -> torch.Tensor:
+        w = self.weights()
+        if self.last:
+            return h @ w[0] + self.bias
+        return self.act(h @ w[0] + self.bias) @ w[1]
+
+    def certified_factor(self) -> float:
+        with torch.no_grad():
+            a_t, b_t = (t.double() for t in self.cayley_blocks())
+            if self.last:
+                return spectral_norm(b_t)
+            psi = torch.exp(self.d.detach().double().clamp(-20, 20))
+            return _sandwich_lmi_factor(a_t.T, b_t.T, psi)
+
+
+def _sandwich_lmi_factor(a: torch.Tensor, b: torch.Tensor, psi: torch.Tensor) -> float:
+    """A verified Lipschitz bound of h -> W2 sigma(W1 h + c) with W1 = sqrt2 Psi^-1 B,
+    W2 = sqrt2 A^T Psi, for sigma slope-restricted in [0, 1].
+
+    LipSDP for one layer: Lip <= sqrt(rho) if, for a diagonal T >= 0,
+    [[rho I, -W1^T T], [-T W1, 2T - W2^T W2]] is positive definite.  T = (1 + s) Psi^2 makes it
+    so for rho slightly above 1 + s when A A^T + B B^T = I; positive definiteness is checked by a
+    Cholesky factorisation in float64.  Falls back to ||W1|| ||W2|| if no s passes.
+    """
+    n, n_in = b.shape
+    w1 = math.sqrt(2) * b / psi[:, None]
+    w2 = math.sqrt(2) * a.T * psi[None, :]
+    for s in (1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2):
+        t = (1 + s) * psi**2
+        rho = (1 + s) * (1 + 1e-9)
+        m = torch.empty(n_in + n, n_in + n, dtype=torch.float64)
+        m[:n_in, :n_in] = rho * torch.eye(n_in, dtype=torch.float64)
+        m[:n_in, n_in:] = -(w1.T * t[None, :])
+        m[n_in:, :n_in] = -(t[:, None] * w1)
+        m[n_in:, n_in:] = torch.diag(2 * t) - w2.T @ w2
+        # scale symmetrically to unit diagonal for a well-conditioned factorisation
+        dscale = torch.diag(m).clamp_min(1e-300).rsqrt()
+        _, info = torch.linalg.cholesky_ex(m * dscale[:, None] * dscale[None, :])
+        if int(info) == 0:
+            return math.sqrt(rho)
+    return spectral_norm(w1) * spectral_norm(w2)
+
+
+class OrthogonalLayer(CachedWeights):
+    """h -> sigma(Q h + b) with Q from a Cayley map (isometry if tall, orthonormal rows if wide)."""
+
+    def __init__(self, n_in: int, n_out: int, activation: str = "relu", last: bool = False):
+        super().__init__()
+        self.last = last
+        self.w = nn.Parameter(torch.empty(n_out, n_in))
+        nn.init.xavier_normal_(self.w)
+        self.alpha = nn.Parameter(torch.linalg.matrix_norm(self.w.detach()).reshape(()))
+        self.bias = nn.Parameter(torch.zeros(n_out))
+        self.act = None if last else make_activation(activation)
+
+    def explicit(self) -> tuple[torch.Tensor, ...]:
+        return (cayley(_scaled(self.w, self.alpha)),)
+
+    def forward(self, h: torch.Tensor) -> torch.Tensor:
+        (q,) = self.weights()
+        z = h @ q.T + self.bias
+        return z if self.act is None else self.act(z)
+
+    def certified_factor(self) -> float:
+        with torch.no_grad():
+            return spectral_norm(self.explicit()[0])
+
+
+class SpectralLayer(CachedWeights):
+    """h -> sigma(W h / sigma_max(W) + b), sigma_max from an exact SVD (Miyato et al. use a power
+    iteration, which is only an estimate)."""
+
+    def __init__(self, n_in: int, n_out: int, activation: str = "relu", last: bool = False):
+        super().__init__()
+        self.w = nn.Parameter(torch.empty(n_out, n_in))
+        nn.init.xavier_normal_(self.w)
+        self.bias = nn.Parameter(torch.zeros(n_out))
+        self.act = None if last else make_activation(activation)
+
+    def explicit(self) -> tuple[torch.Tensor, ...]:
+        return (self.w / torch.linalg.matrix_norm(self.w, ord=2),)
+
+    def forward(self, h: torch.Tensor) -> torch.Tensor:
+        (w,) = self.weights()
+        z = h @ w.T + self.bias
+        return z if self.act is None else self.act(z)
+
+    def certified_factor(self) -> float:
+        with torch.no_grad():
+            return spectral_norm(self.explicit()[0])
+
+
+class AOLLayer(CachedWeights):
+    """h -> sigma(W diag(d) h + b), d_j = (sum_i |W^T W|_ji)^-1/2 (almost-orthogonal rescaling)."""
+
+    def __init__(self, n_in: int, n_out: int, activation: str = "relu", last: bool = False):
+        super().__init__()
+        self.w = nn.Parameter(torch.empty(n_out, n_in))
+        nn.init.xavier_normal_(self.w)
+        self.bias = nn.Parameter(torch.zeros(n_out))
+        self.act = None if last else make_activation(activation)
+
+    def explicit(self) -> tuple[torch.Tensor, ...]:
+        gram = (self.w.T @ self.w).abs().sum(dim=1)
+        d = torch.where(gram > 0, gram.clamp_min(1e-300).rsqrt(), torch.zeros_like(gram))
+        return (self.w * d[None, :],)
+
+    def forward(self, h: torch.Tensor) -> torch.Tensor:
+        (w,) = self.weights()
+        z = h @ w.T + self.bias
+        return z if self.act is None else self.act(z)
+
+    def certified_factor(self) -> float:
+        with torch.no_grad():
+            return spectral_norm(self.explicit()[0])
+
+
+class SLLBlock(CachedWeights):
+    """Residual h -> h - 2 W^T diag(t) sigma(W h + b), t_i = 1 / sum_j |W W^T|_ij e^(q_j - q_i),
+    on a fixed width (the network pads its input and keeps the first outputs)."""
+
+    def __init__(self, n_in: int, n_out: int, activation: str = "relu", last: bool = False):
+        super().__init__()
+        if n_in != n_out:
+            raise ValueError("an SLL block keeps its width")
+        self.w = nn.Parameter(torch.empty(n_out, n_in))
+        nn.init.xavier_normal_(self.w)
+        self.bias = nn.Parameter(torch.zeros(n_out))
+        self.q = nn.Parameter(torch.zeros(n_out))
+        self.act = make_activation(activation)
+
+    def explicit(self) -> tuple[torch.Tensor, ...]:
+        q = self.q.clamp(-20, 20)
+        scaled = (self.w @ self.w.T).abs() * torch.exp(q[None, :] - q[:, None])
+        s = scaled.sum(dim=1)
+        t = torch.where(s > 0, 1.0 / s.clamp_min(1e-300), torch.zeros_like(s))
+        return self.w, t
+
+    def forward(self, h: torch.Tensor) -> torch.Tensor:
+        w, t = self.weights()
+        return h - 2 * (self.act(h @ w.T + self.bias) * t) @ w
+
+    def certified_factor(self) -> float:
+        # Jacobian I - 2 W^T T D W with D in [0, 1]: its norm is <= max(1, 2 lambda_max(W^T T W) - 1)
+        with torch.no_grad():
+            w, t = (v.double() for v in self.explicit())
+            lam = float(torch.linalg.eigvalsh(w.T @ (t[:, None] * w)).max()) * _ROUNDING
+            return max(1.0, 2 * lam - 1)
+
+
+LAYERS: dict[str, type[CachedWeights]] = {
+    "sandwich": SandwichLayer,
+    "orthogonal": OrthogonalLayer,
+    "spectral": SpectralLayer,
+    "sll": SLLBlock,
+    "aol": AOLLayer,
+}

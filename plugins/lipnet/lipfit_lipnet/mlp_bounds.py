@@ -1,0 +1,142 @@
+"""Certified Lipschitz upper bounds for a plain MLP x -> W_{l+1} phi(... phi(W_1 x + b_1)) + b_{l+1},
+phi slope-restricted in [0, 1].
+
+* ``product``: prod_i ||W_i||_2 with exact spectral norms — always valid, loose.
+* ``eclipse-fast``: a closed-form, layer-by-layer LipSDP certificate (after Xu & Sivaranjani,
+  NeurIPS 2024, re-derived here): with X_0 = I, S_i = W_i X_{i-1}^-1 W_i^T, lam_i = 1/lmax(S_i),
+  X_i = 2 lam_i I - lam_i^2 S_i, the bound is sqrt(lmax(W_{l+1} X_l^-1 W_{l+1}^T)); it is the
+  LipSDP certificate with multipliers T_i = rho lam_i I.
+* ``lipsdp-neuron`` (Fazlyab et al. 2019): P(rho, T) >= 0 for diagonal T_i >= 0 proves
+  Lip <= sqrt(rho).  For fixed T, the least rho is lmax(W_1^T T_1 [H(T)^-1]_11 T_1 W_1), with
+  H the hidden block, from one Cholesky factorisation; it is minimised over log T by gradient
+  steps, starting from the ECLipsE point, keeping only iterates whose H factorises.
+
+Every SDP-type bound is re-verified before it is returned: the full matrix P(rho (1 + 1e-6), T)
+must pass a Cholesky factorisation in float64.  A bound that fails is dropped (None), never
+reported as certified.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import torch
+
+Tensor = torch.Tensor
+
+
+def product_bound(ws: list[Tensor]) -> float:
+    out = 1.0
+    for w in ws:
+        out *= float(torch.linalg.matrix_norm(w.double(), ord=2)) * (1 + 1e-12)
+    return out
+
+
+def lipsdp_matrix(ws: list[Tensor], ts: list[Tensor], rho: float) -> Tensor:
+    """The LipSDP-Neuron matrix P(rho, T) for hidden weights ws[:-1] and output ws[-1]."""
+    sizes = [ws[0].shape[1]] + [w.shape[0] for w in ws[:-1]]
+    offs = [0]
+    for s in sizes:
+        offs.append(offs[-1] + s)
+    p = torch.zeros(offs[-1], offs[-1], dtype=torch.float64)
+    p[: sizes[0], : sizes[0]] = rho * torch.eye(sizes[0], dtype=torch.float64)
+    for i, (w, t) in enumerate(zip(ws[:-1], ts)):
+        r, c = slice(offs[i + 1], offs[i + 2]), slice(offs[i], offs[i + 1])
+        p[r, r] = torch.diag(2 * t)
+        p[r, c] = -t[:, None] * w
+        p[c, r] = p[r, c].T
+    last = slice(offs[-2], offs[-1])
+    p[last, last] -= ws[-1].T @ ws[-1]
+    return p
+
+
+def verify(ws: list[Tensor], ts: list[Tensor], rho: float) -> bool:
+    """True when P(rho, T) is positive definite (Cholesky in float64, after unit-diagonal scaling)."""
+    p = lipsdp_matrix(ws, ts, rho)
+    d = torch.diag(p)
+    if torch.any(d <= 0):
+        return False
+    s = d.rsqrt()
+    _, info = torch.linalg.cholesky_ex(p * s[:, None] * s[None, :])
+    return int(info) == 0
+
+
+def _verified(ws, ts, rho: float) -> float | None:
+    for factor in (1 + 1e-6, 1 + 1e-4, 1 + 1e-2):
+        if verify(ws, ts, rho * factor):
+            return math.sqrt(rho * factor)
+    return None
+
+
+def eclipse_fast(ws: list[Tensor]) -> tuple[float | None, list[Tensor]]:
+    """The sequential closed-form certificate and its multipliers (verified)."""
+    ws = [w.double() for w in ws]
+    x = torch.eye(ws[0].shape[1], dtype=torch.float64)
+    lams = []
+    for w in ws[:-1]:
+        s = w @ torch.linalg.solve(x, w.T)
+        s = (s + s.T) / 2
+        lam = 1.0 / float(torch.linalg.eigvalsh(s).max())
+        lams.append(lam)
+        x = 2 * lam * torch.eye(w.shape[0], dtype=torch.float64) - lam**2 * s
+    out = ws[-1] @ torch.linalg.solve(x, ws[-1].T)
+    rho = float(torch.linalg.eigvalsh((out + out.T) / 2).max())
+    ts = [rho * lam * torch.ones(w.shape[0], dtype=torch.float64) for lam, w in zip(lams, ws[:-1])]
+    return _verified(ws, ts, rho), ts
+
+
+def _rho(ws: list[Tensor], log_t: list[Tensor]) -> Tensor | None:
+    """Least rho for multipliers exp(log_t), or None when the hidden block is not definite."""
+    ts = [torch.exp(v) for v in log_t]
+    hidden = lipsdp_matrix(ws, ts, 1.0)[ws[0].shape[1]:, ws[0].shape[1]:]
+    chol, info = torch.linalg.cholesky_ex(hidden)
+    if int(info) != 0:
+        return None
+    n1 = ws[0].shape[0]
+    rhs = torch.zeros(hidden.shape[0], ws[0].shape[1], dtype=torch.float64)
+    rhs[:n1] = ts[0][:, None] * ws[0]
+    g = torch.linalg.solve_triangular(chol, rhs, upper=False)
+    return torch.linalg.matrix_norm(g, ord=2) ** 2
+
+
+def lipsdp_neuron(ws: list[Tensor], start: list[Tensor], max_iter: int = 400,
+                  time_limit: float = 20.0) -> float | None:
+    """First-order LipSDP-Neuron from multipliers ``start``; every accepted iterate is feasible."""
+    ws = [w.double() for w in ws]
+    log_t = [torch.log(t * 1.05).clone().requires_grad_(True) for t in start]
+    opt = torch.optim.Adam(log_t, lr=0.05)
+    best_rho, best_t = None, [t.detach().clone() for t in log_t]
+    t0 = time.perf_counter()
+    for _ in range(max_iter):
+        if time.perf_counter() - t0 > time_limit:
+            break
+        opt.zero_grad()
+        rho = _rho(ws, log_t)
+        if rho is None:  # left the feasible set: back to the best point, smaller steps
+            with torch.no_grad():
+                for v, b in zip(log_t, best_t):
+                    v.copy_(b)
+            for g in opt.param_groups:
+                g["lr"] *= 0.5
+            continue
+        if best_rho is None or float(rho.detach()) < best_rho:
+            best_rho, best_t = float(rho.detach()), [v.detach().clone() for v in log_t]
+        rho.backward()
+        opt.step()
+    if best_rho is None:
+        return None
+    return _verified(ws, [torch.exp(v) for v in best_t], best_rho)
+
+
+def mlp_certificates(ws: list[Tensor], lipsdp: bool = True) -> list[dict]:
+    """All bounds, each named by method; SDP-type ones verified or omitted."""
+    out = [{"value": product_bound(ws), "method": "product of spectral norms"}]
+    ecl, ts = eclipse_fast(ws)
+    if ecl is not None:
+        out.append({"value": ecl, "method": "ECLipsE-Fast (closed form, verified)"})
+    if lipsdp:
+        sdp = lipsdp_neuron(ws, ts)
+        if sdp is not None:
+            out.append({"value": sdp, "method": "LipSDP-Neuron (first-order, Cholesky-verified)"})
+    return out

@@ -1,0 +1,120 @@
+"""The LipNet y = sqrt(eta) f_K(... f_1(sqrt(eta) x)) + b and the plain MLP baseline.
+
+With 1-Lipschitz layers f_k, Lip(LipNet) <= eta.  Inputs are centred at the domain's centre and
+outputs at the training mean; shifts change no Lipschitz constant.  :func:`certify_lipnet`
+returns eta times each layer's verified factor (each >= the layer's true constant as computed
+in float64), so the certificate holds in the arithmetic actually used.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import torch
+from torch import nn
+
+from .activations import make_activation
+from .layers import LAYERS, SLLBlock
+
+
+@dataclass(frozen=True)
+class NetConfig:
+    n_in: int
+    n_out: int
+    layer: str = "sandwich"
+    width: int = 128
+    depth: int = 6
+    activation: str = "relu"
+    learn_eta: bool = True
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class LipNet(nn.Module):
+    def __init__(self, cfg: NetConfig, eta: float, x_shift, y_shift):
+        super().__init__()
+        self.cfg = cfg
+        cls = LAYERS[cfg.layer]
+        w = cfg.width
+        if cfg.layer == "sll":
+            if w < max(cfg.n_in, cfg.n_out):
+                raise ValueError(f"sll needs width >= max(inputs, outputs) = {max(cfg.n_in, cfg.n_out)}")
+            self.hidden = nn.ModuleList(SLLBlock(w, w, cfg.activation) for _ in range(cfg.depth))
+            self.out = None
+        else:
+            dims = [cfg.n_in] + [w] * cfg.depth
+            self.hidden = nn.ModuleList(cls(a, b, cfg.activation) for a, b in zip(dims[:-1], dims[1:]))
+            self.out = cls(w, cfg.n_out, cfg.activation, last=True)
+        log_eta = torch.tensor(math.log(eta), dtype=torch.float64)
+        if cfg.learn_eta:
+            self.log_eta = nn.Parameter(log_eta)
+        else:
+            self.register_buffer("log_eta", log_eta)
+        self.out_bias = nn.Parameter(torch.zeros(cfg.n_out))
+        self.register_buffer("x_shift", torch.as_tensor(x_shift, dtype=torch.float64))
+        self.register_buffer("y_shift", torch.as_tensor(y_shift, dtype=torch.float64))
+
+    @property
+    def eta(self) -> torch.Tensor:
+        return torch.exp(self.log_eta)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        s = torch.exp(0.5 * self.log_eta)
+        h = s * (x - self.x_shift)
+        if self.out is None:  # SLL: zero-pad to the width, keep the first outputs
+            h = torch.nn.functional.pad(h, (0, self.cfg.width - self.cfg.n_in))
+        if self.cfg.layer == "sandwich":
+            h = self._sandwich_chain(h)
+        else:
+            for layer in self.hidden:
+                h = layer(h)
+            h = h[:, : self.cfg.n_out] if self.out is None else self.out(h)
+        return s * h + self.out_bias + self.y_shift
+
+    def _sandwich_chain(self, h: torch.Tensor) -> torch.Tensor:
+        """The same map as applying the Sandwich layers one by one, with each layer's output
+        matrix multiplied into the next layer's input matrix (128 x 128 products instead of
+        N-row ones): about half the large matrix products per step."""
+        weights = [layer.weights() for layer in self.hidden]
+        (w_out,) = self.out.weights()
+        z = h @ weights[0][0] + self.hidden[0].bias
+        for k in range(1, len(weights)):
+            z = self.hidden[k - 1].act(z) @ (weights[k - 1][1] @ weights[k][0]) + self.hidden[k].bias
+        return self.hidden[-1].act(z) @ (weights[-1][1] @ w_out) + self.out.bias
+
+
+class MLPNet(nn.Module):
+    """x -> W_{K+1} phi(... phi(W_1 x + b_1)) + b_{K+1}: no Lipschitz constraint."""
+
+    def __init__(self, cfg: NetConfig, x_shift, y_shift):
+        super().__init__()
+        self.cfg = cfg
+        dims = [cfg.n_in] + [cfg.width] * cfg.depth
+        self.hidden = nn.ModuleList(nn.Linear(a, b) for a, b in zip(dims[:-1], dims[1:]))
+        self.act = make_activation(cfg.activation)
+        self.out = nn.Linear(cfg.width, cfg.n_out)
+        self.register_buffer("x_shift", torch.as_tensor(x_shift, dtype=torch.float64))
+        self.register_buffer("y_shift", torch.as_tensor(y_shift, dtype=torch.float64))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        h = x - self.x_shift
+        for lin in self.hidden:
+            h = self.act(lin(h))
+        return self.out(h) + self.y_shift
+
+    def weights(self) -> list[torch.Tensor]:
+        """W_1 ... W_{K+1} (for the certification methods of plain networks)."""
+        return [lin.weight.detach() for lin in self.hidden] + [self.out.weight.detach()]
+
+
+def certify_lipnet(net: LipNet) -> tuple[float, list[float]]:
+    """A proven global Lipschitz bound: eta times the layers' verified factors."""
+    factors = [layer.certified_factor() for layer in net.hidden]
+    if net.out is not None:
+        factors.append(net.out.certified_factor())
+    bound = float(torch.exp(net.log_eta.detach().double()))
+    for f in factors:
+        bound *= f
+    return bound * (1 + 1e-12), factors

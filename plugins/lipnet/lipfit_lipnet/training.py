@@ -1,0 +1,218 @@
+"""Training: the paper's P1/P2 (augmented Lagrangian), P3 and the MLP baseline (MSE).
+
+Augmented Lagrangian (Bertsekas 2014) for equality constraints r_i = f(x_i) - y_i = 0 (or,
+with a tolerance eps, the inequalities ||r_i||^2 - eps^2 <= 0) and, for P2, eta - eta_max <= 0:
+
+    AL = J + mean_i <lam_i, r_i> + (mu / 2) mean_i ||r_i||^2 + inequality terms,
+
+with J = max(eta, L_data) / L_data for P1 and J = 0 for P2.  Each outer iteration minimises AL
+over the network's parameters with ``inner`` steps of the inner optimiser, then updates the
+multipliers (lam += mu r) and grows mu by ``mu_growth`` when the worst residual did not shrink by
+``shrink``.  It stops when the worst residual is below ``tol`` (and, for P2, eta is feasible) or
+after ``outer`` iterations.  P3 and the MLP minimise the mean squared error directly.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import torch
+
+from lipfit.errors import UsageError
+
+
+@dataclass
+class Settings:
+    """Optimisation settings; every field can be set with --config (and steps with --steps)."""
+
+    optimizer: str = "adam"      # adam or lbfgs (inner solver)
+    lr: float = 2e-3
+    lr_final: float = 1e-5       # cosine schedule over the whole run
+    outer: int = 40              # augmented-Lagrangian outer iterations
+    inner: int = 250             # inner steps per outer iteration
+    mu0: float = 10.0            # initial penalty
+    mu_growth: float = 2.0
+    mu_max: float = 1e7
+    shrink: float = 0.5          # grow mu unless the worst residual shrank by this factor
+    tol: float = 1e-4            # stop when the worst residual ||f(x_i) - y_i|| is below this
+    eta_init: float = 1.3        # initial eta as a multiple of L_data (P1, P2)
+    warm_steps: int = 2000       # P1/P2: Adam steps on the MSE with eta fixed, before the AL
+    weight_decay: float = 0.0    # MLP baseline
+    history_every: int = 50      # MSE methods: record every this many steps
+
+    @property
+    def steps(self) -> int:
+        return self.outer * self.inner
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_options(cls, options: dict[str, Any], defaults: dict[str, Any]) -> "Settings":
+        fields = set(cls.__dataclass_fields__)
+        values = {**defaults, **{k: v for k, v in options.items() if k in fields}}
+        s = cls(**values)
+        if "steps" in options:
+            steps = int(options["steps"])
+            if steps < 1:
+                raise UsageError(f"--steps must be >= 1, got {steps}")
+            s.outer = max(1, math.ceil(steps / s.inner)) if s.inner else 1
+            s.inner = min(s.inner, steps)
+        if s.optimizer not in ("adam", "lbfgs"):
+            raise UsageError(f"unknown optimizer '{s.optimizer}'; valid choices: adam, lbfgs")
+        return s
+
+
+@dataclass
+class State:
+    """What a resumed fit needs besides the network: multipliers, penalty, counters."""
+
+    lam: torch.Tensor | None = None
+    lam_eta: float = 0.0
+    mu: float = 0.0
+    outer_done: int = 0
+    step: int = 0
+    best_residual: float = math.inf
+    history: dict[str, list[float]] = field(default_factory=dict)
+
+    def record(self, **values: float) -> None:
+        for k, v in values.items():
+            self.history.setdefault(k, []).append(float(v))
+
+
+@dataclass(frozen=True)
+class Problem:
+    method: str                  # p1, p2, p3 or mse
+    l_data: float
+    eta_max: float | None = None  # P2
+    eps: float = 0.0             # tolerance on ||r_i||
+
+
+def _lr_at(s: Settings, step: int) -> float:
+    frac = min(1.0, step / max(1, s.steps))
+    return s.lr_final + 0.5 * (s.lr - s.lr_final) * (1 + math.cos(math.pi * frac))
+
+
+def _optimizer(params, s: Settings):
+    if s.optimizer == "lbfgs":
+        return torch.optim.LBFGS(params, lr=1.0, max_iter=20, history_size=50, line_search_fn="strong_wolfe")
+    return torch.optim.Adam(params, lr=s.lr, weight_decay=s.weight_decay)
+
+
+def _residual(net, x, y) -> torch.Tensor:
+    return net(x) - y
+
+
+def _worst(r: torch.Tensor) -> float:
+    return float(torch.linalg.vector_norm(r.detach(), dim=1).max())
+
+
+def augmented_lagrangian(net, x, y, prob: Problem, s: Settings, st: State,
+                         progress: Callable[[dict], None]) -> State:
+    """P1/P2 by the augmented Lagrangian method; resumes from ``st``."""
+    n = x.shape[0]
+    if st.lam is None:
+        st.lam = torch.zeros(n if prob.eps > 0 else y.shape, dtype=x.dtype, device=x.device)
+        st.mu = s.mu0
+    if st.outer_done == 0 and st.step < s.warm_steps:
+        # warm start: fit the data with eta held at its initial value, then let the AL move it
+        net.log_eta.requires_grad_(False)
+        warm = Settings(**{**s.to_dict(), "optimizer": "adam", "outer": 1, "inner": s.warm_steps})
+        warm_st = State(step=st.step)
+        minimise_mse(net, x, y, warm, warm_st, lambda info: progress({**info, "stage": "warm start"}), prob.eps)
+        st.step = warm_st.step
+        st.history.update({"warm_" + k: v for k, v in warm_st.history.items()})
+        net.log_eta.requires_grad_(True)
+    params = [p for p in net.parameters() if p.requires_grad]
+    opt = _optimizer(params, s)
+
+    def al_terms() -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        r = _residual(net, x, y)
+        eta = net.eta
+        j = torch.clamp(eta, min=prob.l_data) / prob.l_data if prob.method == "p1" else eta * 0
+        if prob.eps > 0:  # ||r_i||^2 - eps^2 <= 0, inequality form
+            g = (r**2).sum(dim=1) - prob.eps**2
+            pen = (torch.clamp(st.lam + st.mu * g, min=0) ** 2 - st.lam**2).mean() / (2 * st.mu)
+        else:
+            pen = (st.lam * r).sum(dim=1).mean() + 0.5 * st.mu * (r**2).sum(dim=1).mean()
+        if prob.method == "p2":
+            h = (eta - prob.eta_max) / prob.l_data
+            pen = pen + (torch.clamp(st.lam_eta + st.mu * h, min=0) ** 2 - st.lam_eta**2) / (2 * st.mu)
+        return j + pen, r, eta
+
+    prev_worst = math.inf
+    for outer in range(st.outer_done, s.outer):
+        for _ in range(s.inner):
+            for group in opt.param_groups:
+                if s.optimizer == "adam":
+                    group["lr"] = _lr_at(s, st.step)
+
+            def closure():
+                opt.zero_grad(set_to_none=True)
+                loss, _, _ = al_terms()
+                loss.backward()
+                return loss
+
+            opt.step(closure)
+            st.step += 1
+        with torch.no_grad():
+            loss, r, eta = al_terms()
+            worst = _worst(r)
+            if prob.eps > 0:
+                g = (r**2).sum(dim=1) - prob.eps**2
+                st.lam = torch.clamp(st.lam + st.mu * g, min=0)
+                viol = float(torch.clamp(g, min=0).max())
+            else:
+                st.lam = st.lam + st.mu * r
+                viol = worst
+            eta_v = float(eta)
+            if prob.method == "p2":
+                h = (eta_v - prob.eta_max) / prob.l_data
+                st.lam_eta = max(0.0, st.lam_eta + st.mu * h)
+                viol = max(viol, max(h, 0.0) * prob.l_data)
+        if worst > s.shrink * prev_worst:
+            st.mu = min(st.mu * s.mu_growth, s.mu_max)
+        prev_worst = worst
+        st.outer_done = outer + 1
+        st.record(outer=outer + 1, eta=eta_v, max_residual=worst, violation=viol, mu=st.mu,
+                  loss=float(loss.detach()), time=time.perf_counter())
+        progress({"step": outer + 1, "total": s.outer, "eta": eta_v, "max residual": worst})
+        target = prob.eps * (1 + 1e-9) if prob.eps > 0 else s.tol
+        if worst <= max(target, s.tol if prob.eps > 0 else 0) and (prob.method != "p2" or eta_v <= prob.eta_max):
+            break
+    return st
+
+
+def minimise_mse(net, x, y, s: Settings, st: State, progress: Callable[[dict], None],
+                 eps: float = 0.0) -> State:
+    """P3 / the MLP baseline: mean of ||f(x_i) - y_i||^2 (hinged at eps when given)."""
+    params = [p for p in net.parameters() if p.requires_grad]
+    opt = _optimizer(params, s)
+    total = s.steps
+    while st.step < total:
+        if s.optimizer == "adam":
+            for group in opt.param_groups:
+                group["lr"] = _lr_at(s, st.step)
+
+        def closure():
+            opt.zero_grad(set_to_none=True)
+            r = _residual(net, x, y)
+            sq = (r**2).sum(dim=1)
+            loss = (torch.clamp(sq - eps**2, min=0) if eps > 0 else sq).mean()
+            loss.backward()
+            return loss
+
+        loss = opt.step(closure)
+        st.step += 1
+        if st.step % s.history_every == 0 or st.step == total:
+            with torch.no_grad():
+                r = _residual(net, x, y)
+                worst = _worst(r)
+                mse = float((r**2).sum(dim=1).mean())
+            st.record(step=st.step, mse=mse, max_residual=worst, loss=float(loss.detach()), time=time.perf_counter())
+            progress({"step": st.step, "total": total, "mse": mse, "max residual": worst})
+    return st

@@ -1,0 +1,59 @@
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+ROOT = Path(__file__).resolve().parents[1]
+BOX = ROOT / "examples" / "box.yaml"
+
+
+@pytest.fixture
+def runner() -> CliRunner:
+    return CliRunner(env={"COLUMNS": "200", "LIPFIT_DEBUG": ""})
+
+
+@pytest.fixture
+def cli(runner):
+    """Invoke the CLI in-process: cli("sample", "--n", "5", ...) -> Result."""
+    from lipfit.cli import app
+
+    def run(*args: str, input: bytes | None = None):
+        return runner.invoke(app, list(args), input=input)
+
+    return run
+
+
+@pytest.fixture
+def paper_data(tmp_path) -> Path:
+    """The paper's recipe at a small size (27 grid + 60 uniform), seed 0."""
+    from lipfit.artifacts import write_dataset
+    from lipfit.domain import load_domain
+    from lipfit.sampling import plan_sample, sample
+
+    spec = load_domain(BOX)
+    ds = sample(plan_sample(spec, None, False, 3, 60, "uniform", None, 0))
+    path = tmp_path / "data.h5"
+    write_dataset(str(path), ds, {"command": "test"})
+    return path
+
+
+def sha(path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def random_data(rng: np.random.Generator, n: int, dim: int, out: int, kind: str = "smooth"):
+    x = rng.uniform(-1, 1, (n, dim))
+    if kind == "linear":
+        y = x @ rng.normal(size=(dim, out))
+    elif kind == "noisy":
+        y = rng.normal(size=(n, out))
+    else:
+        w = rng.normal(size=(dim, out))
+        y = np.sin(x @ w) + 0.3 * (x**2) @ rng.normal(size=(dim, out))
+    return x, y

@@ -1,0 +1,132 @@
+"""Covering radius brackets, error bounds that hold, pointwise bars, planning."""
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from lipfit.bounds import bound_model, plan_samples, pointwise_bound, probable_covering_radius
+from lipfit.covering import covering_radius, voronoi_covering_radius, weighted_covering
+from lipfit.dataset import make_dataset
+from lipfit.domain import Box
+from lipfit.fitting import fit
+from lipfit.sampling import plan_sample, sample
+from lipfit.systems import evaluate, registered_systems
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.integers(3, 200), st.integers(1, 3), st.integers(0, 10_000))
+def test_bracket_contains_the_exact_voronoi_value(n, dim, seed):
+    rng = np.random.default_rng(seed)
+    box = Box.from_arrays(np.zeros(dim), 1 + rng.random(dim) * 3)
+    x = box.lo + rng.random((n, dim)) * box.widths
+    br = covering_radius(x, box, tolerance=1e-4)
+    exact = voronoi_covering_radius(x, box) if dim > 1 else None
+    if exact is None:  # 1-D: exact by sorting
+        s = np.sort(x[:, 0])
+        exact = max(s[0] - box.lo[0], box.hi[0] - s[-1], *(np.diff(s) / 2))
+    assert br.lower <= exact * (1 + 1e-12) and exact <= br.upper * (1 + 1e-12)
+    assert br.relative_gap <= 1e-4 + 1e-12
+
+
+def test_bracket_in_five_dimensions_is_above_monte_carlo():
+    rng = np.random.default_rng(0)
+    box = Box.from_arrays(np.zeros(5), np.ones(5))
+    x = rng.random((300, 5))
+    br = covering_radius(x, box, tolerance=1e-2)
+    from scipy.spatial import cKDTree
+
+    mc = cKDTree(x).query(rng.random((200000, 5)))[0].max()
+    assert mc <= br.upper and br.lower <= br.upper
+
+
+def test_weighted_form_against_dense_points():
+    rng = np.random.default_rng(1)
+    box = Box.from_arrays([0, 0], [2, 1])
+    x = rng.random((50, 2)) * [2, 1]
+    r = rng.random(50) * 0.1
+    br = weighted_covering(x, box, 3.0, r, 1e-4)
+    dense = np.stack(np.meshgrid(np.linspace(0, 2, 401), np.linspace(0, 1, 201)), -1).reshape(-1, 2)
+    phi = (3.0 * np.linalg.norm(dense[:, None] - x[None], axis=2) + r).min(axis=1)
+    assert phi.max() <= br.upper * (1 + 1e-12) and br.lower <= br.upper
+
+
+@pytest.mark.parametrize("system,method,noise", [("paper", "kirszbraun", 0.0), ("pendulum", "kirszbraun", 0.05),
+                                                 ("sine", "midpoint", 0.0), ("norm", "mcshane", 0.02),
+                                                 ("linear", "lstsq", 0.0)])
+def test_bound_is_never_below_the_observed_error(system, method, noise):
+    s = registered_systems()[system]
+    ds = sample(plan_sample(None, system, False, None, 80, "uniform", noise, 0))
+    rec = fit(ds, method)
+    b = bound_model(rec, check=True)
+    assert b["l_g_source"] == "system" and b["certified"]
+    assert b["check"]["observed_sup_error"] <= b["sup_error_bound_tight"] <= b["sup_error_bound"] * (1 + 1e-12)
+    assert b["covering_radius"]["lower"] <= b["covering_radius"]["upper"]
+    assert b["probability"]["sup_error_bound"] >= b["train_residual"]
+    json.dumps(b)
+    # the pointwise bound holds at every test point
+    from lipfit.backend import load_predictor
+
+    pred = load_predictor(rec)
+    rng = np.random.default_rng(2)
+    q = s.domain.lo + rng.random((3000, s.domain.dim)) * s.domain.widths
+    r = np.linalg.norm(pred.predict(ds.x) - ds.y, axis=1)
+    bar = pointwise_bound(q, ds.x, r, b["l_f"] + b["l_g"], ds.noise_bound)
+    err = np.linalg.norm(pred.predict(q) - evaluate(s, q), axis=1)
+    assert np.all(err <= bar)
+
+
+def test_uncertified_cases():
+    ds = sample(plan_sample(None, "vanderpol", False, None, 40, "uniform", None, 0))
+    b = bound_model(fit(ds, "kirszbraun"))
+    assert b["l_g_source"] == "estimated" and not b["certified"]
+    rng = np.random.default_rng(0)
+    x = rng.random((30, 2))
+    own = make_dataset(x, np.sin(x), Box.from_arrays([0, 0], [1, 1]))
+    b = bound_model(fit(own, "kirszbraun"))
+    assert b["l_g_source"] == "data" and not b["certified"] and "not certified" in b["reason"]
+    b = bound_model(fit(own, "kirszbraun"), lg=2.0)
+    assert b["l_g_source"] == "user" and b["certified"]
+
+
+def test_probability_and_plan():
+    box = Box.from_arrays([-2, -10, -2], [2, 10, 2])
+    p = probable_covering_radius(box, 527, 0.05)
+    cells = np.prod(p["grid"])
+    assert cells * (1 - 1 / cells) ** 527 <= 0.05
+    assert p["covering_radius"] == pytest.approx(np.sqrt(((box.widths / p["grid"]) ** 2).sum()))
+    plan = plan_samples(box, 10.0, 5.0, 0.05)
+    assert plan["covering_radius"] * 10 <= 5.0
+    smaller = probable_covering_radius(box, plan["n"] - 1, 0.05)["covering_radius"]
+    assert smaller * 10 > 5.0
+
+
+def test_bound_cli(cli, paper_data, tmp_path):
+    from lipfit.artifacts import read_dataset
+    from lipfit.model import write_model
+
+    ds, _ = read_dataset(str(paper_data))
+    m = tmp_path / "k.h5"
+    write_model(str(m), fit(ds, "kirszbraun"), {})
+    r = cli("bound", str(m), "--check", "--json")
+    assert r.exit_code == 0, r.stderr
+    b = json.loads(r.stdout)
+    for key in ("covering_radius", "l_f", "l_g", "l_g_source", "certified", "noise", "train_residual",
+                "sup_error_bound", "probability", "check"):
+        assert key in b
+    assert abs(b["l_g"] - 5.284732) < 1e-6 and b["l_g_source"] == "system"
+    assert b["check"]["observed_sup_error"] <= b["sup_error_bound"]
+    r = cli("bound", str(m), "--plan", "--target", "20", "--json")
+    assert r.exit_code == 0 and json.loads(r.stdout)["plan"]["n"] > 0
+    pts = tmp_path / "pts.csv"
+    pts.write_text("x1,x2,x3\n0,0,0\n1,5,-1\n")
+    out = tmp_path / "pred.csv"
+    r = cli("predict", str(m), str(pts), "--with-bound", "-o", str(out))
+    assert r.exit_code == 0, r.stderr
+    lines = out.read_text().strip().splitlines()
+    assert lines[0] == "x1,x2,x3,y1,y2,y3,bound" and len(lines) == 3
+    r = cli("predict", str(m), str(pts), "-o", str(tmp_path / "p.npy"), "--with-bound")
+    assert r.exit_code == 0 and np.load(tmp_path / "p.npy").shape == (2, 3)
+    assert np.load(tmp_path / "p.bound.npy").shape == (2,)

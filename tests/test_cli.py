@@ -1,0 +1,102 @@
+import json
+import subprocess
+import sys
+
+import pytest
+
+from .conftest import BOX, sha
+
+
+def test_sample_then_info_json(cli, tmp_path):
+    out = tmp_path / "data.h5"
+    r = cli("sample", "--domain", str(BOX), "--grid", "3", "--n", "500", "--seed", "0", "-o", str(out))
+    assert r.exit_code == 0, r.stderr
+    r = cli("info", str(out), "--json")
+    assert r.exit_code == 0
+    info = json.loads(r.stdout)
+    assert info["dataset"]["n"] == 527 and info["dataset"]["lipschitz_data_exact"]
+    assert 3.9 < info["dataset"]["lipschitz_data"] < 5.0
+    assert info["provenance"]["seed"] == 0 and str(BOX) in info["provenance"]["inputs"]
+    assert info["provenance"]["options"]["grid"] == 3
+
+
+def test_seed_is_drawn_and_recorded(cli, tmp_path):
+    out = tmp_path / "d.h5"
+    assert cli("sample", "--generator", "sine", "--n", "10", "-o", str(out)).exit_code == 0
+    seed = json.loads(cli("info", str(out), "--json").stdout)["provenance"]["seed"]
+    again = tmp_path / "e.h5"
+    assert cli("sample", "--generator", "sine", "--n", "10", "--seed", str(seed), "-o", str(again)).exit_code == 0
+    from lipfit.artifacts import read_dataset
+
+    assert (read_dataset(str(out))[0].x == read_dataset(str(again))[0].x).all()
+
+
+def test_version_and_backends(cli):
+    r = cli("--version")
+    assert r.exit_code == 0 and r.stdout.startswith("lipfit ")
+    r = cli("backends", "--json")
+    names = {b["name"]: b for b in json.loads(r.stdout)}
+    assert {"extension", "lipnet", "mlp", "affine"} <= set(names)
+    assert names["extension"]["methods"] == ["kirszbraun", "mcshane", "midpoint", "whitney"]
+    assert "sandwich" in names["lipnet"]["layers"]
+    assert set(names["lipnet"]) == {"name", "distribution", "version", "methods", "layers"}
+
+
+@pytest.mark.parametrize(
+    "args, code, needle",
+    [
+        (["sample", "--generator", "nope", "--n", "5"], 2, "valid choices"),
+        (["sample", "--domain", str(BOX), "--n", "5", "--scheme", "lhs"], 2, "maximin"),
+        (["sample", "--domain", str(BOX)], 2, "nothing to sample"),
+        (["sample", "--domain", "missing.yaml", "--n", "5"], 1, "cannot read"),
+        (["sample", "--domain", str(BOX), "--n", "-3"], 2, "--n"),
+        (["sample", "--domain", str(BOX), "--grid", "1"], 2, "--grid"),
+        (["info", "missing.h5"], 1, "no such file"),
+        (["fit", "missing.h5", "--method", "nope"], 2, "valid choices"),
+    ],
+)
+def test_errors_are_one_line_without_traceback(cli, tmp_path, args, code, needle):
+    r = cli(*args, "-o", str(tmp_path / "o.h5")) if args[0] == "sample" else cli(*args)
+    assert r.exit_code == code, r.stderr
+    assert r.stderr.startswith("error: ") and "Traceback" not in r.stderr
+    assert needle in r.stderr
+    assert not (tmp_path / "o.h5").exists()
+
+
+def test_bad_yaml_leaves_input_untouched(cli, tmp_path):
+    bad = tmp_path / "box.yaml"
+    bad.write_text("bounds:\n  x1: [2, -2]\n")
+    before = sha(bad)
+    r = cli("sample", "--domain", str(bad), "--generator", "sine", "--n", "4", "-o", str(tmp_path / "o.h5"))
+    assert r.exit_code == 1 and "bounds.x1" in r.stderr
+    assert sha(bad) == before and not (tmp_path / "o.h5").exists()
+
+
+def test_refuses_to_write_hdf5_to_a_terminal(monkeypatch):
+    from lipfit.artifacts import refuse_terminal
+    from lipfit.errors import UsageError
+
+    monkeypatch.setattr(sys.stdout, "isatty", lambda: True)
+    with pytest.raises(UsageError, match="terminal"):
+        refuse_terminal(None)
+
+
+def test_every_command_has_help_with_an_example(cli):
+    from lipfit.cli import app
+
+    names = [c.name or c.callback.__name__ for c in app.registered_commands]
+    assert {"sample", "fit", "certify", "simulate", "bound", "predict", "info", "backends"} <= set(names)
+    for name in names:
+        r = cli(name, "--help")
+        assert r.exit_code == 0 and "Example" in r.stdout and "lipfit " + name in r.stdout
+
+
+def test_help_is_fast_and_imports_no_torch_or_scipy():
+    code = ("import sys, time; t=time.perf_counter(); from lipfit.cli import app; "
+            "from typer.main import get_command; get_command(app); "
+            "print(time.perf_counter()-t, 'torch' in sys.modules, 'scipy' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out[1:] == ["False", "False"]
+    r = subprocess.run([sys.executable, "-X", "importtime", "-m", "lipfit", "--help"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0 and "torch" not in r.stderr and "scipy" not in r.stderr
