@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from .errors import LipfitError, unknown_choice
+from .errors import LipfitError, LipfitWarning, unknown_choice
 
 if TYPE_CHECKING:
     from .dataset import Dataset
@@ -139,15 +139,15 @@ def load_backend(name: str) -> Backend:
     return obj() if isinstance(obj, type) else obj
 
 
-def check_plugins() -> list[str]:
-    """Import every backend and return warnings for those that fail (used by `backends --check`)."""
-    problems = []
+def check_plugins() -> dict[str, str]:
+    """Import every backend; warn about, and return {name: error} for, those that fail."""
+    problems = {}
     for name in discover():
         try:
             load_backend(name)
         except LipfitError as exc:
-            problems.append(str(exc))
-            warnings.warn(str(exc), stacklevel=2)
+            problems[name] = str(exc)
+            warnings.warn(str(exc), LipfitWarning, stacklevel=2)
     return problems
 
 

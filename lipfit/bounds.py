@@ -9,7 +9,8 @@ training residuals r_i = ||f(x_i) - y_i|| (max eps) and noise bound eps-bar (||y
   pointwise bound (same branch-and-bound with per-point offsets);
 * Theorem 3 style, for N i.i.d. uniform points in the box: an explicit h that holds with
   probability >= 1 - delta (grid union bound, every constant explicit), and its inverse (plan N);
-* simulation error (the paper's delta-BIBO proposition): Groenwall's bound and a user gain.
+* simulation error (the paper's delta-BIBO proposition): Groenwall's bound, a user gain, and a
+  contraction-metric gain verified at the box vertices for systems with an affine Jacobian.
 
 A bound is ``certified`` only when l_f is proven and l_g is given by the user or known exactly.
 """
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -122,7 +124,8 @@ def plan_samples(box: Box, c: float, budget: float, delta: float) -> dict[str, A
 
 
 # --- simulation error --------------------------------------------------------------------------
-def simulation_bounds(delta_fit: float, l_f: float, t: np.ndarray, gain: float | None = None) -> dict[str, Any]:
+def simulation_bounds(delta_fit: float, l_f: float, t: np.ndarray, gain: float | None = None,
+                      contraction=None) -> dict[str, Any]:
     """Curves bounding ||x_f(t) - x_g(t)|| given sup_D ||f - g|| <= delta_fit.
 
     Groenwall (needs no domain check: x_g stays in D and l_f is global):
@@ -135,6 +138,11 @@ def simulation_bounds(delta_fit: float, l_f: float, t: np.ndarray, gain: float |
     if gain is not None:
         curves["gain"] = {"values": np.full_like(t, gain * delta_fit),
                           "assumes": "user gain K; learned trajectory stays in D"}
+    if contraction is not None:
+        curves["contraction"] = {
+            "values": delta_fit * contraction.curve(t),
+            "assumes": (f"contraction metric verified at the box vertices (rate {contraction.rate:.3g}, "
+                        f"gain {contraction.gain:.3g}); learned trajectory stays in D")}
     best = np.minimum.reduce([c["values"] for c in curves.values()])
     return {"t": t, "curves": curves, "minimum": best}
 
@@ -151,6 +159,20 @@ def sup_error(x: np.ndarray, box: Box, residuals: np.ndarray, l_f: float, l_g: f
         "sup_error_bound_tight": tight.upper + noise,
         "tight_bracket": {"lower": tight.lower + noise, "upper": tight.upper + noise},
     }
+
+
+@lru_cache(maxsize=32)
+def _contraction(generator: str, box: Box):
+    """The verified contraction metric of a registered system on a box (cached per process)."""
+    from .contraction import contraction_metric
+    from .systems import registered_systems
+
+    return contraction_metric(registered_systems()[generator].jacobian, box)
+
+
+def _finite(values: np.ndarray) -> list[float | None]:
+    """JSON-safe: an overflowing bound (inf) becomes null."""
+    return [float(v) if np.isfinite(v) else None for v in np.asarray(values, dtype=float)]
 
 
 def _uniform_count(rec_dataset) -> int | None:
@@ -219,11 +241,18 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
         out["probability"] = None
         out["probability_note"] = "the dataset's points are not (all known to be) i.i.d. uniform"
     t = np.linspace(0, t_final, 11)
-    sim = simulation_bounds(out["sup_error_bound_tight"], l_f, t, gain)
+    contraction = None
+    if ds.generator:
+        from .systems import registered_systems
+
+        system = registered_systems().get(ds.generator)
+        if system is not None and system.affine_jacobian and system.jacobian is not None:
+            contraction = _contraction(ds.generator, ds.box)
+    sim = simulation_bounds(out["sup_error_bound_tight"], l_f, t, gain, contraction)
     out["simulation"] = {"t": t.tolist(), "delta": out["sup_error_bound_tight"],
-                         "curves": {k: {"values": v["values"].tolist(), "assumes": v["assumes"]}
+                         "curves": {k: {"values": _finite(v["values"]), "assumes": v["assumes"]}
                                     for k, v in sim["curves"].items()},
-                         "minimum": sim["minimum"].tolist()}
+                         "minimum": _finite(sim["minimum"])}
     out["check"] = None
     if check:
         from .systems import resolve_generator
@@ -232,8 +261,8 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
             raise UsageError("--check needs a known generator; the model's dataset records none")
         system = resolve_generator(ds.generator, allow_import=False)
         out["check"] = check_bound(pred, system, ds.box, seed)
-        sim_emp = simulation_bounds(out["check"]["observed_sup_error"], l_f, t, gain)
+        sim_emp = simulation_bounds(out["check"]["observed_sup_error"], l_f, t, gain, contraction)
         out["simulation"]["empirical_delta"] = {
             "delta": out["check"]["observed_sup_error"], "label": "empirical (observed sup error), not certified",
-            "minimum": sim_emp["minimum"].tolist()}
+            "minimum": _finite(sim_emp["minimum"])}
     return out

@@ -29,7 +29,7 @@ class Effort:
     iters: int = 30
 
 
-EFFORTS = {"quick": Effort(2000, 4, 8), "normal": Effort(), "thorough": Effort(200000, 64, 100)}
+EFFORTS = {"quick": Effort(5000, 8, 15), "normal": Effort(), "thorough": Effort(200000, 64, 100)}
 
 
 def setup_label(rec: ModelRecord) -> str:

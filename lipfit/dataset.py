@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from .domain import Box
-from .errors import LipfitError
+from .errors import LipfitError, LipfitWarning
 from .lipdata import LDataResult, lipschitz_data, merge_duplicates
 
 
@@ -106,7 +106,7 @@ def make_dataset(
         raise LipfitError(f"noise bound must be a finite number >= 0, got {noise_bound}")
     merged = merge_duplicates(x, y)
     if merged.merged:
-        warnings.warn(f"merged {merged.merged} identical duplicate point(s)", stacklevel=2)
+        warnings.warn(f"merged {merged.merged} identical duplicate point(s)", LipfitWarning, stacklevel=2)
         x, y = x[merged.keep], y[merged.keep]
     names = tuple(output_names) or tuple(f"y{k + 1}" for k in range(y.shape[1]))
     if len(names) != y.shape[1]:

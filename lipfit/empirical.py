@@ -7,7 +7,7 @@ Lipschitz constant.  Four searches, keeping the best and the points that attain 
 
 1. all pairs of the given points (training and test inputs), exactly (:mod:`lipfit.lipdata`);
 2. Jacobian spectral norms at many uniform points of D (batched), when the model has a Jacobian;
-3. projected ascent on ||J(x)||_2 from the best of those points (finite-difference gradient);
+3. projected random-perturbation ascent on ||J(x)||_2 from the best of those points;
 4. projected ascent on the pair ratio from the best pairs (the only search that moves for ReLU
    networks, whose Jacobian is piecewise constant); backends without a Jacobian use central
    differences for the ascent direction, the ratio itself is always evaluated exactly.
@@ -57,27 +57,24 @@ def _spectral(j: np.ndarray) -> np.ndarray:
     return np.linalg.norm(j, ord=2, axis=(1, 2))
 
 
-def _jacobian_ascent(model, box: Box, x0: np.ndarray, iters: int) -> tuple[np.ndarray, np.ndarray]:
-    """Projected ascent on ||J(x)||_2, finite-difference gradient, step halving on failure."""
+def _jacobian_ascent(model, box: Box, x0: np.ndarray, iters: int, rng: np.random.Generator,
+                     tries: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    """Projected random-perturbation ascent on ||J(x)||_2 (works where the Jacobian is only
+    piecewise constant, as for ReLU networks): each start tries ``tries`` perturbations per
+    iteration, keeps the best improvement, and grows or shrinks its radius."""
     x = x0.copy()
     val = _spectral(model.jacobian(x))
-    step = 0.02 * box.widths.min() * np.ones(len(x))
-    h = 1e-5 * box.widths.min()
+    step = 0.05 * box.widths.min() * np.ones(len(x))
     for _ in range(iters):
-        grads = []
-        for k in range(box.dim):
-            e = np.zeros(box.dim)
-            e[k] = h
-            up = _spectral(model.jacobian(np.clip(x + e, box.lo, box.hi)))
-            dn = _spectral(model.jacobian(np.clip(x - e, box.lo, box.hi)))
-            grads.append((up - dn) / (2 * h))
-        g = np.stack(grads, axis=1)
-        g /= np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-300)
-        cand = np.clip(x + step[:, None] * g, box.lo, box.hi)
-        cval = _spectral(model.jacobian(cand))
-        better = cval > val
-        x[better], val[better] = cand[better], cval[better]
-        step = np.where(better, step * 1.5, step * 0.5)
+        cand = x[:, None, :] + step[:, None, None] * rng.normal(size=(len(x), tries, box.dim))
+        cand = np.clip(cand, box.lo, box.hi).reshape(-1, box.dim)
+        cval = _spectral(model.jacobian(cand)).reshape(len(x), tries)
+        k = np.argmax(cval, axis=1)
+        best = cval[np.arange(len(x)), k]
+        better = best > val
+        x[better] = cand.reshape(len(x), tries, box.dim)[better, k[better]]
+        val[better] = best[better]
+        step = np.where(better, step * 1.5, step * 0.7)
     return x, val
 
 
@@ -127,7 +124,7 @@ def empirical_lipschitz(model, box: Box, points: list[np.ndarray], seed: int = 0
         k = int(np.argmax(norms))
         est.offer(norms[k], "Jacobian norm at uniform points", [u[k]])
         starts = u[np.argsort(-norms)[:n_starts]]
-        xa, va = _jacobian_ascent(model, box, starts.copy(), iters)
+        xa, va = _jacobian_ascent(model, box, starts.copy(), iters, rng)
         k = int(np.argmax(va))
         est.offer(va[k], "ascent on the Jacobian norm", [xa[k]])
         # pairs straddling the best points along random directions

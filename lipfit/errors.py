@@ -26,3 +26,7 @@ def unknown_choice(kind: str, value: str, choices: Iterable[str]) -> UsageError:
     """Build the standard "unknown X 'v'; valid choices: a, b, c" error."""
     valid = ", ".join(sorted(choices)) or "(none installed)"
     return UsageError(f"unknown {kind} '{value}'; valid choices: {valid}")
+
+
+class LipfitWarning(UserWarning):
+    """Something the user should know (e.g. merged duplicates); the CLI prints ``warning: ...``."""

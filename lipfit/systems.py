@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from .domain import Box
-from .errors import LipfitError, unknown_choice
+from .errors import LipfitError, LipfitWarning, unknown_choice
 
 Array = np.ndarray
 
@@ -47,6 +47,8 @@ class System:
     lipschitz: Callable[[Box], float | None] | None = None
     jacobian: Callable[[Array], Array] | None = None
     description: str = ""
+    affine_jacobian: bool = False
+    """True when the Jacobian is affine in x (vertex checks on a box are then exact)."""
 
     def __call__(self, x: Array) -> Array:
         return evaluate(self, x)
@@ -92,7 +94,7 @@ def _entry_point_systems() -> dict[str, System]:
             try:
                 obj = ep.load()
             except Exception as exc:  # a broken plugin must not break the others
-                warnings.warn(f"lipfit: system plugin '{ep.name}' failed to load: {exc}", stacklevel=2)
+                warnings.warn(f"lipfit: system plugin '{ep.name}' failed to load: {exc}", LipfitWarning, stacklevel=2)
                 continue
             found[ep.name] = obj if isinstance(obj, System) else System(ep.name, obj)
         _THIRD_PARTY = found

@@ -130,3 +130,27 @@ def test_bound_cli(cli, paper_data, tmp_path):
     r = cli("predict", str(m), str(pts), "-o", str(tmp_path / "p.npy"), "--with-bound")
     assert r.exit_code == 0 and np.load(tmp_path / "p.npy").shape == (2, 3)
     assert np.load(tmp_path / "p.bound.npy").shape == (2,)
+
+
+def test_contraction_metric_is_verified_and_bounds_perturbed_trajectories():
+    from lipfit.contraction import contraction_metric
+    from lipfit.integrate import rk4
+    from lipfit.system_library import paper_field, paper_jacobian
+
+    box = registered_systems()["paper"].domain
+    c = contraction_metric(paper_jacobian, box)
+    assert c is not None and c.gain < 30
+    rng = np.random.default_rng(0)
+    pts = box.lo + rng.random((2000, 3)) * box.widths
+    for j in paper_jacobian(pts):
+        s = j.T @ c.metric + c.metric @ j + 2 * c.rate * c.metric
+        assert np.linalg.eigvalsh(s).max() <= 1e-9
+    delta = 0.01
+    u = delta * np.array([0.6, 0.0, -0.8])
+    x0 = box.lo + (0.25 + 0.5 * rng.random((50, 3))) * box.widths
+    t = np.linspace(0, 10, 101)
+    a = rk4(paper_field, x0, 10.0, 0.01, t).x
+    b = rk4(lambda x: paper_field(x) + u, x0, 10.0, 0.01, t).x
+    assert np.all(box.contains(b.reshape(-1, 3)))
+    err = np.linalg.norm(a - b, axis=2).max(axis=1)
+    assert np.all(err <= delta * c.curve(t) + 1e-12)

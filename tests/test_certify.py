@@ -17,10 +17,10 @@ from .conftest import random_data
 
 FAST = {
     "kirszbraun": {}, "mcshane": {}, "whitney": {}, "midpoint": {}, "lstsq": {},
-    "p1": {"width": 12, "depth": 2, "outer": 2, "inner": 10, "warm_steps": 30, "seed": 0},
-    "p2": {"width": 12, "depth": 2, "outer": 2, "inner": 10, "warm_steps": 30, "seed": 0},
-    "p3": {"width": 12, "depth": 2, "steps": 40, "seed": 0},
-    "mse": {"width": 12, "depth": 2, "steps": 60, "seed": 0},
+    "p1": {"width": 12, "depth": 2, "outer": 2, "inner": 3, "warm_steps": 30, "polish": 2, "seed": 0},
+    "p2": {"width": 12, "depth": 2, "outer": 2, "inner": 3, "warm_steps": 30, "polish": 2, "seed": 0},
+    "p3": {"width": 12, "depth": 2, "steps": 40, "polish": 3, "seed": 0},
+    "mse": {"width": 12, "depth": 2, "steps": 60, "polish": 5, "seed": 0},
 }
 METHODS = sorted(m for b in discover().values() for m in b.methods)
 

@@ -113,11 +113,11 @@ def _small_dataset():
     return make_dataset(x, y, Box.from_arrays(x.min(0), x.max(0)))
 
 
-TINY = {"width": 16, "depth": 2, "seed": 0}
+TINY = {"width": 16, "depth": 2, "seed": 0, "polish": 3}
 
 
-@pytest.mark.parametrize("method,extra", [("p1", {"outer": 3, "inner": 20, "warm_steps": 50}),
-                                          ("p2", {"rho": 0.1, "outer": 3, "inner": 20, "warm_steps": 50}),
+@pytest.mark.parametrize("method,extra", [("p1", {"outer": 3, "inner": 5, "warm_steps": 50, "polish": 3}),
+                                          ("p2", {"rho": 0.1, "outer": 3, "inner": 5, "warm_steps": 50, "polish": 3}),
                                           ("p3", {"rho": 0.05, "steps": 100})])
 @pytest.mark.parametrize("layer", sorted(LAYERS))
 def test_methods_run_and_certify(method, extra, layer):
@@ -138,7 +138,7 @@ def test_methods_run_and_certify(method, extra, layer):
 
 def test_p1_reduces_the_residual():
     ds = _small_dataset()
-    rec = fit(ds, "p1", options={**TINY, "optimizer": "lbfgs", "outer": 6, "inner": 5, "warm_steps": 200})
+    rec = fit(ds, "p1", options={**TINY, "optimizer": "lbfgs", "outer": 6, "inner": 5, "warm_steps": 200, "polish": 0})
     hist = rec.history
     assert hist["max_residual"][-1] < 0.5 * hist["warm_max_residual"][0]
 
@@ -153,7 +153,7 @@ def test_same_seed_same_model():
 
 def test_mlp_has_no_certificate_but_bounds_by_method():
     ds = _small_dataset()
-    rec = fit(ds, "mse", options={"width": 8, "depth": 2, "steps": 50, "seed": 0, "weight_decay": 0.01})
+    rec = fit(ds, "mse", options={"width": 8, "depth": 2, "steps": 50, "polish": 5, "seed": 0, "weight_decay": 0.01})
     assert rec.certificate.upper is None and rec.layer is None
     from lipfit.backend import load_predictor
 

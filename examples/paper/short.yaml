@@ -1,6 +1,4 @@
-# Short P1 settings for the README's demo: fewer iterations than the defaults.
+# Short P1 settings for the README's demo (the defaults are warm_steps 2000, outer 15, polish 300).
 warm_steps: 1000
-optimizer: lbfgs
-outer: 8
-inner: 10
-mu0: 100
+outer: 6
+polish: 40

@@ -89,10 +89,7 @@ def backends(
     from ..backend import check_plugins, discover
 
     infos = discover()
-    broken = set()
-    if check:
-        for problem in check_plugins():
-            broken.add(problem.split("'")[1])
+    broken = set(check_plugins()) if check else set()
     if as_json:
         print_json([dict(i.to_json(), **({"ok": i.name not in broken} if check else {}))
                     for i in infos.values()])

@@ -18,7 +18,7 @@ from . import __version__
 from .activations import ACTIVATIONS
 from .layers import LAYERS
 from .network import LipNet, MLPNet, NetConfig, certify_lipnet
-from .training import Problem, Settings, State, augmented_lagrangian, minimise_mse
+from .training import Problem, Settings, State, augmented_lagrangian, minimise_mse, polish
 
 _TRAINER = "_trainer."
 _SETTINGS = set(Settings.__dataclass_fields__)
@@ -105,6 +105,15 @@ def _trainer_state(rec: ModelRecord, device) -> State:
     return st
 
 
+def _run(train) -> str:
+    """Run a training loop; Ctrl-C stops it cleanly and the model so far is kept."""
+    try:
+        train()
+    except KeyboardInterrupt:
+        return "interrupted"
+    return "complete"
+
+
 class TorchPredictor:
     """A loaded network: batched predict and Jacobian in float64."""
 
@@ -164,6 +173,22 @@ class _TorchBackend:
             raise UsageError(f"--resume: '{path}' is a {rec.backend}/{rec.method} model, not {self.name}/{method}")
         return rec
 
+    @staticmethod
+    def _prepare(net, previous: ModelRecord | None, ds: Dataset, device) -> tuple[State, torch.Tensor, torch.Tensor]:
+        """Restore a resumed fit's weights and trainer state; move everything to the device."""
+        st = State()
+        if previous is not None:
+            _load_state(net, previous.parameters, previous.name)
+            st = _trainer_state(previous, device)
+        net.to(device).train()
+        return (st, *_tensors(ds, device))
+
+    @staticmethod
+    def _same_data(previous: ModelRecord, ds: Dataset) -> None:
+        if previous.dataset.x.shape != ds.x.shape or not (
+                np.array_equal(previous.dataset.x, ds.x) and np.array_equal(previous.dataset.y, ds.y)):
+            raise UsageError("--resume: the dataset differs from the one the model was fitted to")
+
 
 class LipNetBackend(_TorchBackend):
     name = "lipnet"
@@ -186,30 +211,23 @@ class LipNetBackend(_TorchBackend):
             raise UsageError("--rho and --eps must be >= 0")
         previous = self._resume(options, method)
         seed, device = self._common(ds, options)
-        defaults = {"outer": 1, "inner": 6000} if method == "p3" else {}
+        defaults = {"outer": 1, "inner": 6000, "optimizer": "adam"} if method == "p3" else {}
         settings = Settings.from_options(options, defaults)
         if previous is not None:
+            self._same_data(previous, ds)
             cfg = NetConfig(**previous.config["net"])
         else:
             cfg = _net_config(options, ds, learn_eta=method != "p3", layer_default="sandwich")
         eta_max = l_data * (1 + rho)
         eta0 = {"p1": settings.eta_init * l_data, "p2": eta_max, "p3": eta_max}[method]
-        net = LipNet(cfg, eta0, ds.box.lo * 0 + (ds.box.lo + ds.box.hi) / 2, ds.y.mean(axis=0)).double()
-        st = State()
-        if previous is not None:
-            _load_state(net, previous.parameters, previous.name)
-            st = _trainer_state(previous, device)
-        net.to(device).train()
-        x, y = _tensors(ds, device)
+        net = LipNet(cfg, eta0, (ds.box.lo + ds.box.hi) / 2, ds.y.mean(axis=0)).double()
+        st, x, y = self._prepare(net, previous, ds, device)
         prob = Problem(method, l_data, eta_max if method == "p2" else None, eps)
-        status = "complete"
-        try:
-            if method == "p3":
-                minimise_mse(net, x, y, settings, st, progress, eps)
-            else:
-                augmented_lagrangian(net, x, y, prob, settings, st, progress)
-        except KeyboardInterrupt:
-            status = "interrupted"
+        if method == "p3":
+            status = _run(lambda: polish(net, x, y, settings, minimise_mse(net, x, y, settings, st, progress, eps),
+                                         progress, eps))
+        else:
+            status = _run(lambda: augmented_lagrangian(net, x, y, prob, settings, st, progress))
         net.eval().cpu()
         bound, factors = certify_lipnet(net)
         config = {"net": cfg.to_dict(), "settings": settings.to_dict(), "rho": rho if method != "p1" else None,
@@ -240,24 +258,19 @@ class MLPBackend(_TorchBackend):
             raise unknown_choice("method", method, self.methods)
         previous = self._resume(options, method)
         seed, device = self._common(ds, options)
-        settings = Settings.from_options(options, {"outer": 1, "inner": 6000, "lr": 1e-3, "lr_final": 1e-6})
+        settings = Settings.from_options(options, {"outer": 1, "inner": 6000, "lr": 1e-3, "lr_final": 1e-6,
+                                                   "optimizer": "adam", "polish": 1000, "tol": 1e-5})
         if settings.weight_decay < 0:
             raise UsageError("--weight-decay must be >= 0")
+        if previous is not None:
+            self._same_data(previous, ds)
         cfg = NetConfig(**previous.config["net"]) if previous else _net_config(
             {**options, "layer": "sandwich"}, ds, learn_eta=False, layer_default="sandwich")
         cfg = NetConfig(cfg.n_in, cfg.n_out, "dense", cfg.width, cfg.depth, cfg.activation, False)
         net = MLPNet(cfg, (ds.box.lo + ds.box.hi) / 2, ds.y.mean(axis=0)).double()
-        st = State()
-        if previous is not None:
-            _load_state(net, previous.parameters, previous.name)
-            st = _trainer_state(previous, device)
-        net.to(device).train()
-        x, y = _tensors(ds, device)
-        status = "complete"
-        try:
-            minimise_mse(net, x, y, settings, st, progress)
-        except KeyboardInterrupt:
-            status = "interrupted"
+        st, x, y = self._prepare(net, previous, ds, device)
+        # the paper's baseline is trained to interpolation: Adam, then an L-BFGS polish
+        status = _run(lambda: polish(net, x, y, settings, minimise_mse(net, x, y, settings, st, progress), progress))
         net.eval().cpu()
         config = {"net": cfg.to_dict(), "settings": settings.to_dict(), "seed": seed,
                   "weight_decay": settings.weight_decay, "device": str(device)}

@@ -150,34 +150,10 @@ def _sandwich_lmi_factor(a: torch.Tensor, b: torch.Tensor, psi: torch.Tensor) ->
     return spectral_norm(w1) * spectral_norm(w2)
 
 
-class OrthogonalLayer(CachedWeights):
-    """h -> sigma(Q h + b) with Q from a Cayley map (isometry if tall, orthonormal rows if wide)."""
-
-    def __init__(self, n_in: int, n_out: int, activation: str = "relu", last: bool = False):
-        super().__init__()
-        self.last = last
-        self.w = nn.Parameter(torch.empty(n_out, n_in))
-        nn.init.xavier_normal_(self.w)
-        self.alpha = nn.Parameter(torch.linalg.matrix_norm(self.w.detach()).reshape(()))
-        self.bias = nn.Parameter(torch.zeros(n_out))
-        self.act = None if last else make_activation(activation)
-
-    def explicit(self) -> tuple[torch.Tensor, ...]:
-        return (cayley(_scaled(self.w, self.alpha)),)
-
-    def forward(self, h: torch.Tensor) -> torch.Tensor:
-        (q,) = self.weights()
-        z = h @ q.T + self.bias
-        return z if self.act is None else self.act(z)
-
-    def certified_factor(self) -> float:
-        with torch.no_grad():
-            return spectral_norm(self.explicit()[0])
-
-
-class SpectralLayer(CachedWeights):
-    """h -> sigma(W h / sigma_max(W) + b), sigma_max from an exact SVD (Miyato et al. use a power
-    iteration, which is only an estimate)."""
+class _DenseLayer(CachedWeights):
+    """h -> sigma(W_hat h + b) (no activation when ``last``), with W_hat = explicit()[0] a
+    rescaled or orthogonalised version of the free matrix ``w``; its certificate is the exact
+    spectral norm of W_hat."""
 
     def __init__(self, n_in: int, n_out: int, activation: str = "relu", last: bool = False):
         super().__init__()
@@ -185,9 +161,6 @@ class SpectralLayer(CachedWeights):
         nn.init.xavier_normal_(self.w)
         self.bias = nn.Parameter(torch.zeros(n_out))
         self.act = None if last else make_activation(activation)
-
-    def explicit(self) -> tuple[torch.Tensor, ...]:
-        return (self.w / torch.linalg.matrix_norm(self.w, ord=2),)
 
     def forward(self, h: torch.Tensor) -> torch.Tensor:
         (w,) = self.weights()
@@ -199,29 +172,32 @@ class SpectralLayer(CachedWeights):
             return spectral_norm(self.explicit()[0])
 
 
-class AOLLayer(CachedWeights):
-    """h -> sigma(W diag(d) h + b), d_j = (sum_i |W^T W|_ji)^-1/2 (almost-orthogonal rescaling)."""
+class OrthogonalLayer(_DenseLayer):
+    """h -> sigma(Q h + b) with Q from a Cayley map (isometry if tall, orthonormal rows if wide)."""
 
     def __init__(self, n_in: int, n_out: int, activation: str = "relu", last: bool = False):
-        super().__init__()
-        self.w = nn.Parameter(torch.empty(n_out, n_in))
-        nn.init.xavier_normal_(self.w)
-        self.bias = nn.Parameter(torch.zeros(n_out))
-        self.act = None if last else make_activation(activation)
+        super().__init__(n_in, n_out, activation, last)
+        self.alpha = nn.Parameter(torch.linalg.matrix_norm(self.w.detach()).reshape(()))
+
+    def explicit(self) -> tuple[torch.Tensor, ...]:
+        return (cayley(_scaled(self.w, self.alpha)),)
+
+
+class SpectralLayer(_DenseLayer):
+    """h -> sigma(W h / sigma_max(W) + b), sigma_max from an exact SVD (Miyato et al. use a power
+    iteration, which is only an estimate)."""
+
+    def explicit(self) -> tuple[torch.Tensor, ...]:
+        return (self.w / torch.linalg.matrix_norm(self.w, ord=2),)
+
+
+class AOLLayer(_DenseLayer):
+    """h -> sigma(W diag(d) h + b), d_j = (sum_i |W^T W|_ji)^-1/2 (almost-orthogonal rescaling)."""
 
     def explicit(self) -> tuple[torch.Tensor, ...]:
         gram = (self.w.T @ self.w).abs().sum(dim=1)
         d = torch.where(gram > 0, gram.clamp_min(1e-300).rsqrt(), torch.zeros_like(gram))
         return (self.w * d[None, :],)
-
-    def forward(self, h: torch.Tensor) -> torch.Tensor:
-        (w,) = self.weights()
-        z = h @ w.T + self.bias
-        return z if self.act is None else self.act(z)
-
-    def certified_factor(self) -> float:
-        with torch.no_grad():
-            return spectral_norm(self.explicit()[0])
 
 
 class SLLBlock(CachedWeights):

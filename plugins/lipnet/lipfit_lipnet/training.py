@@ -29,18 +29,19 @@ from lipfit.errors import UsageError
 class Settings:
     """Optimisation settings; every field can be set with --config (and steps with --steps)."""
 
-    optimizer: str = "adam"      # adam or lbfgs (inner solver)
-    lr: float = 2e-3
-    lr_final: float = 1e-5       # cosine schedule over the whole run
-    outer: int = 40              # augmented-Lagrangian outer iterations
-    inner: int = 250             # inner steps per outer iteration
-    mu0: float = 10.0            # initial penalty
+    optimizer: str = "lbfgs"     # inner solver of the AL: lbfgs or adam (P3/MLP use adam)
+    lr: float = 2e-3             # Adam learning rate (cosine schedule to lr_final)
+    lr_final: float = 1e-5
+    outer: int = 15              # augmented-Lagrangian outer iterations
+    inner: int = 10              # inner optimiser steps per outer iteration (L-BFGS: 20 evaluations each)
+    mu0: float = 100.0           # initial penalty
     mu_growth: float = 2.0
-    mu_max: float = 1e7
-    shrink: float = 0.5          # grow mu unless the worst residual shrank by this factor
+    mu_max: float = 1e4
+    shrink: float = 0.7          # grow mu unless the worst residual shrank by this factor
     tol: float = 1e-4            # stop when the worst residual ||f(x_i) - y_i|| is below this
     eta_init: float = 1.3        # initial eta as a multiple of L_data (P1, P2)
     warm_steps: int = 2000       # P1/P2: Adam steps on the MSE with eta fixed, before the AL
+    polish: int = 300            # P1/P2: L-BFGS steps on the MSE with eta fixed, after the AL
     weight_decay: float = 0.0    # MLP baseline
     history_every: int = 50      # MSE methods: record every this many steps
 
@@ -99,7 +100,10 @@ def _lr_at(s: Settings, step: int) -> float:
 
 def _optimizer(params, s: Settings):
     if s.optimizer == "lbfgs":
-        return torch.optim.LBFGS(params, lr=1.0, max_iter=20, history_size=50, line_search_fn="strong_wolfe")
+        # tolerances at zero: the caller decides how many iterations to spend (the MSE of a
+        # near-interpolant is tiny, and the defaults would stop L-BFGS at once)
+        return torch.optim.LBFGS(params, lr=1.0, max_iter=20, history_size=50, line_search_fn="strong_wolfe",
+                                 tolerance_grad=0.0, tolerance_change=0.0)
     return torch.optim.Adam(params, lr=s.lr, weight_decay=s.weight_decay)
 
 
@@ -120,13 +124,7 @@ def augmented_lagrangian(net, x, y, prob: Problem, s: Settings, st: State,
         st.mu = s.mu0
     if st.outer_done == 0 and st.step < s.warm_steps:
         # warm start: fit the data with eta held at its initial value, then let the AL move it
-        net.log_eta.requires_grad_(False)
-        warm = Settings(**{**s.to_dict(), "optimizer": "adam", "outer": 1, "inner": s.warm_steps})
-        warm_st = State(step=st.step)
-        minimise_mse(net, x, y, warm, warm_st, lambda info: progress({**info, "stage": "warm start"}), prob.eps)
-        st.step = warm_st.step
-        st.history.update({"warm_" + k: v for k, v in warm_st.history.items()})
-        net.log_eta.requires_grad_(True)
+        _phase(net, x, y, s, st, progress, prob.eps, "warm", s.warm_steps, "adam")
     params = [p for p in net.parameters() if p.requires_grad]
     opt = _optimizer(params, s)
 
@@ -184,6 +182,32 @@ def augmented_lagrangian(net, x, y, prob: Problem, s: Settings, st: State,
         target = prob.eps * (1 + 1e-9) if prob.eps > 0 else s.tol
         if worst <= max(target, s.tol if prob.eps > 0 else 0) and (prob.method != "p2" or eta_v <= prob.eta_max):
             break
+    return polish(net, x, y, s, st, progress, prob.eps)
+
+
+def _phase(net, x, y, s: Settings, st: State, progress, eps: float, name: str, steps: int, optimizer: str) -> None:
+    """Minimise the MSE with eta (if any) held fixed: the warm start before, or the polish after,
+    the AL; the polish of the MLP baseline."""
+    eta = getattr(net, "log_eta", None)
+    learn = isinstance(eta, torch.nn.Parameter) and eta.requires_grad
+    if learn:
+        eta.requires_grad_(False)
+    sub = Settings(**{**s.to_dict(), "optimizer": optimizer, "outer": 1, "inner": steps, "history_every": 1
+                      if optimizer == "lbfgs" else s.history_every})
+    sub_st = State()
+    minimise_mse(net, x, y, sub, sub_st, lambda info: progress({**info, "stage": name}), eps)
+    st.step += sub_st.step
+    st.history.update({f"{name}_{k}": v for k, v in sub_st.history.items()})
+    if learn:
+        eta.requires_grad_(True)
+
+
+def polish(net, x, y, s: Settings, st: State, progress, eps: float = 0.0) -> State:
+    """L-BFGS on the MSE for ``s.polish`` steps (after Adam), unless already within ``s.tol``."""
+    with torch.no_grad():
+        worst = _worst(_residual(net, x, y))
+    if s.polish and worst > s.tol:
+        _phase(net, x, y, s, st, progress, eps, "polish", s.polish, "lbfgs")
     return st
 
 
@@ -193,6 +217,7 @@ def minimise_mse(net, x, y, s: Settings, st: State, progress: Callable[[dict], N
     params = [p for p in net.parameters() if p.requires_grad]
     opt = _optimizer(params, s)
     total = s.steps
+    loss_scale = 1.0 / s.tol**2 if s.optimizer == "lbfgs" else 1.0  # keep L-BFGS's line search in range
     while st.step < total:
         if s.optimizer == "adam":
             for group in opt.param_groups:
@@ -202,7 +227,7 @@ def minimise_mse(net, x, y, s: Settings, st: State, progress: Callable[[dict], N
             opt.zero_grad(set_to_none=True)
             r = _residual(net, x, y)
             sq = (r**2).sum(dim=1)
-            loss = (torch.clamp(sq - eps**2, min=0) if eps > 0 else sq).mean()
+            loss = (torch.clamp(sq - eps**2, min=0) if eps > 0 else sq).mean() * loss_scale
             loss.backward()
             return loss
 
@@ -213,6 +238,7 @@ def minimise_mse(net, x, y, s: Settings, st: State, progress: Callable[[dict], N
                 r = _residual(net, x, y)
                 worst = _worst(r)
                 mse = float((r**2).sum(dim=1).mean())
-            st.record(step=st.step, mse=mse, max_residual=worst, loss=float(loss.detach()), time=time.perf_counter())
+            st.record(step=st.step, mse=mse, max_residual=worst, loss=float(loss.detach()) / loss_scale,
+                      time=time.perf_counter())
             progress({"step": st.step, "total": total, "mse": mse, "max residual": worst})
     return st

@@ -1,0 +1,38 @@
+"""Shared helpers for the benchmark scripts: fixed threads, timing, the paper's data."""
+
+from __future__ import annotations
+
+import os
+import time
+from contextlib import contextmanager
+
+THREADS = int(os.environ.get("LIPFIT_BENCH_THREADS", "2"))
+
+
+def set_threads() -> None:
+    try:
+        import torch
+
+        torch.set_num_threads(THREADS)
+    except ImportError:
+        pass
+
+
+@contextmanager
+def timer(label: str, store: dict | None = None):
+    t0 = time.perf_counter()
+    yield
+    dt = time.perf_counter() - t0
+    if store is not None:
+        store[label] = dt
+    print(f"{label}: {dt:.3f} s", flush=True)
+
+
+def paper_data(n_uniform: int = 500, grid: int | None = 3, seed: int = 0):
+    from pathlib import Path
+
+    from lipfit.domain import load_domain
+    from lipfit.sampling import plan_sample, sample
+
+    spec = load_domain(Path(__file__).resolve().parents[1] / "examples" / "box.yaml")
+    return sample(plan_sample(spec, None, False, grid, n_uniform, "uniform", None, seed))

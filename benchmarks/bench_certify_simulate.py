@@ -1,0 +1,34 @@
+"""certify of the 6x128 LipNet (10,000 test points) and MLP (with LipSDP); simulation of 500
+trajectories over 10 s (rk4 dt=0.01 and dopri5).  Networks are briefly trained P3/MSE fits:
+the timings do not depend on how well they fit."""
+
+import time
+
+import numpy as np
+
+from _common import paper_data, set_threads
+from lipfit.backend import load_predictor
+from lipfit.certify import certify_record
+from lipfit.fitting import fit
+from lipfit.simulate import simulate
+from lipfit.system_library import paper_field
+
+set_threads()
+ds = paper_data()
+test = paper_data(10_000, None, seed=1)
+lipnet = fit(ds, "p3", options={"seed": 0, "steps": 300})
+mlp = fit(ds, "mse", options={"seed": 0, "steps": 300})
+for name, rec in (("LipNet 6x128 (sandwich)", lipnet), ("MLP 6x128 incl. LipSDP", mlp)):
+    t = time.perf_counter()
+    row = certify_record(rec, test)
+    print(f"certify {name}, 10,000 test points: {time.perf_counter() - t:.1f} s "
+          f"(empirical {row['lipschitz']['empirical_lower']:.4f}, certified {row['lipschitz']['certified_upper']})")
+    for b in row["certified_bounds"]:
+        print(f"    {b['method']}: {b['value']:.4f}")
+pred = load_predictor(lipnet)
+x0 = test.x[:500]
+for method in ("rk4", "dopri5"):
+    t = time.perf_counter()
+    sim = simulate(pred.predict, paper_field, x0, ds.box, 10.0, 0.01, method)
+    print(f"simulate 500 trajectories x 10 s, LipNet 6x128, {method}: {time.perf_counter() - t:.1f} s "
+          f"({sim.n_evals:,} model evaluations)")

@@ -1,0 +1,98 @@
+"""A verified contraction metric for systems whose Jacobian is affine in the state on a box.
+
+If P > 0 and J(v)^T P + P J(v) + 2 c P <= 0 at every vertex v of the box, the same holds on the
+whole box (the expression is affine in x), so g is contracting on D with rate c in the metric P.
+Then for dx/dt = g(x) + u with both trajectories in D, ||x_a(t) - x_b(t)||_2 <=
+sqrt(kappa(P)) (1 - e^{-ct}) / c * sup ||u||_2, i.e. an incremental gain sqrt(kappa(P)) / c.
+
+For each rate c on a grid, P minimising kappa(P) is searched numerically (SLSQP on the
+eigenvalue constraints of this small LMI), then *verified*: the LMIs must pass Cholesky factorisations of -(J^T P + P J + 2 c P) at every
+vertex in float64.  Only a verified P gives a gain.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize
+
+from .domain import Box
+
+
+@dataclass(frozen=True)
+class Contraction:
+    rate: float
+    metric: np.ndarray
+    kappa: float
+
+    @property
+    def gain(self) -> float:
+        return float(np.sqrt(self.kappa) / self.rate)
+
+    def curve(self, t: np.ndarray) -> np.ndarray:
+        return np.sqrt(self.kappa) * -np.expm1(-self.rate * t) / self.rate
+
+
+def verified(jacs: np.ndarray, p: np.ndarray, c: float) -> bool:
+    if not np.all(np.linalg.eigvalsh(p) > 0):
+        return False
+    for j in jacs:
+        s = -(j.T @ p + p @ j + 2 * c * p)
+        try:
+            np.linalg.cholesky((s + s.T) / 2)
+        except np.linalg.LinAlgError:
+            return False
+    return True
+
+
+def _best_metric(jacs: np.ndarray, c: float) -> np.ndarray | None:
+    """min t s.t. I <= P <= t I and J_v^T P + P J_v + 2 c P <= 0 (SLSQP on the eigenvalues)."""
+    n = jacs.shape[1]
+    iu = np.triu_indices(n)
+
+    def mat(v):
+        p = np.zeros((n, n))
+        p[iu] = v[:-1]
+        return p + np.triu(p, 1).T
+
+    cons = [{"type": "ineq", "fun": lambda v: np.linalg.eigvalsh(mat(v))[0] - 1.0},
+            {"type": "ineq", "fun": lambda v: v[-1] - np.linalg.eigvalsh(mat(v))[-1]}]
+    for j in jacs:
+        cons.append({"type": "ineq", "fun": lambda v, j=j: -np.linalg.eigvalsh(
+            j.T @ mat(v) + mat(v) @ j + 2 * c * mat(v))[-1] - 1e-9 * v[-1]})
+    for scale in (1.0, 10.0, 100.0):  # restarts only when a start fails
+        v0 = np.append((scale * np.eye(n))[iu], 2 * scale)
+        res = minimize(lambda v: v[-1], v0, method="SLSQP", constraints=cons,
+                       options={"maxiter": 300, "ftol": 1e-10})
+        p = mat(res.x)
+        if verified(jacs, p, c):
+            return p
+    return None
+
+
+def contraction_metric(jacobian, box: Box, rates: np.ndarray | None = None) -> Contraction | None:
+    """The verified contraction (rate, metric) with the smallest gain sqrt(kappa)/c: a coarse
+    grid of rates, then a bounded scalar search around the best one."""
+    from scipy.optimize import minimize_scalar
+
+    jacs = jacobian(box.vertices())
+    found: dict[float, Contraction] = {}
+
+    def gain(c: float) -> float:
+        p = _best_metric(jacs, float(c))
+        if p is None:
+            return np.inf
+        ev = np.linalg.eigvalsh(p)
+        found[float(c)] = Contraction(float(c), p, float(ev[-1] / ev[0]))
+        return found[float(c)].gain
+
+    grid = np.geomspace(0.05, 2.0, 6) if rates is None else np.asarray(rates)
+    values = [gain(c) for c in grid]
+    k = int(np.argmin(values))
+    if not np.isfinite(values[k]):
+        return None
+    if rates is None:
+        lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
+        minimize_scalar(gain, bounds=(lo, hi), method="bounded", options={"xatol": 1e-3 * hi, "maxiter": 12})
+    return min(found.values(), key=lambda c: c.gain)
