@@ -16,8 +16,8 @@ from lipfit.system_library import paper_field
 set_threads()
 ds = paper_data()
 test = paper_data(10_000, None, seed=1)
-lipnet = fit(ds, "p3", options={"seed": 0, "steps": 300})
-mlp = fit(ds, "mse", options={"seed": 0, "steps": 300})
+lipnet = fit(ds, "p3", options={"seed": 0, "steps": 300, "polish": 0})
+mlp = fit(ds, "mse", options={"seed": 0, "steps": 300, "polish": 0})
 for name, rec in (("LipNet 6x128 (sandwich)", lipnet), ("MLP 6x128 incl. LipSDP", mlp)):
     t = time.perf_counter()
     row = certify_record(rec, test)

@@ -13,10 +13,16 @@ force (:func:`upper_bruteforce`) exactly, which the tests check.
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 from scipy.spatial import cKDTree
 
 from .partition import balanced_tree, depth_for, node_boxes, padded_leaves
+
+
+_WORKERS = max(1, min(4, os.cpu_count() or 1))
 
 
 def upper_bruteforce(xd: np.ndarray, yd: np.ndarray, L: float, q: np.ndarray, chunk: int = 2048) -> np.ndarray:
@@ -53,18 +59,29 @@ class ConeEnvelope:
         """Whitney's l at the rows of q, exactly."""
         return -self._envelope(q, -1.0)
 
-    def _envelope(self, q: np.ndarray, sign: float, chunk: int = 8192) -> np.ndarray:
+    def _envelope(self, q: np.ndarray, sign: float, chunk: int = 4096) -> np.ndarray:
+        """Chunks of queries are independent; numpy releases the GIL in the heavy operations,
+        so they run on a thread per core."""
         q = np.ascontiguousarray(np.atleast_2d(q), dtype=np.float64)
         out = np.empty(q.shape[0])
-        for s in range(0, q.shape[0], chunk):
+        starts = range(0, q.shape[0], chunk)
+
+        def run(s: int) -> None:
             out[s : s + chunk] = self._envelope_chunk(q[s : s + chunk], sign)
+
+        if len(starts) > 1 and _WORKERS > 1:
+            with ThreadPoolExecutor(_WORKERS) as pool:
+                list(pool.map(run, starts))
+        else:
+            for s in starts:
+                run(s)
         return out
 
     def _envelope_chunk(self, q: np.ndarray, sign: float) -> np.ndarray:
         L, ys = self.L, sign * self._ys
         ymins = self._ymin if sign > 0 else [-m for m in self._ymax]
         k0 = min(self.k_init, self.x.shape[0])
-        d, j = self._tree.query(q, k=k0, workers=-1)
+        d, j = self._tree.query(q, k=k0)
         d, j = d.reshape(q.shape[0], -1), j.reshape(q.shape[0], -1)
         best = (sign * self.y[j] + L * _dist(q[:, None, :], self.x[j])).min(axis=1)
         # descend the tree level by level, keeping (query, node) pairs that could still win

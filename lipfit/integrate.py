@@ -131,15 +131,20 @@ def dopri5(f: Field, x0: np.ndarray, t_final: float, t_out: np.ndarray, rtol: fl
             t0, t1 = t[acc], t[acc] + hs[ok, 0]
             f0, f1 = k[0][ok], k[6][ok]
             x0a, x1a = xs[ok], x5[ok]
-            for j, tr in enumerate(acc):
-                while next_out[tr] < t_out.size and t_out[next_out[tr]] <= t1[j] + 1e-12:
-                    tau = t_out[next_out[tr]]
-                    hh = t1[j] - t0[j]
-                    s_ = (tau - t0[j]) / hh
-                    h00, h10 = 2 * s_**3 - 3 * s_**2 + 1, s_**3 - 2 * s_**2 + s_
-                    h01, h11 = -2 * s_**3 + 3 * s_**2, s_**3 - s_**2
-                    out[next_out[tr], tr] = h00 * x0a[j] + h10 * hh * f0[j] + h01 * x1a[j] + h11 * hh * f1[j]
-                    next_out[tr] += 1
+            end = np.searchsorted(t_out, t1 + 1e-12, side="right")  # grid points in (t0, t1]
+            while True:
+                need = np.flatnonzero(next_out[acc] < end)
+                if need.size == 0:
+                    break
+                tr = acc[need]
+                k = next_out[tr]
+                hh = (t1 - t0)[need]
+                s_ = ((t_out[k] - t0[need]) / hh)[:, None]
+                h00, h10 = 2 * s_**3 - 3 * s_**2 + 1, s_**3 - 2 * s_**2 + s_
+                h01, h11 = -2 * s_**3 + 3 * s_**2, s_**3 - s_**2
+                out[k, tr] = (h00 * x0a[need] + h10 * hh[:, None] * f0[need]
+                              + h01 * x1a[need] + h11 * hh[:, None] * f1[need])
+                next_out[tr] += 1
             x[acc], t[acc], fx[acc] = x1a, t1, f1
             bad = _bad(x[acc], blowup)
             if bad.any():

@@ -19,8 +19,8 @@ if [ "$full" = 0 ]; then
   echo "== fit (short settings): exact Kirszbraun extension, LipNet P1 (Sandwich), P3 rho=0.1, MLP"
   lipfit fit data.h5 --method kirszbraun -o kirszbraun.h5
   lipfit fit data.h5 --method p1 --layer sandwich --seed 0 --config "$here/short.yaml" -o p1.h5
-  lipfit fit data.h5 --method p3 --rho 0.1 --layer sandwich --seed 0 --steps 1500 -o p3.h5
-  lipfit fit data.h5 --method mse --seed 0 --steps 1500 -o mlp.h5
+  lipfit fit data.h5 --method p3 --rho 0.1 --layer sandwich --seed 0 --steps 1500 --config "$here/short_mse.yaml" -o p3.h5
+  lipfit fit data.h5 --method mse --seed 0 --steps 1500 --config "$here/short_mse.yaml" -o mlp.h5
   echo "== certify (Table I, short)"
   lipfit certify mlp.h5 p1.h5 p3.h5 kirszbraun.h5 --test test.h5
   echo "== simulate 100 test initial conditions for 10 s (Figs. 2-4)"

@@ -33,7 +33,9 @@ stderr = Console(stderr=True, highlight=False, soft_wrap=True)
 
 
 def stdout() -> Console:
-    return Console(highlight=False, soft_wrap=True)
+    """Tables on stdout; when it is a pipe or file (no terminal width), use a wide page so
+    tables are not truncated."""
+    return Console(highlight=False, soft_wrap=True, width=None if sys.stdout.isatty() else 160)
 
 
 def debug_enabled() -> bool:

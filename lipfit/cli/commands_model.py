@@ -115,7 +115,12 @@ def certify(
             table.add_column(h, justify="left" if h in ("model", "setup", "layer") else "right")
         for r in body:
             table.add_row(*r)
-        stdout().print(table)
+        console = stdout()
+        console.print(table)
+        for row in rows:  # a model with several certificates: show each method
+            if len(row["certified_bounds"]) > 1:
+                console.print(f"{row['model']}: certified bounds by method: " + "; ".join(
+                    f"{b['method']} {b['value']:.4f}" for b in row["certified_bounds"]), markup=False)
 
 
 @command(example="lipfit simulate p1.h5 --initial test.h5 --n 500 --t-final 10 --plot figs/p1 --json")

@@ -77,12 +77,25 @@ class LipNet(nn.Module):
         """The same map as applying the Sandwich layers one by one, with each layer's output
         matrix multiplied into the next layer's input matrix (128 x 128 products instead of
         N-row ones): about half the large matrix products per step."""
+        mats = self._chain_matrices()
+        z = h @ mats[0] + self.hidden[0].bias
+        for k in range(1, len(self.hidden)):
+            z = self.hidden[k - 1].act(z) @ mats[k] + self.hidden[k].bias
+        return self.hidden[-1].act(z) @ mats[-1] + self.out.bias
+
+    def _chain_matrices(self) -> list[torch.Tensor]:
+        """[W1_1, W2_1 W1_2, ..., W2_K B_out]; cached in eval mode without grad (keyed on the
+        parameters' versions, so optimiser steps and loads invalidate it)."""
+        key = tuple((p._version, p.data_ptr(), p.dtype) for p in self.parameters())
+        use_cache = not (self.training or torch.is_grad_enabled())
+        if use_cache and getattr(self, "_chain_cache", None) is not None and self._chain_cache[0] == key:
+            return self._chain_cache[1]
         weights = [layer.weights() for layer in self.hidden]
         (w_out,) = self.out.weights()
-        z = h @ weights[0][0] + self.hidden[0].bias
-        for k in range(1, len(weights)):
-            z = self.hidden[k - 1].act(z) @ (weights[k - 1][1] @ weights[k][0]) + self.hidden[k].bias
-        return self.hidden[-1].act(z) @ (weights[-1][1] @ w_out) + self.out.bias
+        mats = [weights[0][0]] + [weights[k - 1][1] @ weights[k][0] for k in range(1, len(weights))]
+        mats.append(weights[-1][1] @ w_out)
+        self._chain_cache = (key, [m.detach() for m in mats]) if use_cache else None
+        return mats
 
 
 class MLPNet(nn.Module):

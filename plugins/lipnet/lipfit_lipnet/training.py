@@ -41,7 +41,8 @@ class Settings:
     tol: float = 1e-4            # stop when the worst residual ||f(x_i) - y_i|| is below this
     eta_init: float = 1.3        # initial eta as a multiple of L_data (P1, P2)
     warm_steps: int = 2000       # P1/P2: Adam steps on the MSE with eta fixed, before the AL
-    polish: int = 300            # P1/P2: L-BFGS steps on the MSE with eta fixed, after the AL
+    polish: int = 300            # P1/P2/P3/MLP: L-BFGS steps with eta fixed, after the main phase
+    polish_power: float = 8.0    # polish minimises (mean ||r_i||^p)^(2/p): p = 2 is the MSE, large p the max
     weight_decay: float = 0.0    # MLP baseline
     history_every: int = 50      # MSE methods: record every this many steps
 
@@ -185,7 +186,8 @@ def augmented_lagrangian(net, x, y, prob: Problem, s: Settings, st: State,
     return polish(net, x, y, s, st, progress, prob.eps)
 
 
-def _phase(net, x, y, s: Settings, st: State, progress, eps: float, name: str, steps: int, optimizer: str) -> None:
+def _phase(net, x, y, s: Settings, st: State, progress, eps: float, name: str, steps: int, optimizer: str,
+           power: float = 2.0) -> None:
     """Minimise the MSE with eta (if any) held fixed: the warm start before, or the polish after,
     the AL; the polish of the MLP baseline."""
     eta = getattr(net, "log_eta", None)
@@ -195,7 +197,7 @@ def _phase(net, x, y, s: Settings, st: State, progress, eps: float, name: str, s
     sub = Settings(**{**s.to_dict(), "optimizer": optimizer, "outer": 1, "inner": steps, "history_every": 1
                       if optimizer == "lbfgs" else s.history_every})
     sub_st = State()
-    minimise_mse(net, x, y, sub, sub_st, lambda info: progress({**info, "stage": name}), eps)
+    minimise_mse(net, x, y, sub, sub_st, lambda info: progress({**info, "stage": name}), eps, power)
     st.step += sub_st.step
     st.history.update({f"{name}_{k}": v for k, v in sub_st.history.items()})
     if learn:
@@ -207,13 +209,14 @@ def polish(net, x, y, s: Settings, st: State, progress, eps: float = 0.0) -> Sta
     with torch.no_grad():
         worst = _worst(_residual(net, x, y))
     if s.polish and worst > s.tol:
-        _phase(net, x, y, s, st, progress, eps, "polish", s.polish, "lbfgs")
+        _phase(net, x, y, s, st, progress, eps, "polish", s.polish, "lbfgs", s.polish_power)
     return st
 
 
 def minimise_mse(net, x, y, s: Settings, st: State, progress: Callable[[dict], None],
-                 eps: float = 0.0) -> State:
-    """P3 / the MLP baseline: mean of ||f(x_i) - y_i||^2 (hinged at eps when given)."""
+                 eps: float = 0.0, power: float = 2.0) -> State:
+    """P3 / the MLP baseline: mean of ||f(x_i) - y_i||^2 (hinged at eps when given); with
+    ``power`` p > 2, (mean ||r_i||^p)^(2/p), which weighs the worst residuals more."""
     params = [p for p in net.parameters() if p.requires_grad]
     opt = _optimizer(params, s)
     total = s.steps
@@ -227,7 +230,8 @@ def minimise_mse(net, x, y, s: Settings, st: State, progress: Callable[[dict], N
             opt.zero_grad(set_to_none=True)
             r = _residual(net, x, y)
             sq = (r**2).sum(dim=1)
-            loss = (torch.clamp(sq - eps**2, min=0) if eps > 0 else sq).mean() * loss_scale
+            sq = torch.clamp(sq - eps**2, min=0) if eps > 0 else sq
+            loss = (sq.mean() if power == 2 else (sq ** (power / 2)).mean() ** (2 / power)) * loss_scale
             loss.backward()
             return loss
 
