@@ -5,6 +5,7 @@ import os
 import shutil
 import signal
 import subprocess
+import sys
 import time
 
 import pytest
@@ -34,6 +35,9 @@ def test_sigint_then_resume(tmp_path, paper_data):
     cfg = tmp_path / "fit.yaml"
     cfg.write_text("polish: 0\n")
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    # compile the byte code first (a fresh venv spends many CPU seconds importing torch, and a
+    # SIGINT that lands inside those imports can be swallowed by them; see the closing note)
+    subprocess.run([sys.executable, "-c", "import torch, lipfit_lipnet.backend"], check=True)
     cmd = [LIPFIT, "fit", str(paper_data), "--method", "p3", "--width", "16", "--depth", "2",
            "--steps", "200000", "--seed", "0", "--config", str(cfg), "-o", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
