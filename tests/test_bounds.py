@@ -154,3 +154,16 @@ def test_contraction_metric_is_verified_and_bounds_perturbed_trajectories():
     assert np.all(box.contains(b.reshape(-1, 3)))
     err = np.linalg.norm(a - b, axis=2).max(axis=1)
     assert np.all(err <= delta * c.curve(t) + 1e-12)
+
+
+@pytest.mark.parametrize("method", ["p3", "mse"])
+def test_bounds_for_network_backends(method):
+    ds = sample(plan_sample(None, "pendulum", False, None, 60, "uniform", None, 0))
+    opts = {"width": 16, "depth": 2, "steps": 200, "polish": 0, "seed": 0}
+    if method == "p3":
+        opts["rho"] = 0.1
+    b = bound_model(fit(ds, method, options=opts), check=True)
+    if method == "mse":
+        assert b["sup_error_bound"] is None and not b["certified"] and "no certified" in b["reason"]
+    else:
+        assert b["certified"] and b["check"]["observed_sup_error"] <= b["sup_error_bound_tight"]
