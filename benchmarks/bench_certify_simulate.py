@@ -4,7 +4,6 @@ the timings do not depend on how well they fit."""
 
 import time
 
-import numpy as np
 
 from _common import paper_data, set_threads
 from lipfit.backend import load_predictor

@@ -11,9 +11,7 @@ from __future__ import annotations
 
 import io
 import json
-import os
 import sys
-import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -23,6 +21,7 @@ from typing import Any
 import h5py
 import numpy as np
 
+from .atomic import atomic_path
 from .dataset import Dataset
 from .domain import Box
 from .errors import LipfitError, UsageError
@@ -219,25 +218,10 @@ def write_output(target: str | None, build: Callable[[h5py.File], None]) -> str:
         sys.stdout.buffer.write(buf.getvalue())
         sys.stdout.buffer.flush()
         return "-"
-    out = Path(target)
-    directory = out.parent if str(out.parent) else Path(".")
-    if not directory.is_dir():
-        raise LipfitError(f"cannot write '{target}': directory '{directory}' does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=directory)
-    os.close(fd)
-    try:
+    with atomic_path(target) as tmp:
         with h5py.File(tmp, "w", track_order=True, locking=False) as f:
             build(f)
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, out)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return str(out)
+    return str(target)
 
 
 # --- provenance --------------------------------------------------------------------------------

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from .atomic import atomic_path
 from .bounds import generator_constant, pointwise_bound
 from .errors import LipfitError, UsageError
 
@@ -76,20 +77,14 @@ def write_predictions(path: str, x: np.ndarray, y: np.ndarray, bound: np.ndarray
     if suffix == ".csv":
         import csv
         import io
-        import os
-        import tempfile
 
         buf = io.StringIO()
         w = csv.writer(buf)
         w.writerow(list(in_names) + list(out_names) + (["bound"] if bound is not None else []))
         rows = np.hstack([x, y] + ([bound[:, None]] if bound is not None else []))
         w.writerows(rows.tolist())
-        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent if str(p.parent) else ".")
-        with os.fdopen(fd, "w") as fh:
+        with atomic_path(p) as tmp, open(tmp, "w", newline="") as fh:
             fh.write(buf.getvalue())
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, p)
         return [str(p)]
     if suffix == ".npy":
         written = [_save_npy(p, y)]
@@ -114,13 +109,6 @@ def write_predictions(path: str, x: np.ndarray, y: np.ndarray, bound: np.ndarray
 
 
 def _save_npy(p: Path, arr: np.ndarray) -> str:
-    import os
-    import tempfile
-
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent if str(p.parent) else ".")
-    with os.fdopen(fd, "wb") as fh:
+    with atomic_path(p) as tmp, open(tmp, "wb") as fh:
         np.save(fh, arr, allow_pickle=False)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, p)
     return str(p)

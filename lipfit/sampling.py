@@ -110,6 +110,7 @@ class SampleRequest:
     noise: float = 0.0
     seed: int = 0
     domain_source: str = "given"
+    time_limit: float | None = None
 
 
 def check_size(n_points: int, dim: int, out_dim: int = 1) -> None:
@@ -150,7 +151,8 @@ def sample(req: SampleRequest) -> Dataset:
         y = y + ball_noise(noise_rng, y.shape[0], y.shape[1], req.noise)
     names = tuple(f"y{k + 1}" for k in range(y.shape[1]))
     design = {"grid": req.grid, "n": req.n, "scheme": req.scheme, "seed": req.seed}
-    return make_dataset(x, y, req.box, names, req.noise, req.system.name, req.domain_source, design=design)
+    return make_dataset(x, y, req.box, names, req.noise, req.system.name, req.domain_source,
+                        time_limit=req.time_limit, design=design)
 
 
 def draw_seed(seed: int | None) -> int:
@@ -200,7 +202,12 @@ def plan_sample(
 
 
 def import_dataset(
-    path: str, inputs: str | None, outputs: str | None, domain_path: str | None, noise: float | None
+    path: str,
+    inputs: str | None,
+    outputs: str | None,
+    domain_path: str | None,
+    noise: float | None,
+    time_limit: float | None = None,
 ) -> tuple[Dataset, str]:
     """A dataset from a user's measurements; the domain is the given box or the data's bounding
     box (the note says which)."""
@@ -221,5 +228,6 @@ def import_dataset(
     else:
         box, source = Box.bounding(x, imp.input_names), "bounding box of the data"
     eps = noise if noise is not None else (spec.noise if spec and spec.noise is not None else 0.0)
-    ds = make_dataset(x, y, box, imp.output_names, eps, None, source, design={"imported": path})
+    ds = make_dataset(x, y, box, imp.output_names, eps, None, source, time_limit=time_limit,
+                      design={"imported": path})
     return ds, f"{imp.note}; domain: {source}"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Annotated, Optional
 
 import typer
@@ -23,6 +24,8 @@ def sample(
     from_file: Annotated[Optional[str], typer.Option("--from", help="Import measurements: .csv, .npy, .npz or .h5.")] = None,
     inputs: Annotated[Optional[str], typer.Option(help="With --from: input columns (names or indices, comma-separated).")] = None,
     outputs: Annotated[Optional[str], typer.Option(help="With --from: output columns.")] = None,
+    time_limit: Annotated[Optional[float], typer.Option(
+        help="Seconds for the exact L_data search; past it a certified bracket [lower, upper] is stored.")] = None,
     output: Out = None,
 ) -> None:
     """Sample a generator on a box (grid and/or a design), or import measurements, into a dataset."""
@@ -32,13 +35,15 @@ def sample(
 
     refuse_terminal(output)
     options = {"domain": domain, "generator": generator, "grid": grid, "n": n, "scheme": scheme,
-               "noise": noise, "from": from_file, "inputs": inputs, "outputs": outputs}
+               "noise": noise, "from": from_file, "inputs": inputs, "outputs": outputs, "time_limit": time_limit}
+    if time_limit is not None and not time_limit > 0:
+        raise UsageError(f"--time-limit must be > 0 seconds, got {time_limit}")
     if from_file is not None:
         from ..sampling import import_dataset
 
         if grid is not None or n:
             raise UsageError("--from imports measurements; it cannot be combined with --grid or --n")
-        ds, note = import_dataset(from_file, inputs, outputs, domain, noise)
+        ds, note = import_dataset(from_file, inputs, outputs, domain, noise, time_limit)
         inputs_hash = {from_file: sha256_file(from_file)}
         used_seed = None
         stderr.print(f"imported {ds.n_points} points from {from_file} ({note})", markup=False)
@@ -52,7 +57,7 @@ def sample(
         spec = load_domain(domain) if domain else None
         used_seed = draw_seed(seed)
         req = plan_sample(spec, generator, True, grid, n, scheme, noise, used_seed)
-        ds = run_sample(req)
+        ds = run_sample(replace(req, time_limit=time_limit))
         inputs_hash = {domain: sha256_file(domain)} if domain else {}
         parts = ([f"{grid ** req.box.dim} grid"] if grid else []) + ([f"{n} {scheme}"] if n else [])
         stderr.print(f"sampled {ds.n_points} points ({' + '.join(parts)}) of '{req.system.name}' "
@@ -60,8 +65,11 @@ def sample(
     options["seed"] = used_seed
     prov = make_provenance("sample", options, used_seed, inputs_hash)
     where = write_dataset(output, ds, prov)
-    label = "exact" if ds.lipschitz_data == ds.lipschitz_data_upper else f"<= {ds.lipschitz_data_upper:.6g}"
-    stderr.print(f"L_data = {ds.lipschitz_data:.6g} ({label}); wrote {where}", markup=False)
+    if ds.lipschitz_data == ds.lipschitz_data_upper:
+        stderr.print(f"L_data = {ds.lipschitz_data:.6g} (exact); wrote {where}", markup=False)
+    else:
+        stderr.print(f"L_data in [{ds.lipschitz_data:.6g}, {ds.lipschitz_data_upper:.6g}] (certified bracket: "
+                     f"the exact search passed --time-limit); wrote {where}", markup=False)
 
 
 @command(example="lipfit info data.h5 --json")
