@@ -8,6 +8,7 @@ from typing import Any
 from .backend import Progress, backend_for_method, discover, load_backend
 from .dataset import Dataset
 from .errors import LipfitError, UsageError, unknown_choice
+from .interrupt import deferred_sigint
 from .model import ModelRecord
 
 DEFAULT_METHOD = "p1"
@@ -58,6 +59,9 @@ def fit(
     """Fit ``dataset`` with ``method``; ``options`` are the backend's (e.g. layer, rho, eps).
 
     Raises :class:`UsageError` for an option the backend does not take, naming those it does.
+    While the backend runs, Ctrl-C is deferred (:mod:`lipfit.interrupt`): a backend that polls
+    :func:`~lipfit.interrupt.check_interrupt` stops at a step boundary and returns its model so
+    far, marked ``interrupted``.
     """
     method, owner = resolve(method, backend)
     impl = load_backend(owner)
@@ -71,4 +75,5 @@ def fit(
         )
     if "layer" in opts and opts["layer"] not in impl.layers:
         raise unknown_choice("layer", str(opts["layer"]), impl.layers)
-    return impl.fit(dataset, method, opts, progress or (lambda info: None))
+    with deferred_sigint():
+        return impl.fit(dataset, method, opts, progress or (lambda info: None))

@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import sys
+
 from pathlib import Path
 
 import numpy as np
@@ -56,3 +58,11 @@ def random_data(rng: np.random.Generator, n: int, dim: int, out: int, kind: str 
         w = rng.normal(size=(dim, out))
         y = np.sin(x @ w) + 0.3 * (x**2) @ rng.normal(size=(dim, out))
     return x, y
+
+
+def lipfit_script() -> str:
+    """The console script installed beside this interpreter (the real entry point, not a shim)."""
+    script = Path(sys.executable).with_name("lipfit")
+    if not script.exists():
+        raise RuntimeError(f"the lipfit console script is not installed beside {sys.executable}")
+    return str(script)

@@ -1,15 +1,13 @@
 import json
-import shutil
 import subprocess
 
 import pytest
 
-from .conftest import BOX
+from .conftest import BOX, lipfit_script
 
-LIPFIT = shutil.which("lipfit")
+LIPFIT = lipfit_script()
 
 
-@pytest.mark.skipif(LIPFIT is None, reason="console script not on PATH")
 def test_sample_pipe_info():
     sample = subprocess.Popen([LIPFIT, "sample", "--domain", str(BOX), "--grid", "3", "--n", "20", "--seed", "2"],
                               stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
@@ -19,7 +17,6 @@ def test_sample_pipe_info():
     assert json.loads(info.stdout)["dataset"]["n"] == 47
 
 
-@pytest.mark.skipif(LIPFIT is None, reason="console script not on PATH")
 def test_sample_fit_pipe_info():
     cmd = (f"{LIPFIT} sample --domain {BOX} --n 40 --seed 1 | {LIPFIT} fit --method kirszbraun "
            f"| {LIPFIT} info --json")

@@ -18,6 +18,7 @@ from . import __version__
 from .activations import ACTIVATIONS
 from .layers import LAYERS
 from .network import LipNet, MLPNet, NetConfig, certify_lipnet
+from .checkpoint import load_state, save_state
 from .training import Problem, Settings, State, augmented_lagrangian, minimise_mse, polish
 
 _TRAINER = "_trainer."
@@ -85,24 +86,24 @@ def _history(st: State) -> dict[str, np.ndarray]:
     return {k: np.asarray(v) for k, v in st.history.items()}
 
 
-def _trainer_arrays(st: State) -> dict[str, np.ndarray]:
-    out = {_TRAINER + "mu": np.array(st.mu), _TRAINER + "lam_eta": np.array(st.lam_eta),
-           _TRAINER + "outer_done": np.array(st.outer_done), _TRAINER + "step": np.array(st.step)}
-    if st.lam is not None:
-        out[_TRAINER + "lam"] = st.lam.detach().cpu().numpy()
-    return out
+def _trainer(st: State, status: str) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """Trainer metadata and arrays for the model file; an interrupted fit also keeps its
+    optimiser state, so ``--resume`` continues the same iterates."""
+    meta, arrays = save_state(st, with_optimizer=status == "interrupted")
+    return meta, {_TRAINER + k: v for k, v in arrays.items()}
 
 
 def _trainer_state(rec: ModelRecord, device) -> State:
-    p = rec.parameters
-    st = State(history={k: list(np.asarray(v, dtype=float)) for k, v in rec.history.items()})
-    if _TRAINER + "lam" in p:
-        st.lam = torch.as_tensor(np.asarray(p[_TRAINER + "lam"]), dtype=torch.float64, device=device)
-    st.mu = float(p.get(_TRAINER + "mu", 0.0))
-    st.lam_eta = float(p.get(_TRAINER + "lam_eta", 0.0))
-    st.outer_done = int(p.get(_TRAINER + "outer_done", 0))
-    st.step = int(p.get(_TRAINER + "step", 0))
-    return st
+    arrays = {k[len(_TRAINER):]: v for k, v in rec.parameters.items() if k.startswith(_TRAINER)}
+    return load_state(rec.config.get("trainer", {}), arrays, rec.history, device)
+
+
+def _stored_settings(previous: ModelRecord | None) -> dict[str, Any]:
+    """A resumed fit keeps the settings it was started with (options given again override them)."""
+    if previous is None:
+        return {}
+    stored = previous.config.get("settings", {})
+    return {k: v for k, v in stored.items() if k in _SETTINGS} if isinstance(stored, dict) else {}
 
 
 def _run(train) -> str:
@@ -212,7 +213,7 @@ class LipNetBackend(_TorchBackend):
         previous = self._resume(options, method)
         seed, device = self._common(ds, options)
         defaults = {"outer": 1, "inner": 6000, "optimizer": "adam"} if method == "p3" else {}
-        settings = Settings.from_options(options, defaults)
+        settings = Settings.from_options(options, {**defaults, **_stored_settings(previous)})
         if previous is not None:
             self._same_data(previous, ds)
             cfg = NetConfig(**previous.config["net"])
@@ -230,11 +231,11 @@ class LipNetBackend(_TorchBackend):
             status = _run(lambda: augmented_lagrangian(net, x, y, prob, settings, st, progress))
         net.eval().cpu()
         bound, factors = certify_lipnet(net)
+        trainer, arrays = _trainer(st, status)
         config = {"net": cfg.to_dict(), "settings": settings.to_dict(), "rho": rho if method != "p1" else None,
                   "eps": eps, "seed": seed, "eta": float(net.eta.detach()), "layer_factors": factors,
-                  "device": str(device)}
-        return ModelRecord(self.name, method, cfg.layer, config,
-                           {**_state_arrays(net), **_trainer_arrays(st)},
+                  "device": str(device), "trainer": trainer}
+        return ModelRecord(self.name, method, cfg.layer, config, {**_state_arrays(net), **arrays},
                            Certificate(bound, "LipNet: eta x verified 1-Lipschitz layer factors"),
                            ds, _history(st), status)
 
@@ -259,7 +260,8 @@ class MLPBackend(_TorchBackend):
         previous = self._resume(options, method)
         seed, device = self._common(ds, options)
         settings = Settings.from_options(options, {"outer": 1, "inner": 6000, "lr": 1e-3, "lr_final": 1e-6,
-                                                   "optimizer": "adam", "polish": 1000, "tol": 1e-5})
+                                                   "optimizer": "adam", "polish": 1000, "tol": 1e-5,
+                                                   **_stored_settings(previous)})
         if settings.weight_decay < 0:
             raise UsageError("--weight-decay must be >= 0")
         if previous is not None:
@@ -272,9 +274,10 @@ class MLPBackend(_TorchBackend):
         # the paper's baseline is trained to interpolation: Adam, then an L-BFGS polish
         status = _run(lambda: polish(net, x, y, settings, minimise_mse(net, x, y, settings, st, progress), progress))
         net.eval().cpu()
+        trainer, arrays = _trainer(st, status)
         config = {"net": cfg.to_dict(), "settings": settings.to_dict(), "seed": seed,
-                  "weight_decay": settings.weight_decay, "device": str(device)}
-        return ModelRecord(self.name, method, None, config, {**_state_arrays(net), **_trainer_arrays(st)},
+                  "weight_decay": settings.weight_decay, "device": str(device), "trainer": trainer}
+        return ModelRecord(self.name, method, None, config, {**_state_arrays(net), **arrays},
                            Certificate(None, "plain MLP: no certificate from training"), ds,
                            _history(st), status)
 

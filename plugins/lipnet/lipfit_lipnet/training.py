@@ -22,7 +22,8 @@ from typing import Any
 
 import torch
 
-from lipfit.errors import UsageError
+from lipfit.errors import LipfitError, UsageError
+from lipfit.interrupt import check_interrupt
 
 
 @dataclass
@@ -71,15 +72,23 @@ class Settings:
 
 @dataclass
 class State:
-    """What a resumed fit needs besides the network: multipliers, penalty, counters."""
+    """Everything a resumed fit needs besides the network: multipliers, penalty, counters, which
+    phases are finished and how far the current one got, and the live optimiser (whose state an
+    interrupted fit saves, so that ``--resume`` continues the same iterates)."""
 
     lam: torch.Tensor | None = None
     lam_eta: float = 0.0
     mu: float = 0.0
     outer_done: int = 0
-    step: int = 0
-    best_residual: float = math.inf
+    inner_done: int = 0            # inner steps done in the current outer iteration
+    prev_worst: float = math.inf   # worst residual after the previous outer iteration
+    step: int = 0                  # optimiser steps over all phases
+    finished: list[str] = field(default_factory=list)
+    phase_steps: dict[str, int] = field(default_factory=dict)
     history: dict[str, list[float]] = field(default_factory=dict)
+    optim: torch.optim.Optimizer | None = None
+    optim_phase: str = ""
+    saved_optim: tuple[str, dict[str, Any]] | None = None  # restored from a checkpoint
 
     def record(self, **values: float) -> None:
         for k, v in values.items():
@@ -108,6 +117,19 @@ def _optimizer(params, s: Settings):
     return torch.optim.Adam(params, lr=s.lr, weight_decay=s.weight_decay)
 
 
+def _phase_optimizer(params, s: Settings, st: State, phase: str):
+    """The optimiser of ``phase``; a checkpoint's saved state for that phase is loaded into it."""
+    opt = _optimizer(params, s)
+    if st.saved_optim is not None and st.saved_optim[0] == phase:
+        try:
+            opt.load_state_dict(st.saved_optim[1])
+        except (ValueError, KeyError, IndexError, RuntimeError, TypeError) as exc:
+            raise LipfitError(f"--resume: the saved optimiser state does not fit this fit ({exc})") from exc
+        st.saved_optim = None
+    st.optim, st.optim_phase = opt, phase
+    return opt
+
+
 def _residual(net, x, y) -> torch.Tensor:
     return net(x) - y
 
@@ -120,14 +142,15 @@ def augmented_lagrangian(net, x, y, prob: Problem, s: Settings, st: State,
                          progress: Callable[[dict], None]) -> State:
     """P1/P2 by the augmented Lagrangian method; resumes from ``st``."""
     n = x.shape[0]
+    if "al" in st.finished:
+        return polish(net, x, y, s, st, progress, prob.eps)
     if st.lam is None:
         st.lam = torch.zeros(n if prob.eps > 0 else y.shape, dtype=x.dtype, device=x.device)
         st.mu = s.mu0
-    if st.outer_done == 0 and st.step < s.warm_steps:
-        # warm start: fit the data with eta held at its initial value, then let the AL move it
-        _phase(net, x, y, s, st, progress, prob.eps, "warm", s.warm_steps, "adam")
+    # warm start: fit the data with eta held at its initial value, then let the AL move it
+    _phase(net, x, y, s, st, progress, prob.eps, "warm", s.warm_steps, "adam")
     params = [p for p in net.parameters() if p.requires_grad]
-    opt = _optimizer(params, s)
+    opt = _phase_optimizer(params, s, st, "al")
 
     def al_terms() -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         r = _residual(net, x, y)
@@ -143,11 +166,10 @@ def augmented_lagrangian(net, x, y, prob: Problem, s: Settings, st: State,
             pen = pen + (torch.clamp(st.lam_eta + st.mu * h, min=0) ** 2 - st.lam_eta**2) / (2 * st.mu)
         return j + pen, r, eta
 
-    prev_worst = math.inf
     for outer in range(st.outer_done, s.outer):
-        for _ in range(s.inner):
-            for group in opt.param_groups:
-                if s.optimizer == "adam":
+        while st.inner_done < s.inner:
+            if s.optimizer == "adam":
+                for group in opt.param_groups:
                     group["lr"] = _lr_at(s, st.step)
 
             def closure():
@@ -158,6 +180,8 @@ def augmented_lagrangian(net, x, y, prob: Problem, s: Settings, st: State,
 
             opt.step(closure)
             st.step += 1
+            st.inner_done += 1
+            check_interrupt()
         with torch.no_grad():
             loss, r, eta = al_terms()
             worst = _worst(r)
@@ -173,58 +197,69 @@ def augmented_lagrangian(net, x, y, prob: Problem, s: Settings, st: State,
                 h = (eta_v - prob.eta_max) / prob.l_data
                 st.lam_eta = max(0.0, st.lam_eta + st.mu * h)
                 viol = max(viol, max(h, 0.0) * prob.l_data)
-        if worst > s.shrink * prev_worst:
+        if worst > s.shrink * st.prev_worst:
             st.mu = min(st.mu * s.mu_growth, s.mu_max)
-        prev_worst = worst
-        st.outer_done = outer + 1
+        st.prev_worst = worst
+        st.outer_done, st.inner_done = outer + 1, 0
         st.record(outer=outer + 1, eta=eta_v, max_residual=worst, violation=viol, mu=st.mu,
                   loss=float(loss.detach()), time=time.perf_counter())
         progress({"step": outer + 1, "total": s.outer, "eta": eta_v, "max residual": worst})
         target = prob.eps * (1 + 1e-9) if prob.eps > 0 else s.tol
+        check_interrupt()
         if worst <= max(target, s.tol if prob.eps > 0 else 0) and (prob.method != "p2" or eta_v <= prob.eta_max):
             break
+    st.finished.append("al")
     return polish(net, x, y, s, st, progress, prob.eps)
 
 
 def _phase(net, x, y, s: Settings, st: State, progress, eps: float, name: str, steps: int, optimizer: str,
            power: float = 2.0) -> None:
     """Minimise the MSE with eta (if any) held fixed: the warm start before, or the polish after,
-    the AL; the polish of the MLP baseline."""
+    the AL; the polish of the MLP baseline.  Its history is stored under ``<name>_*``."""
+    if name in st.finished:
+        return
     eta = getattr(net, "log_eta", None)
     learn = isinstance(eta, torch.nn.Parameter) and eta.requires_grad
     if learn:
         eta.requires_grad_(False)
     sub = Settings(**{**s.to_dict(), "optimizer": optimizer, "outer": 1, "inner": steps, "history_every": 1
                       if optimizer == "lbfgs" else s.history_every})
-    sub_st = State()
-    minimise_mse(net, x, y, sub, sub_st, lambda info: progress({**info, "stage": name}), eps, power)
-    st.step += sub_st.step
-    st.history.update({f"{name}_{k}": v for k, v in sub_st.history.items()})
-    if learn:
-        eta.requires_grad_(True)
+    try:
+        minimise_mse(net, x, y, sub, st, lambda info: progress({**info, "stage": name}), eps, power, phase=name)
+    finally:
+        if learn:
+            eta.requires_grad_(True)
 
 
 def polish(net, x, y, s: Settings, st: State, progress, eps: float = 0.0) -> State:
-    """L-BFGS on the MSE for ``s.polish`` steps (after Adam), unless already within ``s.tol``."""
-    with torch.no_grad():
-        worst = _worst(_residual(net, x, y))
-    if s.polish and worst > s.tol:
-        _phase(net, x, y, s, st, progress, eps, "polish", s.polish, "lbfgs", s.polish_power)
+    """L-BFGS on the MSE for ``s.polish`` steps (after Adam), unless already within ``s.tol``
+    when it would start."""
+    if "polish" not in st.finished and "polish" not in st.phase_steps:
+        with torch.no_grad():
+            worst = _worst(_residual(net, x, y))
+        if not (s.polish and worst > s.tol):
+            st.finished.append("polish")
+    _phase(net, x, y, s, st, progress, eps, "polish", s.polish, "lbfgs", s.polish_power)
     return st
 
 
 def minimise_mse(net, x, y, s: Settings, st: State, progress: Callable[[dict], None],
-                 eps: float = 0.0, power: float = 2.0) -> State:
+                 eps: float = 0.0, power: float = 2.0, phase: str = "main") -> State:
     """P3 / the MLP baseline: mean of ||f(x_i) - y_i||^2 (hinged at eps when given); with
-    ``power`` p > 2, (mean ||r_i||^p)^(2/p), which weighs the worst residuals more."""
+    ``power`` p > 2, (mean ||r_i||^p)^(2/p), which weighs the worst residuals more.  Runs
+    ``s.steps`` steps of ``phase``, continuing from ``st.phase_steps[phase]``."""
+    if phase in st.finished:
+        return st
     params = [p for p in net.parameters() if p.requires_grad]
-    opt = _optimizer(params, s)
+    opt = _phase_optimizer(params, s, st, phase)
     total = s.steps
+    prefix = "" if phase == "main" else f"{phase}_"
     loss_scale = 1.0 / s.tol**2 if s.optimizer == "lbfgs" else 1.0  # keep L-BFGS's line search in range
-    while st.step < total:
+    done = st.phase_steps.get(phase, 0)
+    while done < total:
         if s.optimizer == "adam":
             for group in opt.param_groups:
-                group["lr"] = _lr_at(s, st.step)
+                group["lr"] = _lr_at(s, done)
 
         def closure():
             opt.zero_grad(set_to_none=True)
@@ -236,13 +271,18 @@ def minimise_mse(net, x, y, s: Settings, st: State, progress: Callable[[dict], N
             return loss
 
         loss = opt.step(closure)
+        done += 1
         st.step += 1
-        if st.step % s.history_every == 0 or st.step == total:
+        st.phase_steps[phase] = done
+        if done % s.history_every == 0 or done == total:
             with torch.no_grad():
                 r = _residual(net, x, y)
                 worst = _worst(r)
                 mse = float((r**2).sum(dim=1).mean())
-            st.record(step=st.step, mse=mse, max_residual=worst, loss=float(loss.detach()) / loss_scale,
-                      time=time.perf_counter())
-            progress({"step": st.step, "total": total, "mse": mse, "max residual": worst})
+            st.record(**{prefix + k: v for k, v in dict(
+                step=done, mse=mse, max_residual=worst, loss=float(loss.detach()) / loss_scale,
+                time=time.perf_counter()).items()})
+            progress({"step": done, "total": total, "mse": mse, "max residual": worst})
+        check_interrupt()
+    st.finished.append(phase)
     return st

@@ -1,0 +1,60 @@
+"""Deferred Ctrl-C for long-running loops.
+
+Inside :func:`deferred_sigint` the first SIGINT only sets a flag; a training loop polls it with
+:func:`check_interrupt` at a step boundary and stops there, so the state it saves is exactly the
+state after a whole step and ``--resume`` continues as if nothing had happened.  A second SIGINT
+raises :class:`KeyboardInterrupt` at once (for a plugin that never polls).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import sys
+import threading
+from collections.abc import Iterator
+
+_requested = False
+
+
+def interrupt_requested() -> bool:
+    """True once a deferred SIGINT has arrived (and not yet been consumed)."""
+    return _requested
+
+
+def check_interrupt() -> None:
+    """Raise KeyboardInterrupt if a deferred SIGINT arrived (consuming it); call it between whole
+    steps."""
+    global _requested
+    if _requested:
+        _requested = False
+        raise KeyboardInterrupt
+
+
+def _handler(signum: int, frame: object) -> None:
+    global _requested
+    if _requested:
+        raise KeyboardInterrupt
+    _requested = True
+    sys.stderr.write("\ninterrupt: stopping after the current step (Ctrl-C again to stop at once)\n")
+    sys.stderr.flush()
+
+
+@contextlib.contextmanager
+def deferred_sigint() -> Iterator[None]:
+    """Defer SIGINT to the next :func:`check_interrupt` while the block runs (main thread only;
+    elsewhere the block runs with the default behaviour).  A request still pending when the block
+    ends (its loop never polled) is raised as KeyboardInterrupt, so it is never lost."""
+    global _requested
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, _handler)
+    _requested = False
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        pending, _requested = _requested, False
+    if pending:
+        raise KeyboardInterrupt
