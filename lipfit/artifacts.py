@@ -279,8 +279,14 @@ def read_dataset_group(g: h5py.Group, where: str) -> Dataset:
     if lower.size != x.shape[1] or upper.size != x.shape[1]:
         raise LipfitError(f"{where}: domain has {lower.size} bounds for {x.shape[1]} input columns")
     box = Box.from_arrays(lower, upper, get_names(dom, "names", where, x.shape[1]))
+    outside = np.flatnonzero(~box.contains(x))
+    if outside.size:
+        raise LipfitError(f"{where}: {outside.size} point(s) lie outside the file's own domain, "
+                          f"first at row {int(outside[0])}")
     pair = np.asarray(g.attrs.get("lipschitz_data_pair", [0, 0])).ravel()
     ld = get_attr(g, "lipschitz_data", float, where)
+    if not ld >= 0:
+        raise LipfitError(f"{where}: attribute 'lipschitz_data' must be a number >= 0, got {ld}")
     return Dataset(
         x=x,
         y=y,

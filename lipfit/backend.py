@@ -152,5 +152,19 @@ def check_plugins() -> dict[str, str]:
 
 
 def load_predictor(record: "ModelRecord") -> Predictor:
-    """Rebuild a model from its record through the backend that made it."""
-    return load_backend(record.backend).load(record)
+    """Rebuild a model from its record through the backend that made it.  A file naming a backend
+    that is not installed, or a method its backend does not have, is bad data (exit 1)."""
+    infos = discover()
+    if record.backend not in infos and record.backend not in _IN_PROCESS:
+        raise LipfitError(f"the model was made by backend '{record.backend}', which is not installed "
+                          f"(installed: {', '.join(sorted(infos)) or 'none'})")
+    impl = load_backend(record.backend)
+    if record.method not in impl.methods:
+        raise LipfitError(f"the model's method '{record.method}' is not a method of backend "
+                          f"'{record.backend}' (it has: {', '.join(impl.methods)})")
+    try:
+        return impl.load(record)
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError, RuntimeError) as exc:
+        # everything load() reads comes from the file: a damaged file, not a bug, is the likely cause
+        raise LipfitError(f"the model's configuration or parameters are invalid for backend "
+                          f"'{record.backend}' ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from exc

@@ -211,6 +211,12 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
     """The `bound --json` document for a model record (keys as in the design contract)."""
     from .backend import load_predictor
 
+    if not 0 < tolerance < 1:
+        raise UsageError(f"--tolerance must be in (0, 1), got {tolerance}")
+    if not (t_final > 0 and np.isfinite(t_final)):
+        raise UsageError(f"--t-final must be a finite number > 0, got {t_final}")
+    if gain is not None and not gain >= 0:
+        raise UsageError(f"--gain must be >= 0, got {gain}")
     pred = load_predictor(rec)
     ds = rec.dataset
     residuals = np.linalg.norm(pred.predict(ds.x) - ds.y, axis=1)

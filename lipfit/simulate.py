@@ -100,6 +100,8 @@ def simulate(model_field, true_field, x0: np.ndarray, box: Box, t_final: float, 
         raise unknown_choice("integration method", method, INTEGRATORS)
     if not (t_final > 0 and dt > 0):
         raise UsageError("--t-final and --dt must be > 0")
+    if not (rtol > 0 and atol >= 0 and h_min > 0):
+        raise UsageError(f"--rtol must be > 0 and --atol >= 0, got {rtol} and {atol}")
     n_steps = int(round(t_final / dt))
     if method == "rk4" and abs(n_steps * dt - t_final) > 1e-9 * t_final:
         raise UsageError(f"--t-final {t_final} is not a multiple of --dt {dt}")

@@ -118,7 +118,9 @@ TINY = {"width": 16, "depth": 2, "seed": 0, "polish": 3}
 
 @pytest.mark.parametrize("method,extra", [("p1", {"outer": 3, "inner": 5, "warm_steps": 50, "polish": 3}),
                                           ("p2", {"rho": 0.1, "outer": 3, "inner": 5, "warm_steps": 50, "polish": 3}),
-                                          ("p3", {"rho": 0.05, "steps": 100})])
+                                          ("p2", {"rho": 0.0, "outer": 3, "inner": 5, "warm_steps": 50, "polish": 3}),
+                                          ("p3", {"rho": 0.05, "steps": 100}),
+                                          ("p3", {"rho": 0.0, "steps": 60})])
 @pytest.mark.parametrize("layer", sorted(LAYERS))
 def test_methods_run_and_certify(method, extra, layer):
     ds = _small_dataset()
@@ -129,8 +131,10 @@ def test_methods_run_and_certify(method, extra, layer):
     eta = rec.config["eta"]
     assert rec.certificate.upper == pytest.approx(pred.certified_lipschitz, rel=1e-12)
     assert pred.certified_lipschitz <= eta * (1 + 1e-5) or layer == "aol"
-    if method == "p3":
-        assert eta == pytest.approx(ds.lipschitz_data * 1.05, rel=1e-12)
+    if method in ("p2", "p3"):  # the paper's promise: certified L <= (1 + rho) L_data, exactly
+        assert rec.certificate.upper <= ds.lipschitz_data * (1 + extra["rho"])
+    if method == "p3":  # eta fixed at (1 + rho) L_data, less at most the layers' verification slack
+        assert eta == pytest.approx(ds.lipschitz_data * (1 + extra["rho"]), rel=1e-6)
     assert len(rec.history) > 0 and rec.status == "complete"
     j = pred.jacobian(ds.x)
     assert np.linalg.norm(j, ord=2, axis=(1, 2)).max() <= pred.certified_lipschitz

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Every experiment of the paper's numerical example (Tables I-III, Figs. 2-4), then RESULTS.md.
-# Long: about 4-5 hours on a 2-core CPU.  Called by run.sh --full with the output folder.
+# Long: about 5 hours on a 2-core CPU.  Called by run.sh --full with the output folder;
+# $FIT_EXTRA (set by run.sh --quick) is added to every network fit.
 # A fit whose file exists is skipped, so an interrupted run continues where it stopped; the
 # report step (report.sh) works on whatever models exist and marks the others "not run".
 set -euo pipefail
@@ -12,12 +13,13 @@ fit() {
   [ -f "$name.h5" ] && return 0
   local t0; t0=$(date +%s)
   echo "== fit $name: lipfit fit data.h5 $*"
-  lipfit fit data.h5 "$@" -o "$name.h5"
+  # shellcheck disable=SC2086
+  lipfit fit data.h5 "$@" ${FIT_EXTRA:-} -o "$name.h5"
   printf '%s\t%s\n' "$name" "$(( $(date +%s) - t0 ))" >> fit_times.tsv
 }
 
 # Table I first (and what Figs. 2-4 need), then Table III, then Table II.
-fit kirszbraun --method kirszbraun
+FIT_EXTRA="" fit kirszbraun --method kirszbraun
 fit p1_sandwich --method p1 --layer sandwich --seed 0
 fit mlp --method mse --seed 0
 for rho in 0.1 0.05 0; do

@@ -11,7 +11,7 @@ table() {  # table NAME MODEL...: certify the models that exist into NAME.json
   local files; files=$(present "$@")
   if [ -n "$files" ]; then
     # shellcheck disable=SC2086
-    lipfit certify $files --test test.h5 --json > "$name.json"
+    lipfit certify $files --test test.h5 ${CERTIFY_EXTRA:-} --json > "$name.json"
   else
     echo "[]" > "$name.json"
   fi
@@ -23,17 +23,22 @@ table table3 p1_sandwich p1_orthogonal p1_spectral p2_sandwich_0.1 p2_orthogonal
   p3_sandwich_0.1 p3_orthogonal_0.1 p3_spectral_0.1
 
 # Figs. 2-4: 500 test initial conditions over 10 s
+n_sim="${SIM_N:-500}"
+t_final="${T_FINAL:-10}"
 mkdir -p figs
 for m in p1_sandwich mlp; do
   if [ -f "$m.h5" ] && [ ! -f "sim_$m.json" ]; then
-    lipfit simulate "$m.h5" --initial test.h5 --n 500 --t-final 10 --plot "figs/$m" -o "traj_$m.h5" --json > "sim_$m.json.tmp"
+    lipfit simulate "$m.h5" --initial test.h5 --n "$n_sim" --t-final "$t_final" --plot "figs/$m" -o "traj_$m.h5" --json > "sim_$m.json.tmp"
     mv "sim_$m.json.tmp" "sim_$m.json"
   fi
 done
 if [ -f p1_sandwich.h5 ] && [ ! -f bound_p1.json ]; then
   lipfit bound p1_sandwich.h5 --check --json > bound_p1.json.tmp && mv bound_p1.json.tmp bound_p1.json
 fi
-mkdir -p "$here/figs"
-cp figs/*.png "$here/figs/" 2>/dev/null || true
-python "$here/make_results.py" "$out" > "$here/RESULTS.md"
-echo "wrote $here/RESULTS.md"
+results="${RESULTS:-$here/RESULTS.md}"
+figs="$(dirname "$results")/figs"
+mkdir -p "$figs"
+cp figs/*.png "$figs/" 2>/dev/null || true
+python "$here/make_results.py" "$out" > "$results.tmp"
+mv "$results.tmp" "$results"
+echo "wrote $results"

@@ -22,12 +22,22 @@ def _describe(info: dict[str, Any]) -> str:
 
 @contextmanager
 def progress_bar(title: str) -> Iterator[Any]:
-    """Yields a callback ``update(info)``; ``info`` may carry ``step`` and ``total``."""
-    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.fields[status]}"),
-                  TimeElapsedColumn(), console=stderr, transient=False) as bar:
-        task = bar.add_task(title, total=None, status="")
+    """Yields a callback ``update(info)``; ``info`` may carry ``step`` and ``total``.  The bar
+    appears with the first update, so a run refused before it starts prints only its error."""
+    state: dict[str, Any] = {}
 
-        def update(info: dict[str, Any]) -> None:
-            bar.update(task, completed=info.get("step"), total=info.get("total"), status=_describe(info))
+    def update(info: dict[str, Any]) -> None:
+        if "bar" not in state:
+            bar = Progress(TextColumn("[bold]{task.description}"), BarColumn(),
+                           TextColumn("{task.fields[status]}"), TimeElapsedColumn(), console=stderr,
+                           transient=False)
+            bar.start()
+            state["bar"], state["task"] = bar, bar.add_task(title, total=None, status="")
+        state["bar"].update(state["task"], completed=info.get("step"), total=info.get("total"),
+                            status=_describe(info))
 
+    try:
         yield update
+    finally:
+        if "bar" in state:
+            state["bar"].stop()

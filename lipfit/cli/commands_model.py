@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Optional
 
 import typer
@@ -232,11 +233,15 @@ def bound(
     from ..model import read_model
     from ._common import print_json, stdout
 
+    if plan and target is None:
+        raise UsageError("--plan needs --target E (the sup error to guarantee)")
+    if target is not None and not (target > 0 and math.isfinite(target)):
+        raise UsageError(f"--target must be a finite number > 0, got {target}")
     rec, _ = read_model(model)
     out = bound_model(rec, lg, delta, tolerance, check, gain, t_final, seed)
     if plan:
-        if target is None or out["l_f"] is None:
-            raise UsageError("--plan needs --target E and a model with a certified l_f")
+        if out["l_f"] is None:
+            raise UsageError("--plan needs a model with a certified l_f")
         budget = target - out["noise"] - out["train_residual"]
         out["plan"] = {"target": target, **plan_samples(rec.dataset.box, out["l_f"] + out["l_g"], budget, delta)}
     if as_json:

@@ -231,6 +231,12 @@ class LipNetBackend(_TorchBackend):
             status = _run(lambda: augmented_lagrangian(net, x, y, prob, settings, st, progress))
         net.eval().cpu()
         bound, factors = certify_lipnet(net)
+        if method != "p1" and status == "complete" and bound > eta_max:
+            # the layers' verification slack (~1e-8) can lift eta x factors just above
+            # (1 + rho) L_data: scale eta down by that much, so the certificate meets the bound
+            with torch.no_grad():
+                net.log_eta.sub_(math.log(bound / eta_max) + 1e-12)
+            bound, factors = certify_lipnet(net)
         trainer, arrays = _trainer(st, status)
         config = {"net": cfg.to_dict(), "settings": settings.to_dict(), "rho": rho if method != "p1" else None,
                   "eps": eps, "seed": seed, "eta": float(net.eta.detach()), "layer_factors": factors,

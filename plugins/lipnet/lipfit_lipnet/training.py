@@ -56,8 +56,12 @@ class Settings:
 
     @classmethod
     def from_options(cls, options: dict[str, Any], defaults: dict[str, Any]) -> "Settings":
+        """Settings from defaults and options (a config file's values included), each checked
+        for its type and range; a bad value is a :class:`UsageError` naming the setting."""
         fields = set(cls.__dataclass_fields__)
         values = {**defaults, **{k: v for k, v in options.items() if k in fields}}
+        for key, value in values.items():
+            values[key] = _checked(key, value)
         s = cls(**values)
         if "steps" in options:
             steps = int(options["steps"])
@@ -68,6 +72,32 @@ class Settings:
         if s.optimizer not in ("adam", "lbfgs"):
             raise UsageError(f"unknown optimizer '{s.optimizer}'; valid choices: adam, lbfgs")
         return s
+
+
+# the range of each numeric setting: (lowest allowed, whether the lowest itself is allowed)
+_RANGES: dict[str, tuple[float, bool]] = {
+    "lr": (0, False), "lr_final": (0, True), "outer": (1, True), "inner": (1, True), "mu0": (0, False),
+    "mu_growth": (1, True), "mu_max": (0, False), "shrink": (0, False), "tol": (0, False),
+    "eta_init": (0, False), "warm_steps": (0, True), "polish": (0, True), "polish_power": (2, True),
+    "weight_decay": (0, True), "history_every": (1, True),
+}
+
+
+def _checked(key: str, value: Any) -> Any:
+    kind = type(Settings.__dataclass_fields__[key].default)
+    if kind is str:
+        if not isinstance(value, str):
+            raise UsageError(f"setting '{key}' must be a string, got {value!r}")
+        return value
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if ok and kind is int:
+        ok = float(value).is_integer()
+    if not ok:
+        raise UsageError(f"setting '{key}' must be {'an integer' if kind is int else 'a number'}, got {value!r}")
+    low, inclusive = _RANGES[key]
+    if value < low or (value == low and not inclusive):
+        raise UsageError(f"setting '{key}' must be {'>=' if inclusive else '>'} {low:g}, got {value!r}")
+    return kind(value)
 
 
 @dataclass
@@ -208,6 +238,10 @@ def augmented_lagrangian(net, x, y, prob: Problem, s: Settings, st: State,
         check_interrupt()
         if worst <= max(target, s.tol if prob.eps > 0 else 0) and (prob.method != "p2" or eta_v <= prob.eta_max):
             break
+    if prob.eta_max is not None:  # P2: a penalty leaves eta feasible only approximately; project it
+        with torch.no_grad():
+            if float(net.eta) > prob.eta_max:
+                net.log_eta.fill_(math.log(prob.eta_max))
     st.finished.append("al")
     return polish(net, x, y, s, st, progress, prob.eps)
 
