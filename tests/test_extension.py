@@ -1,5 +1,7 @@
 """The exact backend: interpolation, Lipschitz constant over data and queries, brute force."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -14,8 +16,9 @@ from lipfit.lipdata import lipschitz_data_reference
 from .conftest import random_data
 
 pytest.importorskip("lipfit_extension")
-from lipfit.cones import ConeEnvelope, upper_bruteforce  # noqa: E402
 from lipfit_extension.kirszbraun import Kirszbraun  # noqa: E402
+
+from lipfit.cones import ConeEnvelope, upper_bruteforce  # noqa: E402
 
 
 def _dataset(x, y):
@@ -165,3 +168,19 @@ def test_vector_tolerance_smoothing():
     assert rec.config["lipschitz_lower_bound"] <= L < ds.lipschitz_data
     q = _queries(rng, x, 80)
     assert _max_ratio(np.vstack([x, q]), pred.predict(np.vstack([x, q]))) <= L * (1 + 1e-8)
+
+
+def test_kirszbraun_evaluation_never_exceeds_its_certificate_near_data_points():
+    """Regression: the computed map was locally constant within ~1e-10 of data points (a near-tied
+    constraint left out of the support), so the pair ascent of `certify` found slopes 1.2e-8
+    above L on the own-data example.  Near ties now join the support when the weights allow."""
+    from lipfit.backend import load_predictor
+    from lipfit.empirical import empirical_lipschitz
+    from lipfit.fitting import fit
+    from lipfit.sampling import import_dataset
+
+    root = Path(__file__).resolve().parents[1] / "examples" / "own-data"
+    ds, _ = import_dataset(str(root / "measurements.csv"), "theta,omega", "accel", str(root / "box.yaml"), None)
+    pred = load_predictor(fit(ds, "kirszbraun"))
+    est = empirical_lipschitz(pred, ds.box, [ds.x], 0, 2000, 16, 30)
+    assert est.value <= pred.certified_lipschitz * (1 + 1e-12), est.by_method

@@ -150,10 +150,27 @@ class Kirszbraun:
             nu = float(lam @ g[support])
             viol = g < nu - 1e-12 * self.scale
             if not viol.any():
-                return support, lam
+                return self._with_near_ties(q, support, lam, g, nu)
             worst = np.argsort(g)[: 8]
             cand = np.union1d(cand, worst[viol[worst]])
         raise RuntimeError("Kirszbraun QP: constraint generation did not converge")
+
+    def _with_near_ties(self, q: np.ndarray, support: np.ndarray, lam: np.ndarray, g: np.ndarray,
+                        nu: float) -> tuple[np.ndarray, np.ndarray]:
+        """Constraints within the acceptance tolerance of being active (near ties, as at a
+        query a hair away from a data point) belong to the support when the affine map on the
+        enlarged support keeps every weight >= 0: otherwise the evaluation would be locally
+        constant where the exact extension moves at slope L."""
+        tie = np.flatnonzero(np.abs(g - nu) <= 1e-12 * self.scale)
+        extra = np.setdiff1d(tie, support)
+        if extra.size == 0:
+            return support, lam
+        wider = np.union1d(support, extra)
+        l0, l1 = self._map(wider)
+        wide_lam = l0 + l1 @ q
+        if wide_lam.min() >= 0 and abs(wide_lam.sum() - 1) <= 1e-12:
+            return wider, wide_lam
+        return support, lam
 
     def __call__(self, q: np.ndarray) -> np.ndarray:
         """F at the rows of q (Q, n) -> (Q, m)."""
