@@ -100,3 +100,14 @@ def test_help_is_fast_and_imports_no_torch_or_scipy():
     r = subprocess.run([sys.executable, "-X", "importtime", "-m", "lipfit", "--help"],
                        capture_output=True, text=True)
     assert r.returncode == 0 and "torch" not in r.stderr and "scipy" not in r.stderr
+
+
+def test_commands_reference_is_in_sync():
+    from lipfit.cli.reference import render_reference
+
+    from .conftest import ROOT
+
+    page = (ROOT / "docs" / "commands.md").read_text()
+    assert page == render_reference(), "docs/commands.md is stale: python -m lipfit.cli.reference > docs/commands.md"
+    for name in ("sample", "fit", "certify", "simulate", "bound", "predict", "info", "backends"):
+        assert f"## lipfit {name}\n" in page
