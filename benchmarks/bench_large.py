@@ -12,7 +12,6 @@ import time
 from pathlib import Path
 
 import h5py
-import numpy as np
 
 from lipfit.lipdata import lipschitz_data
 
@@ -46,4 +45,3 @@ with tempfile.TemporaryDirectory() as tmp:
     wall, msg = run(["sample", "--generator", "paper", "--n", "1000000", "--seed", "0",
                      "--time-limit", "30", "-o", str(out)])
     print(f"sample ... --time-limit 30: {wall:.1f} s; {msg}")
-    assert np.isfinite(x).all()

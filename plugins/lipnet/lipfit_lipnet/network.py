@@ -78,10 +78,10 @@ class LipNet(nn.Module):
         matrix multiplied into the next layer's input matrix (128 x 128 products instead of
         N-row ones): about half the large matrix products per step."""
         mats = self._chain_matrices()
-        z = h @ mats[0] + self.hidden[0].bias
+        z = torch.addmm(self.hidden[0].bias, h, mats[0])  # fused product and bias
         for k in range(1, len(self.hidden)):
-            z = self.hidden[k - 1].act(z) @ mats[k] + self.hidden[k].bias
-        return self.hidden[-1].act(z) @ mats[-1] + self.out.bias
+            z = torch.addmm(self.hidden[k].bias, self.hidden[k - 1].act(z), mats[k])
+        return torch.addmm(self.out.bias, self.hidden[-1].act(z), mats[-1])
 
     def _chain_matrices(self) -> list[torch.Tensor]:
         """[W1_1, W2_1 W1_2, ..., W2_K B_out]; cached in eval mode without grad (keyed on the
