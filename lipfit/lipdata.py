@@ -189,6 +189,9 @@ def lipschitz_data(
         a, b, ub = a[live], b[live], ub[live]
         if d == depth:
             break
+        if time_limit is not None and time.perf_counter() - t0 > time_limit:
+            upper = float(ub.max()) if ub.size else best
+            return LDataResult(best, max(upper, best), pair, "branch-and-bound (stopped at time limit)")
         a, b = _children(a, b)
         d += 1
     order = np.argsort(-ub, kind="stable")

@@ -46,12 +46,37 @@ def test_close_pairs_are_computed_from_direct_differences():
     assert lipschitz_data(x, y).value == pytest.approx(expected, rel=1e-12)
 
 
-def test_time_limit_gives_a_bracket():
+@pytest.mark.parametrize("limit", [0.0, 0.02, 0.1, 0.3])
+@pytest.mark.parametrize("kind", ["linear", "smooth"])
+def test_time_limit_gives_a_bracket(kind, limit):
+    """Stopped in the tree refinement or in the leaf phase, the bracket contains the exact value."""
     rng = np.random.default_rng(5)
-    x, y = random_data(rng, 20000, 3, 2, "linear")
+    x, y = random_data(rng, 20000, 3, 2, kind)
     exact = lipschitz_data(x, y).value
-    bracket = lipschitz_data(x, y, time_limit=0.0)
+    bracket = lipschitz_data(x, y, time_limit=limit)
     assert bracket.lower <= exact <= bracket.upper
+    assert bracket.exact == (bracket.lower == bracket.upper)
+
+
+def test_sample_time_limit_stores_and_reports_the_bracket(cli, tmp_path):
+    import json
+
+    out = tmp_path / "d.h5"
+    r = cli("sample", "--generator", "paper", "--n", "30000", "--seed", "0", "--time-limit", "0.01", "-o", str(out))
+    assert r.exit_code == 0, r.stderr
+    assert "certified bracket" in r.stderr
+    ds = json.loads(cli("info", str(out), "--json").stdout)["dataset"]
+    assert not ds["lipschitz_data_exact"]
+    exact = lipschitz_data(*_read_xy(out)).value
+    upper = ds["lipschitz_data_upper"]
+    assert ds["lipschitz_data"] <= exact and (upper is None or exact <= upper)
+
+
+def _read_xy(path):
+    import h5py
+
+    with h5py.File(path) as f:
+        return f["x"][:], f["y"][:]
 
 
 def test_duplicates():
