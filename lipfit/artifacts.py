@@ -190,8 +190,8 @@ def open_input(path: str | None) -> Iterator[InputFile]:
         raise LipfitError(f"'{name}': truncated or corrupt HDF5 file ({str(exc).splitlines()[0]})") from exc
     try:
         yield InputFile(name, digest, f, buf)
-    except (KeyError, OSError, RuntimeError, ValueError) as exc:
-        # h5py raises these for damaged objects inside an otherwise valid file
+    except (KeyError, OSError, RuntimeError, TypeError, ValueError) as exc:
+        # h5py raises these for damaged or retyped objects inside an otherwise valid file
         raise LipfitError(f"'{name}': corrupt or malformed file ({str(exc).splitlines()[0]})") from exc
     finally:
         f.close()

@@ -101,7 +101,8 @@ def model_from_file(f: h5py.File, where: str) -> ModelRecord:
     upper = get_attr(c, "lipschitz_upper", float, where)
     if certified and not np.isfinite(upper):
         raise LipfitError(f"{where}: certificate is marked certified but holds no finite bound")
-    params = {k: get_array(_group(f, "parameters", where), k, where) for k in f["parameters"]}
+    param_g = _group(f, "parameters", where)
+    params = {k: get_array(param_g, k, where) for k in param_g}
     hist_g = f.get("history")
     history = {k: get_array(hist_g, k, where) for k in hist_g} if isinstance(hist_g, h5py.Group) else {}
     config = get_json(f, "config", where)

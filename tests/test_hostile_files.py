@@ -79,7 +79,8 @@ def _clean(path: str) -> None:
         pass
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=60, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(body=st.binary(max_size=4096), signed=st.booleans())
 def test_random_bytes_give_clean_errors(tmp_path, body, signed):
     path = tmp_path / "random.h5"
@@ -104,7 +105,10 @@ def _objects(f: h5py.File) -> list[str]:
     return names
 
 
-@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+# the same examples on every run (CI stays reproducible); the exhaustive sweep below covers every
+# single mutation, this test adds random combinations of up to three
+@settings(max_examples=120, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(kind=st.sampled_from(["dataset", "model", "lipnet", "trajectories"]), data=st.data())
 def test_structural_mutations_give_clean_errors(valid, tmp_path, kind, data):
     path = tmp_path / "mutated.h5"
@@ -126,6 +130,54 @@ def test_structural_mutations_give_clean_errors(valid, tmp_path, kind, data):
                 if action == "replace":
                     parent[name] = data.draw(ARRAYS)
     _clean(str(path))
+
+
+ATTR_CASES = ["", 7, -1.5, float("nan"), np.array([1.0, 2.0]), "{not json", "[]", np.array([], dtype=np.float64)]
+ARRAY_CASES = [np.zeros((0, 3)), np.ones((2,)), np.array([b"text"]), np.full((2, 3), np.nan), np.zeros((2, 2, 2)),
+               np.array(7.0)]
+
+
+def _single_mutations(src: Path) -> list[tuple[str, str, object]]:
+    with h5py.File(src) as f:
+        names = _objects(f)
+        cases = []
+        for name in names:
+            for key in f[name].attrs:
+                cases += [(name, "del_attr", key)] + [(name, "set_attr", (key, v)) for v in ATTR_CASES]
+            if name != "/":
+                cases += [(name, "delete", None)] + [(name, "replace", v) for v in ARRAY_CASES]
+    return cases
+
+
+def _apply(f: h5py.File, name: str, action: str, arg) -> None:
+    obj = f[name]
+    if action == "del_attr":
+        del obj.attrs[arg]
+    elif action == "set_attr":
+        obj.attrs[arg[0]] = arg[1]
+    else:
+        parent, leaf = obj.parent, obj.name.rsplit("/", 1)[1]
+        del parent[leaf]
+        if action == "replace":
+            parent[leaf] = arg
+
+
+@pytest.mark.parametrize("kind", ["dataset", "model", "lipnet", "trajectories"])
+def test_every_single_mutation_gives_a_clean_error(valid, tmp_path, kind):
+    """Exhaustive: each object deleted or replaced by each bad array, each attribute deleted or
+    set to each bad value, one at a time."""
+    cases = _single_mutations(valid[kind])
+    assert len(cases) > 50
+    for k, (name, action, arg) in enumerate(cases):
+        path = tmp_path / f"m{k}.h5"
+        shutil.copy(valid[kind], path)
+        with h5py.File(path, "r+") as f:
+            _apply(f, name, action, arg)
+        try:
+            _clean(str(path))
+        except Exception as exc:  # noqa: BLE001 - report which mutation escaped
+            raise AssertionError(f"{kind}: {action} {name} {arg!r}: {type(exc).__name__}: {exc}") from exc
+        path.unlink()
 
 
 BYTE_FLIPPER = r"""
