@@ -33,16 +33,19 @@ lipfit sample --domain "$root/examples/box.yaml" --n "$n_test" --seed 1 -o test.
 if [ "$full" = 1 ]; then
   exec bash "$here/full.sh" "$out"
 fi
-# shellcheck disable=SC2086
-short() { if [ "$quick" = 1 ]; then echo $FIT_EXTRA; else echo "$@"; fi; }
+if [ "$quick" = 1 ]; then
+  read -r -a tiny <<< "$FIT_EXTRA"
+  p1_args=("${tiny[@]}"); p3_args=("${tiny[@]}"); mlp_args=("${tiny[@]}")
+else
+  p1_args=(--config "$here/short.yaml")
+  p3_args=(--steps 1500 --config "$here/short_mse.yaml")
+  mlp_args=(--steps 1500 --config "$here/short_mse.yaml")
+fi
 echo "== fit (short settings): exact Kirszbraun extension, LipNet P1 (Sandwich), P3 rho=0.1, MLP"
 lipfit fit data.h5 --method kirszbraun -o kirszbraun.h5
-# shellcheck disable=SC2046
-lipfit fit data.h5 --method p1 --layer sandwich --seed 0 $(short --config "$here/short.yaml") -o p1.h5
-# shellcheck disable=SC2046
-lipfit fit data.h5 --method p3 --rho 0.1 --layer sandwich --seed 0 $(short --steps 1500 --config "$here/short_mse.yaml") -o p3.h5
-# shellcheck disable=SC2046
-lipfit fit data.h5 --method mse --seed 0 $(short --steps 1500 --config "$here/short_mse.yaml") -o mlp.h5
+lipfit fit data.h5 --method p1 --layer sandwich --seed 0 "${p1_args[@]}" -o p1.h5
+lipfit fit data.h5 --method p3 --rho 0.1 --layer sandwich --seed 0 "${p3_args[@]}" -o p3.h5
+lipfit fit data.h5 --method mse --seed 0 "${mlp_args[@]}" -o mlp.h5
 echo "== certify (Table I, short)"
 # shellcheck disable=SC2086
 lipfit certify mlp.h5 p1.h5 p3.h5 kirszbraun.h5 --test test.h5 ${CERTIFY_EXTRA:-}
