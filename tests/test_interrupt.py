@@ -1,0 +1,35 @@
+"""lipfit.interrupt: the first Ctrl-C is deferred to the next poll, a second one interrupts at
+once, and a request nobody polled is raised when the block ends (never lost)."""
+
+import os
+import signal
+
+import pytest
+
+from lipfit.interrupt import check_interrupt, deferred_sigint, interrupt_requested
+
+
+def test_first_sigint_waits_for_the_poll():
+    with pytest.raises(KeyboardInterrupt), deferred_sigint():
+        os.kill(os.getpid(), signal.SIGINT)
+        assert interrupt_requested()  # still running: the loop decides when to stop
+        check_interrupt()
+    assert not interrupt_requested()
+
+
+def test_second_sigint_interrupts_at_once():
+    reached = []
+    with pytest.raises(KeyboardInterrupt), deferred_sigint():
+        os.kill(os.getpid(), signal.SIGINT)
+        os.kill(os.getpid(), signal.SIGINT)
+        reached.append(True)  # never reached
+    assert reached == []
+
+
+def test_unpolled_request_is_raised_at_the_end_and_handler_restored():
+    before = signal.getsignal(signal.SIGINT)
+    with pytest.raises(KeyboardInterrupt), deferred_sigint():
+        os.kill(os.getpid(), signal.SIGINT)
+    assert signal.getsignal(signal.SIGINT) is before
+    with deferred_sigint():  # a clean block raises nothing
+        check_interrupt()
