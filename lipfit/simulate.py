@@ -15,6 +15,7 @@ import numpy as np
 
 from .domain import Box
 from .errors import LipfitError, UsageError, unknown_choice
+from .sampling import MAX_BYTES, check_size
 from .integrate import INTEGRATORS, Solution, dopri5, rk4
 
 
@@ -111,6 +112,10 @@ def simulate(model_field, true_field, x0: np.ndarray, box: Box, t_final: float, 
     t_out = dt * np.arange(0, n_steps + 1, stride)
     if abs(t_out[-1] - t_final) > 1e-12:
         t_out = np.append(t_out, t_final)
+    need = 2 * t_out.size * x0.shape[0] * x0.shape[1] * 8
+    if need > MAX_BYTES:
+        raise LipfitError(f"{x0.shape[0]:,} trajectories at {t_out.size:,} output times would need about "
+                          f"{need / 2**30:.1f} GiB; the limit is {MAX_BYTES / 2**30:.0f} GiB (use fewer --n or a larger --dt)")
     stop = (lambda x: ~box.contains(x)) if stop_at_boundary else None
     if method == "rk4":
         learned = rk4(model_field, x0, t_final, dt, t_out, blowup, stop)
@@ -148,5 +153,6 @@ def initial_conditions(box: Box, initial: np.ndarray | None, n: int | None, seed
         return np.array(initial, dtype=np.float64)
     if n is None or n < 1:
         raise UsageError("give --initial TEST.h5 or --n N (>= 1)")
+    check_size(n, box.dim, 0)
     rng = np.random.default_rng(seed)
     return box.lo + rng.random((n, box.dim)) * box.widths

@@ -210,6 +210,8 @@ CASES = [
     (["simulate", "{model.h5}", "--dt", "0", "--n", "5"], 2, "--dt"),
     (["simulate", "{model.h5}", "--t-final", "-1", "--n", "5"], 2, "--t-final"),
     (["simulate", "{model.h5}", "--n", "-1"], 2, "--n"),
+    (["simulate", "{model.h5}", "--n", "1000000000"], 1, "GiB"),
+    (["simulate", "{model.h5}", "--n", "2000000"], 1, "GiB"),
     (["simulate", "{model.h5}", "--method", "dopri5", "--rtol", "0", "--n", "5"], 2, "--rtol"),
     (["simulate", "{model.h5}", "--initial", "{vec1d.h5}"], 1, "coordinates"),
     (["simulate", "{model.h5}", "--generator", "nosuch", "--n", "5"], 2, "unknown generator"),
