@@ -72,6 +72,17 @@ def test_a_complete_model_keeps_no_optimizer_state(paper_data):
     assert not any(k.startswith("_trainer.optim.") for k in rec.parameters)
 
 
+def test_resume_refuses_a_complete_model(paper_data, tmp_path):
+    from lipfit.errors import UsageError
+
+    ds = read_dataset(str(paper_data))[0]
+    rec = fit(ds, "p3", options={**SMALL, "steps": 3, "polish": 0})
+    path = tmp_path / "m.h5"
+    write_model(str(path), rec, {})
+    with pytest.raises(UsageError, match="complete fit"):
+        fit(ds, "p3", options={**SMALL, "resume": str(path)})
+
+
 def test_resume_refuses_a_foreign_checkpoint(paper_data, tmp_path):
     from lipfit.errors import UsageError
 

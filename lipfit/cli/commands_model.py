@@ -29,7 +29,7 @@ def fit(
     output_norm: Annotated[Optional[str], typer.Option(help="Extension, componentwise methods: 2 or inf.")] = None,
     seed: Annotated[Optional[int], typer.Option(help="Random seed (drawn and recorded if omitted).")] = None,
     device: Annotated[Optional[str], typer.Option(help="auto, cpu or cuda (torch backends).")] = None,
-    resume: Annotated[Optional[str], typer.Option(help="Continue from a model or checkpoint file.")] = None,
+    resume: Annotated[Optional[str], typer.Option(help="Continue an interrupted fit from its model file (same iterates).")] = None,
     config: Annotated[Optional[str], typer.Option(help="YAML file of options; command-line options win.")] = None,
     output: Out = None,
 ) -> None:

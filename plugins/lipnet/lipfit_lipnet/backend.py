@@ -172,6 +172,8 @@ class _TorchBackend:
         rec, _ = read_model(path)
         if rec.backend != self.name or rec.method != method:
             raise UsageError(f"--resume: '{path}' is a {rec.backend}/{rec.method} model, not {self.name}/{method}")
+        if rec.status != "interrupted":
+            raise UsageError(f"--resume: '{path}' is a complete fit; --resume continues an interrupted one")
         return rec
 
     @staticmethod
