@@ -103,6 +103,13 @@ def main(out: Path) -> None:
     print(table(t2, PAPER_T2_ROWS, times, l_data))
     print("\n## Table III (layers; rho = 0.1 for P2 and P3)\n")
     print(table(t3, PAPER_T3, times, l_data))
+    diffs = differences({**t1, **t3}, {**PAPER_T1, **PAPER_T3})
+    if diffs:
+        print("\n## Where lipfit differs from the paper\n")
+        print("Beyond the different random draw (L_data 4.1062 here, 4.3282 in the paper), which shifts every "
+              "Lipschitz column, these rows differ by more than noise (test MSE by more than a factor 1.5, "
+              "train Max by more than a factor 10):\n")
+        print("\n".join(diffs))
     print("\n## Simulation (Figs. 2-4)\n")
     for key in ("p1_sandwich", "mlp"):
         path = out / f"sim_{key}.json"
@@ -126,6 +133,41 @@ def main(out: Path) -> None:
               f"{b['sup_error_bound']:.3f} (tight form {b['sup_error_bound_tight']:.3f}); observed sup error "
               f"{b['check']['observed_sup_error']:.3f}. The bound holds and, for a domain this size, is "
               "conservative, as the theorem's form predicts.")
+
+
+WHY = {
+    "mlp": "The paper's MLP was trained to interpolation (train MSE 1e-9) and then generalised badly; "
+           "lipfit's default MLP stops at a train MSE near 1e-6 (the issue's 1e-8 is not reached), and at "
+           "that level the failure mode does not appear: its test MSE, and its simulation error below, are "
+           "comparable to the LipNets'.",
+    "p2": "Lipfit's P2 meets the constraint eta <= (1 + rho) L_data exactly but interpolates loosely: "
+          "the augmented Lagrangian plus the polish at fixed eta leave a worst training residual of "
+          "1e-2 to 2e-1, where the paper reports 2e-4 to 3e-3.",
+    "p3": "P3 fixes eta = (1 + rho) L_data and minimises the MSE; lipfit's Adam + L-BFGS training leaves "
+          "a worst training residual of 1e-2 to 1.4e-1 where the paper reports 5e-4 to 1.4e-2.",
+    "p1_orthogonal": "The orthogonal layer's certificate is the product of exact per-layer norms and is "
+                     "looser here (1.69 L_data) than the paper's (1.33 L_data) for a similar fit.",
+}
+
+
+def differences(rows: dict[str, dict], paper: dict) -> list[str]:
+    """Rows whose test MSE differs from the paper's by more than a factor 1.5, or whose train Max
+    differs by more than a factor 10, with the numbers and the likely reason."""
+    out = []
+    for key, r in rows.items():
+        p = paper.get(key)
+        if p is None or r.get("test") is None:
+            continue
+        test, train_max = r["test"]["mse"], r["train"]["max"]
+        notes = []
+        if not (p[2] / 1.5 <= test <= p[2] * 1.5):
+            notes.append(f"test MSE {test:.1e} vs {p[2]:.1e}")
+        if not (p[1] / 10 <= train_max <= p[1] * 10):
+            notes.append(f"train Max {train_max:.1e} vs {p[1]:.1e}")
+        if notes:
+            family = key if key in WHY else key.split("_")[0]
+            out.append(f"- **{key}**: {'; '.join(notes)}. {WHY.get(family, '')}".rstrip())
+    return out
 
 
 PAPER_T2_ROWS = {f"mlp_wd_{k}": v + (None,) for k, v in PAPER_T2.items()}
