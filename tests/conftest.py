@@ -4,9 +4,19 @@ import sys
 
 from pathlib import Path
 
+import os
+
 import numpy as np
 import pytest
+from hypothesis import settings
 from typer.testing import CliRunner
+
+# Property tests draw a fixed sequence of examples by default, so a red run always points at a
+# code change and reruns reproduce it; HYPOTHESIS_PROFILE=explore draws fresh random examples on
+# every run, to hunt for new counterexamples.
+settings.register_profile("ci", derandomize=True, print_blob=True)
+settings.register_profile("explore", derandomize=False, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 ROOT = Path(__file__).resolve().parents[1]
 BOX = ROOT / "examples" / "box.yaml"

@@ -184,3 +184,38 @@ def test_kirszbraun_evaluation_never_exceeds_its_certificate_near_data_points():
     pred = load_predictor(fit(ds, "kirszbraun"))
     est = empirical_lipschitz(pred, ds.box, [ds.x], 0, 2000, 16, 30)
     assert est.value <= pred.certified_lipschitz * (1 + 1e-12), est.by_method
+
+
+def test_kirszbraun_interpolates_near_duplicate_points():
+    """Two data 3e-7 apart whose z vectors almost coincide: the KKT system on both is singular,
+    and its least-squares weights (about 1/2 each) would return the midpoint of the two values
+    at either point.  Found by hypothesis (n=6, dim=1, out=2, seed=275)."""
+    rng = np.random.default_rng(275)
+    x, y = random_data(rng, 6, 1, 2)
+    assert np.abs(x[1] - x[5]).max() < 1e-6
+    k = Kirszbraun(x, y, lipschitz_data_reference(x, y).value)
+    np.testing.assert_allclose(k(x), y, rtol=0, atol=1e-12)
+    base = np.random.default_rng(1).uniform(-1, 1, (20, 3))
+    close = np.vstack([base, base[:5] + 1e-8 * np.random.default_rng(2).normal(size=(5, 3))])
+    vals = np.random.default_rng(3).normal(size=(25, 2))
+    vals[20:] = vals[:5] + 1e-9
+    k = Kirszbraun(close, vals, lipschitz_data_reference(close, vals).value)
+    np.testing.assert_allclose(k(close), vals, rtol=0, atol=1e-12)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(5, 40), st.integers(1, 3), st.integers(2, 3), st.floats(-10, -5), st.floats(-11, -6),
+       st.integers(0, 10_000))
+def test_kirszbraun_with_planted_near_duplicates(n, dim, out, log_dx, log_dy, seed):
+    """Three data within 10^log_dx of each other, values within 10^log_dy: the centred QP, the
+    scale-free tolerances and the cycling guard keep F an exact L-Lipschitz interpolant."""
+    rng = np.random.default_rng(seed)
+    x, y = random_data(rng, n, dim, out)
+    j = rng.choice(n, 3, replace=False)
+    x[j[:2]] = x[j[2]] + 10**log_dx * rng.normal(size=(2, dim))
+    y[j[:2]] = y[j[2]] + 10**log_dy * rng.normal(size=(2, out))
+    L = lipschitz_data_reference(x, y).value
+    k = Kirszbraun(x, y, L)
+    np.testing.assert_allclose(k(x), y, rtol=0, atol=1e-12)
+    q = np.vstack([_queries(rng, x, 40), x[j] + 1e-6 * rng.normal(size=(3, dim))])
+    assert _max_ratio(np.vstack([x, q]), np.vstack([y, k(q)])) <= L * (1 + 1e-8)

@@ -42,8 +42,9 @@ def _eqp_step(hf: np.ndarray, gf: np.ndarray, tol: float) -> tuple[np.ndarray, b
     r = nb.T @ gf
     evals, evecs = np.linalg.eigh((red + red.T) / 2)
     rt = evecs.T @ r
-    flat = evals <= tol * max(1.0, evals.max(initial=0.0))
-    if np.any(flat & (np.abs(rt) > tol * max(1.0, np.abs(gf).max()))):
+    # scale-free tests: centred problems of near-duplicate data have entries of size 1e-14
+    flat = evals <= tol * max(evals.max(initial=0.0), np.abs(hf).max(initial=0.0))
+    if np.any(flat & (np.abs(rt) > tol * np.abs(gf).max())):
         wt = np.where(flat, -rt, 0.0)
         return nb @ (evecs @ wt), True
     wt = np.where(flat, 0.0, -rt / np.where(flat, 1.0, 2 * evals))
@@ -54,7 +55,7 @@ def simplex_qp(c: np.ndarray, z: np.ndarray, max_iter: int = 500) -> np.ndarray:
     """argmin over the simplex of c.lam + ||z^T lam||^2 by a primal active-set method."""
     k = c.size
     h = z @ z.T
-    scale = max(1.0, np.abs(c).max(), np.abs(h).max())
+    abs_c, abs_h = np.abs(c), np.abs(h)
     tol = 1e-13
     lam = np.zeros(k)
     j = int(np.argmin(c + np.diag(h)))
@@ -62,15 +63,26 @@ def simplex_qp(c: np.ndarray, z: np.ndarray, max_iter: int = 500) -> np.ndarray:
     free = np.zeros(k, dtype=bool)
     free[j] = True
     at_min = True  # a single vertex is the minimiser on its own face
+    best, best_lam = np.inf, lam
     for _ in range(max_iter):
         g = c + 2 * h @ lam
         f_idx = np.flatnonzero(free)
         if at_min:
+            # In exact arithmetic each face minimiser strictly lowers the objective; a face
+            # minimiser that does not means rounding (near-duplicate data, curvatures 1e-14)
+            # has the method cycling between equally good points: the best one is the answer.
+            value = float(c @ lam + lam @ h @ lam)
+            if value >= best:
+                return best_lam
+            best, best_lam = value, lam.copy()
             # stationary on the current face: a negative multiplier frees one more point
             nu = float(lam[f_idx] @ g[f_idx])
             mu = np.where(free, np.inf, g - nu)
-            j = int(np.argmin(mu))
-            if mu[j] >= -1e-12 * scale:
+            # each multiplier against the rounding its own terms can carry (no absolute floor)
+            bound = abs_c + 2 * abs_h @ lam
+            slack = 1e-13 * (bound + lam[f_idx] @ bound[f_idx])
+            j = int(np.argmin(mu + slack))
+            if mu[j] + slack[j] >= 0:
                 return lam
             free[j] = True
             at_min = False
@@ -91,25 +103,36 @@ def simplex_qp(c: np.ndarray, z: np.ndarray, max_iter: int = 500) -> np.ndarray:
     raise RuntimeError("Kirszbraun QP: active-set method did not converge")
 
 
-def _affine_weights(a: np.ndarray, x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """On a fixed support the minimiser is affine in the query q: lambda(q) = l0 + l1 q.
+def _affine_weights(x: np.ndarray, y: np.ndarray, L: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+    """On a fixed support the minimiser is affine in the query q: lambda(q) = l0 + l1 (q - x0).
 
     KKT on the support: 2 H lambda - nu 1 = -c(q) = -a + 4 X q and 1.lambda = 1, with H = Z Z^T.
     Solving for both right-hand sides once makes F(q) an explicit affine map on the support, so
     values at nearby queries differ by an exactly linear amount (no solver noise in differences).
+    The system is set up about the support's centroid (x0, y0), which the extension commutes
+    with: l0 is then a weight vector of size O(1) instead of a difference of large numbers, so
+    rounding does not leak into F(q) - F(q').  The flag is False when the KKT matrix is
+    numerically singular (two support points with almost equal z, e.g. near-duplicate data):
+    the least-squares weights are then one arbitrary minimiser among many and must not be used.
+    Returns (x0, l0, l1, regular).
     """
-    k = a.size
-    h = z @ z.T
-    m = np.zeros((k + 1, k + 1))
-    m[:k, :k] = 2 * h
-    m[:k, k] = -1.0
-    m[k, :k] = 1.0
+    k = x.shape[0]
+    x0 = x.mean(axis=0)
+    dx = x - x0
+    dy = (y - y.mean(axis=0)) / L
+    z = np.hstack([dx, dy])
+    h2 = 2 * (z @ z.T)
+    s = max(float(np.abs(h2).max()), np.finfo(float).tiny)  # border scaled to the block: rank
+    m = np.zeros((k + 1, k + 1))                             # then measures the support's own
+    m[:k, :k] = h2                                           # affine independence
+    m[:k, k] = -s
+    m[k, :k] = s
     rhs = np.zeros((k + 1, 1 + x.shape[1]))
-    rhs[:k, 0] = -a
-    rhs[k, 0] = 1.0
-    rhs[:k, 1:] = 4.0 * x
-    sol = np.linalg.lstsq(m, rhs, rcond=1e-13)[0]
-    return sol[:k, 0], sol[:k, 1:]
+    rhs[:k, 0] = np.einsum("ij,ij->i", dy, dy) - np.einsum("ij,ij->i", dx, dx)
+    rhs[k, 0] = s
+    rhs[:k, 1:] = 4.0 * dx
+    sol, _, rank, _ = np.linalg.lstsq(m, rhs, rcond=1e-13)
+    return x0, sol[:k, 0], sol[:k, 1:], bool(rank == k + 1)
 
 
 class Kirszbraun:
@@ -126,34 +149,49 @@ class Kirszbraun:
         self.k = min(n_candidates, self.x.shape[0])
         self._tree = cKDTree(self.x)
         self.scale = max(1.0, float(np.abs(self.a).max()), float(np.einsum("ij,ij->i", self.z, self.z).max()))
-        self._maps: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}
+        self._maps: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray, np.ndarray, bool]] = {}
 
-    def _map(self, support: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _weights_on(self, support: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, bool]:
+        """The affine map's weights at q on this support, and whether the map is regular."""
         key = tuple(int(i) for i in support)
         if key not in self._maps:
-            self._maps[key] = _affine_weights(self.a[support], self.x[support], self.z[support])
-        return self._maps[key]
+            self._maps[key] = _affine_weights(self.x[support], self.y[support], self.L)
+        x0, l0, l1, regular = self._maps[key]
+        return l0 + l1 @ (q - x0), regular
 
     def weights(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Support indices and weights lambda* at one query point q (n,)."""
         c_all = self.a - 4.0 * (self.x @ q)
-        cand = np.unique(np.atleast_1d(self._tree.query(q, k=self.k)[1]))
+        near = np.atleast_1d(self._tree.query(q, k=self.k)[1])
+        cand = np.unique(near)
         for _ in range(200):
-            lam_qp = simplex_qp(c_all[cand], self.z[cand])
+            lam_qp = simplex_qp(*self._local_qp(cand, q, int(near[0])))
             support = cand[lam_qp > 0]
-            l0, l1 = self._map(support)
-            lam = l0 + l1 @ q
-            if lam.min() < -1e-9:  # degenerate support: keep the active-set solution
+            lam, regular = self._weights_on(support, q)
+            if not regular or lam.min() < -1e-9:  # degenerate support: keep the active-set solution
                 lam = lam_qp[lam_qp > 0]
             v = self.z[support].T @ lam
             g = c_all + 2.0 * (self.z @ v)
             nu = float(lam @ g[support])
+            # the candidates were settled by the centred QP (finer than this check can be)
             viol = g < nu - 1e-12 * self.scale
+            viol[cand] = False
             if not viol.any():
                 return self._with_near_ties(q, support, lam, g, nu)
             worst = np.argsort(g)[: 8]
             cand = np.union1d(cand, worst[viol[worst]])
         raise RuntimeError("Kirszbraun QP: constraint generation did not converge")
+
+    def _local_qp(self, cand: np.ndarray, q: np.ndarray, anchor: int) -> tuple[np.ndarray, np.ndarray]:
+        """The QP on the candidates in coordinates centred at the query (inputs) and at the
+        nearest datum's value (outputs).  The extension commutes with both translations (the
+        objective changes by a constant on the simplex), and centred terms carry no cancellation:
+        a vertex's objective is 2||x_i - q||^2 up to a constant, exact even for data a hair
+        apart, where the uncentred expansion ||x_i||^2 - 4<x_i, q> rounds them to a tie."""
+        dx = self.x[cand] - q
+        dy = (self.y[cand] - self.y[anchor]) / self.L
+        c = np.einsum("ij,ij->i", dx, dx) - np.einsum("ij,ij->i", dy, dy)
+        return c, np.hstack([dx, dy])
 
     def _with_near_ties(self, q: np.ndarray, support: np.ndarray, lam: np.ndarray, g: np.ndarray,
                         nu: float) -> tuple[np.ndarray, np.ndarray]:
@@ -166,9 +204,8 @@ class Kirszbraun:
         if extra.size == 0:
             return support, lam
         wider = np.union1d(support, extra)
-        l0, l1 = self._map(wider)
-        wide_lam = l0 + l1 @ q
-        if wide_lam.min() >= 0 and abs(wide_lam.sum() - 1) <= 1e-12:
+        wide_lam, regular = self._weights_on(wider, q)
+        if regular and wide_lam.min() >= 0 and abs(wide_lam.sum() - 1) <= 1e-12:
             return wider, wide_lam
         return support, lam
 
@@ -178,5 +215,7 @@ class Kirszbraun:
         out = np.empty((q.shape[0], self.y.shape[1]))
         for r in range(q.shape[0]):
             support, lam = self.weights(q[r])
-            out[r] = lam @ self.y[support]
+            # centred on one support value, so rounding in sum(lam) = 1 is not multiplied by |y|
+            anchor = self.y[support[0]]
+            out[r] = anchor + lam @ (self.y[support] - anchor)
         return out
