@@ -21,14 +21,19 @@ so it is a deterministic function of x.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from scipy.spatial import cKDTree
 
 
+@lru_cache(maxsize=256)
 def _null_basis(k: int) -> np.ndarray:
-    """Orthonormal basis (k, k-1) of {p : sum(p) = 0}."""
+    """Orthonormal basis (k, k-1) of {p : sum(p) = 0} (cached, read-only)."""
     q, _ = np.linalg.qr(np.ones((k, 1)), mode="complete")
-    return q[:, 1:]
+    basis = np.ascontiguousarray(q[:, 1:])
+    basis.flags.writeable = False
+    return basis
 
 
 def _eqp_step(hf: np.ndarray, gf: np.ndarray, tol: float) -> tuple[np.ndarray, bool]:
@@ -71,7 +76,7 @@ def simplex_qp(c: np.ndarray, z: np.ndarray, max_iter: int = 500) -> np.ndarray:
             # In exact arithmetic each face minimiser strictly lowers the objective; a face
             # minimiser that does not means rounding (near-duplicate data, curvatures 1e-14)
             # has the method cycling between equally good points: the best one is the answer.
-            value = float(c @ lam + lam @ h @ lam)
+            value = 0.5 * float(lam @ (g + c))  # = c.lam + lam.H.lam
             if value >= best:
                 return best_lam
             best, best_lam = value, lam.copy()
