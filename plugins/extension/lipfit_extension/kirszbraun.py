@@ -16,7 +16,9 @@ primal of this QP is strongly concave in the output, so F(x) is unique even when
 The QP is solved exactly (up to floating point) by a primal active-set method on a small
 candidate set (the query's nearest data points), grown by constraint generation until the KKT
 conditions hold for all N points; the final value is recomputed from the final active set alone,
-so it is a deterministic function of x.
+so it is a deterministic function of x.  The candidates' QP is posed in coordinates centred at
+the query and the nearest datum (the extension commutes with both translations), which keeps
+near-duplicate data (1e-10 apart) distinguishable in float64; see docs/algorithms.md.
 """
 
 from __future__ import annotations
