@@ -142,6 +142,9 @@ def _affine_weights(x: np.ndarray, y: np.ndarray, L: float) -> tuple[np.ndarray,
     return x0, sol[:k, 0], sol[:k, 1:], bool(rank == k + 1)
 
 
+_MAX_MAPS = 65_536  # affine maps kept per extension (each a few hundred bytes)
+
+
 class Kirszbraun:
     """The extension F of data x (N, n) -> y (N, m) with constant L (L >= L_data required)."""
 
@@ -162,6 +165,8 @@ class Kirszbraun:
         """The affine map's weights at q on this support, and whether the map is regular."""
         key = tuple(int(i) for i in support)
         if key not in self._maps:
+            if len(self._maps) >= _MAX_MAPS:  # bounded memory on huge query sets; a map is a
+                self._maps.clear()             # pure function of its support, so this is safe
             self._maps[key] = _affine_weights(self.x[support], self.y[support], self.L)
         x0, l0, l1, regular = self._maps[key]
         return l0 + l1 @ (q - x0), regular
