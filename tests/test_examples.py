@@ -63,3 +63,58 @@ def test_paper_pipeline_full_writes_results(tmp_path):
     assert "| not run |" not in text  # every experiment of the paper produced its row
     assert text.count("| mlp_wd_") == 8 and "| p3_spectral_0.1 |" in text
     assert (results.parent / "figs" / "p1_sandwich_error.png").exists()
+    assert len(list((results.parent / "results").glob("*.json"))) == 23 + 3  # models, 2 simulations, bound
+
+
+def _make_results():
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("make_results", ROOT / "examples/paper/make_results.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _record(name: str, train_max: float, test_mse: float, cert: float | None) -> dict:
+    row = {"model": f"{name}.h5", "lipschitz": {"certified_upper": cert, "empirical_lower": 4.0, "data": 4.0},
+           "train": {"n": 527, "mse": 1e-8, "max": train_max}, "test": {"n": 10000, "mse": test_mse, "max": 0.5}}
+    return {"name": name, "certify": row, "fit_seconds": 600, "fits_at_once": 2, "lipfit_version": "0.1.0",
+            "machine": "test machine"}
+
+
+def test_results_page_reports_records_and_marks_the_rest_not_run(tmp_path, capsys):
+    import json
+    mr = _make_results()
+    records = tmp_path / "results"
+    records.mkdir()
+    (records / "p1_sandwich.json").write_text(json.dumps(_record("p1_sandwich", 2.5e-4, 1.3e-3, 4.9)))
+    (records / "p2_sandwich_0.1.json").write_text(json.dumps(_record("p2_sandwich_0.1", 0.07, 9e-3, 4.4)))
+    (records / "bound_p1_sandwich.json").write_text(json.dumps(
+        {"l_f": 4.9, "l_g": 5.3, "l_g_source": "system", "covering_radius": {"lower": 1.4, "upper": 1.5},
+         "sup_error_bound": 0.5, "sup_error_bound_tight": 0.4, "observed_sup_error": 0.6, "machine": "m"}))
+    mr.page(records)
+    text = capsys.readouterr().out
+    assert "2 of 23 models have been fitted" in text
+    p1 = next(line for line in text.splitlines() if line.startswith("| p1_sandwich |"))
+    assert "2.5e-04" in p1 and "1.3e-03" in p1 and "1.225" in p1 and "10.0 min" in p1  # 4.9 / 4.0; 600 s
+    assert text.count("| mlp_wd_0.5 | not run |") == 1 and "| kirszbraun | not run |" in text
+    # p2's test MSE (9e-3 vs 1.4e-3) and train Max (0.07 vs 2e-4) are flagged; p1's are within noise
+    assert "**p2_sandwich_0.1**: test MSE 9.0e-03 vs 1.4e-03; train Max 7.0e-02 vs 2.0e-04" in text
+    assert "**p1_sandwich**" not in text
+    assert "THE BOUND IS VIOLATED" in text  # observed 0.6 > bound 0.5 is never reported as holding
+
+
+def test_results_record_takes_the_last_fit_time_and_the_provenance(tmp_path):
+    import json
+
+    import h5py
+    mr = _make_results()
+    (tmp_path / "fit_times.tsv").write_text("p1_sandwich\t900\nmlp\t30\t2\np1_sandwich\t700\t2\n")
+    with h5py.File(tmp_path / "p1_sandwich.h5", "w") as f:
+        f.create_group("provenance").attrs.update({"argv": json.dumps(["lipfit", "fit"]),
+                                                   "lipfit_version": json.dumps("9.9.9")})
+    certify = tmp_path / "c.json"
+    certify.write_text(json.dumps([_record("p1_sandwich", 1e-4, 1e-3, 5.0)["certify"]]))
+    rec = mr.record(tmp_path, "p1_sandwich", certify)
+    assert (rec["fit_seconds"], rec["fits_at_once"]) == (700, 2)
+    assert rec["lipfit_version"] == "9.9.9" and rec["fit_argv"] == ["lipfit", "fit"]
+    assert rec["certify"]["train"]["max"] == 1e-4

@@ -1,6 +1,10 @@
 """Write RESULTS.md: lipfit's measured numbers beside the paper's (Tables I-III, Figs. 2-4).
 
-Usage: python make_results.py OUT_DIR > RESULTS.md   (called by report.sh)
+Usage (called by report.sh):
+    python make_results.py record OUT NAME CERTIFY_JSON > results/NAME.json
+    python make_results.py record-simulation SIM_JSON > results/sim_NAME.json
+    python make_results.py record-bound BOUND_JSON > results/bound_NAME.json
+    python make_results.py page RESULTS_DIR > RESULTS.md
 """
 
 from __future__ import annotations
@@ -42,68 +46,108 @@ def _f(v, fmt=".1e"):
     return "–" if v is None else format(v, fmt)
 
 
-def _rows(path: Path) -> dict[str, dict]:
-    if not path.exists():
-        return {}
-    data = json.loads(path.read_text())
-    return {Path(r["model"]).stem: r for r in (data if isinstance(data, list) else [data])}
+def _load(records: Path, name: str) -> dict | None:
+    path = records / f"{name}.json"
+    return json.loads(path.read_text()) if path.exists() else None
 
 
-def _times(out: Path) -> dict[str, int]:
+def _fit_seconds(out: Path, name: str) -> tuple[int | None, int | None]:
+    """(wall seconds, fits running at once) of NAME's last fit in OUT/fit_times.tsv, or Nones."""
     path = out / "fit_times.tsv"
-    if not path.exists():
-        return {}
-    pairs = (line.split("\t") for line in path.read_text().splitlines() if line.strip())
-    return {name: int(sec) for name, sec in pairs}
+    found: tuple[int | None, int | None] = (None, None)
+    if path.exists():
+        for line in path.read_text().splitlines():
+            cols = line.split("\t")
+            if cols[0] == name and len(cols) >= 2:
+                found = (int(cols[1]), int(cols[2]) if len(cols) > 2 else None)
+    return found
 
 
-def table(rows: dict[str, dict], paper: dict, times: dict[str, int], l_data: float | None) -> str:
+def record(out: Path, name: str, certify_json: Path) -> dict:
+    """NAME's record: its certify row, fit time, and what produced it (from the model's provenance)."""
+    import h5py  # only the record step reads model files
+
+    rows = json.loads(certify_json.read_text())
+    row = rows[0] if isinstance(rows, list) else rows
+    with h5py.File(out / f"{name}.h5", "r") as f:
+        prov = {k: json.loads(v) for k, v in f["provenance"].attrs.items()} if "provenance" in f else {}
+    seconds, parallel = _fit_seconds(out, name)
+    return {"name": name, "certify": row, "fit_seconds": seconds, "fits_at_once": parallel,
+            "fit_argv": prov.get("argv"), "lipfit_version": prov.get("lipfit_version"),
+            "libraries": prov.get("libraries"), "machine": _machine()}
+
+
+def record_simulation(sim: dict) -> dict:
+    """The summary of a `simulate --json` run that the page reports (not the whole curves)."""
+    finite = [v for v in sim["mse"] if v is not None]
+    return {"n": sim["n"], "t_final": sim["t"][-1], "method": sim["method"], "dt": sim["dt"],
+            "mse_end": sim["mse"][-1], "mse_max": max(finite) if finite else None,
+            "left_domain": sim["left_domain"], "blown_up": sim["blown_up"], "machine": _machine()}
+
+
+def record_bound(b: dict) -> dict:
+    """The Corollary-1 figures of a `bound --check --json` run."""
+    keep = ("l_f", "l_g", "l_g_source", "covering_radius", "sup_error_bound", "sup_error_bound_tight")
+    return {**{k: b[k] for k in keep}, "observed_sup_error": b["check"]["observed_sup_error"],
+            "machine": _machine()}
+
+
+def _machine() -> str:
+    return f"{platform.machine()}, {os.cpu_count()} CPU cores, Python {platform.python_version()}"
+
+
+def table(recs: dict[str, dict], paper: dict, l_data: float | None) -> str:
     """One line per paper row: lipfit's measured numbers (or "not run") beside the paper's."""
     lines = ["| model | train MSE | train Max | test MSE | test Max | Emp. L | Cert. L | Cert. / L_data | "
              "fit time | paper: train MSE / test MSE / Emp. L / Cert. L |", "|---" * 10 + "|"]
     for key, p in paper.items():
         ref = "– (not in the paper)" if p is None else (
             f"{_f(p[0])} / {_f(p[2])} / {p[4]:.4f} / {_f(p[5] if len(p) > 5 else None, '.4f')}")
-        r = rows.get(key)
-        if r is None:
+        rec = recs.get(key)
+        if rec is None:
             lines.append(f"| {key} | not run | | | | | | | | {ref} |")
             continue
+        r = rec["certify"]
         lip, test = r["lipschitz"], r["test"] or {}
         cert = lip["certified_upper"]
         ratio = "–" if cert is None or not l_data else f"{cert / l_data:.3f}"
-        t = times.get(key)
+        t = rec.get("fit_seconds")
         lines.append(f"| {key} | {_f(r['train']['mse'])} | {_f(r['train']['max'])} | {_f(test.get('mse'))} | "
                      f"{_f(test.get('max'), '.2f')} | {lip['empirical_lower']:.4f} | {_f(cert, '.4f')} | {ratio} | "
                      f"{'–' if t is None else f'{t / 60:.1f} min'} | {ref} |")
     return "\n".join(lines)
 
 
-def main(out: Path) -> None:
-    t1, t2, t3 = (_rows(out / f"table{k}.json") for k in (1, 2, 3))
-    times = _times(out)
-    any_row = next(iter({**t1, **t2, **t3}.values()), None)
-    l_data = any_row["lipschitz"]["data"] if any_row else None
-    done = len({**t1, **t2, **t3})
+def page(records: Path) -> None:
+    """Print RESULTS.md from the records in RECORDS."""
+    recs = {k: rec for k in (*PAPER_T1, "kirszbraun", *PAPER_T2_ROWS, *PAPER_T3)
+            if (rec := _load(records, k)) is not None}
+    l_data = next((r["certify"]["lipschitz"]["data"] for r in recs.values()), None)
     total = len({**PAPER_T1, **PAPER_T2_ROWS, **PAPER_T3}) + 1
+    machines = sorted({r["machine"] for r in recs.values()})
+    versions = sorted({str(r.get("lipfit_version")) for r in recs.values()})
     print("# Reproducing the paper's numerical example\n")
-    missing = (f"{done} of {total} models were fitted when this page was written; rows marked *not run* are "
-               "experiments still to come (run `make full` again: finished fits are kept)."
-               if done < total else f"All {total} models were fitted.")
-    print(f"Written by `examples/paper/report.sh` (run by `make full`) from the models in `{out.name}/`; "
-          f"{platform.machine()}, {os.cpu_count()} CPU cores, Python {platform.python_version()}. {missing}\n")
+    missing = (f"{len(recs)} of {total} models have been fitted; rows marked *not run* are experiments still to "
+               "come (run `make full` again: finished fits and their records are kept)."
+               if len(recs) < total else f"All {total} models were fitted.")
+    print(f"Written by `examples/paper/report.sh` (run by `make full`) from the records in `{records.name}/` "
+          f"(one JSON file per model: its `lipfit certify --json` row, fit time, command line and library "
+          f"versions). Machine: {'; '.join(machines) or '–'}; lipfit {', '.join(versions) or '–'}. {missing}\n")
     if l_data is not None:
         print(f"L_data of this draw (seed 0): {l_data:.4f}; the paper's draw had 4.3282. The draws differ, so "
               "figures that scale with L_data (the Lipschitz columns) differ too; compare the ratio "
               "Cert. / L_data with the paper's (P1: 5.3692 / 4.3282 = 1.24).\n")
-    if times:
-        print("Fit times are wall-clock seconds of each `lipfit fit` as run by full.sh.\n")
+    at_once = sorted({r["fits_at_once"] for r in recs.values() if r.get("fits_at_once")})
+    print("Fit times are the wall-clock time of each `lipfit fit` as run by full.sh, one torch thread per fit"
+          + (f", {' or '.join(map(str, at_once))} fits at a time" if at_once else
+             ", two fits at a time (full.sh's default)") + ".\n")
     print("## Table I (Sandwich layers; MLP baseline; exact Kirszbraun extension as an extra row)\n")
-    print(table(t1, {**PAPER_T1, "kirszbraun": None}, times, l_data))
+    print(table(recs, {**PAPER_T1, "kirszbraun": None}, l_data))
     print("\n## Table II (MLP, weight decay)\n")
-    print(table(t2, PAPER_T2_ROWS, times, l_data))
+    print(table(recs, PAPER_T2_ROWS, l_data))
     print("\n## Table III (layers; rho = 0.1 for P2 and P3)\n")
-    print(table(t3, PAPER_T3, times, l_data))
-    diffs = differences({**t1, **t3}, {**PAPER_T1, **PAPER_T3})
+    print(table(recs, PAPER_T3, l_data))
+    diffs = differences(recs, {**PAPER_T1, **PAPER_T2_ROWS, **PAPER_T3})
     if diffs:
         print("\n## Where lipfit differs from the paper\n")
         print("Beyond the different random draw (L_data 4.1062 here, 4.3282 in the paper), which shifts every "
@@ -112,50 +156,55 @@ def main(out: Path) -> None:
         print("\n".join(diffs))
     print("\n## Simulation (Figs. 2-4)\n")
     for key in ("p1_sandwich", "mlp"):
-        path = out / f"sim_{key}.json"
-        if not path.exists():
+        sim = _load(records, f"sim_{key}")
+        if sim is None:
             print(f"- {key}: not simulated yet.")
             continue
-        sim = json.loads(path.read_text())
-        mse = [v for v in sim["mse"] if v is not None]
-        print(f"- {key}: {sim['n']} test initial conditions over {sim['t'][-1]:g} s; MSE at the end "
-              f"{_f(sim['mse'][-1])}, largest MSE over time {_f(max(mse))}; {sim['left_domain']} trajectories "
-              "left D.")
+        print(f"- {key}: {sim['n']} test initial conditions over {sim['t_final']:g} s ({sim['method']}, dt = "
+              f"{sim['dt']:g}); MSE at the end {_f(sim['mse_end'])}, largest MSE over time {_f(sim['mse_max'])}; "
+              f"{sim['left_domain']} trajectories left D, {sim['blown_up']} blew up.")
         for fig in ("error", "trajectory", "field_mid", "field_high"):
-            if (Path(__file__).parent / "figs" / f"{key}_{fig}.png").exists():
+            if (records.parent / "figs" / f"{key}_{fig}.png").exists():
                 print(f"  ![{key} {fig}](figs/{key}_{fig}.png)")
-    bound_path = out / "bound_p1.json"
-    if bound_path.exists():
-        b = json.loads(bound_path.read_text())
+    b = _load(records, "bound_p1_sandwich")
+    if b is not None:
+        holds = b["observed_sup_error"] <= b["sup_error_bound"]
         print("\n## A-priori bound for LipNet-P1 (Corollary 1)\n")
         print(f"covering radius h in [{b['covering_radius']['lower']:.4f}, {b['covering_radius']['upper']:.4f}], "
               f"l_f = {b['l_f']:.4f}, l_g = {b['l_g']:.4f} ({b['l_g_source']}): sup-error bound "
               f"{b['sup_error_bound']:.3f} (tight form {b['sup_error_bound_tight']:.3f}); observed sup error "
-              f"{b['check']['observed_sup_error']:.3f}. The bound holds and, for a domain this size, is "
-              "conservative, as the theorem's form predicts.")
+              f"{b['observed_sup_error']:.3f}. "
+              + ("The bound holds and, for a domain this size, is conservative, as the theorem's form predicts."
+                 if holds else "THE BOUND IS VIOLATED: this is a bug; please report it."))
 
 
-WHY = {
+WHY = {  # the likely reason for each family's difference; the figures are in the line itself
     "mlp": "The paper's MLP was trained to interpolation (train MSE 1e-9) and then generalised badly; "
-           "lipfit's default MLP stops at a train MSE near 1e-6 (the issue's 1e-8 is not reached), and at "
-           "that level the failure mode does not appear: its test MSE, and its simulation error below, are "
-           "comparable to the LipNets'.",
-    "p2": "Lipfit's P2 meets the constraint eta <= (1 + rho) L_data exactly but interpolates loosely: "
-          "the augmented Lagrangian plus the polish at fixed eta leave a worst training residual of "
-          "1e-2 to 2e-1, where the paper reports 2e-4 to 3e-3.",
-    "p3": "P3 fixes eta = (1 + rho) L_data and minimises the MSE; lipfit's Adam + L-BFGS training leaves "
-          "a worst training residual of 1e-2 to 1.4e-1 where the paper reports 5e-4 to 1.4e-2.",
-    "p1_orthogonal": "The orthogonal layer's certificate is the product of exact per-layer norms and is "
-                     "looser here (1.69 L_data) than the paper's (1.33 L_data) for a similar fit.",
+           "lipfit's MLP trainer (Adam, then L-BFGS) does not reach the issue's train MSE of 1e-8 (see the "
+           "train MSE column), and short of interpolation the failure mode does not appear.",
+    "mlp_wd": "Weight decay trades the fit for smoothness; where lipfit's unregularised MLP already "
+              "generalises (Table I), the sweep cannot show the paper's trend from overfitting to underfitting "
+              "at the same values.",
+    "p2": "Lipfit's P2 meets the constraint eta <= (1 + rho) L_data exactly but interpolates loosely: the "
+          "augmented Lagrangian plus the polish at fixed eta leave larger worst training residuals than the "
+          "paper reports.",
+    "p3": "P3 fixes eta = (1 + rho) L_data and minimises the MSE; lipfit's Adam + L-BFGS training leaves larger "
+          "worst training residuals than the paper reports.",
+    "p1_orthogonal": "The orthogonal layer's certificate is the product of exact per-layer norms; see the "
+                     "Cert. / L_data column against the paper's 1.33.",
 }
 
 
-def differences(rows: dict[str, dict], paper: dict) -> list[str]:
+def _family(key: str) -> str:
+    return key if key in WHY else "mlp_wd" if key.startswith("mlp_wd") else key.split("_")[0]
+
+
+def differences(recs: dict[str, dict], paper: dict) -> list[str]:
     """Rows whose test MSE differs from the paper's by more than a factor 1.5, or whose train Max
     differs by more than a factor 10, with the numbers and the likely reason."""
     out = []
-    for key, r in rows.items():
-        p = paper.get(key)
+    for key, rec in recs.items():
+        p, r = paper.get(key), rec["certify"]
         if p is None or r.get("test") is None:
             continue
         test, train_max = r["test"]["mse"], r["train"]["max"]
@@ -165,12 +214,25 @@ def differences(rows: dict[str, dict], paper: dict) -> list[str]:
         if not (p[1] / 10 <= train_max <= p[1] * 10):
             notes.append(f"train Max {train_max:.1e} vs {p[1]:.1e}")
         if notes:
-            family = key if key in WHY else key.split("_")[0]
-            out.append(f"- **{key}**: {'; '.join(notes)}. {WHY.get(family, '')}".rstrip())
+            out.append(f"- **{key}**: {'; '.join(notes)}. {WHY.get(_family(key), '')}".rstrip())
     return out
 
 
 PAPER_T2_ROWS = {f"mlp_wd_{k}": v + (None,) for k, v in PAPER_T2.items()}
 
+COMMANDS = {
+    "record": lambda out, name, certify_json: _dump(record(Path(out), name, Path(certify_json))),
+    "record-simulation": lambda sim_json: _dump(record_simulation(json.loads(Path(sim_json).read_text()))),
+    "record-bound": lambda bound_json: _dump(record_bound(json.loads(Path(bound_json).read_text()))),
+    "page": lambda records: page(Path(records)),
+}
+
+
+def _dump(obj: dict) -> None:
+    print(json.dumps(obj, indent=1, sort_keys=True))
+
+
 if __name__ == "__main__":
-    main(Path(sys.argv[1]))
+    if len(sys.argv) < 2 or sys.argv[1] not in COMMANDS:
+        sys.exit(f"usage: make_results.py {{{'|'.join(COMMANDS)}}} ARGS...")
+    COMMANDS[sys.argv[1]](*sys.argv[2:])

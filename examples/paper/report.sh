@@ -1,44 +1,54 @@
 #!/usr/bin/env bash
-# Certify, simulate and bound whatever models of full.sh exist in OUT, then write RESULTS.md.
+# Record each model of full.sh that exists in OUT, simulate and bound LipNet-P1 and the MLP, then
+# write RESULTS.md from the records.
 #   bash examples/paper/report.sh OUT
+# A record (results/NAME.json beside RESULTS.md, committed) is the model's `lipfit certify --json`
+# row plus its fit time, the lipfit version and the machine.  A model is recorded again only when
+# its file is newer than its record, so the page accumulates over interrupted or partial runs and
+# survives the loss of OUT.
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 out="$1"
+results="${RESULTS:-$here/RESULTS.md}"
+records="$(dirname "$results")/results"
+figs="$(dirname "$results")/figs"
+mkdir -p "$records" "$figs"
 cd "$out"
-present() { for f in "$@"; do [ -f "$f.h5" ] && printf '%s.h5 ' "$f"; done; return 0; }
-table() {  # table NAME MODEL...: certify the models that exist into NAME.json
-  local name="$1"; shift
-  local files; files=$(present "$@")
-  if [ -n "$files" ]; then
+models=(mlp p1_sandwich p2_sandwich_0.1 p2_sandwich_0.05 p2_sandwich_0 p3_sandwich_0.1 p3_sandwich_0.05
+  p3_sandwich_0 kirszbraun p1_orthogonal p1_spectral p2_orthogonal_0.1 p2_spectral_0.1 p3_orthogonal_0.1
+  p3_spectral_0.1 mlp_wd_0.001 mlp_wd_0.005 mlp_wd_0.01 mlp_wd_0.05 mlp_wd_0.1 mlp_wd_0.5 mlp_wd_1.0
+  mlp_wd_5.0)
+stale() { [ -f "$1" ] && { [ ! -f "$2" ] || [ "$1" -nt "$2" ]; }; }  # stale SOURCE RECORD
+for m in "${models[@]}"; do
+  if stale "$m.h5" "$records/$m.json"; then
+    echo "== record $m"
     # shellcheck disable=SC2086
-    lipfit certify $files --test test.h5 ${CERTIFY_EXTRA:-} --json > "$name.json"
-  else
-    echo "[]" > "$name.json"
+    lipfit certify "$m.h5" --test test.h5 ${CERTIFY_EXTRA:-} --json > "certify_$m.json"
+    python "$here/make_results.py" record "$out" "$m" "certify_$m.json" > "$records/$m.json.tmp"
+    mv "$records/$m.json.tmp" "$records/$m.json"
   fi
-}
-table table1 mlp p1_sandwich p2_sandwich_0.1 p2_sandwich_0.05 p2_sandwich_0 \
-  p3_sandwich_0.1 p3_sandwich_0.05 p3_sandwich_0 kirszbraun
-table table2 mlp_wd_0.001 mlp_wd_0.005 mlp_wd_0.01 mlp_wd_0.05 mlp_wd_0.1 mlp_wd_0.5 mlp_wd_1.0 mlp_wd_5.0
-table table3 p1_sandwich p1_orthogonal p1_spectral p2_sandwich_0.1 p2_orthogonal_0.1 p2_spectral_0.1 \
-  p3_sandwich_0.1 p3_orthogonal_0.1 p3_spectral_0.1
+done
 
 # Figs. 2-4: 500 test initial conditions over 10 s
 n_sim="${SIM_N:-500}"
 t_final="${T_FINAL:-10}"
 mkdir -p figs
 for m in p1_sandwich mlp; do
-  if [ -f "$m.h5" ] && [ ! -f "sim_$m.json" ]; then
-    lipfit simulate "$m.h5" --initial test.h5 --n "$n_sim" --t-final "$t_final" --plot "figs/$m" -o "traj_$m.h5" --json > "sim_$m.json.tmp"
-    mv "sim_$m.json.tmp" "sim_$m.json"
+  if stale "$m.h5" "$records/sim_$m.json"; then
+    echo "== simulate $m"
+    lipfit simulate "$m.h5" --initial test.h5 --n "$n_sim" --t-final "$t_final" --plot "figs/$m" \
+      -o "traj_$m.h5" --json > "sim_$m.json"
+    python "$here/make_results.py" record-simulation "sim_$m.json" > "$records/sim_$m.json.tmp"
+    mv "$records/sim_$m.json.tmp" "$records/sim_$m.json"
+    cp "figs/$m"_*.png "$figs/"
   fi
 done
-if [ -f p1_sandwich.h5 ] && [ ! -f bound_p1.json ]; then
-  lipfit bound p1_sandwich.h5 --check --json > bound_p1.json.tmp && mv bound_p1.json.tmp bound_p1.json
+if stale p1_sandwich.h5 "$records/bound_p1_sandwich.json"; then
+  echo "== bound p1_sandwich"
+  lipfit bound p1_sandwich.h5 --check --json > bound_p1_sandwich.json
+  python "$here/make_results.py" record-bound bound_p1_sandwich.json > "$records/bound_p1_sandwich.json.tmp"
+  mv "$records/bound_p1_sandwich.json.tmp" "$records/bound_p1_sandwich.json"
 fi
-results="${RESULTS:-$here/RESULTS.md}"
-figs="$(dirname "$results")/figs"
-mkdir -p "$figs"
-cp figs/*.png "$figs/" 2>/dev/null || true
-python "$here/make_results.py" "$out" > "$results.tmp"
+python "$here/make_results.py" page "$records" > "$results.tmp"
 mv "$results.tmp" "$results"
 echo "wrote $results"
