@@ -20,6 +20,13 @@ LIPFIT = lipfit_script()
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "LIPFIT_DEBUG": ""}
 
 
+def _interruptible() -> None:
+    """In the child: a shell that runs the suite as a background job (``pytest &``) starts it with
+    SIGINT ignored, and Python keeps an inherited SIG_IGN; restore the default so the child
+    installs its KeyboardInterrupt handler as it does under a terminal."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _cpu_seconds(pid: int) -> float:
     with open(f"/proc/{pid}/stat") as fh:
         fields = fh.read().rsplit(")", 1)[1].split()
@@ -71,7 +78,7 @@ def test_sigint_saves_a_checkpoint_and_resume_matches_an_uninterrupted_fit(tmp_p
     straight, part, resumed = tmp_path / "straight.h5", tmp_path / "part.h5", tmp_path / "resumed.h5"
     assert subprocess.run(_fit_cmd(paper_data, straight, cfg), capture_output=True, env=ENV).returncode == 0
     proc = subprocess.Popen(_fit_cmd(paper_data, part, cfg), stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, env=ENV)
+                            stderr=subprocess.PIPE, env=ENV, preexec_fn=_interruptible)
     _wait_cpu(proc, 4.0)
     proc.send_signal(signal.SIGINT)
     code, err = _finish(proc)
@@ -149,7 +156,8 @@ def test_sigkill_during_fit_keeps_the_old_model(tmp_path, paper_data):
 def test_sigint_during_sample_exits_130_without_output(tmp_path):
     out = tmp_path / "big.h5"
     cmd = [LIPFIT, "sample", "--domain", str(BOX), "--n", "300000", "--seed", "0", "-o", str(out)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=ENV)
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=ENV,
+                            preexec_fn=_interruptible)
     _wait_cpu(proc, 1.5)
     proc.send_signal(signal.SIGINT)
     code, err = _finish(proc)
