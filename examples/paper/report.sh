@@ -8,11 +8,12 @@
 # survives the loss of OUT.
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
-out="$1"
+out="$(cd "$1" && pwd)"
 results="${RESULTS:-$here/RESULTS.md}"
 records="$(dirname "$results")/results"
 figs="$(dirname "$results")/figs"
 mkdir -p "$records" "$figs"
+trap 'rm -f "$records"/*.json.tmp "$results.tmp"' EXIT  # no half-written record or page
 cd "$out"
 models=(mlp p1_sandwich p2_sandwich_0.1 p2_sandwich_0.05 p2_sandwich_0 p3_sandwich_0.1 p3_sandwich_0.05
   p3_sandwich_0 kirszbraun p1_orthogonal p1_spectral p2_orthogonal_0.1 p2_spectral_0.1 p3_orthogonal_0.1
