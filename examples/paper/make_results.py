@@ -140,7 +140,8 @@ def page(records: Path) -> None:
     at_once = sorted({r["fits_at_once"] for r in recs.values() if r.get("fits_at_once")})
     print("Fit times are the wall-clock time of each `lipfit fit` as run by full.sh, one torch thread per fit"
           + (f", {' or '.join(map(str, at_once))} fits at a time" if at_once else
-             ", two fits at a time (full.sh's default)") + ".\n")
+             ", two fits at a time (full.sh's default)") + "; they are as run, not benchmarks "
+          "(`benchmarks/bench_fit.py` times a fit alone).\n")
     print("## Table I (Sandwich layers; MLP baseline; exact Kirszbraun extension as an extra row)\n")
     print(table(recs, {**PAPER_T1, "kirszbraun": None}, l_data))
     print("\n## Table II (MLP, weight decay)\n")
