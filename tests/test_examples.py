@@ -88,18 +88,20 @@ def test_results_page_reports_records_and_marks_the_rest_not_run(tmp_path, capsy
     records.mkdir()
     (records / "p1_sandwich.json").write_text(json.dumps(_record("p1_sandwich", 2.5e-4, 1.3e-3, 4.9)))
     (records / "p2_sandwich_0.1.json").write_text(json.dumps(_record("p2_sandwich_0.1", 0.07, 9e-3, 4.4)))
+    (records / "p1_orthogonal.json").write_text(json.dumps(_record("p1_orthogonal", 3e-4, 1.3e-3, 8.0)))
     (records / "bound_p1_sandwich.json").write_text(json.dumps(
         {"l_f": 4.9, "l_g": 5.3, "l_g_source": "system", "covering_radius": {"lower": 1.4, "upper": 1.5},
          "sup_error_bound": 0.5, "sup_error_bound_tight": 0.4, "observed_sup_error": 0.6, "machine": "m"}))
     mr.page(records)
     text = capsys.readouterr().out
-    assert "2 of 23 models have been fitted" in text
+    assert "3 of 23 models have been fitted" in text
     p1 = next(line for line in text.splitlines() if line.startswith("| p1_sandwich |"))
     assert "2.5e-04" in p1 and "1.3e-03" in p1 and "1.225" in p1 and "10.0 min" in p1  # 4.9 / 4.0; 600 s
     assert text.count("| mlp_wd_0.5 | not run |") == 1 and "| kirszbraun | not run |" in text
     # p2's test MSE (9e-3 vs 1.4e-3) and train Max (0.07 vs 2e-4) are flagged; p1's are within noise
-    assert "**p2_sandwich_0.1**: test MSE 9.0e-03 vs 1.4e-03; train Max 7.0e-02 vs 2.0e-04" in text
+    assert "**p2_sandwich_0.1**: test MSE 9.0e-03 vs 1.4e-03 (higher); train Max 7.0e-02 vs 2.0e-04 (higher)" in text
     assert "**p1_sandwich**" not in text
+    assert "**p1_orthogonal**: Cert. / L_data 2.000 vs 1.333 (higher)" in text  # 8 / 4 vs 5.7713 / 4.3282
     assert "THE BOUND IS VIOLATED" in text  # observed 0.6 > bound 0.5 is never reported as holding
 
 

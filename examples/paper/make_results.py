@@ -42,6 +42,9 @@ PAPER_T3 = {
 }
 
 
+PAPER_L_DATA = 4.3282  # L_data of the paper's draw
+
+
 def _f(v, fmt=".1e"):
     return "–" if v is None else format(v, fmt)
 
@@ -153,7 +156,7 @@ def page(records: Path) -> None:
         print("\n## Where lipfit differs from the paper\n")
         print("Beyond the different random draw (L_data 4.1062 here, 4.3282 in the paper), which shifts every "
               "Lipschitz column, these rows differ by more than noise (test MSE by more than a factor 1.5, "
-              "train Max by more than a factor 10):\n")
+              "train Max by more than a factor 10, Cert. / L_data by more than 10 %):\n")
         print("\n".join(diffs))
     print("\n## Simulation (Figs. 2-4)\n")
     for key in ("p1_sandwich", "mlp"):
@@ -191,8 +194,12 @@ WHY = {  # the likely reason for each family's difference; the figures are in th
           "paper reports.",
     "p3": "P3 fixes eta = (1 + rho) L_data and minimises the MSE; lipfit's Adam + L-BFGS training leaves larger "
           "worst training residuals than the paper reports.",
-    "p1_orthogonal": "The orthogonal layer's certificate is the product of exact per-layer norms; see the "
-                     "Cert. / L_data column against the paper's 1.33.",
+    "p1": "P1 minimises max(eta, L_data) subject to interpolation, a non-convex problem: with another "
+          "random draw and another optimiser (Adam, augmented Lagrangian, L-BFGS polish) lipfit reaches "
+          "another local solution than the paper's.",
+    "p1_orthogonal": "With orthogonal layers the certificate is eta itself (each Cayley layer has norm 1 "
+                     "exactly), and lipfit's P1 ends at a larger eta than the paper's: the same "
+                     "non-convex problem as for the other layers, another local solution.",
 }
 
 
@@ -201,8 +208,9 @@ def _family(key: str) -> str:
 
 
 def differences(recs: dict[str, dict], paper: dict) -> list[str]:
-    """Rows whose test MSE differs from the paper's by more than a factor 1.5, or whose train Max
-    differs by more than a factor 10, with the numbers and the likely reason."""
+    """Rows whose test MSE differs from the paper's by more than a factor 1.5, whose train Max
+    differs by more than a factor 10, or whose Cert. / L_data differs by more than 10 %, with the
+    numbers and the likely reason."""
     out = []
     for key, rec in recs.items():
         p, r = paper.get(key), rec["certify"]
@@ -211,9 +219,14 @@ def differences(recs: dict[str, dict], paper: dict) -> list[str]:
         test, train_max = r["test"]["mse"], r["train"]["max"]
         notes = []
         if not (p[2] / 1.5 <= test <= p[2] * 1.5):
-            notes.append(f"test MSE {test:.1e} vs {p[2]:.1e}")
+            notes.append(f"test MSE {test:.1e} vs {p[2]:.1e} ({'lower' if test < p[2] else 'higher'})")
         if not (p[1] / 10 <= train_max <= p[1] * 10):
-            notes.append(f"train Max {train_max:.1e} vs {p[1]:.1e}")
+            notes.append(f"train Max {train_max:.1e} vs {p[1]:.1e} ({'lower' if train_max < p[1] else 'higher'})")
+        lip = r["lipschitz"]
+        if p[5] is not None and lip["certified_upper"] is not None:  # compare Cert. / L_data
+            ours, theirs = lip["certified_upper"] / lip["data"], p[5] / PAPER_L_DATA
+            if abs(ours / theirs - 1) > 0.1:
+                notes.append(f"Cert. / L_data {ours:.3f} vs {theirs:.3f} ({'lower' if ours < theirs else 'higher'})")
         if notes:
             out.append(f"- **{key}**: {'; '.join(notes)}. {WHY.get(_family(key), '')}".rstrip())
     return out
