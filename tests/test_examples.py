@@ -120,3 +120,23 @@ def test_results_record_takes_the_last_fit_time_and_the_provenance(tmp_path):
     assert (rec["fit_seconds"], rec["fits_at_once"]) == (700, 2)
     assert rec["lipfit_version"] == "9.9.9" and rec["fit_argv"] == ["lipfit", "fit"]
     assert rec["certify"]["train"]["max"] == 1e-4
+
+
+@pytest.mark.slow
+def test_paper_pipeline_full_keeps_recorded_fits(tmp_path):
+    """A fresh clone (no out/full) with committed records fits only what is not recorded."""
+    doc = tmp_path / "doc"
+    (doc / "results").mkdir(parents=True)
+    kept = ("p1_sandwich", "p2_orthogonal_0.1", "sim_p1_sandwich")
+    for name in kept:
+        shutil.copy(ROOT / "examples/paper/results" / f"{name}.json", doc / "results")
+    out = tmp_path / "out"
+    r = _run([str(ROOT / "examples/paper/run.sh"), "--full", "--quick"], out, RESULTS=str(doc / "RESULTS.md"))
+    assert "== p1_sandwich: recorded by an earlier run" in r.stdout
+    assert not (out / "p1_sandwich.h5").exists() and not (out / "p2_orthogonal_0.1.h5").exists()
+    assert (out / "p1_orthogonal.h5").exists() and (out / "mlp.h5").exists()
+    for name in kept:  # records of earlier runs are left as they were
+        assert (doc / "results" / f"{name}.json").read_bytes() == \
+            (ROOT / "examples/paper/results" / f"{name}.json").read_bytes()
+    text = (doc / "RESULTS.md").read_text()
+    assert "All 23 models were fitted." in text and "| not run |" not in text

@@ -3,8 +3,9 @@
 # Long: about 4 hours of CPU; with the default FULL_JOBS=2 fits run two at a time (one per core,
 # one torch thread each), about 2 hours on a 2-core CPU.  Called by run.sh --full with the output
 # folder; $FIT_EXTRA (set by run.sh --quick) is added to every network fit.
-# A fit whose file exists is skipped, so an interrupted run continues where it stopped; the
-# report step (report.sh) records each finished model and marks the others "not run".
+# A fit whose model file or record exists is skipped (FULL_REFIT=1 refits recorded ones), so an
+# interrupted run continues where it stopped, even from a fresh clone; the report step
+# (report.sh) records each finished model and marks the others "not run".
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 out="$1"
@@ -30,9 +31,15 @@ experiments() {
   done
 }
 
-fit() {  # fit NAME OPTION...: skip a finished fit; record the wall time of a new one
+records="$(dirname "${RESULTS:-$here/RESULTS.md}")/results"  # report.sh's records of earlier runs
+
+fit() {  # fit NAME OPTION...: skip a finished or recorded fit; record the wall time of a new one
   local name="$1"; shift
   [ -f "$name.h5" ] && return 0
+  if [ -f "$records/$name.json" ] && [ -z "${FULL_REFIT:-}" ]; then
+    echo "== $name: recorded by an earlier run (FULL_REFIT=1 fits it again)"
+    return 0
+  fi
   local extra="${FIT_EXTRA:-}" t0
   [ "$name" = kirszbraun ] && extra=""  # the exact extension has no network options
   t0=$(date +%s)
