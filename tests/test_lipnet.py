@@ -173,6 +173,21 @@ def test_mlp_has_no_certificate_but_bounds_by_method():
     assert np.linalg.norm(pred.jacobian(xs), ord=2, axis=(1, 2)).max() <= sdp
 
 
+def test_mlp_certificates_of_a_network_collapsed_by_weight_decay():
+    """Large weight decay can drive every weight to exactly zero (the paper's wd = 5.0 did, here):
+    the network is constant, the product bound 0 is exact, and the SDP-type methods, whose closed
+    form divides by a layer's norm, step aside instead of overflowing."""
+    from lipfit_lipnet.mlp_bounds import mlp_certificates
+
+    rng = np.random.default_rng(0)
+    for zero in (0, 2, 3):  # the first, a middle, the last layer
+        ws = [torch.as_tensor(rng.normal(size=shape)) for shape in [(8, 2), (8, 8), (8, 8), (3, 8)]]
+        ws[zero] = ws[zero] * 0.0
+        bounds = {b["method"]: b["value"] for b in mlp_certificates(ws)}
+        assert bounds["product of spectral norms"] == 0.0
+        assert all(v >= 0 for v in bounds.values())
+
+
 def test_bad_options():
     ds = _small_dataset()
     with pytest.raises(UsageError, match="rho"):

@@ -186,9 +186,11 @@ WHY = {  # the likely reason for each family's difference; the figures are in th
     "mlp": "The paper's MLP was trained to interpolation (train MSE 1e-9) and then generalised badly; "
            "lipfit's MLP trainer (Adam, then L-BFGS) does not reach the issue's train MSE of 1e-8 (see the "
            "train MSE column), and short of interpolation the failure mode does not appear.",
-    "mlp_wd": "Weight decay trades the fit for smoothness; where lipfit's unregularised MLP already "
-              "generalises (Table I), the sweep cannot show the paper's trend from overfitting to underfitting "
-              "at the same values.",
+    "mlp_wd": "lipfit's weight decay is Adam's L2 term (wd times the weights added to the gradient) "
+              "during the Adam phase only; the L-BFGS polish that follows minimises the fit alone, so at "
+              "small wd it undoes part of the regularisation. At large wd the Adam phase can leave weights "
+              "the polish does not recover from (a model whose weights are all zero is a constant). The "
+              "paper does not say which form of weight decay it used.",
     "p2": "Lipfit's P2 meets the constraint eta <= (1 + rho) L_data exactly but interpolates loosely: the "
           "augmented Lagrangian plus the polish at fixed eta leave larger worst training residuals than the "
           "paper reports.",

@@ -70,14 +70,18 @@ def _verified(ws, ts, rho: float) -> float | None:
 
 
 def eclipse_fast(ws: list[Tensor]) -> tuple[float | None, list[Tensor]]:
-    """The sequential closed-form certificate and its multipliers (verified)."""
+    """The sequential closed-form certificate and its multipliers (verified); (None, []) when a
+    layer is (numerically) zero: the network is then constant and the product bound, 0, is exact."""
     ws = [w.double() for w in ws]
     x = torch.eye(ws[0].shape[1], dtype=torch.float64)
     lams = []
     for w in ws[:-1]:
         s = w @ torch.linalg.solve(x, w.T)
         s = (s + s.T) / 2
-        lam = 1.0 / float(torch.linalg.eigvalsh(s).max())
+        top = float(torch.linalg.eigvalsh(s).max())
+        if not top > 1e-150:  # 1 / top and its square would overflow
+            return None, []
+        lam = 1.0 / top
         lams.append(lam)
         x = 2 * lam * torch.eye(w.shape[0], dtype=torch.float64) - lam**2 * s
     out = ws[-1] @ torch.linalg.solve(x, ws[-1].T)
@@ -135,7 +139,7 @@ def mlp_certificates(ws: list[Tensor], lipsdp: bool = True) -> list[dict]:
     ecl, ts = eclipse_fast(ws)
     if ecl is not None:
         out.append({"value": ecl, "method": "ECLipsE-Fast (closed form, verified)"})
-    if lipsdp:
+    if lipsdp and ts:
         sdp = lipsdp_neuron(ws, ts)
         if sdp is not None:
             out.append({"value": sdp, "method": "LipSDP-Neuron (first-order, Cholesky-verified)"})
