@@ -24,6 +24,9 @@ from .training import Problem, Settings, State, augmented_lagrangian, minimise_m
 _TRAINER = "_trainer."
 _SETTINGS = set(Settings.__dataclass_fields__)
 _NET_DEFAULTS = {"layer": "sandwich", "width": 128, "depth": 6, "activation": "relu"}
+# the MLP baseline's default: smooth, so that the Levenberg-Marquardt polish can take it to
+# interpolation (train MSE ~1e-10 on the paper's data; a ReLU MLP stalls near 1e-6 with L-BFGS)
+MLP_ACTIVATION = "tanh"
 
 
 def pick_device(name: str | None) -> torch.device:
@@ -47,11 +50,12 @@ def _positive_int(options: dict[str, Any], key: str, default: int) -> int:
     return int(v)
 
 
-def _net_config(options: dict[str, Any], ds: Dataset, learn_eta: bool, layer_default: str) -> NetConfig:
+def _net_config(options: dict[str, Any], ds: Dataset, learn_eta: bool, layer_default: str,
+                activation_default: str = _NET_DEFAULTS["activation"]) -> NetConfig:
     layer = options.get("layer", layer_default)
     if layer not in LAYERS:
         raise unknown_choice("layer", str(layer), LAYERS)
-    act = options.get("activation", _NET_DEFAULTS["activation"])
+    act = options.get("activation", activation_default)
     if act not in ACTIVATIONS:
         raise unknown_choice("activation", str(act), ACTIVATIONS)
     return NetConfig(ds.n_in, ds.n_out, layer, _positive_int(options, "width", 128),
@@ -267,19 +271,25 @@ class MLPBackend(_TorchBackend):
             raise unknown_choice("method", method, self.methods)
         previous = self._resume(options, method)
         seed, device = self._common(ds, options)
+        # weight decay acts in the Adam phase (AdamW); a polish of the plain MSE after it would
+        # undo the regularisation, so a fit with weight decay has none unless asked for
+        wd = options.get("weight_decay", 0.0)
+        decays = isinstance(wd, (int, float)) and not isinstance(wd, bool) and wd > 0
         settings = Settings.from_options(options, {"outer": 1, "inner": 6000, "lr": 1e-3, "lr_final": 1e-6,
-                                                   "optimizer": "adam", "polish": 1000, "tol": 1e-5,
-                                                   **_stored_settings(previous)})
+                                                   "optimizer": "adam", "polish": 0 if decays else 1000,
+                                                   "tol": 1e-5, **_stored_settings(previous)})
         if settings.weight_decay < 0:
             raise UsageError("--weight-decay must be >= 0")
         if previous is not None:
             self._same_data(previous, ds)
         cfg = NetConfig(**previous.config["net"]) if previous else _net_config(
-            {**options, "layer": "sandwich"}, ds, learn_eta=False, layer_default="sandwich")
+            {**options, "layer": "sandwich"}, ds, learn_eta=False, layer_default="sandwich",
+            activation_default=MLP_ACTIVATION)
         cfg = NetConfig(cfg.n_in, cfg.n_out, "dense", cfg.width, cfg.depth, cfg.activation, False)
         net = MLPNet(cfg, (ds.box.lo + ds.box.hi) / 2, ds.y.mean(axis=0)).double()
         st, x, y = self._prepare(net, previous, ds, device)
-        # the paper's baseline is trained to interpolation: Adam, then an L-BFGS polish
+        # the paper's baseline is trained to interpolation: Adam, then the polish
+        # (Levenberg-Marquardt for the default tanh network, see training.polish_solver)
         status = _run(lambda: polish(net, x, y, settings, minimise_mse(net, x, y, settings, st, progress), progress))
         net.eval().cpu()
         trainer, arrays = _trainer(st, status)

@@ -42,9 +42,10 @@ class Settings:
     tol: float = 1e-4            # stop when the worst residual ||f(x_i) - y_i|| is below this
     eta_init: float = 1.3        # initial eta as a multiple of L_data (P1, P2)
     warm_steps: int = 2000       # P1/P2: Adam steps on the MSE with eta fixed, before the AL
-    polish: int = 300            # P1/P2/P3/MLP: L-BFGS steps with eta fixed, after the main phase
-    polish_power: float = 8.0    # polish minimises (mean ||r_i||^p)^(2/p): p = 2 is the MSE, large p the max
-    weight_decay: float = 0.0    # MLP baseline
+    polish: int = 300            # P1/P2/P3/MLP: polish steps with eta fixed, after the main phase
+    polish_method: str = "auto"  # lbfgs, lm (Levenberg-Marquardt, MLP only) or auto (see polish_solver)
+    polish_power: float = 8.0    # L-BFGS polish minimises (mean ||r_i||^p)^(2/p): p = 2 is the MSE, large p the max
+    weight_decay: float = 0.0    # MLP baseline: AdamW's decoupled decay in the Adam phase
     history_every: int = 50      # MSE methods: record every this many steps
 
     @property
@@ -71,7 +72,31 @@ class Settings:
             s.inner = min(s.inner, steps)
         if s.optimizer not in ("adam", "lbfgs"):
             raise UsageError(f"unknown optimizer '{s.optimizer}'; valid choices: adam, lbfgs")
+        if s.polish_method not in POLISH_METHODS:
+            raise UsageError(f"unknown polish_method '{s.polish_method}'; valid choices: {', '.join(POLISH_METHODS)}")
         return s
+
+
+POLISH_METHODS = ("auto", "lbfgs", "lm")
+SMOOTH_ACTIVATIONS = frozenset({"tanh", "sigmoid", "softplus", "elu"})
+LM_MAX_ROWS = 8000  # Levenberg-Marquardt's kernel is (N m)^2 floats: 512 MB at this many rows
+
+
+def polish_solver(net, s: Settings, n_rows: int) -> str:
+    """The polish's optimiser: ``lm`` or ``lbfgs`` as asked; ``auto`` takes Levenberg-Marquardt
+    for an MLP with a smooth activation and at most LM_MAX_ROWS = N m residuals (measured: it
+    interpolates the paper's data to a train MSE near 1e-10 in seconds, where L-BFGS stalls
+    near 1e-6), L-BFGS otherwise (LipNets, ReLU networks, large data)."""
+    from .network import MLPNet
+
+    if s.polish_method == "lm":
+        if not isinstance(net, MLPNet):
+            raise UsageError("polish_method 'lm' is for the mlp backend; valid choices here: auto, lbfgs")
+        return "lm"
+    if s.polish_method == "auto" and isinstance(net, MLPNet) and net.cfg.activation in SMOOTH_ACTIVATIONS \
+            and n_rows <= LM_MAX_ROWS:
+        return "lm"
+    return "lbfgs"
 
 
 # the range of each numeric setting: (lowest allowed, whether the lowest itself is allowed)
@@ -138,18 +163,31 @@ def _lr_at(s: Settings, step: int) -> float:
     return s.lr_final + 0.5 * (s.lr - s.lr_final) * (1 + math.cos(math.pi * frac))
 
 
-def _optimizer(params, s: Settings):
-    if s.optimizer == "lbfgs":
-        # tolerances at zero: the caller decides how many iterations to spend (the MSE of a
-        # near-interpolant is tiny, and the defaults would stop L-BFGS at once)
-        return torch.optim.LBFGS(params, lr=1.0, max_iter=20, history_size=50, line_search_fn="strong_wolfe",
-                                 tolerance_grad=0.0, tolerance_change=0.0)
-    return torch.optim.Adam(params, lr=s.lr, weight_decay=s.weight_decay)
+def _lbfgs(net, params, s: Settings):
+    # tolerances at zero: the caller decides how many iterations to spend (the MSE of a
+    # near-interpolant is tiny, and the defaults would stop L-BFGS at once)
+    return torch.optim.LBFGS(params, lr=1.0, max_iter=20, history_size=50, line_search_fn="strong_wolfe",
+                             tolerance_grad=0.0, tolerance_change=0.0)
 
 
-def _phase_optimizer(params, s: Settings, st: State, phase: str):
+def _levenberg_marquardt(net, params, s: Settings):
+    from .gauss_newton import LevenbergMarquardt
+
+    return LevenbergMarquardt(net)
+
+
+# Adam with decoupled weight decay (AdamW; Loshchilov & Hutter 2019): weight_decay is 0 for
+# every method but the MLP baseline's --weight-decay
+OPTIMIZERS: dict[str, Callable] = {
+    "adam": lambda net, params, s: torch.optim.AdamW(params, lr=s.lr, weight_decay=s.weight_decay),
+    "lbfgs": _lbfgs,
+    "lm": _levenberg_marquardt,
+}
+
+
+def _phase_optimizer(net, params, s: Settings, st: State, phase: str):
     """The optimiser of ``phase``; a checkpoint's saved state for that phase is loaded into it."""
-    opt = _optimizer(params, s)
+    opt = OPTIMIZERS[s.optimizer](net, params, s)
     if st.saved_optim is not None and st.saved_optim[0] == phase:
         try:
             opt.load_state_dict(st.saved_optim[1])
@@ -180,7 +218,7 @@ def augmented_lagrangian(net, x, y, prob: Problem, s: Settings, st: State,
     # warm start: fit the data with eta held at its initial value, then let the AL move it
     _phase(net, x, y, s, st, progress, prob.eps, "warm", s.warm_steps, "adam")
     params = [p for p in net.parameters() if p.requires_grad]
-    opt = _phase_optimizer(params, s, st, "al")
+    opt = _phase_optimizer(net, params, s, st, "al")
 
     def al_terms() -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         r = _residual(net, x, y)
@@ -248,8 +286,9 @@ def augmented_lagrangian(net, x, y, prob: Problem, s: Settings, st: State,
 
 def _phase(net, x, y, s: Settings, st: State, progress, eps: float, name: str, steps: int, optimizer: str,
            power: float = 2.0) -> None:
-    """Minimise the MSE with eta (if any) held fixed: the warm start before, or the polish after,
-    the AL; the polish of the MLP baseline.  Its history is stored under ``<name>_*``."""
+    """Minimise the MSE with eta (if any) held fixed: the warm start before, or the polish
+    after, the AL; the polish after P3's and the MLP's main phase.  Its history is stored under
+    ``<name>_*``."""
     if name in st.finished:
         return
     eta = getattr(net, "log_eta", None)
@@ -257,7 +296,7 @@ def _phase(net, x, y, s: Settings, st: State, progress, eps: float, name: str, s
     if learn:
         eta.requires_grad_(False)
     sub = Settings(**{**s.to_dict(), "optimizer": optimizer, "outer": 1, "inner": steps, "history_every": 1
-                      if optimizer == "lbfgs" else s.history_every})
+                      if optimizer != "adam" else s.history_every})
     try:
         minimise_mse(net, x, y, sub, st, lambda info: progress({**info, "stage": name}), eps, power, phase=name)
     finally:
@@ -266,14 +305,15 @@ def _phase(net, x, y, s: Settings, st: State, progress, eps: float, name: str, s
 
 
 def polish(net, x, y, s: Settings, st: State, progress, eps: float = 0.0) -> State:
-    """L-BFGS on the MSE for ``s.polish`` steps (after Adam), unless already within ``s.tol``
-    when it would start."""
+    """``s.polish`` steps of :func:`polish_solver`'s optimiser on the MSE (after Adam), unless
+    already within ``s.tol`` when it would start."""
+    solver = polish_solver(net, s, y.numel())
     if "polish" not in st.finished and "polish" not in st.phase_steps:
         with torch.no_grad():
             worst = _worst(_residual(net, x, y))
         if not (s.polish and worst > s.tol):
             st.finished.append("polish")
-    _phase(net, x, y, s, st, progress, eps, "polish", s.polish, "lbfgs", s.polish_power)
+    _phase(net, x, y, s, st, progress, eps, "polish", s.polish, solver, s.polish_power)
     return st
 
 
@@ -281,11 +321,13 @@ def minimise_mse(net, x, y, s: Settings, st: State, progress: Callable[[dict], N
                  eps: float = 0.0, power: float = 2.0, phase: str = "main") -> State:
     """P3 / the MLP baseline: mean of ||f(x_i) - y_i||^2 (hinged at eps when given); with
     ``power`` p > 2, (mean ||r_i||^p)^(2/p), which weighs the worst residuals more.  Runs
-    ``s.steps`` steps of ``phase``, continuing from ``st.phase_steps[phase]``."""
+    ``s.steps`` steps of ``phase``, continuing from ``st.phase_steps[phase]``.
+    Levenberg-Marquardt (``lm``) minimises the p = 2 form and stops early once the worst
+    residual is below ``s.tol`` or no step lowers the loss."""
     if phase in st.finished:
         return st
     params = [p for p in net.parameters() if p.requires_grad]
-    opt = _phase_optimizer(params, s, st, phase)
+    opt = _phase_optimizer(net, params, s, st, phase)
     total = s.steps
     prefix = "" if phase == "main" else f"{phase}_"
     loss_scale = 1.0 / s.tol**2 if s.optimizer == "lbfgs" else 1.0  # keep L-BFGS's line search in range
@@ -300,11 +342,15 @@ def minimise_mse(net, x, y, s: Settings, st: State, progress: Callable[[dict], N
             r = _residual(net, x, y)
             sq = (r**2).sum(dim=1)
             sq = torch.clamp(sq - eps**2, min=0) if eps > 0 else sq
-            loss = (sq.mean() if power == 2 else (sq ** (power / 2)).mean() ** (2 / power)) * loss_scale
+            loss = (sq.mean() if power == 2 else (sq ** (power / 2)).mean() ** (2 / power))
+            loss = loss * loss_scale
             loss.backward()
             return loss
 
-        loss = opt.step(closure)
+        if s.optimizer == "lm":
+            loss = torch.tensor(opt.step(x, y) / x.shape[0])
+        else:
+            loss = opt.step(closure)
         done += 1
         st.step += 1
         st.phase_steps[phase] = done
@@ -318,5 +364,7 @@ def minimise_mse(net, x, y, s: Settings, st: State, progress: Callable[[dict], N
                 time=time.perf_counter()).items()})
             progress({"step": done, "total": total, "mse": mse, "max residual": worst})
         check_interrupt()
+        if s.optimizer == "lm" and (opt.stalled or _worst(_residual(net, x, y)) <= s.tol):
+            break
     st.finished.append(phase)
     return st
