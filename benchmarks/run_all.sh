@@ -2,6 +2,7 @@
 # Run every benchmark, one at a time (torch processes must not share the 2 cores).
 set -euo pipefail
 cd "$(dirname "$0")"
+python -c 'import _common; print("machine:", _common.cpu_description())'
 for b in bench_cli.py bench_lipdata.py bench_large.py bench_extension.py bench_lipnet_step.py bench_certify_simulate.py bench_fit.py; do
   echo "### $b"
   python "$b"
