@@ -10,24 +10,9 @@ THREADS = int(os.environ.get("LIPFIT_BENCH_THREADS", "2"))
 
 
 def cpu_description() -> str:
-    """The CPU's model name and widest vector unit: timings are only comparable on the same one
-    (sessions have run on an AVX2-only and on an AVX-512 CPU)."""
-    import platform
+    from lipfit.provenance import cpu_description as describe
 
-    model, flags = platform.processor() or platform.machine(), set()
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                key, _, value = line.partition(":")
-                if key.strip() == "model name":
-                    model = value.strip()
-                elif key.strip() == "flags":
-                    flags = set(value.split())
-                    break
-    except OSError:
-        pass
-    simd = "AVX-512" if "avx512f" in flags else "AVX2" if "avx2" in flags else "no AVX2"
-    return f"{model}, {os.cpu_count()} cores, {simd}"
+    return describe()
 
 
 def set_threads() -> None:

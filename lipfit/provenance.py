@@ -42,6 +42,28 @@ def library_versions() -> dict[str, str]:
     return out
 
 
+def cpu_description() -> str:
+    """The CPU's model name, core count and widest vector unit (from /proc/cpuinfo where there
+    is one): timings compare only on the same CPU, and sessions have run on an AVX2-only and an
+    AVX-512 machine."""
+    import os
+
+    model, flags = platform.processor() or platform.machine(), set()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                key, _, value = line.partition(":")
+                if key.strip() == "model name":
+                    model = value.strip()
+                elif key.strip() == "flags":
+                    flags = set(value.split())
+                    break
+    except OSError:
+        pass
+    simd = "AVX-512" if "avx512f" in flags else "AVX2" if "avx2" in flags else "no AVX2"
+    return f"{model}, {os.cpu_count()} cores, {simd}"
+
+
 def make_provenance(
     command: str,
     options: dict[str, Any],

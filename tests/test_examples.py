@@ -63,7 +63,7 @@ def test_paper_pipeline_full_writes_results(tmp_path):
     assert "| not run |" not in text  # every experiment of the paper produced its row
     assert text.count("| mlp_wd_") == 8 and "| p3_spectral_0.1 |" in text
     assert (results.parent / "figs" / "p1_sandwich_error.png").exists()
-    assert len(list((results.parent / "results").glob("*.json"))) == 23 + 3  # models, 2 simulations, bound
+    assert len(list((results.parent / "results").glob("*.json"))) == 24 + 3  # models, 2 simulations, bound
 
 
 def _make_results():
@@ -94,7 +94,7 @@ def test_results_page_reports_records_and_marks_the_rest_not_run(tmp_path, capsy
          "sup_error_bound": 0.5, "sup_error_bound_tight": 0.4, "observed_sup_error": 0.6, "machine": "m"}))
     mr.page(records)
     text = capsys.readouterr().out
-    assert "3 of 23 models have been fitted" in text
+    assert "3 of 24 models have been fitted" in text
     p1 = next(line for line in text.splitlines() if line.startswith("| p1_sandwich |"))
     assert "2.5e-04" in p1 and "1.3e-03" in p1 and "1.225" in p1 and "10.0 min" in p1  # 4.9 / 4.0; 600 s
     assert text.count("| mlp_wd_0.5 | not run |") == 1 and "| kirszbraun | not run |" in text
@@ -139,4 +139,4 @@ def test_paper_pipeline_full_keeps_recorded_fits(tmp_path):
         assert (doc / "results" / f"{name}.json").read_bytes() == \
             (ROOT / "examples/paper/results" / f"{name}.json").read_bytes()
     text = (doc / "RESULTS.md").read_text()
-    assert "All 23 models were fitted." in text and "| not run |" not in text
+    assert "All 24 models were fitted." in text and "| not run |" not in text

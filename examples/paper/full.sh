@@ -17,6 +17,7 @@ experiments() {
   echo "kirszbraun --method kirszbraun"
   echo "p1_sandwich --method p1 --layer sandwich --seed 0"
   echo "mlp --method mse --seed 0"
+  echo "mlp_relu --method mse --activation relu --seed 0"
   for rho in 0.1 0.05 0; do
     echo "p2_sandwich_$rho --method p2 --rho $rho --layer sandwich --seed 0"
     echo "p3_sandwich_$rho --method p3 --rho $rho --layer sandwich --seed 0"

@@ -10,7 +10,6 @@ Usage (called by report.sh):
 from __future__ import annotations
 
 import json
-import os
 import platform
 import sys
 from pathlib import Path
@@ -18,6 +17,7 @@ from pathlib import Path
 # The paper's reported rows: (train MSE, train Max, test MSE, test Max, Emp. L, Cert. L)
 PAPER_T1 = {
     "mlp": (1.0e-9, 9.8e-4, 2.8e-1, 2.95, 76.1062, None),
+    "mlp_relu": (1.0e-9, 9.8e-4, 2.8e-1, 2.95, 76.1062, None),  # the paper does not name its activation
     "p1_sandwich": (1.0e-10, 6.7e-5, 1.2e-3, 0.34, 4.6021, 5.3692),
     "p2_sandwich_0.1": (3.1e-10, 2.0e-4, 1.4e-3, 0.42, 4.5207, 4.7608),
     "p2_sandwich_0.05": (3.4e-10, 3.2e-4, 1.9e-3, 0.46, 4.4233, 4.5446),
@@ -96,7 +96,9 @@ def record_bound(b: dict) -> dict:
 
 
 def _machine() -> str:
-    return f"{platform.machine()}, {os.cpu_count()} CPU cores, Python {platform.python_version()}"
+    from lipfit.provenance import cpu_description
+
+    return f"{platform.machine()}, {cpu_description()}, Python {platform.python_version()}"
 
 
 def table(recs: dict[str, dict], paper: dict, l_data: float | None) -> str:
@@ -140,6 +142,9 @@ def page(records: Path) -> None:
         print(f"L_data of this draw (seed 0): {l_data:.4f}; the paper's draw had 4.3282. The draws differ, so "
               "figures that scale with L_data (the Lipschitz columns) differ too; compare the ratio "
               "Cert. / L_data with the paper's (P1: 5.3692 / 4.3282 = 1.24).\n")
+    if len(machines) > 1:
+        print("The records come from more than one machine (each record names its own): fit times compare "
+              "only between rows of the same machine.\n")
     at_once = sorted({r["fits_at_once"] for r in recs.values() if r.get("fits_at_once")})
     print("Fit times are the wall-clock time of each `lipfit fit` as run by full.sh, one torch thread per fit"
           + (f", {' or '.join(map(str, at_once))} fits at a time" if at_once else
@@ -183,14 +188,19 @@ def page(records: Path) -> None:
 
 
 WHY = {  # the likely reason for each family's difference; the figures are in the line itself
-    "mlp": "The paper's MLP was trained to interpolation (train MSE 1e-9) and then generalised badly; "
-           "lipfit's MLP trainer (Adam, then L-BFGS) does not reach the issue's train MSE of 1e-8 (see the "
-           "train MSE column), and short of interpolation the failure mode does not appear.",
-    "mlp_wd": "lipfit's weight decay is Adam's L2 term (wd times the weights added to the gradient) "
-              "during the Adam phase only; the L-BFGS polish that follows minimises the fit alone, so at "
-              "small wd it undoes part of the regularisation. At large wd the Adam phase can leave weights "
-              "the polish does not recover from (a model whose weights are all zero is a constant). The "
-              "paper does not say which form of weight decay it used.",
+    "mlp": "lipfit's MLP baseline (tanh, 6,000 Adam steps, then a Levenberg-Marquardt polish) is trained to "
+           "interpolation as the paper's was (train MSE ~1e-12 here, 1e-9 in the paper), and generalises far "
+           "better than the paper's MLP and than every LipNet: a smooth interpolant of 527 well-spread points of "
+           "this smooth field. The paper does not name its MLP's activation or optimiser; the failure mode it "
+           "reports does not appear here.",
+    "mlp_relu": "The same MLP with ReLU (lipfit's default before; L-BFGS polish, since Levenberg-Marquardt "
+                "needs a smooth network) stops short of interpolation (train MSE ~6e-7) and does not show "
+                "the paper's failure mode either.",
+    "mlp_wd": "lipfit's weight decay is AdamW's decoupled decay during the 6,000 Adam steps, with no polish "
+              "after it (a polish of the plain MSE would undo the decay). Like the paper's, the train error "
+              "grows with wd, but this short Adam phase stops near train MSE 2e-4 where the paper's training, "
+              "of unstated length, reached 1e-9 to 1e-5 at wd <= 0.1; and lipfit's MLP did not overfit in "
+              "the first place (see the mlp row), so weight decay has no test error to win back.",
     "p2": "Lipfit's P2 meets the constraint eta <= (1 + rho) L_data exactly but interpolates loosely: the "
           "augmented Lagrangian plus the polish at fixed eta leave larger worst training residuals than the "
           "paper reports.",

@@ -15,7 +15,7 @@ figs="$(dirname "$results")/figs"
 mkdir -p "$records" "$figs"
 trap 'rm -f "$records"/*.json.tmp "$results.tmp"' EXIT  # no half-written record or page
 cd "$out"
-models=(mlp p1_sandwich p2_sandwich_0.1 p2_sandwich_0.05 p2_sandwich_0 p3_sandwich_0.1 p3_sandwich_0.05
+models=(mlp mlp_relu p1_sandwich p2_sandwich_0.1 p2_sandwich_0.05 p2_sandwich_0 p3_sandwich_0.1 p3_sandwich_0.05
   p3_sandwich_0 kirszbraun p1_orthogonal p1_spectral p2_orthogonal_0.1 p2_spectral_0.1 p3_orthogonal_0.1
   p3_spectral_0.1 mlp_wd_0.001 mlp_wd_0.005 mlp_wd_0.01 mlp_wd_0.05 mlp_wd_0.1 mlp_wd_0.5 mlp_wd_1.0
   mlp_wd_5.0)
