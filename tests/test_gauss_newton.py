@@ -109,6 +109,17 @@ def test_polish_solver_choice():
         polish_solver(lipnet, Settings(polish_method="lm"), 100)
 
 
+def test_a_lipnet_refuses_the_lm_polish_before_training(monkeypatch):
+    import lipfit_lipnet.backend as backend
+
+    def no_training(*args, **kwargs):
+        raise AssertionError("training started")
+
+    monkeypatch.setattr(backend, "minimise_mse", no_training)
+    with pytest.raises(UsageError, match="mlp backend; valid choices here: auto, lbfgs"):
+        fit(_paper_like(30), "p3", options={"width": 8, "depth": 1, "steps": 2, "polish_method": "lm"})
+
+
 def test_unknown_polish_method_names_the_choices():
     with pytest.raises(UsageError, match="valid choices: auto, lbfgs, lm"):
         fit(_paper_like(30), "mse", options={"width": 8, "depth": 1, "steps": 2, "polish_method": "newton"})

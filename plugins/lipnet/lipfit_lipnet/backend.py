@@ -19,7 +19,7 @@ from .activations import ACTIVATIONS
 from .layers import LAYERS
 from .network import LipNet, MLPNet, NetConfig, certify_lipnet
 from .checkpoint import load_state, save_state
-from .training import Problem, Settings, State, augmented_lagrangian, minimise_mse, polish
+from .training import Problem, Settings, State, augmented_lagrangian, minimise_mse, polish, polish_solver
 
 _TRAINER = "_trainer."
 _SETTINGS = set(Settings.__dataclass_fields__)
@@ -229,6 +229,7 @@ class LipNetBackend(_TorchBackend):
         eta0 = {"p1": settings.eta_init * l_data, "p2": eta_max, "p3": eta_max}[method]
         net = LipNet(cfg, eta0, (ds.box.lo + ds.box.hi) / 2, ds.y.mean(axis=0)).double()
         st, x, y = self._prepare(net, previous, ds, device)
+        polish_solver(net, settings, y.numel())  # refuse polish_method lm before any training
         prob = Problem(method, l_data, eta_max if method == "p2" else None, eps)
         if method == "p3":
             status = _run(lambda: polish(net, x, y, settings, minimise_mse(net, x, y, settings, st, progress, eps),
