@@ -22,8 +22,10 @@ demo: $(STAMP)
 full: $(STAMP)
 	PATH="$(CURDIR)/$(BIN):$$PATH" bash examples/paper/run.sh --full
 
+# one torch/OpenMP thread per process: the suite runs lipfit subprocesses beside pytest, and two
+# multi-threaded torch processes on 2 cores slow each other down (11.3 min instead of 8)
 test: $(STAMP)
-	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python -m pytest -q
+	OMP_NUM_THREADS=$${OMP_NUM_THREADS:-1} PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python -m pytest -q
 
 bench: $(STAMP)
 	PATH="$(CURDIR)/$(BIN):$$PATH" bash benchmarks/run_all.sh
