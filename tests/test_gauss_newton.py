@@ -77,7 +77,7 @@ def _paper_like(n=120, seed=0):
 
 def test_the_mlp_polish_interpolates_where_lbfgs_does_not():
     ds = _paper_like()
-    opts = {"width": 32, "depth": 2, "seed": 0, "steps": 300, "polish": 100, "tol": 1e-4}
+    opts = {"width": 32, "depth": 2, "seed": 0, "steps": 400, "polish": 100, "tol": 1e-4}  # 300 Adam steps
     lm = fit(ds, "mse", options=opts)
     lbfgs = fit(ds, "mse", options={**opts, "polish_method": "lbfgs"})
 
@@ -131,7 +131,7 @@ def test_weight_decay_is_decoupled_and_skips_the_polish():
     plain = fit(ds, "mse", options=opts)
     decayed = fit(ds, "mse", options={**opts, "weight_decay": 0.5})
     assert decayed.config["settings"]["polish"] == 0 and "polish_mse" not in decayed.history
-    assert plain.config["settings"]["polish"] == 1000 and "polish_mse" in plain.history
+    assert 0 < plain.config["settings"]["polish"] < 200 and "polish_mse" in plain.history  # its share of --steps
 
     def norm(rec):
         return sum(float(np.sum(np.asarray(v) ** 2)) for k, v in rec.parameters.items()

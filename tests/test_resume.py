@@ -18,8 +18,8 @@ SMALL = {"width": 12, "depth": 2, "seed": 3}
 CASES = {
     "p1": ({"warm_steps": 12, "outer": 3, "inner": 4, "polish": 5}, (5, 14, 19, 27)),
     "p2": ({"warm_steps": 12, "outer": 3, "inner": 4, "polish": 5, "rho": 0.05, "eps": 0.01}, (7, 17, 26)),
-    "p3": ({"steps": 30, "polish": 5}, (4, 30, 33)),
-    "mse": ({"steps": 30, "polish": 5}, (4, 30, 33)),
+    "p3": ({"inner": 30, "polish": 5}, (4, 30, 33)),
+    "mse": ({"inner": 30, "polish": 5}, (4, 30, 33)),
 }
 
 

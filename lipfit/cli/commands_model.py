@@ -23,13 +23,14 @@ def fit(
     width: Annotated[Optional[int], typer.Option(help="Hidden width (default 128).")] = None,
     depth: Annotated[Optional[int], typer.Option(help="Hidden layers (default 6).")] = None,
     activation: Annotated[Optional[str], typer.Option(help="Activation (monotone, slope in [0,1]; default relu, mlp: tanh).")] = None,
-    steps: Annotated[Optional[int], typer.Option(help="Optimisation steps (backend-specific meaning).")] = None,
+    steps: Annotated[Optional[int], typer.Option(help="Torch backends: at most this many optimiser steps in the whole fit (its phases share them).")] = None,
     weight_decay: Annotated[Optional[float], typer.Option(help="MLP baseline: decoupled weight decay (AdamW); no polish unless asked for.")] = None,
     lipschitz: Annotated[Optional[float], typer.Option(help="Extension: Lipschitz constant L >= L_data.")] = None,
     output_norm: Annotated[Optional[str], typer.Option(help="Extension, componentwise methods: 2 or inf.")] = None,
     seed: Annotated[Optional[int], typer.Option(help="Random seed (drawn and recorded if omitted).")] = None,
     device: Annotated[Optional[str], typer.Option(help="auto, cpu or cuda (torch backends).")] = None,
-    resume: Annotated[Optional[str], typer.Option(help="Continue an interrupted fit from its model file (same iterates).")] = None,
+    resume: Annotated[Optional[str], typer.Option(help="Continue an interrupted or time-limited fit from its model file (same iterates).")] = None,
+    time_limit: Annotated[Optional[float], typer.Option(help="Torch backends: stop after this many seconds, at the end of a step; the model is complete, certified and marked time-limited.")] = None,
     config: Annotated[Optional[str], typer.Option(help="YAML file of options; command-line options win.")] = None,
     output: Out = None,
 ) -> None:
@@ -45,7 +46,7 @@ def fit(
     given = {"layer": layer, "rho": rho, "eps": eps, "width": width, "depth": depth,
              "activation": activation, "steps": steps, "weight_decay": weight_decay,
              "lipschitz": lipschitz, "output_norm": output_norm, "seed": seed, "device": device,
-             "resume": resume}
+             "resume": resume, "time_limit": time_limit}
     options = load_fit_config(config) if config else {}
     method = method or options.pop("method", None)
     backend = backend or options.pop("backend", None)
@@ -64,7 +65,9 @@ def fit(
     cert = rec.certificate.upper
     stderr.print(f"{owner}/{method}: certified Lipschitz "
                  f"{'none' if cert is None else f'{cert:.6g}'} (L_data {ds.lipschitz_data:.6g})"
-                 f"{' [interrupted]' if rec.status != 'complete' else ''}; wrote {where}", markup=False)
+                 f"{'' if rec.status == 'complete' else f' [{rec.status}]'}; wrote {where}", markup=False)
+    if rec.status == "time-limited":
+        stderr.print(f"time limit reached: continue with --resume {where}", markup=False)
     if rec.status == "interrupted":
         stderr.print(f"interrupted: continue with --resume {where}", markup=False)
         raise typer.Exit(130)

@@ -19,7 +19,8 @@ from .activations import ACTIVATIONS
 from .layers import LAYERS
 from .network import LipNet, MLPNet, NetConfig, certify_lipnet
 from .checkpoint import load_state, save_state
-from .training import Problem, Settings, State, augmented_lagrangian, minimise_mse, polish, polish_solver
+from .training import (Problem, Settings, State, TimeLimitReached, augmented_lagrangian, minimise_mse, polish,
+                       polish_solver)
 
 _TRAINER = "_trainer."
 _SETTINGS = set(Settings.__dataclass_fields__)
@@ -90,10 +91,14 @@ def _history(st: State) -> dict[str, np.ndarray]:
     return {k: np.asarray(v) for k, v in st.history.items()}
 
 
+# a fit that stopped early (Ctrl-C, --time-limit) keeps its optimiser state and can be resumed
+RESUMABLE = ("interrupted", "time-limited")
+
+
 def _trainer(st: State, status: str) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    """Trainer metadata and arrays for the model file; an interrupted fit also keeps its
+    """Trainer metadata and arrays for the model file; a fit that stopped early also keeps its
     optimiser state, so ``--resume`` continues the same iterates."""
-    meta, arrays = save_state(st, with_optimizer=status == "interrupted")
+    meta, arrays = save_state(st, with_optimizer=status in RESUMABLE)
     return meta, {_TRAINER + k: v for k, v in arrays.items()}
 
 
@@ -110,12 +115,29 @@ def _stored_settings(previous: ModelRecord | None) -> dict[str, Any]:
     return {k: v for k, v in stored.items() if k in _SETTINGS} if isinstance(stored, dict) else {}
 
 
-def _run(train) -> str:
-    """Run a training loop; Ctrl-C stops it cleanly and the model so far is kept."""
+def _time_limit(options: dict[str, Any]) -> float | None:
+    """``--time-limit`` in seconds (None: no limit); it must be a positive number."""
+    v = options.get("time_limit")
+    if v is None:
+        return None
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+        raise UsageError(f"--time-limit must be a positive number of seconds, got {v!r}")
+    return float(v)
+
+
+def _run(train, st: State, time_limit: float | None) -> str:
+    """Run a training loop; Ctrl-C stops it cleanly and the model so far is kept
+    (``interrupted``), and so does a spent ``time_limit`` (``time-limited``).  Either way the
+    loop stops between two whole optimiser steps."""
+    import time
+
+    st.deadline = None if time_limit is None else time.perf_counter() + time_limit
     try:
         train()
     except KeyboardInterrupt:
         return "interrupted"
+    except TimeLimitReached:
+        return "time-limited"
     return "complete"
 
 
@@ -176,8 +198,9 @@ class _TorchBackend:
         rec, _ = read_model(path)
         if rec.backend != self.name or rec.method != method:
             raise UsageError(f"--resume: '{path}' is a {rec.backend}/{rec.method} model, not {self.name}/{method}")
-        if rec.status != "interrupted":
-            raise UsageError(f"--resume: '{path}' is a complete fit; --resume continues an interrupted one")
+        if rec.status not in RESUMABLE:
+            raise UsageError(f"--resume: '{path}' is a complete fit; --resume continues an interrupted "
+                             "or time-limited one")
         return rec
 
     @staticmethod
@@ -202,7 +225,7 @@ class LipNetBackend(_TorchBackend):
     methods = ("p1", "p2", "p3")
     layers = tuple(LAYERS)
     options = frozenset({"layer", "width", "depth", "activation", "rho", "eps", "steps", "seed",
-                         "device", "resume"} | _SETTINGS - {"weight_decay", "history_every"})
+                         "device", "resume", "time_limit"} | _SETTINGS - {"weight_decay", "history_every"})
 
     def fit(self, ds: Dataset, method: str, options: dict[str, Any], progress: Progress) -> ModelRecord:
         if method not in self.methods:
@@ -216,29 +239,34 @@ class LipNetBackend(_TorchBackend):
         eps = float(options.get("eps", 0.0))
         if rho < 0 or eps < 0:
             raise UsageError("--rho and --eps must be >= 0")
+        time_limit = _time_limit(options)
         previous = self._resume(options, method)
         seed, device = self._common(ds, options)
         defaults = {"outer": 1, "inner": 6000, "optimizer": "adam"} if method == "p3" else {}
-        settings = Settings.from_options(options, {**defaults, **_stored_settings(previous)})
+        settings = Settings.from_options(options, {**defaults, **_stored_settings(previous)}, al=method != "p3")
         if previous is not None:
             self._same_data(previous, ds)
             cfg = NetConfig(**previous.config["net"])
         else:
-            cfg = _net_config(options, ds, learn_eta=method != "p3", layer_default="sandwich")
+            # only P1 learns eta.  P2's objective is constant and a larger eta only enlarges the
+            # set of eta-Lipschitz interpolants, so eta = eta_max loses nothing: P2 holds it
+            # there, and its certificate meets the cap by construction (no clip after training)
+            cfg = _net_config(options, ds, learn_eta=method == "p1", layer_default="sandwich")
         eta_max = l_data * (1 + rho)
         eta0 = {"p1": settings.eta_init * l_data, "p2": eta_max, "p3": eta_max}[method]
         net = LipNet(cfg, eta0, (ds.box.lo + ds.box.hi) / 2, ds.y.mean(axis=0)).double()
         st, x, y = self._prepare(net, previous, ds, device)
         polish_solver(net, settings, y.numel())  # refuse polish_method lm before any training
-        prob = Problem(method, l_data, eta_max if method == "p2" else None, eps)
+        # a P2 model written before eta was held fixed has it learnt, with the cap as a constraint
+        prob = Problem(method, l_data, eta_max if method == "p2" and cfg.learn_eta else None, eps)
         if method == "p3":
             status = _run(lambda: polish(net, x, y, settings, minimise_mse(net, x, y, settings, st, progress, eps),
-                                         progress, eps))
+                                         progress, eps), st, time_limit)
         else:
-            status = _run(lambda: augmented_lagrangian(net, x, y, prob, settings, st, progress))
+            status = _run(lambda: augmented_lagrangian(net, x, y, prob, settings, st, progress), st, time_limit)
         net.eval().cpu()
         bound, factors = certify_lipnet(net)
-        if method != "p1" and status == "complete" and bound > eta_max:
+        if method != "p1" and status != "interrupted" and bound > eta_max:
             # the layers' verification slack (~1e-8) can lift eta x factors just above
             # (1 + rho) L_data: scale eta down by that much, so the certificate meets the bound
             with torch.no_grad():
@@ -265,11 +293,12 @@ class MLPBackend(_TorchBackend):
     name = "mlp"
     methods = ("mse",)
     options = frozenset({"width", "depth", "activation", "steps", "seed", "device", "resume",
-                         "weight_decay"} | _SETTINGS)
+                         "weight_decay", "time_limit"} | _SETTINGS)
 
     def fit(self, ds: Dataset, method: str, options: dict[str, Any], progress: Progress) -> ModelRecord:
         if method not in self.methods:
             raise unknown_choice("method", method, self.methods)
+        time_limit = _time_limit(options)
         previous = self._resume(options, method)
         seed, device = self._common(ds, options)
         # weight decay acts in the Adam phase (AdamW); a polish of the plain MSE after it would
@@ -291,7 +320,8 @@ class MLPBackend(_TorchBackend):
         st, x, y = self._prepare(net, previous, ds, device)
         # the paper's baseline is trained to interpolation: Adam, then the polish
         # (Levenberg-Marquardt for the default tanh network, see training.polish_solver)
-        status = _run(lambda: polish(net, x, y, settings, minimise_mse(net, x, y, settings, st, progress), progress))
+        status = _run(lambda: polish(net, x, y, settings, minimise_mse(net, x, y, settings, st, progress), progress),
+                      st, time_limit)
         net.eval().cpu()
         trainer, arrays = _trainer(st, status)
         config = {"net": cfg.to_dict(), "settings": settings.to_dict(), "seed": seed,

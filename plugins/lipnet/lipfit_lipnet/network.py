@@ -86,8 +86,10 @@ class LipNet(nn.Module):
     def _chain_matrices(self) -> list[torch.Tensor]:
         """[W1_1, W2_1 W1_2, ..., W2_K B_out]; cached in eval mode without grad (keyed on the
         parameters' versions, so optimiser steps and loads invalidate it)."""
-        key = tuple((p._version, p.data_ptr(), p.dtype) for p in self.parameters())
         use_cache = not (self.training or torch.is_grad_enabled())
+        # the key is formed only when caching: functorch's transforms (the Gauss-Newton finish)
+        # pass tensors without storage, whose data_ptr() raises
+        key = tuple((p._version, p.data_ptr(), p.dtype) for p in self.parameters()) if use_cache else None
         if use_cache and getattr(self, "_chain_cache", None) is not None and self._chain_cache[0] == key:
             return self._chain_cache[1]
         weights = [layer.weights() for layer in self.hidden]

@@ -1,15 +1,19 @@
 """Training: the paper's P1/P2 (augmented Lagrangian), P3 and the MLP baseline (MSE).
 
 Augmented Lagrangian (Bertsekas 2014) for equality constraints r_i = f(x_i) - y_i = 0 (or,
-with a tolerance eps, the inequalities ||r_i||^2 - eps^2 <= 0) and, for P2, eta - eta_max <= 0:
+with a tolerance eps, the inequalities ||r_i||^2 - eps^2 <= 0):
 
     AL = J + mean_i <lam_i, r_i> + (mu / 2) mean_i ||r_i||^2 + inequality terms,
 
-with J = max(eta, L_data) / L_data for P1 and J = 0 for P2.  Each outer iteration minimises AL
-over the network's parameters with ``inner`` steps of the inner optimiser, then updates the
-multipliers (lam += mu r) and grows mu by ``mu_growth`` when the worst residual did not shrink by
-``shrink``.  It stops when the worst residual is below ``tol`` (and, for P2, eta is feasible) or
-after ``outer`` iterations.  P3 and the MLP minimise the mean squared error directly.
+with J = max(eta, L_data) / L_data for P1 and J = 0 for P2, whose eta is held at eta_max (so
+the cap holds by construction).  Each outer iteration minimises AL over the network's parameters
+with ``inner`` steps of the inner optimiser, then updates the multipliers (lam += mu r) and grows
+mu by ``mu_growth`` when the worst residual did not shrink by ``shrink``.  It stops when the
+worst residual is below ``tol`` or after ``outer`` iterations.  P3 and the MLP minimise the mean
+squared error directly.
+
+Every phase stops between two whole optimiser steps for Ctrl-C or a spent time limit
+(:meth:`State.tick`), so the weights are always those after a complete step.
 """
 
 from __future__ import annotations
@@ -55,10 +59,48 @@ class Settings:
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
+    def share_steps(self, steps: int, al: bool, fixed: frozenset[str] = frozenset()) -> None:
+        """Make the whole fit take at most ``steps`` optimiser steps.  Its phases are the warm
+        start (``warm_steps``, P1/P2 only: ``al``), the main phase (``outer x inner``: the
+        augmented Lagrangian, or P3's and the MLP's Adam steps) and the ``polish``.  A phase
+        named in ``fixed`` (set explicitly by the user: ``warm_steps``, ``polish``, or ``outer``/
+        ``inner`` for the main phase) keeps its budget; the others share what is left in
+        proportion to their budgets, the main phase taking at least one step.  An L-BFGS or
+        Levenberg-Marquardt step counts as one.  Raises :class:`UsageError` when the fixed
+        budgets leave the main phase nothing."""
+        budgets = {"warm": self.warm_steps if al else 0, "main": self.outer * self.inner, "polish": self.polish}
+        keep = {"warm": "warm_steps" in fixed, "main": bool({"outer", "inner"} & fixed), "polish": "polish" in fixed}
+        if sum(budgets.values()) <= steps:
+            return
+        kept = sum(b for k, b in budgets.items() if keep[k])
+        if kept + (0 if keep["main"] else 1) > steps:
+            given = ", ".join(f"{k} {budgets[k]}" for k in budgets if keep[k])
+            raise UsageError(f"--steps {steps} is less than the phase budgets set explicitly ({given})"
+                             + ("" if keep["main"] else " plus one main step"))
+        free = [k for k in budgets if not keep[k]]
+        left, share = steps - kept, (steps - kept) / max(1, sum(budgets[k] for k in free))
+        for k in free:
+            if k != "main":
+                budgets[k] = min(math.floor(budgets[k] * share), left - (0 if keep["main"] else 1))
+                left -= budgets[k]
+        if not keep["main"]:
+            budgets["main"] = left
+        self.inner = min(self.inner, budgets["main"])
+        self.outer = max(1, budgets["main"] // self.inner)
+        self.polish = budgets["polish"]
+        if al:
+            self.warm_steps = budgets["warm"]
+
+    @property
+    def total_steps(self) -> int:
+        """The most optimiser steps a fit with these settings takes (warm start included)."""
+        return self.warm_steps + self.outer * self.inner + self.polish
+
     @classmethod
-    def from_options(cls, options: dict[str, Any], defaults: dict[str, Any]) -> "Settings":
+    def from_options(cls, options: dict[str, Any], defaults: dict[str, Any], al: bool = False) -> "Settings":
         """Settings from defaults and options (a config file's values included), each checked
-        for its type and range; a bad value is a :class:`UsageError` naming the setting."""
+        for its type and range; a bad value is a :class:`UsageError` naming the setting.
+        ``steps`` bounds the whole fit (see :meth:`share_steps`; ``al``: P1/P2's phases)."""
         fields = set(cls.__dataclass_fields__)
         values = {**defaults, **{k: v for k, v in options.items() if k in fields}}
         for key, value in values.items():
@@ -68,8 +110,7 @@ class Settings:
             steps = int(options["steps"])
             if steps < 1:
                 raise UsageError(f"--steps must be >= 1, got {steps}")
-            s.outer = max(1, math.ceil(steps / s.inner)) if s.inner else 1
-            s.inner = min(s.inner, steps)
+            s.share_steps(steps, al, frozenset(k for k in ("warm_steps", "outer", "inner", "polish") if k in options))
         if s.optimizer not in ("adam", "lbfgs"):
             raise UsageError(f"unknown optimizer '{s.optimizer}'; valid choices: adam, lbfgs")
         if s.polish_method not in POLISH_METHODS:
@@ -125,6 +166,10 @@ def _checked(key: str, value: Any) -> Any:
     return kind(value)
 
 
+class TimeLimitReached(Exception):
+    """Raised between optimiser steps once the fit's --time-limit has passed."""
+
+
 @dataclass
 class State:
     """Everything a resumed fit needs besides the network: multipliers, penalty, counters, which
@@ -144,6 +189,14 @@ class State:
     optim: torch.optim.Optimizer | None = None
     optim_phase: str = ""
     saved_optim: tuple[str, dict[str, Any]] | None = None  # restored from a checkpoint
+    deadline: float | None = None  # time.perf_counter() past which no new step starts (--time-limit)
+
+    def tick(self) -> None:
+        """Between two whole optimiser steps: stop for a deferred Ctrl-C (KeyboardInterrupt) or a
+        spent time limit (:class:`TimeLimitReached`)."""
+        check_interrupt()
+        if self.deadline is not None and time.perf_counter() >= self.deadline:
+            raise TimeLimitReached
 
     def record(self, **values: float) -> None:
         for k, v in values.items():
@@ -202,6 +255,12 @@ def _residual(net, x, y) -> torch.Tensor:
     return net(x) - y
 
 
+def _eta(net) -> float:
+    """The network's eta (NaN for a plain MLP, which has none)."""
+    log_eta = getattr(net, "log_eta", None)
+    return math.nan if log_eta is None else float(torch.exp(log_eta.detach()))
+
+
 def _worst(r: torch.Tensor) -> float:
     return float(torch.linalg.vector_norm(r.detach(), dim=1).max())
 
@@ -229,7 +288,7 @@ def augmented_lagrangian(net, x, y, prob: Problem, s: Settings, st: State,
             pen = (torch.clamp(st.lam + st.mu * g, min=0) ** 2 - st.lam**2).mean() / (2 * st.mu)
         else:
             pen = (st.lam * r).sum(dim=1).mean() + 0.5 * st.mu * (r**2).sum(dim=1).mean()
-        if prob.method == "p2":
+        if prob.eta_max is not None:  # a learnt eta under P2's cap (files from before eta was fixed)
             h = (eta - prob.eta_max) / prob.l_data
             pen = pen + (torch.clamp(st.lam_eta + st.mu * h, min=0) ** 2 - st.lam_eta**2) / (2 * st.mu)
         return j + pen, r, eta
@@ -249,7 +308,7 @@ def augmented_lagrangian(net, x, y, prob: Problem, s: Settings, st: State,
             opt.step(closure)
             st.step += 1
             st.inner_done += 1
-            check_interrupt()
+            st.tick()
         with torch.no_grad():
             loss, r, eta = al_terms()
             worst = _worst(r)
@@ -261,7 +320,7 @@ def augmented_lagrangian(net, x, y, prob: Problem, s: Settings, st: State,
                 st.lam = st.lam + st.mu * r
                 viol = worst
             eta_v = float(eta)
-            if prob.method == "p2":
+            if prob.eta_max is not None:
                 h = (eta_v - prob.eta_max) / prob.l_data
                 st.lam_eta = max(0.0, st.lam_eta + st.mu * h)
                 viol = max(viol, max(h, 0.0) * prob.l_data)
@@ -273,8 +332,8 @@ def augmented_lagrangian(net, x, y, prob: Problem, s: Settings, st: State,
                   loss=float(loss.detach()), time=time.perf_counter())
         progress({"step": outer + 1, "total": s.outer, "eta": eta_v, "max residual": worst})
         target = prob.eps * (1 + 1e-9) if prob.eps > 0 else s.tol
-        check_interrupt()
-        if worst <= max(target, s.tol if prob.eps > 0 else 0) and (prob.method != "p2" or eta_v <= prob.eta_max):
+        st.tick()
+        if worst <= max(target, s.tol if prob.eps > 0 else 0) and (prob.eta_max is None or eta_v <= prob.eta_max):
             break
     if prob.eta_max is not None:  # P2: a penalty leaves eta feasible only approximately; project it
         with torch.no_grad():
@@ -359,11 +418,12 @@ def minimise_mse(net, x, y, s: Settings, st: State, progress: Callable[[dict], N
                 r = _residual(net, x, y)
                 worst = _worst(r)
                 mse = float((r**2).sum(dim=1).mean())
+            eta = {} if math.isnan(_eta(net)) else {"eta": _eta(net)}
             st.record(**{prefix + k: v for k, v in dict(
                 step=done, mse=mse, max_residual=worst, loss=float(loss.detach()) / loss_scale,
-                time=time.perf_counter()).items()})
-            progress({"step": done, "total": total, "mse": mse, "max residual": worst})
-        check_interrupt()
+                time=time.perf_counter(), **eta).items()})
+            progress({"step": done, "total": total, **eta, "mse": mse, "max residual": worst})
+        st.tick()
         if s.optimizer == "lm" and (opt.stalled or _worst(_residual(net, x, y)) <= s.tol):
             break
     st.finished.append(phase)

@@ -1,0 +1,152 @@
+"""The LipNet/MLP trainer's budgets and bookkeeping: --steps bounds the whole fit, --time-limit
+stops it with a complete certified model, P2 holds eta at its cap, the spectral layer's power
+iteration keeps the certificate exact, and the history summary names every phase."""
+
+import time
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from lipfit.backend import load_predictor  # noqa: E402
+from lipfit.dataset import make_dataset  # noqa: E402
+from lipfit.describe import history_summary  # noqa: E402
+from lipfit.domain import Box  # noqa: E402
+from lipfit.errors import UsageError  # noqa: E402
+from lipfit.fitting import fit  # noqa: E402
+from lipfit_lipnet.layers import LAYERS  # noqa: E402
+from lipfit_lipnet.training import Settings  # noqa: E402
+
+from .conftest import random_data  # noqa: E402
+
+TINY = {"width": 16, "depth": 2, "seed": 0}
+
+
+def _data(n=40):
+    rng = np.random.default_rng(0)
+    x, y = random_data(rng, n, 2, 2)
+    return make_dataset(x, y, Box.from_arrays(x.min(0), x.max(0)))
+
+
+@pytest.mark.parametrize("steps", [1, 2, 7, 200, 2449, 2450, 10_000])
+@pytest.mark.parametrize("al", [True, False])
+def test_share_steps_never_exceeds_the_budget(steps, al):
+    s = Settings() if al else Settings(outer=1, inner=6000, optimizer="adam")
+    default_total = s.total_steps if al else s.outer * s.inner + s.polish
+    s.share_steps(steps, al)
+    total = s.total_steps if al else s.outer * s.inner + s.polish
+    assert 1 <= s.outer * s.inner
+    assert total <= max(steps, 1)
+    if steps >= default_total:  # a budget above the defaults changes nothing
+        assert total == default_total
+
+
+def test_share_steps_keeps_explicit_budgets():
+    s = Settings(outer=1, inner=6000, optimizer="adam", polish=100)
+    s.share_steps(300, al=False, fixed=frozenset({"polish"}))
+    assert (s.polish, s.outer * s.inner) == (100, 200)
+    s = Settings(warm_steps=50, polish=10)
+    s.share_steps(100, al=True, fixed=frozenset({"warm_steps", "polish"}))
+    assert (s.warm_steps, s.polish) == (50, 10) and s.total_steps <= 100
+    with pytest.raises(UsageError, match="--steps 20 is less than"):
+        Settings(polish=30).share_steps(20, al=False, fixed=frozenset({"polish"}))
+
+
+@pytest.mark.parametrize("method,extra", [("p1", {}), ("p2", {"rho": 0.1}), ("p3", {"rho": 0.1}), ("mse", {})])
+def test_steps_bound_every_optimiser_step_of_the_fit(method, extra):
+    rec = fit(_data(), method, options={**TINY, **extra, "steps": 40})
+    trainer = rec.config["trainer"]
+    assert rec.status == "complete"
+    assert 0 < trainer["step"] <= 40
+    in_phases = sum(trainer["phase_steps"].values())  # the AL's own steps are counted apart
+    assert in_phases == trainer["step"] if method in ("p3", "mse") else in_phases < trainer["step"]
+
+
+def test_time_limit_stops_with_a_complete_certified_model():
+    ds = _data()
+    t = time.perf_counter()
+    rec = fit(ds, "p2", options={**TINY, "rho": 0.1, "time_limit": 0.5})
+    assert time.perf_counter() - t < 30  # the default budget would take minutes
+    assert rec.status == "time-limited"
+    pred = load_predictor(rec)
+    assert rec.certificate.upper == pytest.approx(pred.certified_lipschitz, rel=1e-12)
+    assert rec.certificate.upper <= 1.1 * ds.lipschitz_data
+    j = pred.jacobian(np.random.default_rng(1).uniform(-3, 3, (2000, 2)))
+    assert np.linalg.norm(j, ord=2, axis=(1, 2)).max() <= pred.certified_lipschitz
+    # a time-limited fit continues from its own iterates
+    steps = rec.config["trainer"]["step"]
+    import tempfile
+
+    from lipfit.model import write_model
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = f"{tmp}/m.h5"
+        write_model(path, rec, {})
+        more = fit(ds, "p2", options={**TINY, "rho": 0.1, "time_limit": 0.5, "resume": path})
+    assert more.config["trainer"]["step"] > steps
+
+
+@pytest.mark.parametrize("bad", [0, -1, "soon", float("nan"), True])
+def test_bad_time_limit_is_refused(bad):
+    with pytest.raises(UsageError, match="--time-limit"):
+        fit(_data(), "p3", options={**TINY, "time_limit": bad})
+
+
+def test_extensions_refuse_a_time_limit():
+    with pytest.raises(UsageError, match="time-limit"):
+        fit(_data(), "kirszbraun", options={"time_limit": 5})
+
+
+@pytest.mark.parametrize("rho", [0.0, 0.1])
+def test_p2_holds_eta_at_its_cap(rho):
+    ds = _data()
+    rec = fit(ds, "p2", options={**TINY, "rho": rho, "steps": 60})
+    assert rec.config["net"]["learn_eta"] is False
+    cap = (1 + rho) * ds.lipschitz_data
+    assert rec.config["eta"] == pytest.approx(cap, rel=1e-6)  # less at most the verification slack
+    assert rec.certificate.upper <= cap
+    assert all(e == pytest.approx(cap, rel=1e-6) for e in rec.history["eta"])  # it never moved
+
+
+def test_spectral_power_iteration_keeps_the_certificate_exact():
+    torch.manual_seed(0)
+    layer = LAYERS["spectral"](6, 9, "relu").double()
+    opt = torch.optim.Adam(layer.parameters(), 0.05)
+    x = torch.randn(50, 6, dtype=torch.float64)
+    for _ in range(30):  # the weights move fast: the carried estimate lags behind
+        opt.zero_grad()
+        (layer(x) ** 2).sum().backward()
+        opt.step()
+    layer.eval()
+    with torch.no_grad():
+        (w,) = layer.weights()
+    exact = float(torch.linalg.matrix_norm(w, ord=2))
+    # the certificate is the exact norm of the weight actually used (an estimate is never trusted)
+    assert layer.certified_factor() == pytest.approx(exact, rel=1e-11)
+    assert layer.certified_factor() >= exact
+    # the trained function is the one evaluated afterwards: the divisor is stored, not recomputed
+    assert torch.equal(w, layer.w.detach() / layer.scale)
+    layer.exact_scale()
+    assert layer.certified_factor() == pytest.approx(1.0, abs=1e-11)
+
+
+def test_spectral_files_without_a_stored_divisor_keep_their_function():
+    torch.manual_seed(1)
+    layer = LAYERS["spectral"](5, 7, "relu", last=True).double()
+    state = {k: v for k, v in layer.state_dict().items() if k not in ("scale", "u")}
+    fresh = LAYERS["spectral"](5, 7, "relu", last=True).double()
+    fresh.load_state_dict(state, strict=True)
+    with torch.no_grad():
+        (w,) = fresh.eval().weights()
+    assert float(torch.linalg.matrix_norm(w, ord=2)) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_history_summary_names_each_phase_in_order():
+    rec = fit(_data(), "p1", options={**TINY, "outer": 2, "inner": 3, "warm_steps": 100, "polish": 2})
+    phases = history_summary(rec.history)
+    assert [p["phase"] for p in phases] == ["warm", "al", "polish"]
+    al = phases[1]
+    assert al["records"] == 2 and al["eta"] == pytest.approx(rec.history["eta"][-1])
+    assert al["max_residual"] == pytest.approx(rec.history["max_residual"][-1])
+    assert phases[2]["mse"] == pytest.approx(rec.history["polish_mse"][-1])
