@@ -36,6 +36,26 @@ def timer(label: str, store: dict | None = None):
     print(f"{label}: {dt:.3f} s", flush=True)
 
 
+def time_step(net, x, y, reps: int = 30) -> float:
+    """Seconds per training step (forward, MSE backward, Adam) of ``net`` on ``(x, y)``, after
+    five warm-up steps."""
+    import torch
+
+    opt = torch.optim.Adam(net.parameters(), 1e-3)
+
+    def step():
+        opt.zero_grad()
+        ((net(x) - y) ** 2).mean().backward()
+        opt.step()
+
+    for _ in range(5):
+        step()
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        step()
+    return (time.perf_counter() - t0) / reps
+
+
 def paper_data(n_uniform: int = 500, grid: int | None = 3, seed: int = 0):
     from pathlib import Path
 

@@ -23,9 +23,14 @@ def _jac_norms(module, x):
 
 
 def _perturb(module, scale=0.5):
+    """Random parameters; a spectral layer then divides by its exact norm again (as after a
+    converged power iteration: the lagging estimate has its own test in test_trainer.py)."""
     with torch.no_grad():
         for p in module.parameters():
             p.add_(scale * torch.randn_like(p))
+    for m in module.modules():
+        if hasattr(m, "exact_scale"):
+            m.exact_scale()
 
 
 @pytest.mark.parametrize("name", sorted(LAYERS))
@@ -35,6 +40,7 @@ def test_every_layer_is_1_lipschitz(name, activation):
     n_in, n_out = (16, 16) if name == "sll" else (5, 16)
     layer = LAYERS[name](n_in, n_out, activation).double()
     _perturb(layer)
+    layer.eval()  # the function as evaluated after training (a training-mode pass moves the spectral estimate)
     x = 3 * torch.randn(300, n_in, dtype=torch.float64)
     assert _jac_norms(layer, x).max() <= 1 + 1e-9
     assert layer.certified_factor() >= _jac_norms(layer, x).max() - 1e-12
@@ -67,7 +73,7 @@ def test_network_certificate_holds(name):
     assert ratio.max() <= bound
 
 
-def test_spectral_layer_uses_the_exact_norm():
+def test_a_new_spectral_layer_divides_by_the_exact_norm():
     torch.manual_seed(2)
     layer = LAYERS["spectral"](6, 9, "relu", last=True).double()
     with torch.no_grad():
@@ -130,11 +136,15 @@ def test_methods_run_and_certify(method, extra, layer):
     pred = load_predictor(rec)
     eta = rec.config["eta"]
     assert rec.certificate.upper == pytest.approx(pred.certified_lipschitz, rel=1e-12)
-    assert pred.certified_lipschitz <= eta * (1 + 1e-5) or layer == "aol"
+    # (aol: a bound, not an isometry; spectral: the training's power-iteration estimate may lag
+    # the exact norm, which the certificate then includes)
+    assert pred.certified_lipschitz <= eta * (1 + 1e-5) or layer in ("aol", "spectral")
     if method in ("p2", "p3"):  # the paper's promise: certified L <= (1 + rho) L_data, exactly
         assert rec.certificate.upper <= ds.lipschitz_data * (1 + extra["rho"])
     if method == "p3":  # eta fixed at (1 + rho) L_data, less at most the layers' verification slack
-        assert eta == pytest.approx(ds.lipschitz_data * (1 + extra["rho"]), rel=1e-6)
+        # (spectral: and less the lag of its power iteration, large after these few steps)
+        assert eta == pytest.approx(ds.lipschitz_data * (1 + extra["rho"]), rel=1e-6 if layer != "spectral" else 1e-2)
+        assert eta <= ds.lipschitz_data * (1 + extra["rho"])
     assert len(rec.history) > 0 and rec.status == "complete"
     j = pred.jacobian(ds.x)
     assert np.linalg.norm(j, ord=2, axis=(1, 2)).max() <= pred.certified_lipschitz

@@ -164,7 +164,7 @@ class _DenseLayer(CachedWeights):
 
     def forward(self, h: torch.Tensor) -> torch.Tensor:
         (w,) = self.weights()
-        z = h @ w.T + self.bias
+        z = torch.nn.functional.linear(h, w, self.bias)
         return z if self.act is None else self.act(z)
 
     def certified_factor(self) -> float:
@@ -184,11 +184,54 @@ class OrthogonalLayer(_DenseLayer):
 
 
 class SpectralLayer(_DenseLayer):
-    """h -> sigma(W h / sigma_max(W) + b), sigma_max from an exact SVD (Miyato et al. use a power
-    iteration, which is only an estimate)."""
+    """h -> sigma(W h / s + b) with s an estimate of sigma_max(W) (Miyato et al. 2018).
+
+    In training, s comes from one power iteration per step on a carried vector ``u`` (a buffer,
+    so the estimate sharpens as W moves slowly); the last s used is kept in the buffer ``scale``,
+    so the network evaluated after training is exactly the one trained.  The estimate may be
+    below sigma_max(W); that costs nothing in rigour, because :meth:`certified_factor` is the exact
+    spectral norm (full SVD) of the explicit weight W / s, which may then slightly exceed 1.
+    :meth:`exact_scale` sets s = sigma_max(W) exactly (the factor becomes 1 to rounding).
+    """
+
+    def __init__(self, n_in: int, n_out: int, activation: str = "relu", last: bool = False):
+        super().__init__(n_in, n_out, activation, last)
+        u = torch.randn(n_out, generator=torch.Generator().manual_seed(n_in * 7919 + n_out))
+        self.register_buffer("u", u / u.norm())
+        # float64 from the start, so that .double() after construction divides by the exact norm
+        self.register_buffer("scale", torch.linalg.matrix_norm(self.w.detach().double(), ord=2).reshape(()))
 
     def explicit(self) -> tuple[torch.Tensor, ...]:
-        return (self.w / torch.linalg.matrix_norm(self.w, ord=2),)
+        if self.training and torch.is_grad_enabled() and not _transformed():
+            with torch.no_grad():  # one power iteration on the carried vector
+                w = self.w.detach()
+                v = torch.nn.functional.normalize(torch.mv(w.T, self.u.to(w.dtype)), dim=0, eps=1e-300)
+                u = torch.mv(w, v)
+                self.scale.copy_(torch.linalg.vector_norm(u))
+                self.u.copy_(u / self.scale.clamp_min(1e-300))
+            # sigma = u^T W v with u, v held fixed: its gradient is u v^T (Miyato et al.)
+            return (self.w / torch.dot(self.u.to(w.dtype), torch.mv(self.w, v)),)
+        return (self.w / self.scale.to(self.w.dtype),)
+
+    def exact_scale(self) -> None:
+        """Divide by the exact largest singular value from now on (an SVD)."""
+        with torch.no_grad():
+            self.scale.copy_(torch.linalg.matrix_norm(self.w.detach().double(), ord=2).to(self.scale.dtype))
+        self._cache = None
+
+    def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs):
+        # files written before the power iteration divide by the exact norm: keep their function
+        if prefix + "w" in state_dict and prefix + "scale" not in state_dict:
+            w = torch.as_tensor(state_dict[prefix + "w"])
+            state_dict[prefix + "scale"] = torch.linalg.matrix_norm(w.double(), ord=2).to(w.dtype)
+            state_dict[prefix + "u"] = self.u.detach().clone()
+        return super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
+
+
+def _transformed() -> bool:
+    """True inside a torch.func transform (jacrev, vmap, jvp...), where a buffer may not be
+    updated in place: the layer then divides by its stored ``scale``."""
+    return bool(torch._C._are_functorch_transforms_active())
 
 
 class AOLLayer(_DenseLayer):
