@@ -31,6 +31,48 @@ def dataset_summary(ds: Dataset) -> dict[str, Any]:
     }
 
 
+# the per-step quantities a trainer records; a history key is ``<phase>_<metric>`` or a bare
+# metric, whose phase is the augmented Lagrangian's when it has outer iterations
+_METRICS = ("max_residual", "violation", "outer", "step", "mse", "loss", "eta", "mu", "time")
+
+
+def _split_key(key: str) -> tuple[str, str]:
+    for metric in _METRICS:
+        if key == metric:
+            return "", metric
+        if key.endswith("_" + metric):
+            return key[: -len(metric) - 1], metric
+    return "", key
+
+
+def history_summary(history: dict[str, Any]) -> list[dict[str, Any]]:
+    """One entry a training phase, in the order the phases ran: its name, how many records it
+    has, and the last recorded objective (``loss``), MSE, worst residual and eta (None where the
+    phase did not record it).  Phases are told apart by the keys' prefixes (``warm_mse``,
+    ``polish_max_residual``...); unprefixed keys are the main phase (``al`` when they hold the
+    augmented Lagrangian's outer iterations)."""
+    phases: dict[str, dict[str, np.ndarray]] = {}
+    for key, values in history.items():
+        phase, metric = _split_key(key)
+        phases.setdefault(phase, {})[metric] = np.asarray(values, dtype=float)
+    out = []
+    for phase, metrics in phases.items():
+        n = max((v.size for v in metrics.values()), default=0)
+        if n == 0:
+            continue
+
+        def last(name: str) -> float | None:
+            v = metrics.get(name)
+            return float(v[-1]) if v is not None and v.size and np.isfinite(v[-1]) else None
+
+        name = phase or ("al" if "outer" in metrics else "main")
+        start = float(metrics["time"][0]) if "time" in metrics and metrics["time"].size else float("inf")
+        out.append({"phase": name, "records": int(n), "loss": last("loss"), "mse": last("mse"),
+                    "max_residual": last("max_residual"), "eta": last("eta"), "_start": start})
+    out.sort(key=lambda e: e.pop("_start"))
+    return out
+
+
 def describe(path: str | None) -> dict[str, Any]:
     with open_input(path) as inp:
         f, where = inp.file, inp.name
@@ -60,6 +102,7 @@ def describe(path: str | None) -> dict[str, Any]:
                 },
                 "n_parameters": int(sum(np.asarray(v).size for v in rec.parameters.values())),
                 "history_length": int(max((len(v) for v in rec.history.values()), default=0)),
+                "history": history_summary(rec.history),
             }
             out["dataset"] = dataset_summary(rec.dataset)
         else:

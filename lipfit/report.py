@@ -38,6 +38,10 @@ def render_info(summary: dict[str, Any], console: Console) -> None:
                       f"{fmt(cert['lipschitz_upper'])} ({cert['method']}, {cert['domain']})"
                       if cert["lipschitz_upper"] is not None else f"none ({cert['method'] or 'not certified'})")
         table.add_row("parameters", str(model["n_parameters"]))
+        for ph in model.get("history") or []:
+            parts = [f"{k.replace('_', ' ')} {fmt(ph[k])}" for k in ("loss", "mse", "max_residual", "eta")
+                     if ph[k] is not None]
+            table.add_row(f"phase {ph['phase']}", f"{ph['records']} records; last: " + ", ".join(parts))
     ds = summary.get("dataset")
     if ds:
         prefix = "training " if model else ""
