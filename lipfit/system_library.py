@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from .domain import Box
-from .systems import System
+from .system import System
 
 
 def affine_jacobian_lipschitz(jacobian, box: Box) -> float:
