@@ -44,8 +44,8 @@ def library_versions() -> dict[str, str]:
 
 def cpu_description() -> str:
     """The CPU's model name, core count and widest vector unit (from /proc/cpuinfo where there
-    is one): timings compare only on the same CPU, and sessions have run on an AVX2-only and an
-    AVX-512 machine."""
+    is one): timings compare only on the same CPU, and float64 throughput differs about threefold
+    between AVX2-only and AVX-512 Xeons."""
     import os
 
     model, flags = platform.processor() or platform.machine(), set()
