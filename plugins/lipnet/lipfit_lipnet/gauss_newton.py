@@ -18,7 +18,7 @@ vector-Jacobian product.
 A step is kept only if it lowers F; lam is divided by 3 after a kept step and doubled (at most
 ``max_tries`` times per step) after a rejected one.  This converges fast for smooth activations
 (tanh, softplus, ...); for ReLU networks the linearisation is poor and L-BFGS is the better
-polish (see the README's measurements).  Memory is that of K: 8 (N m)^2 bytes.
+polish (docs/algorithms.md).  Memory is that of K: 8 (N m)^2 bytes.
 """
 
 from __future__ import annotations
