@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import math
+import time
 from typing import Any
 
 import numpy as np
@@ -129,8 +130,6 @@ def _run(train, st: State, time_limit: float | None) -> str:
     """Run a training loop; Ctrl-C stops it cleanly and the model so far is kept
     (``interrupted``), and so does a spent ``time_limit`` (``time-limited``).  Either way the
     loop stops between two whole optimiser steps."""
-    import time
-
     st.deadline = None if time_limit is None else time.perf_counter() + time_limit
     try:
         train()
@@ -267,8 +266,9 @@ class LipNetBackend(_TorchBackend):
         net.eval().cpu()
         bound, factors = certify_lipnet(net)
         if method != "p1" and status != "interrupted" and bound > eta_max:
-            # the layers' verification slack (~1e-8) can lift eta x factors just above
-            # (1 + rho) L_data: scale eta down by that much, so the certificate meets the bound
+            # the layers' verification slack (~1e-8), and a spectral layer's power-iteration lag
+            # behind the last step, can lift eta x factors just above (1 + rho) L_data: scale eta
+            # down by that much, so the certificate meets the bound
             with torch.no_grad():
                 net.log_eta.sub_(math.log(bound / eta_max) + 1e-12)
             bound, factors = certify_lipnet(net)

@@ -255,10 +255,10 @@ def _residual(net, x, y) -> torch.Tensor:
     return net(x) - y
 
 
-def _eta(net) -> float:
-    """The network's eta (NaN for a plain MLP, which has none)."""
+def _eta(net) -> float | None:
+    """The network's eta (None for a plain MLP, which has none)."""
     log_eta = getattr(net, "log_eta", None)
-    return math.nan if log_eta is None else float(torch.exp(log_eta.detach()))
+    return None if log_eta is None else float(torch.exp(log_eta.detach()))
 
 
 def _worst(r: torch.Tensor) -> float:
@@ -418,7 +418,7 @@ def minimise_mse(net, x, y, s: Settings, st: State, progress: Callable[[dict], N
                 r = _residual(net, x, y)
                 worst = _worst(r)
                 mse = float((r**2).sum(dim=1).mean())
-            eta = {} if math.isnan(_eta(net)) else {"eta": _eta(net)}
+            eta = {} if (value := _eta(net)) is None else {"eta": value}
             st.record(**{prefix + k: v for k, v in dict(
                 step=done, mse=mse, max_residual=worst, loss=float(loss.detach()) / loss_scale,
                 time=time.perf_counter(), **eta).items()})
