@@ -6,8 +6,9 @@ Then for dx/dt = g(x) + u with both trajectories in D, ||x_a(t) - x_b(t)||_2 <=
 sqrt(kappa(P)) (1 - e^{-ct}) / c * sup ||u||_2, i.e. an incremental gain sqrt(kappa(P)) / c.
 
 For each rate c on a grid, P minimising kappa(P) is searched numerically (SLSQP on the
-eigenvalue constraints of this small LMI), then *verified*: the LMIs must pass Cholesky factorisations of -(J^T P + P J + 2 c P) at every
-vertex in float64.  Only a verified P gives a gain.
+eigenvalue constraints of this small LMI), then *verified*: P and -(J^T P + P J + 2 c P) at every
+vertex must be proven positive definite (float64 Cholesky factorisations with rounding margins,
+:mod:`lipfit.rigor`).  Only a verified P gives a gain.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from .domain import Box
+from .rigor import UNIT_ROUNDOFF, eigenvalue_upper, gamma, positive_definite, product_error
 
 
 @dataclass(frozen=True)
@@ -34,16 +36,35 @@ class Contraction:
         return np.sqrt(self.kappa) * -np.expm1(-self.rate * t) / self.rate
 
 
+#: relative error allowed in each Jacobian entry as the system's closed form evaluates it
+#: (a few rounded operations per entry for the registered systems)
+JACOBIAN_ROUNDING = 16 * UNIT_ROUNDOFF
+
+
 def verified(jacs: np.ndarray, p: np.ndarray, c: float) -> bool:
-    if not np.all(np.linalg.eigvalsh(p) > 0):
+    """True only when P > 0 and -(J^T P + P J + 2 c P) > 0 at every given Jacobian are proven
+    (:func:`lipfit.rigor.positive_definite`), with the rounding of forming each matrix and a
+    relative error of :data:`JACOBIAN_ROUNDING` in every Jacobian entry charged as uncertainty."""
+    if not positive_definite(p):
         return False
     for j in jacs:
         s = -(j.T @ p + p @ j + 2 * c * p)
-        try:
-            np.linalg.cholesky((s + s.T) / 2)
-        except np.linalg.LinAlgError:
+        jp = np.abs(j.T) @ np.abs(p)
+        unc = 2 * (product_error(j.T, p) + JACOBIAN_ROUNDING * float(np.linalg.norm(jp)) * (1 + gamma(j.shape[0])))
+        unc += gamma(4) * (float(np.linalg.norm(s)) + 2 * abs(c) * float(np.linalg.norm(p)))
+        if not positive_definite(s, unc):
             return False
     return True
+
+
+def proven_condition_number(p: np.ndarray) -> float:
+    """An upper bound on lambda_max(P) / lambda_min(P) for a P already proven positive definite:
+    a proven upper end over a proven lower end (:func:`lipfit.rigor.eigenvalue_upper`)."""
+    top = eigenvalue_upper(p)
+    bottom = -eigenvalue_upper(-p)
+    if not bottom > 0:
+        return float("inf")
+    return float(top / bottom) * (1 + 2 * UNIT_ROUNDOFF)
 
 
 def _best_metric(jacs: np.ndarray, c: float) -> np.ndarray | None:
@@ -83,8 +104,7 @@ def contraction_metric(jacobian, box: Box, rates: np.ndarray | None = None) -> C
         p = _best_metric(jacs, float(c))
         if p is None:
             return np.inf
-        ev = np.linalg.eigvalsh(p)
-        found[float(c)] = Contraction(float(c), p, float(ev[-1] / ev[0]))
+        found[float(c)] = Contraction(float(c), p, proven_condition_number(p))
         return found[float(c)].gain
 
     grid = np.geomspace(0.05, 2.0, 6) if rates is None else np.asarray(rates)

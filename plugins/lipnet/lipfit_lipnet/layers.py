@@ -1,9 +1,11 @@
 """1-Lipschitz dense layers (Euclidean norms), each registered by name in :data:`LAYERS`.
 
 Every layer maps (N, n_in) -> (N, n_out) and is 1-Lipschitz by construction for any parameter
-values.  :meth:`certified_factor` returns a number >= the layer's true Lipschitz constant as
-computed in float64 from its explicit weights (exact spectral norms, an eigenvalue bound, or a
-Cholesky-verified LMI), so rounding in the construction can never make a certificate false.
+values.  :meth:`certified_factor` returns a number proven >= the Lipschitz constant of the layer
+defined by its explicit float64 weights (the weights its forward pass uses), in exact arithmetic:
+spectral norms, eigenvalue bounds and LMIs are all proven by Cholesky factorisations whose
+rounding is charged to explicit margins (:mod:`lipfit.rigor`), so rounding in the construction
+of a layer or in its certification can never make a certificate false.
 
 Explicit weights are cached only in eval mode and keyed on the parameters' version counters,
 dtype and device, so an optimiser step, ``load_state_dict`` or ``.to()`` invalidates them.
@@ -16,12 +18,13 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 from torch import nn
 
-from .activations import make_activation
+from lipfit.rigor import UNIT_ROUNDOFF, eigenvalue_upper, positive_definite, product_error, spectral_norm_upper
 
-_ROUNDING = 1.0 + 1e-12  # margin for the rounding of an SVD / eigenvalue computation
+from .activations import make_activation
 
 
 def cayley(w: torch.Tensor) -> torch.Tensor:
@@ -40,9 +43,14 @@ def cayley(w: torch.Tensor) -> torch.Tensor:
     return torch.cat([top, bottom], dim=0)
 
 
+def _np(t: torch.Tensor):
+    return t.detach().double().cpu().numpy()
+
+
 def spectral_norm(w: torch.Tensor) -> float:
-    """Largest singular value from a full SVD (exact to rounding, never an iteration estimate)."""
-    return float(torch.linalg.matrix_norm(w.detach().double(), ord=2)) * _ROUNDING
+    """A proven upper bound on the largest singular value (never an iteration estimate):
+    the SVD's value raised by a dimension-scaled margin that a Cholesky factorisation proves."""
+    return spectral_norm_upper(_np(w))
 
 
 class CachedWeights(nn.Module):
@@ -115,39 +123,39 @@ class SandwichLayer(CachedWeights):
 
     def certified_factor(self) -> float:
         with torch.no_grad():
-            a_t, b_t = (t.double() for t in self.cayley_blocks())
+            weights = tuple(t.double() for t in self.explicit())  # exactly what forward() uses
             if self.last:
-                return spectral_norm(b_t)
+                return spectral_norm(weights[0])
             psi = torch.exp(self.d.detach().double().clamp(-20, 20))
-            return _sandwich_lmi_factor(a_t.T, b_t.T, psi)
+            return sandwich_lmi_factor(weights[0].T, weights[1].T, psi)
 
 
-def _sandwich_lmi_factor(a: torch.Tensor, b: torch.Tensor, psi: torch.Tensor) -> float:
-    """A verified Lipschitz bound of h -> W2 sigma(W1 h + c) with W1 = sqrt2 Psi^-1 B,
-    W2 = sqrt2 A^T Psi, for sigma slope-restricted in [0, 1].
+def sandwich_lmi_factor(w1: torch.Tensor, w2: torch.Tensor, psi: torch.Tensor) -> float:
+    """A proven Lipschitz bound of h -> W2 sigma(W1 h + c) for sigma slope-restricted in [0, 1]
+    (for a Sandwich layer W1 = sqrt2 Psi^-1 B, W2 = sqrt2 A^T Psi with A A^T + B B^T = I).
 
     LipSDP for one layer: Lip <= sqrt(rho) if, for a diagonal T >= 0,
     [[rho I, -W1^T T], [-T W1, 2T - W2^T W2]] is positive definite.  T = (1 + s) Psi^2 makes it
-    so for rho slightly above 1 + s when A A^T + B B^T = I; positive definiteness is checked by a
-    Cholesky factorisation in float64.  Falls back to ||W1|| ||W2|| if no s passes.
+    so for rho slightly above 1 + s when the Sandwich identity holds; positive definiteness is
+    proven by :func:`lipfit.rigor.positive_definite`, with the rounding of forming the matrix
+    charged as uncertainty.  Falls back to ||W1|| ||W2|| (each proven) if no s passes.
     """
-    n, n_in = b.shape
-    w1 = math.sqrt(2) * b / psi[:, None]
-    w2 = math.sqrt(2) * a.T * psi[None, :]
+    w1n, w2n, psin = _np(w1), _np(w2), _np(psi)
+    n, n_in = w1n.shape
+    gram = w2n.T @ w2n
+    gram_err = product_error(w2n.T, w2n)
     for s in (1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2):
-        t = (1 + s) * psi**2
+        t = (1 + s) * psin**2
         rho = (1 + s) * (1 + 1e-9)
-        m = torch.empty(n_in + n, n_in + n, dtype=torch.float64)
-        m[:n_in, :n_in] = rho * torch.eye(n_in, dtype=torch.float64)
-        m[:n_in, n_in:] = -(w1.T * t[None, :])
-        m[n_in:, :n_in] = -(t[:, None] * w1)
-        m[n_in:, n_in:] = torch.diag(2 * t) - w2.T @ w2
-        # scale symmetrically to unit diagonal for a well-conditioned factorisation
-        dscale = torch.diag(m).clamp_min(1e-300).rsqrt()
-        _, info = torch.linalg.cholesky_ex(m * dscale[:, None] * dscale[None, :])
-        if int(info) == 0:
-            return math.sqrt(rho)
-    return spectral_norm(w1) * spectral_norm(w2)
+        m = np.empty((n_in + n, n_in + n))
+        m[:n_in, :n_in] = rho * np.eye(n_in)
+        m[:n_in, n_in:] = -(w1n.T * t[None, :])
+        m[n_in:, :n_in] = -(t[:, None] * w1n)
+        m[n_in:, n_in:] = np.diag(2 * t) - gram
+        # each entry rounded at most twice (t, its product with W1, the subtraction) besides the Gram
+        if positive_definite(m, gram_err + 4 * UNIT_ROUNDOFF * float(np.linalg.norm(m))):
+            return math.sqrt(rho) * (1 + 2 * UNIT_ROUNDOFF)
+    return spectral_norm(w1) * spectral_norm(w2) * (1 + 2 * UNIT_ROUNDOFF)
 
 
 class _DenseLayer(CachedWeights):
@@ -271,9 +279,12 @@ class SLLBlock(CachedWeights):
     def certified_factor(self) -> float:
         # Jacobian I - 2 W^T T D W with D in [0, 1]: its norm is <= max(1, 2 lambda_max(W^T T W) - 1)
         with torch.no_grad():
-            w, t = (v.double() for v in self.explicit())
-            lam = float(torch.linalg.eigvalsh(w.T @ (t[:, None] * w)).max()) * _ROUNDING
-            return max(1.0, 2 * lam - 1)
+            w, t = (_np(v) for v in self.explicit())
+            tw = t[:, None] * w  # one rounding per entry: relative u, charged below
+            err = product_error(w.T, tw) * (1 + 2 * UNIT_ROUNDOFF) + UNIT_ROUNDOFF * float(
+                np.linalg.norm(np.abs(w.T) @ np.abs(tw)))
+            lam = eigenvalue_upper(w.T @ tw, err)
+            return max(1.0, (2 * lam - 1) * (1 + 2 * UNIT_ROUNDOFF))
 
 
 LAYERS: dict[str, type[CachedWeights]] = {

@@ -12,8 +12,13 @@ phi slope-restricted in [0, 1].
   steps, starting from the ECLipsE point, keeping only iterates whose H factorises.
 
 Every SDP-type bound is re-verified before it is returned: the full matrix P(rho (1 + 1e-6), T)
-must pass a Cholesky factorisation in float64.  A bound that fails is dropped (None), never
-reported as certified.
+must be proven positive definite by :func:`lipfit.rigor.positive_definite` (a float64 Cholesky
+factorisation with the rounding of both the factorisation and the matrix's construction charged
+to an explicit margin).  A bound that fails is dropped (None), never reported as certified.
+
+The LipSDP-Neuron search stops on an iteration count and a relative tolerance, never on the
+clock, so the same weights get the same certificate on any machine and under any load (a time
+limit exists only as an explicit argument).
 """
 
 from __future__ import annotations
@@ -21,15 +26,18 @@ from __future__ import annotations
 import math
 import time
 
+import numpy as np
 import torch
+
+from lipfit.rigor import UNIT_ROUNDOFF, positive_definite, product_error, spectral_norm_upper
 
 Tensor = torch.Tensor
 
 
 def product_bound(ws: list[Tensor]) -> float:
     out = 1.0
-    for w in ws:
-        out *= float(torch.linalg.matrix_norm(w.double(), ord=2)) * (1 + 1e-12)
+    for w in ws:  # each norm proven; each product rounded up
+        out = out * spectral_norm_upper(w.detach().double().cpu().numpy()) * (1 + 2 * UNIT_ROUNDOFF)
     return out
 
 
@@ -52,20 +60,21 @@ def lipsdp_matrix(ws: list[Tensor], ts: list[Tensor], rho: float) -> Tensor:
 
 
 def verify(ws: list[Tensor], ts: list[Tensor], rho: float) -> bool:
-    """True when P(rho, T) is positive definite (Cholesky in float64, after unit-diagonal scaling)."""
-    p = lipsdp_matrix(ws, ts, rho)
-    d = torch.diag(p)
-    if torch.any(d <= 0):
-        return False
-    s = d.rsqrt()
-    _, info = torch.linalg.cholesky_ex(p * s[:, None] * s[None, :])
-    return int(info) == 0
+    """True only when P(rho, T) for the exact weights and multipliers is proven positive definite.
+
+    The matrix is formed in float64: its blocks -T W_i round once per entry and the last block
+    subtracts the Gram matrix W^T W, whose rounding :func:`lipfit.rigor.product_error` bounds;
+    both are passed to :func:`lipfit.rigor.positive_definite` as uncertainty."""
+    p = lipsdp_matrix(ws, ts, rho).cpu().numpy()
+    last = ws[-1].detach().double().cpu().numpy()
+    unc = product_error(last.T, last) + 2 * UNIT_ROUNDOFF * float(np.linalg.norm(p))
+    return positive_definite(p, unc)
 
 
 def _verified(ws, ts, rho: float) -> float | None:
     for factor in (1 + 1e-6, 1 + 1e-4, 1 + 1e-2):
-        if verify(ws, ts, rho * factor):
-            return math.sqrt(rho * factor)
+        if verify(ws, ts, rho * factor):  # proves Lip <= sqrt(rho * factor); the root rounded up
+            return math.sqrt(rho * factor) * (1 + 2 * UNIT_ROUNDOFF)
     return None
 
 
@@ -104,16 +113,23 @@ def _rho(ws: list[Tensor], log_t: list[Tensor]) -> Tensor | None:
     return torch.linalg.matrix_norm(g, ord=2) ** 2
 
 
-def lipsdp_neuron(ws: list[Tensor], start: list[Tensor], max_iter: int = 400,
-                  time_limit: float = 20.0) -> float | None:
-    """First-order LipSDP-Neuron from multipliers ``start``; every accepted iterate is feasible."""
+def lipsdp_neuron(ws: list[Tensor], start: list[Tensor], max_iter: int = 400, patience: int = 40,
+                  rtol: float = 1e-5, time_limit: float | None = None) -> float | None:
+    """First-order LipSDP-Neuron from multipliers ``start``; every accepted iterate is feasible.
+
+    Stops after ``max_iter`` iterations, or when ``patience`` iterations in a row improved the
+    best rho by less than ``rtol`` relative: deterministic for given weights.  ``time_limit``
+    (seconds, off by default) makes the result depend on the machine's speed."""
     ws = [w.double() for w in ws]
     log_t = [torch.log(t * 1.05).clone().requires_grad_(True) for t in start]
     opt = torch.optim.Adam(log_t, lr=0.05)
     best_rho, best_t = None, [t.detach().clone() for t in log_t]
     t0 = time.perf_counter()
+    stale = 0
     for _ in range(max_iter):
-        if time.perf_counter() - t0 > time_limit:
+        if time_limit is not None and time.perf_counter() - t0 > time_limit:
+            break
+        if stale >= patience:
             break
         opt.zero_grad()
         rho = _rho(ws, log_t)
@@ -124,8 +140,12 @@ def lipsdp_neuron(ws: list[Tensor], start: list[Tensor], max_iter: int = 400,
             for g in opt.param_groups:
                 g["lr"] *= 0.5
             continue
-        if best_rho is None or float(rho.detach()) < best_rho:
-            best_rho, best_t = float(rho.detach()), [v.detach().clone() for v in log_t]
+        value = float(rho.detach())
+        if best_rho is None or value < best_rho:
+            stale = 0 if best_rho is None or value < best_rho * (1 - rtol) else stale + 1
+            best_rho, best_t = value, [v.detach().clone() for v in log_t]
+        else:
+            stale += 1
         rho.backward()
         opt.step()
     if best_rho is None:

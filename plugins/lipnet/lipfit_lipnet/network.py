@@ -65,7 +65,9 @@ class LipNet(nn.Module):
         h = s * (x - self.x_shift)
         if self.out is None:  # SLL: zero-pad to the width, keep the first outputs
             h = torch.nn.functional.pad(h, (0, self.cfg.width - self.cfg.n_in))
-        if self.cfg.layer == "sandwich":
+        if self.cfg.layer == "sandwich" and torch.is_grad_enabled():
+            # training only: evaluation (no grad) applies the layers one by one, the very
+            # products the certificate covers, not the rounded fused matrices
             h = self._sandwich_chain(h)
         else:
             for layer in self.hidden:
