@@ -250,6 +250,7 @@ def write_dataset_group(g: h5py.Group, ds: Dataset) -> None:
     g.attrs["lipschitz_data_pair"] = np.asarray(ds.lipschitz_pair, dtype=np.int64)
     g.attrs["lipschitz_data_method"] = ds.lipschitz_method
     g.attrs["noise_bound"] = float(ds.noise_bound)
+    g.attrs["noise_source"] = ds.noise_source
     g.attrs["generator"] = ds.generator or ""
     g.attrs["domain_source"] = ds.domain_source
     set_json(g, "design", ds.design)
@@ -257,6 +258,19 @@ def write_dataset_group(g: h5py.Group, ds: Dataset) -> None:
     d.attrs["names"] = list(ds.box.names)
     d.attrs["lower"] = np.asarray(ds.box.lower)
     d.attrs["upper"] = np.asarray(ds.box.upper)
+
+
+NOISE_SOURCES = ("sampled", "given", "defaulted", "unrecorded")
+
+
+def _noise_source(g: h5py.Group, where: str) -> str:
+    """The recorded origin of the noise bound; files from before it was recorded: ``sampled``
+    when a generator made them, else ``unrecorded``."""
+    default = "sampled" if get_attr(g, "generator", str, where, default="") else "unrecorded"
+    v = get_attr(g, "noise_source", str, where, default=default)
+    if v not in NOISE_SOURCES:
+        raise LipfitError(f"{where}: attribute 'noise_source' is '{v}'; valid: {', '.join(NOISE_SOURCES)}")
+    return v
 
 
 def read_dataset_group(g: h5py.Group, where: str) -> Dataset:
@@ -295,6 +309,7 @@ def read_dataset_group(g: h5py.Group, where: str) -> Dataset:
         noise_bound=get_attr(g, "noise_bound", float, where),
         generator=get_attr(g, "generator", str, where, default="") or None,
         domain_source=get_attr(g, "domain_source", str, where, default="given"),
+        noise_source=_noise_source(g, where),
         lipschitz_data=ld,
         lipschitz_data_upper=get_attr(g, "lipschitz_data_upper", float, where, default=ld),
         lipschitz_pair=(int(pair[0]), int(pair[1])) if pair.size == 2 else (0, 0),

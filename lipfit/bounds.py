@@ -9,10 +9,15 @@ training residuals r_i = ||f(x_i) - y_i|| (max eps) and noise bound eps-bar (||y
   pointwise bound (same branch-and-bound with per-point offsets);
 * Theorem 3 style, for N i.i.d. uniform points in the box: an explicit h that holds with
   probability >= 1 - delta (grid union bound, every constant explicit), and its inverse (plan N);
+* beyond the paper, the certified maximum over D of the data-driven bound
+  b(x) = min_i (||f(x) - y_i|| + l_g ||x - x_i||) + eps-bar (:mod:`lipfit.data_bound`);
 * simulation error (the paper's delta-BIBO proposition): Groenwall's bound, a user gain, and a
   contraction-metric gain verified at the box vertices for systems with an affine Jacobian.
 
-A bound is ``certified`` only when l_f is proven and l_g is given by the user or known exactly.
+Every bound lists its assumptions (:mod:`lipfit.assumptions`): l_f proven; l_g given by the user
+or known exactly; the noise bound given (not defaulted); for the simulation curves, trajectories
+that stay in D (certified face tests, :mod:`lipfit.invariance`).  A bound is ``certified`` only
+when all of them hold.
 """
 
 from __future__ import annotations
@@ -24,9 +29,12 @@ from typing import Any
 
 import numpy as np
 
+from .assumptions import (Assumption, certified, labelled, lipschitz_of_model, lipschitz_of_truth, noise_bound,
+                          stays_in_domain, union)
 from .covering import covering_radius, weighted_covering
 from .domain import Box
 from .errors import LipfitError, UsageError
+from .rigor import gamma, inflate
 
 
 @dataclass(frozen=True)
@@ -126,25 +134,46 @@ def plan_samples(box: Box, c: float, budget: float, delta: float) -> dict[str, A
 # --- simulation error --------------------------------------------------------------------------
 def simulation_bounds(delta_fit: float, l_f: float, t: np.ndarray, gain: float | None = None,
                       contraction=None) -> dict[str, Any]:
-    """Curves bounding ||x_f(t) - x_g(t)|| given sup_D ||f - g|| <= delta_fit.
+    """Curves bounding ||x_f(t) - x_g(t)|| given sup_D ||f - g|| <= delta_fit, each with the keys
+    of the assumptions it needs (see :func:`curve_assumptions`), every value rounded upwards.
 
-    Groenwall (needs no domain check: x_g stays in D and l_f is global):
-    delta (e^{l_f t} - 1) / l_f.  A user-supplied linear incremental gain K of the true system
-    (valid while the learned trajectory stays in D): K delta.  The minimum of the valid curves
-    is reported."""
+    * Groenwall: delta (e^{l_f t} - 1) / l_f, from ||d/dt (x_f - x_g)|| <= l_f ||x_f - x_g|| + delta,
+      which needs x_g(t) in D (there ||f - g|| <= delta) and l_f global.
+    * A user-supplied incremental gain K of the true system: K delta; the learned trajectory is the
+      true system driven by u = f(x_f) - g(x_f), with ||u|| <= delta only while x_f is in D.
+    * A contraction metric verified at the box vertices: sqrt(kappa) (1 - e^{-ct}) / c * delta,
+      the same argument, with both trajectories in the convex D where the metric is verified."""
     with np.errstate(over="ignore"):
         gron = delta_fit * np.expm1(l_f * t) / l_f if l_f > 0 else delta_fit * t
-    curves = {"gronwall": {"values": gron, "assumes": "none (x_g stays in D, l_f global)"}}
+    curves = {"gronwall": {"values": gron, "needs": ["true_in_D"]}}
     if gain is not None:
-        curves["gain"] = {"values": np.full_like(t, gain * delta_fit),
-                          "assumes": "user gain K; learned trajectory stays in D"}
+        curves["gain"] = {"values": np.full_like(t, gain * delta_fit), "needs": ["gain", "learned_in_D", "true_in_D"]}
     if contraction is not None:
-        curves["contraction"] = {
-            "values": delta_fit * contraction.curve(t),
-            "assumes": (f"contraction metric verified at the box vertices (rate {contraction.rate:.3g}, "
-                        f"gain {contraction.gain:.3g}); learned trajectory stays in D")}
-    best = np.minimum.reduce([c["values"] for c in curves.values()])
-    return {"t": t, "curves": curves, "minimum": best}
+        curves["contraction"] = {"values": delta_fit * contraction.curve(t),
+                                 "needs": ["contraction", "learned_in_D", "true_in_D"]}
+    for c in curves.values():  # a handful of rounded operations per value
+        c["values"] = np.asarray(c["values"], dtype=float) * (1 + gamma(8))
+    return {"t": t, "curves": curves}
+
+
+def curve_assumptions(sim: dict[str, Any], base: list[Assumption], extra: dict[str, Assumption]) -> dict[str, Any]:
+    """The JSON ``simulation`` document: each curve labelled with all it assumes (the sup bound's
+    own assumptions ``base`` and its ``needs``), the minimum over all curves with the union, and
+    the minimum over the certified curves alone."""
+    out: dict[str, Any] = {"curves": {}}
+    every: list[list[Assumption]] = []
+    proven = []
+    for name, c in sim["curves"].items():
+        needs = union(base, [extra[k] for k in c["needs"]])
+        every.append(needs)
+        out["curves"][name] = {"values": _finite(c["values"]), **labelled(needs)}
+        if certified(needs):
+            proven.append(c["values"])
+    best = np.minimum.reduce([c["values"] for c in sim["curves"].values()])
+    out["minimum"] = _finite(best)
+    out["minimum_labels"] = labelled(union(*every))
+    out["minimum_certified"] = _finite(np.minimum.reduce(proven)) if proven else None
+    return out
 
 
 def sup_error(x: np.ndarray, box: Box, residuals: np.ndarray, l_f: float, l_g: float, noise: float,
@@ -155,9 +184,10 @@ def sup_error(x: np.ndarray, box: Box, residuals: np.ndarray, l_f: float, l_g: f
     tight = weighted_covering(x, box, c, residuals, tolerance)
     return {
         "covering_radius": {"lower": h.lower, "upper": h.upper, "argmax": list(h.argmax)},
-        "sup_error_bound": c * h.upper + noise + eps,
-        "sup_error_bound_tight": tight.upper + noise,
-        "tight_bracket": {"lower": tight.lower + noise, "upper": tight.upper + noise},
+        # (l_f + l_g) h + eps-bar + eps: three rounded operations on non-negative terms
+        "sup_error_bound": inflate(c * h.upper + noise + eps, 4),
+        "sup_error_bound_tight": inflate(tight.upper + noise, 1),
+        "tight_bracket": {"lower": tight.lower + noise, "upper": inflate(tight.upper + noise, 1)},
     }
 
 
@@ -205,11 +235,40 @@ def check_bound(pred, system, box: Box, seed: int = 0, n: int = 20000) -> dict[s
             "argmax": (worst[k] if w_err[k] >= err.max() else pts[int(np.argmax(err))]).tolist()}
 
 
+def _invariance_assumptions(ds, pred, l_f: float, gc: GeneratorConstant) -> dict[str, Assumption]:
+    """Whether the true field and the learned model keep trajectories in D (certified face tests)."""
+    from .invariance import box_invariance
+    from .systems import evaluate, registered_systems
+
+    square = ds.n_in == ds.n_out
+    system = registered_systems().get(ds.generator) if ds.generator else None
+    if not square:
+        why = "the model is not a vector field on D (inputs and outputs differ)"
+        return {"true_in_D": stays_in_domain("true_in_D", "true", None, why),
+                "learned_in_D": stays_in_domain("learned_in_D", "learned", None, why)}
+    if system is None:
+        true = stays_in_domain("true_in_D", "true", None, "no known generator to test")
+    else:
+        lg = gc.value if gc.proven else None
+        jac = system.jacobian if system.affine_jacobian else None
+        true = stays_in_domain("true_in_D", "true", box_invariance(
+            lambda p: evaluate(system, p), ds.box, lg, jacobian=jac, rational_field=system.func), "")
+    learned = stays_in_domain("learned_in_D", "learned", box_invariance(pred.predict, ds.box, l_f, max_cells=5000), "")
+    return {"true_in_D": true, "learned_in_D": learned}
+
+
 def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: float = 1e-3,
                 check: bool = False, gain: float | None = None, t_final: float = 10.0,
-                seed: int = 0) -> dict[str, Any]:
-    """The `bound --json` document for a model record (keys as in the design contract)."""
+                seed: int = 0, data_tolerance: float = 1e-2, data_cells: int = 300_000) -> dict[str, Any]:
+    """The `bound --json` document for a model record (keys as in the design contract).
+
+    Besides Corollary 1 (``sup_error_bound``) and its tighter global form
+    (``sup_error_bound_tight``), ``sup_error_bound_data`` is the certified maximum of the
+    data-driven bound b(x) (:mod:`lipfit.data_bound`) and ``sup_error_bound_best`` the least of
+    the three; every bound lists what it assumes (:mod:`lipfit.assumptions`)."""
     from .backend import load_predictor
+    from .certify import best_certificate
+    from .data_bound import certified_sup
 
     if not 0 < tolerance < 1:
         raise UsageError(f"--tolerance must be in (0, 1), got {tolerance}")
@@ -221,10 +280,12 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
     ds = rec.dataset
     residuals = np.linalg.norm(pred.predict(ds.x) - ds.y, axis=1)
     gc = generator_constant(lg, ds.generator, ds.box, ds.lipschitz_data, seed)
-    l_f = pred.certified_lipschitz
+    cert = best_certificate(pred)
+    l_f = None if cert is None else cert["value"]
     out: dict[str, Any] = {
-        "l_f": l_f, "l_g": gc.value, "l_g_source": gc.source, "l_g_note": gc.note,
-        "noise": ds.noise_bound, "train_residual": float(residuals.max()),
+        "l_f": l_f, "l_f_method": None if cert is None else cert["method"],
+        "l_g": gc.value, "l_g_source": gc.source, "l_g_note": gc.note,
+        "noise": ds.noise_bound, "noise_source": ds.noise_source, "train_residual": float(residuals.max()),
     }
     if l_f is None:
         h = covering_radius(ds.x, ds.box, tolerance)
@@ -233,32 +294,48 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
                     "reason": "the model has no certified Lipschitz bound l_f, so no error bound follows",
                     "probability": None, "check": None})
         return out
+    base = [lipschitz_of_model(l_f), lipschitz_of_truth(gc.value, gc.source, gc.note), noise_bound(ds)]
     se = sup_error(ds.x, ds.box, residuals, l_f, gc.value, ds.noise_bound, tolerance)
     out.update(se)
-    out["certified"] = gc.proven
-    if not gc.proven:
-        out["reason"] = gc.note
+    data = certified_sup(pred.predict, ds.x, ds.y, ds.box, l_f, gc.value, ds.noise_bound, residuals,
+                         data_tolerance, data_cells)
+    out["sup_error_bound_data"] = {"lower": data.lower, "upper": data.upper, "argmax": list(data.argmax),
+                                   "cells": data.cells, "converged": data.converged}
+    out["sup_error_bound_best"] = min(out["sup_error_bound"], out["sup_error_bound_tight"], data.upper)
+    out.update(labelled(base))
+    if not out["certified"]:
+        out["reason"] = out["not_certified_because"]
     n_uni = _uniform_count(ds)
     if n_uni:
         p = probable_covering_radius(ds.box, n_uni, delta)
-        p["sup_error_bound"] = (l_f + gc.value) * p["covering_radius"] + ds.noise_bound + out["train_residual"]
+        p["sup_error_bound"] = inflate((l_f + gc.value) * p["covering_radius"] + ds.noise_bound + out["train_residual"], 4)
+        p.update(labelled(base + [Assumption(
+            "uniform", f"the dataset's {n_uni} uniform points are i.i.d. uniform on D; the bound then holds "
+            f"with probability >= {1 - delta:g} over their draw", "given", "recorded by lipfit's sampler")]))
         out["probability"] = p
     else:
         out["probability"] = None
         out["probability_note"] = "the dataset's points are not (all known to be) i.i.d. uniform"
     t = np.linspace(0, t_final, 11)
     contraction = None
-    if ds.generator:
+    extra = _invariance_assumptions(ds, pred, l_f, gc)
+    if gain is not None:
+        extra["gain"] = Assumption("gain", f"K = {gain:g} is an incremental gain of the true system on D", "given",
+                                   "given with --gain")
+    if ds.generator and ds.n_in == ds.n_out:
         from .systems import registered_systems
 
         system = registered_systems().get(ds.generator)
         if system is not None and system.affine_jacobian and system.jacobian is not None:
             contraction = _contraction(ds.generator, ds.box)
-    sim = simulation_bounds(out["sup_error_bound_tight"], l_f, t, gain, contraction)
-    out["simulation"] = {"t": t.tolist(), "delta": out["sup_error_bound_tight"],
-                         "curves": {k: {"values": _finite(v["values"]), "assumes": v["assumes"]}
-                                    for k, v in sim["curves"].items()},
-                         "minimum": _finite(sim["minimum"])}
+            if contraction is not None:
+                extra["contraction"] = Assumption(
+                    "contraction", f"g contracts on D in a verified metric (rate {contraction.rate:.3g}, "
+                    f"gain {contraction.gain:.3g})", "proven",
+                    f"LMIs proven at the box vertices; '{ds.generator}' is registered with an affine Jacobian")
+    delta_fit = out["sup_error_bound_best"]
+    sim = simulation_bounds(delta_fit, l_f, t, gain, contraction)
+    out["simulation"] = {"t": t.tolist(), "delta": delta_fit, **curve_assumptions(sim, base, extra)}
     out["check"] = None
     if check:
         from .systems import resolve_generator
@@ -270,5 +347,5 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
         sim_emp = simulation_bounds(out["check"]["observed_sup_error"], l_f, t, gain, contraction)
         out["simulation"]["empirical_delta"] = {
             "delta": out["check"]["observed_sup_error"], "label": "empirical (observed sup error), not certified",
-            "minimum": _finite(sim_emp["minimum"])}
+            "minimum": _finite(np.minimum.reduce([c["values"] for c in sim_emp["curves"].values()]))}
     return out

@@ -59,6 +59,12 @@ def certified_bounds(pred: Any) -> list[dict[str, Any]]:
     return bounds
 
 
+def best_certificate(pred: Any) -> dict[str, Any] | None:
+    """The least proven global Lipschitz bound of a model, among its backend certificate and any
+    extra ones it offers (an MLP's product / ECLipsE-Fast / LipSDP-Neuron), or None."""
+    return min(certified_bounds(pred), key=lambda b: b["value"], default=None)
+
+
 def certify_record(rec: ModelRecord, test: Dataset | None = None, seed: int = 0,
                    effort: str = "normal") -> dict[str, Any]:
     """One row of the paper's tables, as a JSON-ready dict (keys as in the design contract)."""

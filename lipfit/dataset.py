@@ -28,6 +28,10 @@ class Dataset:
     noise_bound: float = 0.0
     generator: str | None = None
     domain_source: str = "given"
+    noise_source: str = "given"
+    """Where ``noise_bound`` came from: ``sampled`` (noise drawn inside it by lipfit), ``given``
+    (by the user or the domain file), ``defaulted`` (nothing was given: 0 is an assumption), or
+    ``unrecorded`` (a file written before lipfit recorded it)."""
     lipschitz_data: float = float("nan")
     lipschitz_data_upper: float = float("nan")
     lipschitz_pair: tuple[int, int] = (0, 0)
@@ -35,6 +39,11 @@ class Dataset:
     design: dict[str, Any] = field(default_factory=dict)
     """How the inputs were chosen, e.g. {"grid": 3, "n": 500, "scheme": "uniform"} or {"imported": path}."""
     provenance: dict[str, Any] = field(default_factory=dict, compare=False)
+
+    @property
+    def noise_assumed(self) -> bool:
+        """True when eps-bar rests on nobody's word: defaulted, or unrecorded and 0."""
+        return self.noise_source == "defaulted" or (self.noise_source == "unrecorded" and self.noise_bound == 0)
 
     @property
     def n_points(self) -> int:
@@ -94,14 +103,22 @@ def make_dataset(
     y: Any,
     box: Box,
     output_names: tuple[str, ...] = (),
-    noise_bound: float = 0.0,
+    noise_bound: float | None = None,
     generator: str | None = None,
     domain_source: str = "given",
     time_limit: float | None = None,
     design: dict[str, Any] | None = None,
+    noise_source: str | None = None,
 ) -> Dataset:
-    """Validate, merge identical duplicates (with a warning) and compute L_data exactly."""
+    """Validate, merge identical duplicates (with a warning) and compute L_data exactly.
+
+    ``noise_bound=None`` means none was given: it is 0 with ``noise_source`` "defaulted", and
+    bounds that rest on it say so; a number is "given" unless ``noise_source`` says otherwise."""
     x, y = validate_arrays(x, y, box)
+    if noise_source is None:
+        noise_source = "defaulted" if noise_bound is None else "given"
+    if noise_bound is None:
+        noise_bound = 0.0
     if not noise_bound >= 0 or not np.isfinite(noise_bound):
         raise LipfitError(f"noise bound must be a finite number >= 0, got {noise_bound}")
     merged = merge_duplicates(x, y)
@@ -117,8 +134,8 @@ def make_dataset(
     else:
         lo = hi = 0.0
         pair, method = (0, 0), "single point"
-    return Dataset(x, y, box, names, float(noise_bound), generator, domain_source, lo, hi, pair, method,
-                   dict(design or {}))
+    return Dataset(x, y, box, names, float(noise_bound), generator, domain_source, noise_source, lo, hi,
+                   pair, method, dict(design or {}))
 
 
 def with_provenance(ds: Dataset, prov: dict[str, Any]) -> Dataset:

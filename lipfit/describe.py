@@ -26,6 +26,7 @@ def dataset_summary(ds: Dataset) -> dict[str, Any]:
         "lipschitz_data_pair": list(ds.lipschitz_pair),
         "lipschitz_data_method": ds.lipschitz_method,
         "noise_bound": ds.noise_bound,
+        "noise_source": ds.noise_source,
         "generator": ds.generator,
         "design": ds.design,
     }

@@ -1,8 +1,11 @@
 """`predict`: model outputs at user points, optionally with certified pointwise error bars.
 
-The bar at x is min_i [(l_f + l_g) ||x - x_i|| + r_i] + eps-bar (Lemma 1 with the residuals
-r_i), and for a componentwise exact extension whose constant is at least l_g on noise-free data
-also the envelope band: every such g lies between Whitney's l and McShane's u.
+The bar at x is the least of b(x) = min_i (||f(x) - y_i|| + l_g ||x - x_i||) + eps-bar (the
+data-driven bound of the delivered value), min_i [(l_f + l_g) ||x - x_i|| + r_i] + eps-bar (Lemma 1
+with the residuals r_i, when l_f is certified), and for a componentwise exact extension whose
+constant is at least l_g on noise-free data the envelope band: every such g lies between
+Whitney's l and McShane's u.  Each row says whether its bar is certified (outside D it is not,
+unless l_g is declared global).
 """
 
 from __future__ import annotations
@@ -44,20 +47,36 @@ def read_points(path: str, n_in: int, names: tuple[str, ...]) -> np.ndarray:
     return x
 
 
-def predict_with_bound(rec, x: np.ndarray, with_bound: bool, lg: float | None) -> dict[str, Any]:
-    from .backend import load_predictor
+def predict_with_bound(rec, x: np.ndarray, with_bound: bool, lg: float | None,
+                       lg_global: bool = False) -> dict[str, Any]:
+    """Predictions at the rows of x and, with ``with_bound``, an error bar per row and whether it
+    is certified.
 
+    The bar is the least of the data-driven b(x) (:mod:`lipfit.data_bound`, which bounds the
+    error of the delivered value and needs no l_f), Lemma 1's bar when the model has a certified
+    l_f, and the envelope band of exact componentwise extensions.  A row's bar is certified when
+    the bound's assumptions hold (:mod:`lipfit.assumptions`: l_g proven or given, the noise bound
+    given) and the row lies in D, where l_g is known to hold, unless ``lg_global`` declares l_g
+    valid everywhere (only with a user-given ``lg``)."""
+    from .assumptions import labelled, lipschitz_of_truth, noise_bound
+    from .backend import load_predictor
+    from .certify import best_certificate
+    from .data_bound import pointwise_data_bound
+
+    if lg_global and lg is None:
+        raise UsageError("--lg-global declares a user's --lg valid outside D; give --lg L with it")
     pred = load_predictor(rec)
     y = pred.predict(x)
-    out: dict[str, Any] = {"y": y, "bound": None}
+    out: dict[str, Any] = {"y": y, "bound": None, "certified_rows": None}
     if not with_bound:
         return out
-    if pred.certified_lipschitz is None:
-        raise LipfitError("--with-bound needs a model with a certified Lipschitz bound; this one has none")
     ds = rec.dataset
     gc = generator_constant(lg, ds.generator, ds.box, ds.lipschitz_data)
-    r = np.linalg.norm(pred.predict(ds.x) - ds.y, axis=1)
-    bar = pointwise_bound(x, ds.x, r, pred.certified_lipschitz + gc.value, ds.noise_bound)
+    bar = pointwise_data_bound(x, y, ds.x, ds.y, gc.value, ds.noise_bound)
+    cert = best_certificate(pred)
+    if cert is not None:
+        r = np.linalg.norm(pred.predict(ds.x) - ds.y, axis=1)
+        bar = np.minimum(bar, pointwise_bound(x, ds.x, r, cert["value"] + gc.value, ds.noise_bound))
     band = getattr(pred, "band", None)
     if callable(band) and ds.noise_bound == 0 and rec.config.get("eps", 0) == 0:
         b = band(x)
@@ -65,13 +84,30 @@ def predict_with_bound(rec, x: np.ndarray, with_bound: bool, lg: float | None) -
         if b is not None and constants.size and gc.value <= constants.min():
             b = b if rec.method == "midpoint" else 2 * b
             bar = np.minimum(bar, b)
-    out.update(bound=bar, l_g=gc.value, l_g_source=gc.source, certified=gc.proven,
-               outside=int((~ds.box.contains(x)).sum()))
+    labels = labelled([lipschitz_of_truth(gc.value, gc.source, gc.note), noise_bound(ds)])
+    inside = ds.box.contains(x)
+    rows = np.full(x.shape[0], labels["certified"]) & (inside | lg_global)
+    out.update(bound=bar, certified_rows=rows, l_g=gc.value, l_g_source=gc.source, certified=labels["certified"],
+               reason=labels["not_certified_because"], outside=int((~inside).sum()), lg_global=lg_global)
     return out
 
 
+def bound_note(res: dict[str, Any]) -> str:
+    """The one-line stderr summary of ``predict --with-bound``."""
+    n = res["certified_rows"].size
+    k = int(res["certified_rows"].sum())
+    text = f"error bars with l_g = {res['l_g']:.6g} ({res['l_g_source']}): {k} of {n} certified"
+    if not res["certified"]:
+        text += f"; NOT certified: {res['reason']}"
+    elif res["outside"] and not res["lg_global"]:
+        text += f"; {res['outside']} point(s) outside D, where l_g is not known to hold (--lg L --lg-global declares it global)"
+    return text
+
+
 def write_predictions(path: str, x: np.ndarray, y: np.ndarray, bound: np.ndarray | None,
-                      in_names: tuple[str, ...], out_names: tuple[str, ...], prov: dict) -> list[str]:
+                      in_names: tuple[str, ...], out_names: tuple[str, ...], prov: dict,
+                      certified_rows: np.ndarray | None = None) -> list[str]:
+    """Write predictions (and bars, and each bar's certified flag 1/0 after it) by extension."""
     p = Path(path)
     suffix = p.suffix.lower()
     if suffix == ".csv":
@@ -80,9 +116,8 @@ def write_predictions(path: str, x: np.ndarray, y: np.ndarray, bound: np.ndarray
 
         buf = io.StringIO()
         w = csv.writer(buf)
-        w.writerow(list(in_names) + list(out_names) + (["bound"] if bound is not None else []))
-        rows = np.hstack([x, y] + ([bound[:, None]] if bound is not None else []))
-        w.writerows(rows.tolist())
+        w.writerow(table_header(in_names, out_names, bound is not None))
+        w.writerows(table_rows(x, y, bound, certified_rows))
         with atomic_path(p) as tmp, open(tmp, "w", newline="") as fh:
             fh.write(buf.getvalue())
         return [str(p)]
@@ -90,6 +125,8 @@ def write_predictions(path: str, x: np.ndarray, y: np.ndarray, bound: np.ndarray
         written = [_save_npy(p, y)]
         if bound is not None:
             written.append(_save_npy(p.with_name(p.stem + ".bound.npy"), bound))
+        if certified_rows is not None:
+            written.append(_save_npy(p.with_name(p.stem + ".certified.npy"), certified_rows.astype(bool)))
         return written
     if suffix in (".h5", ".hdf5"):
         from .artifacts import PREDICTIONS, put_array, tag, write_output, write_provenance
@@ -100,12 +137,27 @@ def write_predictions(path: str, x: np.ndarray, y: np.ndarray, bound: np.ndarray
             put_array(f, "y", y)
             if bound is not None:
                 put_array(f, "bound", bound)
+            if certified_rows is not None:
+                put_array(f, "certified", certified_rows.astype(np.int8))
             f.attrs["input_names"] = list(in_names)
             f.attrs["output_names"] = list(out_names)
             write_provenance(f, prov)
 
         return [write_output(str(p), build)]
     raise UsageError(f"'{path}': unknown output format '{suffix}'; valid: .csv, .npy, .h5")
+
+
+def table_header(in_names, out_names, with_bound: bool) -> list[str]:
+    return list(in_names) + list(out_names) + (["bound", "certified"] if with_bound else [])
+
+
+def table_rows(x: np.ndarray, y: np.ndarray, bound: np.ndarray | None, certified_rows: np.ndarray | None) -> list:
+    cols = [x, y] + ([bound[:, None]] if bound is not None else [])
+    rows = np.hstack(cols).tolist()
+    if bound is not None and certified_rows is not None:
+        for row, ok in zip(rows, certified_rows):
+            row.append(int(ok))
+    return rows
 
 
 def _save_npy(p: Path, arr: np.ndarray) -> str:

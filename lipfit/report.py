@@ -53,7 +53,7 @@ def render_info(summary: dict[str, Any], console: Console) -> None:
                       + f"  ({ds['domain']['source']})")
         exact = "exact" if ds["lipschitz_data_exact"] else f"bracket up to {fmt(ds['lipschitz_data_upper'])}"
         table.add_row("L_data", f"{fmt(ds['lipschitz_data'], 6)} ({exact}; pair {ds['lipschitz_data_pair']})")
-        table.add_row("noise bound", fmt(ds["noise_bound"]))
+        table.add_row("noise bound", f"{fmt(ds['noise_bound'])} ({ds['noise_source']})")
         table.add_row("generator", ds["generator"] or "-")
     traj = summary.get("trajectories")
     if traj:
@@ -80,13 +80,29 @@ def render_bound(b: dict[str, Any], console: Console) -> None:
     table.add_row("l_g", f"{fmt(b['l_g'])} ({b['l_g_source']})", b.get("l_g_note", ""))
     table.add_row("noise", fmt(b["noise"]), "eps-bar: ||y_i - g(x_i)|| <= it")
     table.add_row("train residual", fmt(b["train_residual"]), "eps: max ||f(x_i) - y_i||")
-    table.add_row("sup error bound", fmt(b["sup_error_bound"]), "(l_f + l_g) h + eps-bar + eps" + ("" if b["certified"] else "  — NOT certified: " + b.get("reason", "")))
+    table.add_row("sup error bound", fmt(b["sup_error_bound"]), "Corollary 1: (l_f + l_g) h + eps-bar + eps")
     if b.get("sup_error_bound_tight") is not None:
         table.add_row("tight sup error bound", fmt(b["sup_error_bound_tight"]), "sup_x min_i [(l_f + l_g)||x - x_i|| + r_i] + eps-bar")
+    data = b.get("sup_error_bound_data")
+    if data:
+        table.add_row("data sup error bound", f"{fmt(data['upper'])}  (b >= {fmt(data['lower'])} somewhere)",
+                      "sup_x min_i [||f(x) - y_i|| + l_g||x - x_i||] + eps-bar, branch and bound"
+                      + ("" if data["converged"] else " (cell budget spent; the upper end holds)"))
+        table.add_row("best sup error bound", fmt(b["sup_error_bound_best"]), "the least of the three")
+    for a in b.get("assumptions") or []:
+        mark = "holds" if a["status"] in ("proven", "given") else a["status"].upper()
+        table.add_row(f"assumes ({a['status']})", a["text"], a["detail"] if mark == "holds" else f"{mark}: {a['detail']}")
+    if b.get("certified") is False:
+        table.add_row("certified", "NO", b.get("reason", ""))
     p = b.get("probability")
     if p:
         table.add_row(f"h w.p. >= {1 - p['delta']:g}", fmt(p["covering_radius"]), f"{p['n_uniform']} i.i.d. uniform points, grid {p['grid']}")
         table.add_row("sup error w.p.", fmt(p["sup_error_bound"]), "the same bound with that h")
+    sim = b.get("simulation")
+    if sim:
+        for name, c in sim["curves"].items():
+            label = "certified" if c["certified"] else "NOT certified: " + (c["not_certified_because"] or "")
+            table.add_row(f"simulation: {name}", f"{fmt(c['values'][-1])} at t = {sim['t'][-1]:g}", label)
     c = b.get("check")
     if c:
         table.add_row("observed sup error", fmt(c["observed_sup_error"]), f"{c['n']} dense points + local search (an observation)")

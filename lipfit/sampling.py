@@ -151,7 +151,7 @@ def sample(req: SampleRequest) -> Dataset:
         y = y + ball_noise(noise_rng, y.shape[0], y.shape[1], req.noise)
     names = tuple(f"y{k + 1}" for k in range(y.shape[1]))
     design = {"grid": req.grid, "n": req.n, "scheme": req.scheme, "seed": req.seed}
-    return make_dataset(x, y, req.box, names, req.noise, req.system.name, req.domain_source,
+    return make_dataset(x, y, req.box, names, req.noise, req.system.name, req.domain_source, noise_source="sampled",
                         time_limit=req.time_limit, design=design)
 
 
@@ -227,7 +227,7 @@ def import_dataset(
             box = Box(box.lower, box.upper, imp.input_names)
     else:
         box, source = Box.bounding(x, imp.input_names), "bounding box of the data"
-    eps = noise if noise is not None else (spec.noise if spec and spec.noise is not None else 0.0)
+    eps = noise if noise is not None else (spec.noise if spec and spec.noise is not None else None)
     ds = make_dataset(x, y, box, imp.output_names, eps, None, source, time_limit=time_limit,
                       design={"imported": path})
     return ds, f"{imp.note}; domain: {source}"

@@ -64,7 +64,8 @@ def test_bound_is_never_below_the_observed_error(system, method, noise):
     assert b["l_g_source"] == "system" and b["certified"]
     assert b["check"]["observed_sup_error"] <= b["sup_error_bound_tight"] <= b["sup_error_bound"] * (1 + 1e-12)
     assert b["covering_radius"]["lower"] <= b["covering_radius"]["upper"]
-    assert b["probability"]["sup_error_bound"] >= b["train_residual"]
+    data = b["sup_error_bound_data"]
+    assert b["check"]["observed_sup_error"] <= data["upper"] <= b["sup_error_bound_tight"] * (1 + 1e-12)
     json.dumps(b)
     # the pointwise bound holds at every test point
     from lipfit.backend import load_predictor
@@ -76,6 +77,13 @@ def test_bound_is_never_below_the_observed_error(system, method, noise):
     bar = pointwise_bound(q, ds.x, r, b["l_f"] + b["l_g"], ds.noise_bound)
     err = np.linalg.norm(pred.predict(q) - evaluate(s, q), axis=1)
     assert np.all(err <= bar)
+    # the data-driven bar b(x) holds too, is never above Lemma 1's, and its maximum over these
+    # points is below the certified maximum over D
+    from lipfit.data_bound import pointwise_data_bound
+
+    b_q = pointwise_data_bound(q, pred.predict(q), ds.x, ds.y, b["l_g"], ds.noise_bound)
+    assert np.all(err <= b_q) and np.all(b_q <= bar * (1 + 1e-12))
+    assert b_q.max() <= data["upper"]
 
 
 def test_uncertified_cases():
@@ -86,9 +94,33 @@ def test_uncertified_cases():
     x = rng.random((30, 2))
     own = make_dataset(x, np.sin(x), Box.from_arrays([0, 0], [1, 1]))
     b = bound_model(fit(own, "kirszbraun"))
-    assert b["l_g_source"] == "data" and not b["certified"] and "not certified" in b["reason"]
+    assert b["l_g_source"] == "data" and not b["certified"] and "not certified" in b["l_g_note"]
+    # no noise bound was given with these data: the bound rests on an assumed 0
     b = bound_model(fit(own, "kirszbraun"), lg=2.0)
-    assert b["l_g_source"] == "user" and b["certified"]
+    assert b["l_g_source"] == "user" and not b["certified"] and "assuming noise 0" in b["reason"]
+    assert b["noise_source"] == "defaulted"
+    given = make_dataset(x, np.sin(x), Box.from_arrays([0, 0], [1, 1]), noise_bound=0.0)
+    b = bound_model(fit(given, "kirszbraun"), lg=2.0)
+    assert b["l_g_source"] == "user" and b["certified"] and b["noise_source"] == "given"
+
+
+def test_probable_covering_radius_fails_at_most_at_rate_delta():
+    """Monte Carlo over 300 draws: the cover h_delta for N i.i.d. uniform points is exceeded by
+    the true covering radius (its certified bracket) in at most a fraction delta of the draws.
+    The same check rejects half of h_delta, so it has the power to catch a formula too small."""
+    box = Box.from_arrays([0.0, 0.0], [1.0, 2.0])
+    n, delta, trials = 200, 0.2, 300
+    h = probable_covering_radius(box, n, delta)["covering_radius"]
+    rng = np.random.default_rng(7)
+    fails = halves = 0
+    for _ in range(trials):
+        x = box.lo + rng.random((n, 2)) * box.widths
+        br = covering_radius(x, box, tolerance=1e-3)
+        fails += br.upper > h      # counts undecided draws as failures too
+        halves += br.lower > h / 2  # certainly above half the bound
+    sd = np.sqrt(trials * delta * (1 - delta))
+    assert fails <= delta * trials + 3 * sd
+    assert halves > delta * trials + 3 * sd
 
 
 def test_probability_and_plan():
@@ -121,15 +153,23 @@ def test_bound_cli(cli, paper_data, tmp_path):
     r = cli("bound", str(m), "--plan", "--target", "20", "--json")
     assert r.exit_code == 0 and json.loads(r.stdout)["plan"]["n"] > 0
     pts = tmp_path / "pts.csv"
-    pts.write_text("x1,x2,x3\n0,0,0\n1,5,-1\n")
+    pts.write_text("x1,x2,x3\n0,0,0\n1,5,-1\n3,0,0\n")  # the last row lies outside D
     out = tmp_path / "pred.csv"
     r = cli("predict", str(m), str(pts), "--with-bound", "-o", str(out))
     assert r.exit_code == 0, r.stderr
     lines = out.read_text().strip().splitlines()
-    assert lines[0] == "x1,x2,x3,y1,y2,y3,bound" and len(lines) == 3
+    assert lines[0] == "x1,x2,x3,y1,y2,y3,bound,certified" and len(lines) == 4
+    assert [ln.split(",")[-1] for ln in lines[1:]] == ["1", "1", "0"]
+    assert "2 of 3 certified" in r.stderr and "outside D" in r.stderr
+    r = cli("predict", str(m), str(pts), "--with-bound", "--lg", "6", "--lg-global", "-o", str(out))
+    assert r.exit_code == 0, r.stderr
+    assert [ln.split(",")[-1] for ln in out.read_text().strip().splitlines()[1:]] == ["1", "1", "1"]
+    r = cli("predict", str(m), str(pts), "--with-bound", "--lg-global")
+    assert r.exit_code == 2 and "--lg-global" in r.stderr
     r = cli("predict", str(m), str(pts), "-o", str(tmp_path / "p.npy"), "--with-bound")
-    assert r.exit_code == 0 and np.load(tmp_path / "p.npy").shape == (2, 3)
-    assert np.load(tmp_path / "p.bound.npy").shape == (2,)
+    assert r.exit_code == 0 and np.load(tmp_path / "p.npy").shape == (3, 3)
+    assert np.load(tmp_path / "p.bound.npy").shape == (3,)
+    assert np.load(tmp_path / "p.certified.npy").tolist() == [True, True, False]
 
 
 def test_contraction_metric_is_verified_and_bounds_perturbed_trajectories():
@@ -163,7 +203,13 @@ def test_bounds_for_network_backends(method):
     if method == "p3":
         opts["rho"] = 0.1
     b = bound_model(fit(ds, method, options=opts), check=True)
+    # the MLP's bound uses its best verified constant (product / ECLipsE-Fast / LipSDP-Neuron)
+    assert b["l_f"] is not None and b["certified"]
     if method == "mse":
-        assert b["sup_error_bound"] is None and not b["certified"] and "no certified" in b["reason"]
-    else:
-        assert b["certified"] and b["check"]["observed_sup_error"] <= b["sup_error_bound_tight"]
+        from lipfit.backend import load_predictor
+        from lipfit.certify import certified_bounds
+
+        assert b["l_f"] == min(c["value"] for c in certified_bounds(load_predictor(fit(ds, method, options=opts))))
+    obs = b["check"]["observed_sup_error"]
+    assert obs <= b["sup_error_bound_data"]["upper"] and obs <= b["sup_error_bound_tight"]
+    assert b["sup_error_bound_best"] <= b["sup_error_bound_tight"]

@@ -44,9 +44,11 @@ def test_every_layer_is_1_lipschitz(name, activation):
     x = 3 * torch.randn(300, n_in, dtype=torch.float64)
     assert _jac_norms(layer, x).max() <= 1 + 1e-9
     assert layer.certified_factor() >= _jac_norms(layer, x).max() - 1e-12
-    xa, xb = x[:150], x[150:] + 1e-3 * torch.randn(150, n_in, dtype=torch.float64)
-    ratio = torch.linalg.vector_norm(layer(xa) - layer(xb), dim=1) / torch.linalg.vector_norm(xa - xb, dim=1)
-    assert ratio.max() <= 1 + 1e-9
+    # slopes of close pairs: each point with its own small perturbation, and far pairs
+    for xa, xb in ((x, x + 1e-3 * torch.randn(300, n_in, dtype=torch.float64)), (x[:150], x[150:])):
+        ratio = torch.linalg.vector_norm(layer(xa) - layer(xb), dim=1) / torch.linalg.vector_norm(xa - xb, dim=1)
+        assert ratio.max() <= layer.certified_factor() * (1 + 1e-9)
+        assert ratio.max() <= 1 + 1e-9
 
 
 @pytest.mark.parametrize("shape", [(7, 3), (3, 7), (12, 12)])
@@ -136,9 +138,9 @@ def test_methods_run_and_certify(method, extra, layer):
     pred = load_predictor(rec)
     eta = rec.config["eta"]
     assert rec.certificate.upper == pytest.approx(pred.certified_lipschitz, rel=1e-12)
-    # (aol: a bound, not an isometry; spectral: the training's power-iteration estimate may lag
-    # the exact norm, which the certificate then includes)
-    assert pred.certified_lipschitz <= eta * (1 + 1e-5) or layer in ("aol", "spectral")
+    # (spectral: the training's power-iteration estimate may lag the exact norm, which the
+    # certificate then includes)
+    assert pred.certified_lipschitz <= eta * (1 + 1e-5) or layer == "spectral"
     if method in ("p2", "p3"):  # the paper's promise: certified L <= (1 + rho) L_data, exactly
         assert rec.certificate.upper <= ds.lipschitz_data * (1 + extra["rho"])
     if method == "p3":  # eta fixed at (1 + rho) L_data, less at most the layers' verification slack

@@ -261,32 +261,29 @@ def predict(
     points: Annotated[str, typer.Argument(help="Points: .csv, .npy or .h5.")],
     with_bound: Annotated[bool, typer.Option("--with-bound", help="Add certified pointwise error bars.")] = False,
     lg: Annotated[Optional[float], typer.Option(help="Lipschitz constant l_g of the true function.")] = None,
+    lg_global: Annotated[bool, typer.Option("--lg-global", help="Declare --lg valid outside D too (bars outside D are otherwise not certified).")] = False,
     output: Annotated[Optional[str], typer.Option("-o", "--output", help="Output: .csv, .npy or .h5 (default: CSV on stdout).")] = None,
 ) -> None:
-    """Evaluate a model at points, optionally with certified pointwise error bounds."""
+    """Evaluate a model at points, optionally with error bounds (a certified flag per row)."""
     from ..model import read_model
-    from ..predict import predict_with_bound, read_points, write_predictions
+    from ..predict import bound_note, predict_with_bound, read_points, table_header, table_rows, write_predictions
     from ..provenance import make_provenance, sha256_file
 
     rec, digest = read_model(model)
     x = read_points(points, rec.dataset.n_in, rec.dataset.input_names)
-    res = predict_with_bound(rec, x, with_bound, lg)
+    res = predict_with_bound(rec, x, with_bound, lg, lg_global)
     if with_bound:
-        note = "certified" if res["certified"] else f"NOT certified (l_g from {res['l_g_source']})"
-        stderr.print(f"error bars with l_g = {res['l_g']:.6g} ({res['l_g_source']}): {note}"
-                     + (f"; {res['outside']} point(s) outside D" if res["outside"] else ""), markup=False)
+        stderr.print(bound_note(res), markup=False)
     if output is None:
         import csv
         import sys
 
         w = csv.writer(sys.stdout)
-        w.writerow(list(rec.dataset.input_names) + list(rec.dataset.output_names) + (["bound"] if with_bound else []))
-        import numpy as np
-
-        w.writerows(np.hstack([x, res["y"]] + ([res["bound"][:, None]] if with_bound else [])).tolist())
+        w.writerow(table_header(rec.dataset.input_names, rec.dataset.output_names, with_bound))
+        w.writerows(table_rows(x, res["y"], res["bound"], res["certified_rows"]))
         return
-    prov = make_provenance("predict", {"with_bound": with_bound, "lg": lg}, None,
+    prov = make_provenance("predict", {"with_bound": with_bound, "lg": lg, "lg_global": lg_global}, None,
                            {model: digest, points: sha256_file(points)})
     files = write_predictions(output, x, res["y"], res["bound"], rec.dataset.input_names,
-                              rec.dataset.output_names, prov)
+                              rec.dataset.output_names, prov, res["certified_rows"])
     stderr.print("wrote " + ", ".join(files), markup=False)

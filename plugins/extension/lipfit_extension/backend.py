@@ -17,17 +17,48 @@ from lipfit.dataset import Dataset
 from lipfit.errors import LipfitError, UsageError, unknown_choice
 from lipfit.lipdata import lipschitz_data
 from lipfit.model import Certificate, ModelRecord
+from lipfit.rigor import inflate
 
 from . import __version__
 from lipfit.cones import ConeEnvelope
-from .kirszbraun import Kirszbraun
-from .tolerance import smooth_targets, tolerant_lower_bound
+from .kirszbraun import KKT_TOLERANCE, Kirszbraun
+from .tolerance import envelope_gap_ratio, smooth_targets, tolerant_lower_bound
 
 OUTPUT_NORMS = ("2", "inf")
 
 
 def _component_constants(x: np.ndarray, z: np.ndarray) -> np.ndarray:
     return np.array([lipschitz_data(x, z[:, [k]]).value for k in range(z.shape[1])])
+
+
+KIRSZBRAUN_LABEL = (f"Kirszbraun extension (exact constant by the Azagra-Le Gruyer-Mudarra theorem; "
+                    f"values from a QP solved to KKT tolerance {KKT_TOLERANCE:g} of its scale)")
+
+
+def _rederived_certificate(name: str, method: str, x: np.ndarray, p: dict, constants: np.ndarray) -> float:
+    """The model's Lipschitz certificate from its own parameters, never read from the file.
+
+    Componentwise envelopes min_i (z_i + L_k ||x - x_i||) (and the max, and their mean) are
+    L_k-Lipschitz for any targets, so the Euclidean certificate is sqrt(sum_k L_k^2); the
+    Kirszbraun extension has constant L when the targets' L_data is at most L.  A file whose
+    constants are below what its own targets need (its envelopes would not fit the data, or no
+    L-Lipschitz extension exists) is refused."""
+    if method == "kirszbraun":
+        z = np.asarray(p["targets"], dtype=np.float64)
+        need = lipschitz_data(x, z).upper if x.shape[0] > 1 else 0.0
+        L = float(constants[0])
+        if L < need * (1 - 1e-12):
+            raise LipfitError(f"{name}: stored constant {L:.6g} is below the L_data {need:.6g} of the model's "
+                              "own targets; no extension with that constant exists (the file is inconsistent)")
+        return inflate(max(L, need), 1)
+    up, lo = (np.asarray(p[k], dtype=np.float64) for k in ("upper_targets", "lower_targets"))
+    for k in range(constants.size):
+        need = envelope_gap_ratio(x, lo[:, k], up[:, k])
+        if constants[k] < need * (1 - 1e-12):
+            raise LipfitError(f"{name}: stored constant {constants[k]:.6g} of output {k + 1} is below the "
+                              f"{need:.6g} its own targets need; the envelopes would not fit the data "
+                              "(the file is inconsistent)")
+    return inflate(float(np.sqrt((constants**2).sum())), 2 * constants.size + 2)
 
 
 class ExtensionPredictor:
@@ -46,7 +77,7 @@ class ExtensionPredictor:
                 raise LipfitError(f"{rec.name}: extension parameter '{key}' is missing or has the wrong shape")
         if constants.size != (1 if self.method == "kirszbraun" else self.n_out) or not np.all(constants >= 0):
             raise LipfitError(f"{rec.name}: extension parameter 'constants' does not match the dataset")
-        self._certified = rec.certificate.upper
+        self._certified = _rederived_certificate(rec.name, self.method, x, p, constants)
         if self.method == "kirszbraun":
             self._kirszbraun = Kirszbraun(x, np.asarray(p["targets"], dtype=np.float64), float(constants[0]))
         else:
@@ -118,7 +149,7 @@ class ExtensionBackend:
                 z, needed = y.copy(), ds.lipschitz_data_upper
             L = self._constant(user_l, needed, "L_data" if eps == 0 else "the smoothed targets' L_data")
             params = {"targets": z, "constants": np.array([L])}
-            cert = Certificate(L, "Kirszbraun extension (exact)")
+            cert = Certificate(L, KIRSZBRAUN_LABEL)
         else:
             if eps > 0:  # shifted data: the envelopes stay within eps of every y_i
                 lks = np.array([tolerant_lower_bound(x, y[:, [k]], eps) for k in range(y.shape[1])])

@@ -29,6 +29,11 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 
+#: KKT conditions (primal feasibility, complementarity) are accepted to this tolerance relative to
+#: the problem's scale; the label of a Kirszbraun model's certificate quotes it
+KKT_TOLERANCE = 1e-12
+
+
 @lru_cache(maxsize=256)
 def _null_basis(k: int) -> np.ndarray:
     """Orthonormal basis (k, k-1) of {p : sum(p) = 0} (cached, read-only)."""
@@ -186,7 +191,7 @@ class Kirszbraun:
             g = c_all + 2.0 * (self.z @ v)
             nu = float(lam @ g[support])
             # the candidates were settled by the centred QP (finer than this check can be)
-            viol = g < nu - 1e-12 * self.scale
+            viol = g < nu - KKT_TOLERANCE * self.scale
             viol[cand] = False
             if not viol.any():
                 return self._with_near_ties(q, support, lam, g, nu)
@@ -211,7 +216,7 @@ class Kirszbraun:
         query a hair away from a data point) belong to the support when the affine map on the
         enlarged support keeps every weight >= 0: otherwise the evaluation would be locally
         constant where the exact extension moves at slope L."""
-        tie = np.flatnonzero(np.abs(g - nu) <= 1e-12 * self.scale)
+        tie = np.flatnonzero(np.abs(g - nu) <= KKT_TOLERANCE * self.scale)
         extra = np.setdiff1d(tie, support)
         if extra.size == 0:
             return support, lam
