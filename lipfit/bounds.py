@@ -344,6 +344,7 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
             raise UsageError("--check needs a known generator; the model's dataset records none")
         system = resolve_generator(ds.generator, allow_import=False)
         out["check"] = check_bound(pred, system, ds.box, seed)
+        out["check"]["within_best_bound"] = out["check"]["observed_sup_error"] <= out["sup_error_bound_best"]
         sim_emp = simulation_bounds(out["check"]["observed_sup_error"], l_f, t, gain, contraction)
         out["simulation"]["empirical_delta"] = {
             "delta": out["check"]["observed_sup_error"], "label": "empirical (observed sup error), not certified",

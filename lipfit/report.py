@@ -105,7 +105,9 @@ def render_bound(b: dict[str, Any], console: Console) -> None:
             table.add_row(f"simulation: {name}", f"{fmt(c['values'][-1])} at t = {sim['t'][-1]:g}", label)
     c = b.get("check")
     if c:
-        table.add_row("observed sup error", fmt(c["observed_sup_error"]), f"{c['n']} dense points + local search (an observation)")
+        table.add_row("observed sup error", fmt(c["observed_sup_error"]),
+                      f"{c['n']} dense points + local search (an observation); "
+                      + ("below the best bound" if c.get("within_best_bound", True) else "ABOVE the best bound"))
     if b.get("plan"):
         pl = b["plan"]
         table.add_row("plan: samples N", str(pl["n"]), f"for sup error <= {pl['target']:g} w.p. >= {1 - pl['delta']:g}")

@@ -50,7 +50,9 @@ def _rederived_certificate(name: str, method: str, x: np.ndarray, p: dict, const
         if L < need * (1 - 1e-12):
             raise LipfitError(f"{name}: stored constant {L:.6g} is below the L_data {need:.6g} of the model's "
                               "own targets; no extension with that constant exists (the file is inconsistent)")
-        return inflate(max(L, need), 1)
+        # the extension is built with L; the theorem gives it constant exactly L once L >= L_data(z)
+        # (compared in float64, to within the 1e-12 the QP works to)
+        return L
     up, lo = (np.asarray(p[k], dtype=np.float64) for k in ("upper_targets", "lower_targets"))
     for k in range(constants.size):
         need = envelope_gap_ratio(x, lo[:, k], up[:, k])
@@ -58,6 +60,8 @@ def _rederived_certificate(name: str, method: str, x: np.ndarray, p: dict, const
             raise LipfitError(f"{name}: stored constant {constants[k]:.6g} of output {k + 1} is below the "
                               f"{need:.6g} its own targets need; the envelopes would not fit the data "
                               "(the file is inconsistent)")
+    if constants.size == 1:
+        return float(constants[0])
     return inflate(float(np.sqrt((constants**2).sum())), 2 * constants.size + 2)
 
 
