@@ -91,8 +91,9 @@ def record_simulation(sim: dict) -> dict:
 def record_bound(b: dict) -> dict:
     """The Corollary-1 figures of a `bound --check --json` run."""
     keep = ("l_f", "l_g", "l_g_source", "covering_radius", "sup_error_bound", "sup_error_bound_tight")
-    return {**{k: b[k] for k in keep}, "observed_sup_error": b["check"]["observed_sup_error"],
-            "machine": _machine()}
+    data = b.get("sup_error_bound_data")
+    return {**{k: b[k] for k in keep}, "sup_error_bound_data": None if data is None else data["upper"],
+            "observed_sup_error": b["check"]["observed_sup_error"], "machine": _machine()}
 
 
 def _machine() -> str:
@@ -181,7 +182,10 @@ def page(records: Path) -> None:
         print("\n## A-priori bound for LipNet-P1 (Corollary 1)\n")
         print(f"covering radius h in [{b['covering_radius']['lower']:.4f}, {b['covering_radius']['upper']:.4f}], "
               f"l_f = {b['l_f']:.4f}, l_g = {b['l_g']:.4f} ({b['l_g_source']}): sup-error bound "
-              f"{b['sup_error_bound']:.3f} (tight form {b['sup_error_bound_tight']:.3f}); observed sup error "
+              f"{b['sup_error_bound']:.3f} (tight form {b['sup_error_bound_tight']:.3f}"
+              + (f"; data-driven bound b(x), certified maximum {b['sup_error_bound_data']:.3f}"
+                 if b.get("sup_error_bound_data") is not None else "")
+              + "); observed sup error "
               f"{b['observed_sup_error']:.3f}. "
               + ("The bound holds and, for a domain this size, is conservative, as the theorem's form predicts."
                  if holds else "THE BOUND IS VIOLATED: this is a bug; please report it."))
