@@ -65,9 +65,10 @@ class LipNet(nn.Module):
         h = s * (x - self.x_shift)
         if self.out is None:  # SLL: zero-pad to the width, keep the first outputs
             h = torch.nn.functional.pad(h, (0, self.cfg.width - self.cfg.n_in))
-        if self.cfg.layer == "sandwich" and torch.is_grad_enabled():
-            # training only: evaluation (no grad) applies the layers one by one, the very
-            # products the certificate covers, not the rounded fused matrices
+        if self.cfg.layer == "sandwich":
+            # adjacent layers' matrices multiplied once (half the large products): the same map
+            # as the layers one by one to rounding; the certificate is about the layers' weights
+            # in exact arithmetic, which neither float64 evaluation is exactly (docs/algorithms.md)
             h = self._sandwich_chain(h)
         else:
             for layer in self.hidden:
