@@ -58,6 +58,8 @@ def labelled(assumptions: list[Assumption]) -> dict[str, Any]:
 
 def lipschitz_of_truth(value: float, source: str, note: str) -> Assumption:
     status = {"user": "given", "system": "proven"}.get(source, "unknown")
+    if source == "estimated" and not note.startswith("not certified"):
+        note = f"not certified: l_g estimated ({note})"
     return Assumption("l_g", f"the true g is {value:.6g}-Lipschitz on D", status, note)
 
 

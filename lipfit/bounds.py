@@ -48,10 +48,31 @@ class GeneratorConstant:
         return self.source in ("user", "system")
 
 
-def generator_constant(lg: float | None, generator: str | None, box: Box, l_data: float,
-                       seed: int = 0) -> GeneratorConstant:
-    """l_g from the user, an exact system constant, an estimate (max Jacobian norm on D), or
+def parse_lg(value: Any) -> float | str | None:
+    """``--lg``: a number >= 0, ``estimate``, or None."""
+    if value is None or value == "estimate":
+        return value
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise UsageError(f"--lg must be a number >= 0 or 'estimate', got '{value}'") from None
+    return v
+
+
+def generator_constant(lg: float | str | None, generator: str | None, box: Box, l_data: float,
+                       seed: int = 0, data=None) -> GeneratorConstant:
+    """l_g from the user, an exact system constant, an estimate (max Jacobian norm on D, or with
+    ``lg="estimate"`` the statistical estimate of :mod:`lipfit.lg_estimate` from ``data``), or
     L_data (a lower bound on l_g only: the resulting bound is then not certified)."""
+    if lg == "estimate":
+        from .lg_estimate import ESTIMATOR, estimate
+
+        if data is None:
+            raise UsageError("--lg estimate needs the model's training data")
+        e = estimate(data.x, data.y, data.noise_bound, seed)
+        return GeneratorConstant(float(e["value"]), "estimated",
+                                 f"not certified: l_g estimated ({ESTIMATOR}); the data prove only "
+                                 f"l_g >= {e['lower_certified']:.6g}")
     if lg is not None:
         if not lg >= 0:
             raise UsageError(f"--lg must be >= 0, got {lg}")
@@ -67,8 +88,11 @@ def generator_constant(lg: float | None, generator: str | None, box: Box, l_data
             if system.jacobian is not None:
                 return GeneratorConstant(estimate_generator_constant(system, box, seed), "estimated",
                                          f"max Jacobian norm of '{generator}' over dense points of D (an estimate)")
+    why = (f"the generator '{generator}' has no known constant or Jacobian" if generator
+           else "no --lg was given and the data name no known generator")
     return GeneratorConstant(float(l_data), "data",
-                             "L_data only bounds l_g from below: the bound is not certified")
+                             f"{why}: used L_data = {l_data:.6g}, which only bounds l_g from below, so the "
+                             "bound is not certified (give --lg L, or --lg estimate)")
 
 
 def estimate_generator_constant(system, box: Box, seed: int = 0, n: int = 200_000) -> float:
@@ -279,7 +303,8 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
     pred = load_predictor(rec)
     ds = rec.dataset
     residuals = np.linalg.norm(pred.predict(ds.x) - ds.y, axis=1)
-    gc = generator_constant(lg, ds.generator, ds.box, ds.lipschitz_data, seed)
+    lg = parse_lg(lg)
+    gc = generator_constant(lg, ds.generator, ds.box, ds.lipschitz_data, seed, data=ds)
     cert = best_certificate(pred)
     l_f = None if cert is None else cert["value"]
     out: dict[str, Any] = {
@@ -287,6 +312,10 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
         "l_g": gc.value, "l_g_source": gc.source, "l_g_note": gc.note,
         "noise": ds.noise_bound, "noise_source": ds.noise_source, "train_residual": float(residuals.max()),
     }
+    if lg == "estimate":
+        from .lg_estimate import certified_lower_bound
+
+        out["l_g_lower_certified"] = certified_lower_bound(ds.x, ds.y, ds.noise_bound)
     if l_f is None:
         h = covering_radius(ds.x, ds.box, tolerance)
         out.update({"covering_radius": {"lower": h.lower, "upper": h.upper, "argmax": list(h.argmax)},

@@ -63,9 +63,19 @@ def fit(
     :func:`~lipfit.interrupt.check_interrupt` stops at a step boundary and returns its model so
     far, marked ``interrupted``.
     """
+    from . import autotune
+
     method, owner = resolve(method, backend)
     impl = load_backend(owner)
     opts = {k: v for k, v in (options or {}).items() if v is not None}
+    for name in ("eps", "lipschitz"):
+        if name in opts:
+            opts[name] = autotune.parse_auto(name, opts[name])
+    param, folds = autotune.check_request(method, opts)
+    opts.pop("cv", None)
+    search_seed = int(opts.get("seed", 0))
+    if param is not None and "seed" not in impl.options:
+        opts.pop("seed", None)  # the seed drew the folds; an extension itself takes none
     unknown = sorted(set(opts) - set(impl.options))
     if unknown:
         takes = ", ".join("--" + o.replace("_", "-") for o in sorted(impl.options)) or "no options"
@@ -75,5 +85,17 @@ def fit(
         )
     if "layer" in opts and opts["layer"] not in impl.layers:
         raise unknown_choice("layer", str(opts["layer"]), impl.layers)
+    report = progress or (lambda info: None)
     with deferred_sigint():
-        return impl.fit(dataset, method, opts, progress or (lambda info: None))
+        if param is None:
+            return impl.fit(dataset, method, opts, report)
+        found = autotune.search(dataset, method, opts, param, folds, search_seed, _fit_fold, report)
+        rec = impl.fit(dataset, method, autotune.final_options(found, dataset, opts), report)
+        rec.config = {**rec.config, "auto": found.to_json()}
+        return rec
+
+
+def _fit_fold(ds: Dataset, method: str, options: dict[str, Any]):
+    """Fit one cross-validation fold; returns its predict function."""
+    impl = load_backend(backend_for_method(method))
+    return impl.load(impl.fit(ds, method, options, lambda info: None)).predict

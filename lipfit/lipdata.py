@@ -239,3 +239,23 @@ def merge_duplicates(x: np.ndarray, y: np.ndarray) -> MergeReport:
             )
     keep = np.sort(first)
     return MergeReport(keep, int(x.shape[0] - keep.size))
+
+
+def tolerant_lower_bound(x: np.ndarray, y: np.ndarray, eps: float, chunk_pairs: int = 4_000_000) -> float:
+    """max_{i<j} (||y_i - y_j|| - 2 eps)_+ / ||x_i - x_j|| over all pairs (exact, O(N^2)).
+
+    With ||y_i - g(x_i)|| <= eps for every i, each term is at most ||g(x_i) - g(x_j)|| / ||x_i - x_j||,
+    so the value bounds the Lipschitz constant of g from below; with eps = 0 it is L_data."""
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    y = np.ascontiguousarray(y, dtype=np.float64)
+    n = x.shape[0]
+    best = 0.0
+    rows = max(1, chunk_pairs // max(n, 1))
+    for s in range(0, n - 1, rows):
+        i = np.arange(s, min(s + rows, n - 1))
+        ii = np.repeat(i, n - 1 - i)
+        jj = np.concatenate([np.arange(k + 1, n) for k in i])
+        dy = np.sqrt(((y[ii] - y[jj]) ** 2).sum(axis=1))
+        dx = np.sqrt(((x[ii] - x[jj]) ** 2).sum(axis=1))
+        best = max(best, float((np.maximum(dy - 2 * eps, 0.0) / dx).max(initial=0.0)))
+    return best

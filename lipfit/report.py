@@ -38,6 +38,15 @@ def render_info(summary: dict[str, Any], console: Console) -> None:
                       f"{fmt(cert['lipschitz_upper'])} ({cert['method']}, {cert['domain']})"
                       if cert["lipschitz_upper"] is not None else f"none ({cert['method'] or 'not certified'})")
         table.add_row("parameters", str(model["n_parameters"]))
+        auto = (model.get("config") or {}).get("auto")
+        if isinstance(auto, dict):
+            curve = auto.get("curve", {})
+            asked = auto.get("requested", auto["parameter"])
+            how = f" (searched by {auto['parameter']})" if asked != auto["parameter"] else ""
+            table.add_row(f"{asked} auto", f"{auto['parameter']} = {fmt(auto['chosen'], 6)}{how}: "
+                          f"{auto['folds']}-fold CV MSE {fmt(auto['cv_mse'])} ± {fmt(auto['fold_std'])} over folds; "
+                          f"{len(curve.get('values', []))} values tried from {fmt(min(curve.get('values', [0])))} "
+                          f"to {fmt(max(curve.get('values', [0])))}; scored by {auto['scored_by']}, seed {auto['seed']}")
         for ph in model.get("history") or []:
             parts = [f"{k.replace('_', ' ')} {fmt(ph[k])}" for k in ("loss", "mse", "max_residual", "eta")
                      if ph[k] is not None]
@@ -78,6 +87,9 @@ def render_bound(b: dict[str, Any], console: Console) -> None:
     table.add_row("covering radius h", f"[{fmt(h['lower'])}, {fmt(h['upper'])}]", "sup over D of the distance to the nearest training input (certified bracket)")
     table.add_row("l_f", fmt(b["l_f"]), "the model's certified Lipschitz bound")
     table.add_row("l_g", f"{fmt(b['l_g'])} ({b['l_g_source']})", b.get("l_g_note", ""))
+    if b.get("l_g_lower_certified") is not None:
+        table.add_row("l_g lower bound", fmt(b["l_g_lower_certified"]),
+                      "max (||y_i - y_j|| - 2 eps-bar) / ||x_i - x_j||: what the data prove (certified)")
     table.add_row("noise", fmt(b["noise"]), "eps-bar: ||y_i - g(x_i)|| <= it")
     table.add_row("train residual", fmt(b["train_residual"]), "eps: max ||f(x_i) - y_i||")
     table.add_row("sup error bound", fmt(b["sup_error_bound"]), "Corollary 1: (l_f + l_g) h + eps-bar + eps")

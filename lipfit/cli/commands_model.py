@@ -19,13 +19,14 @@ def fit(
     backend: Annotated[Optional[str], typer.Option(help="Backend; implied by --method.")] = None,
     layer: Annotated[Optional[str], typer.Option(help="LipNet layer: sandwich, orthogonal, spectral, sll, aol.")] = None,
     rho: Annotated[Optional[float], typer.Option(help="P2/P3 slack as a fraction of L_data (0.1 = the paper's 0.1 L_data).")] = None,
-    eps: Annotated[Optional[float], typer.Option(help="Fit within tolerance: ||f(x_i) - y_i|| <= EPS.")] = None,
+    eps: Annotated[Optional[str], typer.Option(help="Fit within tolerance: ||f(x_i) - y_i|| <= EPS; 'auto': by cross-validation.")] = None,
+    cv: Annotated[Optional[int], typer.Option(help="Folds of the cross-validation of --eps auto / --lipschitz auto (default 5).")] = None,
     width: Annotated[Optional[int], typer.Option(help="Hidden width (default 128).")] = None,
     depth: Annotated[Optional[int], typer.Option(help="Hidden layers (default 6).")] = None,
     activation: Annotated[Optional[str], typer.Option(help="Activation (monotone, slope in [0,1]; default relu, mlp: tanh).")] = None,
     steps: Annotated[Optional[int], typer.Option(help="Torch backends: at most this many optimiser steps in the whole fit (its phases share them).")] = None,
     weight_decay: Annotated[Optional[float], typer.Option(help="MLP baseline: decoupled weight decay (AdamW); no polish unless asked for.")] = None,
-    lipschitz: Annotated[Optional[float], typer.Option(help="Extension: Lipschitz constant L >= L_data.")] = None,
+    lipschitz: Annotated[Optional[str], typer.Option(help="Extension: Lipschitz constant L (>= what --eps needs); 'auto': by cross-validation.")] = None,
     output_norm: Annotated[Optional[str], typer.Option(help="Extension, componentwise methods: 2 or inf.")] = None,
     seed: Annotated[Optional[int], typer.Option(help="Random seed (drawn and recorded if omitted).")] = None,
     device: Annotated[Optional[str], typer.Option(help="auto, cpu or cuda (torch backends).")] = None,
@@ -46,7 +47,7 @@ def fit(
     given = {"layer": layer, "rho": rho, "eps": eps, "width": width, "depth": depth,
              "activation": activation, "steps": steps, "weight_decay": weight_decay,
              "lipschitz": lipschitz, "output_norm": output_norm, "seed": seed, "device": device,
-             "resume": resume, "time_limit": time_limit}
+             "resume": resume, "time_limit": time_limit, "cv": cv}
     options = load_fit_config(config) if config else {}
     method = method or options.pop("method", None)
     backend = backend or options.pop("backend", None)
@@ -218,7 +219,7 @@ def simulate(
 @command(example="lipfit bound p1.h5 --check --json")
 def bound(
     model: Annotated[Optional[str], typer.Argument(help="Model file (default: stdin).")] = None,
-    lg: Annotated[Optional[float], typer.Option(help="Lipschitz constant l_g of the true function (trusted).")] = None,
+    lg: Annotated[Optional[str], typer.Option(help="Lipschitz constant l_g of the true function (trusted), or 'estimate' (from the data; not certified).")] = None,
     delta: Annotated[float, typer.Option(help="Failure probability for the random-sampling bound.")] = 0.05,
     tolerance: Annotated[float, typer.Option(help="Relative width of the covering-radius bracket.")] = 1e-3,
     check: Annotated[bool, typer.Option(help="Compare with the observed sup error (known generator).")] = False,

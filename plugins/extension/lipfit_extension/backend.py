@@ -123,7 +123,7 @@ class ExtensionBackend:
     name = "extension"
     methods = ("mcshane", "whitney", "midpoint", "kirszbraun")
     layers: tuple[str, ...] = ()
-    options = frozenset({"lipschitz", "eps", "output_norm"})
+    options = frozenset({"lipschitz", "eps", "output_norm", "smoothing_steps"})
     version = __version__
 
     def fit(self, ds: Dataset, method: str, options: dict[str, Any], progress: Progress) -> ModelRecord:
@@ -146,7 +146,10 @@ class ExtensionBackend:
                 raise UsageError("--output-norm inf applies to the componentwise methods; kirszbraun is Euclidean")
             if eps > 0:
                 progress({"stage": "smoothing targets"})
-                sm = smooth_targets(x, y, eps)
+                steps = int(options.get("smoothing_steps", 600))
+                if steps < 1:
+                    raise UsageError(f"smoothing_steps must be >= 1, got {steps}")
+                sm = smooth_targets(x, y, eps, steps=steps)
                 z, needed = sm.z, sm.lipschitz
                 config.update(lipschitz_reached=sm.lipschitz, lipschitz_lower_bound=sm.lower)
             else:

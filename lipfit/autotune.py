@@ -1,0 +1,220 @@
+"""``fit --eps auto`` and ``fit --lipschitz auto``: the tolerance or the constant by k-fold
+cross-validation.
+
+A noisy sample is best fitted within a tolerance eps near its noise level, or, equivalently, with
+a constant L below its L_data.  The two are one trade-off: for each eps the least L of an eps-fit
+is the pair bound max (|y_i - y_j| - 2 eps)_+ / ||x_i - x_j|| (componentwise, exact), and for each
+L the least tolerance is max_ij (|y_ik - y_jk| - L ||x_i - x_j||)_+ / 2 over pairs and outputs.
+
+* ``--eps auto`` searches eps (L the least it allows, or a given ``--lipschitz``);
+* ``--lipschitz auto`` searches L (eps the least it allows, at least a given ``--eps``); for the
+  Euclidean Kirszbraun fit, whose least tolerance for a given L has no closed form, the same
+  trade-off is searched by eps and the L reached is reported.
+
+The score of a value is the mean over K folds (``--cv K``, default 5; the folds are a permutation
+drawn from ``--seed``, so the choice is deterministic) of the held-out MSE.  The search brackets
+the optimum: a log-spaced grid (with eps = 0, the interpolant, as a candidate), widened while the
+best value sits at its upper edge, then refined twice on a finer grid between the best value's
+neighbours.
+
+LipNets (p1, p2, p3) take ``--eps auto`` too, but a LipNet fit per candidate and fold would cost
+about 5 x 30 fits of minutes each; their eps is chosen by cross-validating the midpoint extension
+with the same tolerance (milliseconds a fit), and the LipNet is then fitted once at that eps.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .backend import Progress
+from .dataset import Dataset, make_dataset
+from .errors import UsageError
+
+#: methods that take a tolerance, and the method whose fits score a candidate for them
+EPS_PROXY = {"mcshane": "mcshane", "whitney": "whitney", "midpoint": "midpoint", "kirszbraun": "kirszbraun",
+             "p1": "midpoint", "p2": "midpoint", "p3": "midpoint"}
+LIPSCHITZ_METHODS = ("mcshane", "whitney", "midpoint", "kirszbraun")
+DEFAULT_FOLDS = 5
+#: (coarse grid size, refinement rounds, points per refinement, extra fold options): a Kirszbraun
+#: tolerance fit smooths the targets iteratively (about 1 s for 240 points in 3-D at 150 steps,
+#: whose constant is within 1e-4 of the final fit's 600), so it gets a coarser search
+SEARCH = {"kirszbraun": (7, 1, 3, {"smoothing_steps": 150})}
+DEFAULT_SEARCH = (13, 2, 5, {})
+
+
+@dataclass
+class Search:
+    """A finished search: every value tried, its CV MSE and the spread over folds."""
+
+    parameter: str
+    folds: int
+    seed: int
+    proxy: str
+    requested: str = ""
+    """The parameter the user asked to choose (``lipschitz`` for Kirszbraun is searched by eps)."""
+    values: list[float] = field(default_factory=list)
+    cv_mse: list[float] = field(default_factory=list)
+    fold_std: list[float] = field(default_factory=list)
+
+    @property
+    def best(self) -> int:
+        return int(np.argmin(self.cv_mse))
+
+    @property
+    def chosen(self) -> float:
+        return self.values[self.best]
+
+    def to_json(self) -> dict[str, Any]:
+        order = np.argsort(self.values)
+        return {"parameter": self.parameter, "requested": self.requested or self.parameter, "chosen": self.chosen, "folds": self.folds, "seed": self.seed,
+                "scored_by": self.proxy, "cv_mse": self.cv_mse[self.best], "fold_std": self.fold_std[self.best],
+                "curve": {"values": [self.values[i] for i in order], "cv_mse": [self.cv_mse[i] for i in order],
+                          "fold_std": [self.fold_std[i] for i in order]}}
+
+
+def parse_auto(name: str, value: Any) -> float | str | None:
+    """A number, ``"auto"``, or None; anything else is a usage error."""
+    if value is None or value == "auto":
+        return value
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise UsageError(f"--{name} must be a number or 'auto', got '{value}'") from None
+    if not (v >= 0 and np.isfinite(v)):
+        raise UsageError(f"--{name} must be a finite number >= 0 or 'auto', got {value}")
+    return v
+
+
+def check_request(method: str, options: dict[str, Any]) -> tuple[str | None, int]:
+    """Which parameter is searched (or None) and K; refuses what cannot be searched."""
+    eps, lip, cv = options.get("eps"), options.get("lipschitz"), options.get("cv")
+    param = "eps" if eps == "auto" else "lipschitz" if lip == "auto" else None
+    if eps == "auto" and lip == "auto":
+        raise UsageError("--eps auto and --lipschitz auto search the same trade-off; give one of them")
+    if param is None:
+        if cv is not None:
+            raise UsageError("--cv applies only with --eps auto or --lipschitz auto")
+        return None, DEFAULT_FOLDS
+    valid = EPS_PROXY if param == "eps" else LIPSCHITZ_METHODS
+    if method not in valid:
+        raise UsageError(f"--{param} auto needs a method with a {'tolerance' if param == 'eps' else 'Lipschitz constant'} "
+                         f"to search; method '{method}' has none (valid: {', '.join(valid)})")
+    k = DEFAULT_FOLDS if cv is None else cv
+    if not isinstance(k, (int, np.integer)) or isinstance(k, bool) or k < 2:
+        raise UsageError(f"--cv must be an integer >= 2 (folds), got {k}")
+    return param, int(k)
+
+
+def fold_indices(n: int, k: int, seed: int) -> list[np.ndarray]:
+    """K disjoint held-out index sets covering 0..n-1 (a seeded permutation)."""
+    if n < 2 * k:
+        raise UsageError(f"--cv {k} needs at least {2 * k} points; the dataset has {n}")
+    perm = np.random.default_rng([seed, 7]).permutation(n)
+    return [np.sort(p) for p in np.array_split(perm, k)]
+
+
+def least_tolerance(x: np.ndarray, y: np.ndarray, lipschitz: float, chunk: int = 2048) -> float:
+    """max over pairs and outputs of (|y_ik - y_jk| - L ||x_i - x_j||)_+ / 2: the least eps for
+    which a componentwise eps-fit with constant L exists (exact, O(N^2))."""
+    best = 0.0
+    for s in range(0, x.shape[0], chunk):
+        d = np.linalg.norm(x[s : s + chunk, None, :] - x[None, :, :], axis=2)
+        gap = np.abs(y[s : s + chunk, None, :] - y[None, :, :]).max(axis=2) - lipschitz * d
+        best = max(best, float(gap.max(initial=0.0)) / 2)
+    return best
+
+
+def _subset(ds: Dataset, idx: np.ndarray) -> Dataset:
+    return make_dataset(ds.x[idx], ds.y[idx], ds.box, ds.output_names, ds.noise_bound, ds.generator,
+                        ds.domain_source, noise_source=ds.noise_source)
+
+
+def _candidates(param: str, ds: Dataset, size: int) -> list[float]:
+    if param == "eps":
+        scale = float(np.sqrt(((ds.y - ds.y.mean(axis=0)) ** 2).sum(axis=1).mean())) or 1.0
+        return [0.0] + list(np.geomspace(1e-3 * scale, scale, size))
+    top = float(ds.lipschitz_data_upper) or 1.0
+    return list(np.geomspace(1e-3 * top, top, size))
+
+
+def search(ds: Dataset, method: str, options: dict[str, Any], param: str, k: int, seed: int,
+           fit_fn, progress: Progress) -> Search:
+    """Cross-validate ``param`` for ``method`` on ``ds`` (see the module docstring).
+    ``fit_fn(dataset, method, options)`` fits one fold."""
+    proxy = EPS_PROXY[method] if param == "eps" else method
+    searched = "eps" if (param == "lipschitz" and method == "kirszbraun") else param
+    folds = fold_indices(ds.n_points, k, seed)
+    train = [np.setdiff1d(np.arange(ds.n_points), f) for f in folds]
+    subsets = [(_subset(ds, tr), ds.x[f], ds.y[f]) for tr, f in zip(train, folds)]
+    size, rounds, per_round, fold_opts = SEARCH.get(proxy, DEFAULT_SEARCH)
+    fixed = {**{key: v for key, v in options.items() if key in ("output_norm",)}, **fold_opts}
+    given_l = options.get("lipschitz") if param == "eps" else None
+    given_eps = options.get("eps") if param == "lipschitz" else None
+    out = Search(searched, k, seed, proxy if proxy == method else f"{proxy} extension (proxy for {method})", param)
+    done: dict[float, tuple[float, float]] = {}
+    n_evals = [0]
+
+    def score(v: float) -> float:
+        if v in done:
+            return done[v][0]
+        errs = []
+        for sub, xh, yh in subsets:
+            opts = dict(fixed)
+            if searched == "eps":
+                opts["eps"] = v
+                if isinstance(given_l, float):
+                    opts["lipschitz"] = given_l
+            else:
+                opts["lipschitz"] = v
+                need = least_tolerance(sub.x, sub.y, v)
+                opts["eps"] = max(need * (1 + 1e-9) + 1e-300, given_eps or 0.0) if need > 0 else (given_eps or 0.0)
+            try:
+                pred = fit_fn(sub, proxy, opts)
+            except UsageError:  # e.g. a given --lipschitz below what this eps needs
+                errs.append(np.inf)
+                continue
+            errs.append(float(((pred(xh) - yh) ** 2).sum(axis=1).mean()))
+        n_evals[0] += 1
+        progress({"stage": f"cross-validating {searched}", "value": float(v), "cv_mse": float(np.mean(errs)),
+                  "step": n_evals[0]})
+        done[v] = (float(np.mean(errs)), float(np.std(errs)))
+        out.values.append(float(v))
+        out.cv_mse.append(done[v][0])
+        out.fold_std.append(done[v][1])
+        return done[v][0]
+
+    grid = _candidates(searched, ds, size)
+    for _ in range(4):  # widen while the best value is the largest tried
+        scores = [score(v) for v in grid]
+        if int(np.argmin(scores)) < len(grid) - 1 or searched == "lipschitz":
+            break
+        grid = list(np.geomspace(grid[-1], grid[-1] * 16, 5))
+    for _ in range(rounds):  # refine between the best value's neighbours
+        vals = sorted(done)
+        i = vals.index(min(done, key=lambda v: done[v][0]))
+        lo = vals[max(i - 1, 0)] or vals[min(1, len(vals) - 1)] / 30
+        hi = vals[min(i + 1, len(vals) - 1)]
+        if hi > lo > 0:
+            for v in np.geomspace(lo, hi, per_round + 2)[1:-1]:
+                score(float(v))
+    if not np.isfinite(min(out.cv_mse)):
+        raise UsageError(f"no value of --{param} could be cross-validated with the options given")
+    return out
+
+
+def final_options(s: Search, ds: Dataset, options: dict[str, Any]) -> dict[str, Any]:
+    """The options of the one fit at the chosen value."""
+    out = {k: v for k, v in options.items() if k != "cv"}
+    if s.parameter == "eps":
+        out["eps"] = s.chosen
+        if out.get("lipschitz") == "auto":
+            del out["lipschitz"]
+    else:
+        out["lipschitz"] = s.chosen
+        need = least_tolerance(ds.x, ds.y, s.chosen)
+        given = out.get("eps") if isinstance(out.get("eps"), float) else 0.0
+        out["eps"] = max(need * (1 + 1e-9), given) if need > 0 else given
+    return out
