@@ -13,6 +13,7 @@ import torch
 from lipfit.backend import Progress
 from lipfit.dataset import Dataset
 from lipfit.errors import LipfitError, UsageError, unknown_choice
+from lipfit.lipdata import tolerant_lower_bound
 from lipfit.model import Certificate, ModelRecord
 
 from . import __version__
@@ -251,13 +252,16 @@ class LipNetBackend(_TorchBackend):
             # set of eta-Lipschitz interpolants, so eta = eta_max loses nothing: P2 holds it
             # there, and its certificate meets the cap by construction (no clip after training)
             cfg = _net_config(options, ds, learn_eta=method == "p1", layer_default="sandwich")
-        eta_max = l_data * (1 + rho)
-        eta0 = {"p1": settings.eta_init * l_data, "p2": eta_max, "p3": eta_max}[method]
+        # with a tolerance, the reference constant is the least an eps-fit can have (the pair
+        # bound max (|y_i - y_j| - 2 eps)_+ / |x_i - x_j|), not L_data, which noise inflates
+        l_ref = l_data if eps == 0 else max(tolerant_lower_bound(ds.x, ds.y, eps), 1e-9 * l_data)
+        eta_max = l_ref * (1 + rho)
+        eta0 = {"p1": settings.eta_init * l_ref, "p2": eta_max, "p3": eta_max}[method]
         net = LipNet(cfg, eta0, (ds.box.lo + ds.box.hi) / 2, ds.y.mean(axis=0)).double()
         st, x, y = self._prepare(net, previous, ds, device)
         polish_solver(net, settings, y.numel())  # refuse polish_method lm before any training
         # a P2 model written before eta was held fixed has it learnt, with the cap as a constraint
-        prob = Problem(method, l_data, eta_max if method == "p2" and cfg.learn_eta else None, eps)
+        prob = Problem(method, l_ref, eta_max if method == "p2" and cfg.learn_eta else None, eps)
         if method == "p3":
             status = _run(lambda: polish(net, x, y, settings, minimise_mse(net, x, y, settings, st, progress, eps),
                                          progress, eps), st, time_limit)
@@ -267,14 +271,15 @@ class LipNetBackend(_TorchBackend):
         bound, factors = certify_lipnet(net)
         if method != "p1" and status != "interrupted" and bound > eta_max:
             # the layers' verification slack (~1e-8), and a spectral layer's power-iteration lag
-            # behind the last step, can lift eta x factors just above (1 + rho) L_data: scale eta
+            # behind the last step, can lift eta x factors just above (1 + rho) L_ref: scale eta
             # down by that much, so the certificate meets the bound
             with torch.no_grad():
                 net.log_eta.sub_(math.log(bound / eta_max) + 1e-12)
             bound, factors = certify_lipnet(net)
         trainer, arrays = _trainer(st, status)
         config = {"net": cfg.to_dict(), "settings": settings.to_dict(), "rho": rho if method != "p1" else None,
-                  "eps": eps, "seed": seed, "eta": float(net.eta.detach()), "layer_factors": factors,
+                  "eps": eps, "lipschitz_reference": l_ref, "seed": seed, "eta": float(net.eta.detach()),
+                  "layer_factors": factors,
                   "device": str(device), "trainer": trainer}
         return ModelRecord(self.name, method, cfg.layer, config, {**_state_arrays(net), **arrays},
                            Certificate(bound, "LipNet: eta x verified 1-Lipschitz layer factors"),
