@@ -31,7 +31,7 @@ import numpy as np
 
 from .backend import Progress
 from .dataset import Dataset, make_dataset
-from .errors import UsageError
+from .errors import UsageError, number_or_keyword
 
 #: methods that take a tolerance, and the method whose fits score a candidate for them
 EPS_PROXY = {"mcshane": "mcshane", "whitney": "whitney", "midpoint": "midpoint", "kirszbraun": "kirszbraun",
@@ -76,16 +76,8 @@ class Search:
 
 
 def parse_auto(name: str, value: Any) -> float | str | None:
-    """A number, ``"auto"``, or None; anything else is a usage error."""
-    if value is None or value == "auto":
-        return value
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise UsageError(f"--{name} must be a number or 'auto', got '{value}'") from None
-    if not (v >= 0 and np.isfinite(v)):
-        raise UsageError(f"--{name} must be a finite number >= 0 or 'auto', got {value}")
-    return v
+    """A number >= 0, ``"auto"``, or None; anything else is a usage error."""
+    return number_or_keyword(name, value, "auto")
 
 
 def check_request(method: str, options: dict[str, Any]) -> tuple[str | None, int]:

@@ -33,7 +33,7 @@ from .assumptions import (Assumption, certified, labelled, lipschitz_of_model, l
                           stays_in_domain, union)
 from .covering import covering_radius, weighted_covering
 from .domain import Box
-from .errors import LipfitError, UsageError
+from .errors import LipfitError, UsageError, number_or_keyword
 from .rigor import gamma, inflate
 
 
@@ -50,13 +50,7 @@ class GeneratorConstant:
 
 def parse_lg(value: Any) -> float | str | None:
     """``--lg``: a number >= 0, ``estimate``, or None."""
-    if value is None or value == "estimate":
-        return value
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise UsageError(f"--lg must be a number >= 0 or 'estimate', got '{value}'") from None
-    return v
+    return number_or_keyword("lg", value, "estimate")
 
 
 def generator_constant(lg: float | str | None, generator: str | None, box: Box, l_data: float,

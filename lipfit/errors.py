@@ -28,5 +28,19 @@ def unknown_choice(kind: str, value: str, choices: Iterable[str]) -> UsageError:
     return UsageError(f"unknown {kind} '{value}'; valid choices: {valid}")
 
 
+def number_or_keyword(option: str, value: object, keyword: str) -> float | str | None:
+    """An option that takes a finite number >= 0 or one keyword (``--eps auto``,
+    ``--lg estimate``): the float, the keyword, or None; anything else is a usage error."""
+    if value is None or value == keyword:
+        return value  # type: ignore[return-value]
+    try:
+        v = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise UsageError(f"--{option} must be a number >= 0 or '{keyword}', got '{value}'") from None
+    if not (v >= 0 and v != float("inf")):
+        raise UsageError(f"--{option} must be a finite number >= 0 or '{keyword}', got {value}")
+    return v
+
+
 class LipfitWarning(UserWarning):
     """Something the user should know (e.g. merged duplicates); the CLI prints ``warning: ...``."""
