@@ -76,10 +76,17 @@ def test_sigint_saves_a_checkpoint_and_resume_matches_an_uninterrupted_fit(tmp_p
     cfg = tmp_path / "fit.yaml"
     cfg.write_text("polish: 0\n")
     straight, part, resumed = tmp_path / "straight.h5", tmp_path / "part.h5", tmp_path / "resumed.h5"
+    import resource
+
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     assert subprocess.run(_fit_cmd(paper_data, straight, cfg), capture_output=True, env=ENV).returncode == 0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    whole = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     proc = subprocess.Popen(_fit_cmd(paper_data, part, cfg), stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, env=ENV, preexec_fn=_interruptible)
-    _wait_cpu(proc, 4.0)
+    # interrupt at 60 % of the CPU time a whole fit took: past the imports and the first history
+    # records on any machine and under any load, yet before the end of training
+    _wait_cpu(proc, max(4.0, 0.6 * whole))
     proc.send_signal(signal.SIGINT)
     code, err = _finish(proc)
     assert code == 130, err
