@@ -1,4 +1,5 @@
 import json
+import os
 import subprocess
 import sys
 
@@ -111,3 +112,21 @@ def test_commands_reference_is_in_sync():
     assert page == render_reference(), "docs/commands.md is stale: python -m lipfit.cli.reference > docs/commands.md"
     for name in ("sample", "fit", "certify", "simulate", "bound", "predict", "info", "backends"):
         assert f"## lipfit {name}\n" in page
+
+
+def test_shell_completion_completes_commands_and_options():
+    """Typer's completion (``lipfit --install-completion``): the shell asks lipfit itself, through
+    the ``_LIPFIT_COMPLETE`` protocol, for the words that fit; no torch or scipy is imported."""
+    from .conftest import lipfit_script
+
+    def complete(words: str, cword: int) -> list[str]:
+        env = {**os.environ, "_LIPFIT_COMPLETE": "complete_bash", "COMP_WORDS": words, "COMP_CWORD": str(cword)}
+        r = subprocess.run([lipfit_script()], capture_output=True, text=True, env=env)
+        assert r.returncode == 0, r.stderr
+        return r.stdout.split()
+
+    assert complete("lipfit ce", 1) == ["certify"]
+    assert set(complete("lipfit s", 1)) == {"sample", "simulate"}
+    assert "--method" in complete("lipfit fit --me", 2)
+    help_text = subprocess.run([lipfit_script(), "--help"], capture_output=True, text=True).stdout
+    assert "--install-completion" in help_text
