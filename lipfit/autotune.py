@@ -119,6 +119,13 @@ def least_tolerance(x: np.ndarray, y: np.ndarray, lipschitz: float, chunk: int =
     return best
 
 
+def _tolerance_for(x: np.ndarray, y: np.ndarray, lipschitz: float, given: float) -> float:
+    """The tolerance of a fit with constant L: the least one L allows (raised a hair, so the
+    backend's own check of it passes), and at least a ``given`` one."""
+    need = least_tolerance(x, y, lipschitz)
+    return max(need * (1 + 1e-9), given) if need > 0 else given
+
+
 def _subset(ds: Dataset, idx: np.ndarray) -> Dataset:
     return make_dataset(ds.x[idx], ds.y[idx], ds.box, ds.output_names, ds.noise_bound, ds.generator,
                         ds.domain_source, noise_source=ds.noise_source)
@@ -144,10 +151,8 @@ def search(ds: Dataset, method: str, options: dict[str, Any], param: str, k: int
     size, rounds, per_round, fold_opts = SEARCH.get(proxy, DEFAULT_SEARCH)
     fixed = {**{key: v for key, v in options.items() if key in ("output_norm",)}, **fold_opts}
     given_l = options.get("lipschitz") if param == "eps" else None
-    given_eps = options.get("eps") if param == "lipschitz" else None
-    out = Search(searched, k, seed, proxy if proxy == method else f"{proxy} extension (proxy for {method})", param)
-    done: dict[float, tuple[float, float]] = {}
-    n_evals = [0]
+    given_eps = options.get("eps") if param == "lipschitz" and isinstance(options.get("eps"), float) else 0.0
+    done: dict[float, tuple[float, float]] = {}  # value -> (mean CV MSE, spread over folds)
 
     def score(v: float) -> float:
         if v in done:
@@ -161,21 +166,16 @@ def search(ds: Dataset, method: str, options: dict[str, Any], param: str, k: int
                     opts["lipschitz"] = given_l
             else:
                 opts["lipschitz"] = v
-                need = least_tolerance(sub.x, sub.y, v)
-                opts["eps"] = max(need * (1 + 1e-9) + 1e-300, given_eps or 0.0) if need > 0 else (given_eps or 0.0)
+                opts["eps"] = _tolerance_for(sub.x, sub.y, v, given_eps)
             try:
                 pred = fit_fn(sub, proxy, opts)
             except UsageError:  # e.g. a given --lipschitz below what this eps needs
                 errs.append(np.inf)
                 continue
             errs.append(float(((pred(xh) - yh) ** 2).sum(axis=1).mean()))
-        n_evals[0] += 1
-        progress({"stage": f"cross-validating {searched}", "value": float(v), "cv_mse": float(np.mean(errs)),
-                  "step": n_evals[0]})
         done[v] = (float(np.mean(errs)), float(np.std(errs)))
-        out.values.append(float(v))
-        out.cv_mse.append(done[v][0])
-        out.fold_std.append(done[v][1])
+        progress({"stage": f"cross-validating {searched}", "value": float(v), "cv_mse": done[v][0],
+                  "step": len(done)})
         return done[v][0]
 
     grid = _candidates(searched, ds, size)
@@ -192,21 +192,20 @@ def search(ds: Dataset, method: str, options: dict[str, Any], param: str, k: int
         if hi > lo > 0:
             for v in np.geomspace(lo, hi, per_round + 2)[1:-1]:
                 score(float(v))
-    if not np.isfinite(min(out.cv_mse)):
+    if not np.isfinite(min(m for m, _ in done.values())):
         raise UsageError(f"no value of --{param} could be cross-validated with the options given")
-    return out
+    return Search(searched, k, seed, proxy if proxy == method else f"{proxy} extension (proxy for {method})", param,
+                  [float(v) for v in done], [m for m, _ in done.values()], [s for _, s in done.values()])
 
 
 def final_options(s: Search, ds: Dataset, options: dict[str, Any]) -> dict[str, Any]:
     """The options of the one fit at the chosen value."""
-    out = {k: v for k, v in options.items() if k != "cv"}
+    out = dict(options)
     if s.parameter == "eps":
         out["eps"] = s.chosen
         if out.get("lipschitz") == "auto":
             del out["lipschitz"]
     else:
         out["lipschitz"] = s.chosen
-        need = least_tolerance(ds.x, ds.y, s.chosen)
-        given = out.get("eps") if isinstance(out.get("eps"), float) else 0.0
-        out["eps"] = max(need * (1 + 1e-9), given) if need > 0 else given
+        out["eps"] = _tolerance_for(ds.x, ds.y, s.chosen, out["eps"] if isinstance(out.get("eps"), float) else 0.0)
     return out

@@ -174,6 +174,11 @@ def simulation_bounds(delta_fit: float, l_f: float, t: np.ndarray, gain: float |
     return {"t": t, "curves": curves}
 
 
+def _minimum(sim: dict[str, Any]) -> np.ndarray:
+    """The pointwise minimum of a :func:`simulation_bounds` result's curves."""
+    return np.minimum.reduce([c["values"] for c in sim["curves"].values()])
+
+
 def curve_assumptions(sim: dict[str, Any], base: list[Assumption], extra: dict[str, Assumption]) -> dict[str, Any]:
     """The JSON ``simulation`` document: each curve labelled with all it assumes (the sup bound's
     own assumptions ``base`` and its ``needs``), the minimum over all curves with the union, and
@@ -187,8 +192,7 @@ def curve_assumptions(sim: dict[str, Any], base: list[Assumption], extra: dict[s
         out["curves"][name] = {"values": _finite(c["values"]), **labelled(needs)}
         if certified(needs):
             proven.append(c["values"])
-    best = np.minimum.reduce([c["values"] for c in sim["curves"].values()])
-    out["minimum"] = _finite(best)
+    out["minimum"] = _finite(_minimum(sim))
     out["minimum_labels"] = labelled(union(*every))
     out["minimum_certified"] = _finite(np.minimum.reduce(proven)) if proven else None
     return out
@@ -286,7 +290,7 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
     the three; every bound lists what it assumes (:mod:`lipfit.assumptions`)."""
     from .backend import load_predictor
     from .certify import best_certificate
-    from .data_bound import certified_sup
+    from .data_bound import certified_sup, data_bound_summary
 
     if not 0 < tolerance < 1:
         raise UsageError(f"--tolerance must be in (0, 1), got {tolerance}")
@@ -322,8 +326,7 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
     out.update(se)
     data = certified_sup(pred.predict, ds.x, ds.y, ds.box, l_f, gc.value, ds.noise_bound, residuals,
                          data_tolerance, data_cells)
-    out["sup_error_bound_data"] = {"lower": data.lower, "upper": data.upper, "argmax": list(data.argmax),
-                                   "cells": data.cells, "converged": data.converged}
+    out["sup_error_bound_data"] = data_bound_summary(data)
     out["sup_error_bound_best"] = min(out["sup_error_bound"], out["sup_error_bound_tight"], data.upper)
     out.update(labelled(base))
     if not out["certified"]:
@@ -371,5 +374,5 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
         sim_emp = simulation_bounds(out["check"]["observed_sup_error"], l_f, t, gain, contraction)
         out["simulation"]["empirical_delta"] = {
             "delta": out["check"]["observed_sup_error"], "label": "empirical (observed sup error), not certified",
-            "minimum": _finite(np.minimum.reduce([c["values"] for c in sim_emp["curves"].values()]))}
+            "minimum": _finite(_minimum(sim_emp))}
     return out

@@ -56,7 +56,8 @@ def initial_grid(lo: np.ndarray, hi: np.ndarray, target: int) -> tuple[np.ndarra
     return clo, chi
 
 
-def _vertices(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+def vertices(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The distinct corners of [lo, hi] (fewer than 2^n when a width is zero)."""
     corners = np.array(np.meshgrid(*zip(lo, hi), indexing="ij")).reshape(lo.size, -1).T
     return np.unique(corners, axis=0)
 
@@ -78,12 +79,11 @@ def maximise(box: Box | tuple[np.ndarray, np.ndarray], values: Callable[[np.ndar
     else:
         blo, bhi = (np.asarray(v, dtype=np.float64) for v in box)
     lo, hi = initial_grid(blo, bhi, initial_cells)
-    corners = _vertices(blo, bhi)
+    corners = vertices(blo, bhi)
     cv = np.asarray(values(corners), dtype=np.float64)
     k = int(np.argmax(cv))
     best, arg = float(cv[k]), corners[k]
     total, upper, converged = lo.shape[0], np.inf, True
-    rows = np.arange(0)
     while lo.shape[0]:
         centre = (lo + hi) / 2
         vc = np.asarray(values(centre), dtype=np.float64)

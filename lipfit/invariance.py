@@ -33,9 +33,9 @@ from typing import Any
 
 import numpy as np
 
-from .branch_bound import maximise
+from .branch_bound import maximise, vertices
 from .domain import Box
-from .rigor import UNIT_ROUNDOFF, gamma
+from .rigor import UNIT_ROUNDOFF, gamma, spectral_norm_upper
 
 #: relative error of one evaluation of a field, as a fraction of its largest value on the box
 FIELD_ROUNDING = 1024 * UNIT_ROUNDOFF
@@ -43,8 +43,6 @@ FIELD_ROUNDING = 1024 * UNIT_ROUNDOFF
 
 def _hessian_norms(jacobian, box: Box) -> np.ndarray:
     """||H_d||_2 (rounded up) for each output d of a field with an affine Jacobian on the box."""
-    from .rigor import spectral_norm_upper
-
     base = box.lo.astype(float)
     pts = np.vstack([base, base + np.diag(box.widths.astype(float))])
     j = np.asarray(jacobian(pts), dtype=np.float64)
@@ -95,7 +93,7 @@ def box_invariance(field: Callable[[np.ndarray], np.ndarray], box: Box, lipschit
             lo[d] = hi[d] = side
             face = f"x{d + 1} = {side:g}"
             if affine[d]:
-                corners = np.unique(np.array(np.meshgrid(*zip(lo, hi), indexing="ij")).reshape(box.dim, -1).T, axis=0)
+                corners = vertices(lo, hi)
                 exact = _exact_values(rational_field, corners, d) if rational_field else None
                 if exact is not None:
                     k = int(np.argmax([sign * v for v in exact]))

@@ -1,10 +1,10 @@
 """`predict`: model outputs at user points, optionally with certified pointwise error bars.
 
-The bar at x is the least of b(x) = min_i (||f(x) - y_i|| + l_g ||x - x_i||) + eps-bar (the
-data-driven bound of the delivered value), min_i [(l_f + l_g) ||x - x_i|| + r_i] + eps-bar (Lemma 1
-with the residuals r_i, when l_f is certified), and for a componentwise exact extension whose
-constant is at least l_g on noise-free data the envelope band: every such g lies between
-Whitney's l and McShane's u.  Each row says whether its bar is certified (outside D it is not,
+The bar at x is the lesser of b(x) = min_i (||f(x) - y_i|| + l_g ||x - x_i||) + eps-bar (the
+data-driven bound of the delivered value; it is never above Lemma 1's
+min_i [(l_f + l_g) ||x - x_i|| + r_i] + eps-bar, so that one is not computed) and, for a
+componentwise exact extension whose constant is at least l_g on noise-free data, the envelope
+band: every such g lies between Whitney's l and McShane's u.  Each row says whether its bar is certified (outside D it is not,
 unless l_g is declared global).
 """
 
@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from .atomic import atomic_path
-from .bounds import generator_constant, pointwise_bound
+from .bounds import generator_constant
 from .errors import LipfitError, UsageError
 
 FORMATS = (".csv", ".npy", ".h5")
@@ -52,15 +52,14 @@ def predict_with_bound(rec, x: np.ndarray, with_bound: bool, lg: float | None,
     """Predictions at the rows of x and, with ``with_bound``, an error bar per row and whether it
     is certified.
 
-    The bar is the least of the data-driven b(x) (:mod:`lipfit.data_bound`, which bounds the
-    error of the delivered value and needs no l_f), Lemma 1's bar when the model has a certified
-    l_f, and the envelope band of exact componentwise extensions.  A row's bar is certified when
+    The bar is the lesser of the data-driven b(x) (:mod:`lipfit.data_bound`, which bounds the
+    error of the delivered value, needs no l_f and is never above Lemma 1's bar) and the envelope
+    band of exact componentwise extensions.  A row's bar is certified when
     the bound's assumptions hold (:mod:`lipfit.assumptions`: l_g proven or given, the noise bound
     given) and the row lies in D, where l_g is known to hold, unless ``lg_global`` declares l_g
     valid everywhere (only with a user-given ``lg``)."""
     from .assumptions import labelled, lipschitz_of_truth, noise_bound
     from .backend import load_predictor
-    from .certify import best_certificate
     from .data_bound import pointwise_data_bound
 
     if lg_global and lg is None:
@@ -73,10 +72,6 @@ def predict_with_bound(rec, x: np.ndarray, with_bound: bool, lg: float | None,
     ds = rec.dataset
     gc = generator_constant(lg, ds.generator, ds.box, ds.lipschitz_data)
     bar = pointwise_data_bound(x, y, ds.x, ds.y, gc.value, ds.noise_bound)
-    cert = best_certificate(pred)
-    if cert is not None:
-        r = np.linalg.norm(pred.predict(ds.x) - ds.y, axis=1)
-        bar = np.minimum(bar, pointwise_bound(x, ds.x, r, cert["value"] + gc.value, ds.noise_bound))
     band = getattr(pred, "band", None)
     if callable(band) and ds.noise_bound == 0 and rec.config.get("eps", 0) == 0:
         b = band(x)
