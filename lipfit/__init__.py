@@ -1,11 +1,17 @@
 """lipfit: Lipschitz-minimal interpolation with certified Lipschitz constants and error bounds.
 
-Every CLI stage is a plain function here (imported lazily, so ``import lipfit`` stays cheap)::
+Every CLI stage is a function here with the CLI's options as keywords (imported lazily, so
+``import lipfit`` stays cheap; torch loads only when a LipNet is used)::
 
-    from lipfit import load_domain, plan_sample, sample, fit, certify_record, bound_model
-    ds = sample(plan_sample(load_domain("examples/box.yaml"), None, False, 3, 500, "uniform", None, 0))
-    model = fit(ds, "kirszbraun")
-    row = certify_record(model)
+    import lipfit
+    ds = lipfit.sample("examples/box.yaml", n=500, grid=3, seed=0)
+    model = lipfit.fit(ds, method="kirszbraun")
+    model.certified_lipschitz, model.certify()["lipschitz"], model.bound(check=True)
+    y, bar, certified = model.predict([[0.1, 0.2]], return_bound=True)
+    model.save("model.h5"); lipfit.load("model.h5")
+
+Data from arrays: ``lipfit.from_arrays(x, y, domain=..., noise_bound=...)``; scikit-learn
+estimators: :mod:`lipfit.sklearn`.
 """
 
 from __future__ import annotations
@@ -18,13 +24,14 @@ from ._version import __version__
 _EXPORTS = {
     "Box": "domain", "load_domain": "domain", "parse_domain": "domain",
     "System": "systems", "resolve_generator": "systems", "registered_systems": "systems",
-    "SampleRequest": "sampling", "plan_sample": "sampling", "sample": "sampling",
+    "SampleRequest": "sampling", "plan_sample": "sampling", "sample": "api",
+    "from_arrays": "api", "load": "api", "Model": "fitted",
     "import_dataset": "sampling",
     "Dataset": "dataset", "make_dataset": "dataset",
     "lipschitz_data": "lipdata", "lipschitz_data_reference": "lipdata",
     "read_dataset": "artifacts", "write_dataset": "artifacts",
     "ModelRecord": "model", "Certificate": "model", "read_model": "model", "write_model": "model",
-    "fit": "fitting",
+    "fit": "api",
     "discover": "backend", "load_backend": "backend", "load_predictor": "backend",
     "register_backend": "backend", "unregister_backend": "backend",
     "certify_record": "certify",

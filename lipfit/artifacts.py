@@ -116,6 +116,27 @@ def put_array(group: h5py.Group, key: str, arr: np.ndarray) -> None:
         group.create_dataset(key, data=arr)
 
 
+def label_dimensions(f: h5py.File, coords: dict[str, Any], arrays: dict[str, tuple[str, ...]]) -> None:
+    """Name the axes of ``arrays`` (path -> one dimension name per axis) with netCDF-4 dimension
+    scales, so that ``xarray.open_dataset(path, engine="h5netcdf")`` opens the file with named
+    dimensions.  ``coords`` gives each dimension's values (numbers, or names as strings); each
+    becomes a root dataset of that name.  lipfit's own readers ignore these datasets."""
+    for name, values in coords.items():
+        if name not in f:
+            text = not isinstance(values, np.ndarray) and any(isinstance(v, str) for v in values)
+            if text:
+                f.create_dataset(name, data=list(values), dtype=h5py.string_dtype())
+            else:
+                f.create_dataset(name, data=np.asarray(values))
+            f[name].make_scale(name)
+    for path, dims in arrays.items():
+        ds = f[path]
+        if len(dims) != ds.ndim:
+            raise ValueError(f"{path}: {len(dims)} dimension names for {ds.ndim} axes")
+        for axis, dim in enumerate(dims):
+            ds.dims[axis].attach_scale(f[dim])
+
+
 # --- format tag --------------------------------------------------------------------------------
 def tag(f: h5py.File, fmt: str) -> None:
     f.attrs["format"] = fmt

@@ -53,11 +53,12 @@ def parse_lg(value: Any) -> float | str | None:
     return number_or_keyword("lg", value, "estimate")
 
 
-def generator_constant(lg: float | str | None, generator: str | None, box: Box, l_data: float,
+def generator_constant(lg: float | str | None, generator, box: Box, l_data: float,
                        seed: int = 0, data=None) -> GeneratorConstant:
     """l_g from the user, an exact system constant, an estimate (max Jacobian norm on D, or with
     ``lg="estimate"`` the statistical estimate of :mod:`lipfit.lg_estimate` from ``data``), or
-    L_data (a lower bound on l_g only: the resulting bound is then not certified)."""
+    L_data (a lower bound on l_g only: the resulting bound is then not certified).  ``generator``
+    is a registered name, a resolved :class:`~lipfit.systems.System`, or None."""
     if lg == "estimate":
         from .lg_estimate import ESTIMATOR, estimate
 
@@ -71,17 +72,21 @@ def generator_constant(lg: float | str | None, generator: str | None, box: Box, 
         if not lg >= 0:
             raise UsageError(f"--lg must be >= 0, got {lg}")
         return GeneratorConstant(float(lg), "user", "given with --lg")
-    if generator:
+    if generator is not None and not isinstance(generator, str):
+        system, generator = generator, generator.name
+    elif generator:
         from .systems import registered_systems
 
         system = registered_systems().get(generator)
-        if system is not None:
-            exact = system.known_lipschitz(box)
-            if exact is not None:
-                return GeneratorConstant(float(exact), "system", f"exact constant of '{generator}' on D")
-            if system.jacobian is not None:
-                return GeneratorConstant(estimate_generator_constant(system, box, seed), "estimated",
-                                         f"max Jacobian norm of '{generator}' over dense points of D (an estimate)")
+    else:
+        system = None
+    if system is not None:
+        exact = system.known_lipschitz(box)
+        if exact is not None:
+            return GeneratorConstant(float(exact), "system", f"exact constant of '{generator}' on D")
+        if system.jacobian is not None:
+            return GeneratorConstant(estimate_generator_constant(system, box, seed), "estimated",
+                                     f"max Jacobian norm of '{generator}' over dense points of D (an estimate)")
     why = (f"the generator '{generator}' has no known constant or Jacobian" if generator
            else "no --lg was given and the data name no known generator")
     return GeneratorConstant(float(l_data), "data",
@@ -257,13 +262,13 @@ def check_bound(pred, system, box: Box, seed: int = 0, n: int = 20000) -> dict[s
             "argmax": (worst[k] if w_err[k] >= err.max() else pts[int(np.argmax(err))]).tolist()}
 
 
-def _invariance_assumptions(ds, pred, l_f: float, gc: GeneratorConstant) -> dict[str, Assumption]:
-    """Whether the true field and the learned model keep trajectories in D (certified face tests)."""
+def _invariance_assumptions(ds, pred, l_f: float, gc: GeneratorConstant, system) -> dict[str, Assumption]:
+    """Whether the true field ``system`` (None: unknown) and the learned model keep trajectories
+    in D (certified face tests)."""
     from .invariance import box_invariance
-    from .systems import evaluate, registered_systems
+    from .systems import evaluate
 
     square = ds.n_in == ds.n_out
-    system = registered_systems().get(ds.generator) if ds.generator else None
     if not square:
         why = "the model is not a vector field on D (inputs and outputs differ)"
         return {"true_in_D": stays_in_domain("true_in_D", "true", None, why),
@@ -281,13 +286,19 @@ def _invariance_assumptions(ds, pred, l_f: float, gc: GeneratorConstant) -> dict
 
 def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: float = 1e-3,
                 check: bool = False, gain: float | None = None, t_final: float = 10.0,
-                seed: int = 0, data_tolerance: float = 1e-2, data_cells: int = 300_000) -> dict[str, Any]:
+                seed: int = 0, data_tolerance: float = 1e-2, data_cells: int = 300_000,
+                generator: str | None = None, target: float | None = None) -> dict[str, Any]:
     """The `bound --json` document for a model record (keys as in the design contract).
 
     Besides Corollary 1 (``sup_error_bound``) and its tighter global form
     (``sup_error_bound_tight``), ``sup_error_bound_data`` is the certified maximum of the
     data-driven bound b(x) (:mod:`lipfit.data_bound`) and ``sup_error_bound_best`` the least of
-    the three; every bound lists what it assumes (:mod:`lipfit.assumptions`)."""
+    the three; every bound lists what it assumes (:mod:`lipfit.assumptions`).
+
+    ``generator`` names the true function (a registered name, ``module:function`` or
+    ``file.py:function``, imported because the caller named it); by default the dataset's
+    recorded generator, if registered.  ``target`` adds ``plan``: the uniform sample size that
+    guarantees that sup error (the `--plan --target` of the CLI)."""
     from .backend import load_predictor
     from .certify import best_certificate
     from .data_bound import certified_sup, data_bound_summary
@@ -302,7 +313,11 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
     ds = rec.dataset
     residuals = np.linalg.norm(pred.predict(ds.x) - ds.y, axis=1)
     lg = parse_lg(lg)
-    gc = generator_constant(lg, ds.generator, ds.box, ds.lipschitz_data, seed, data=ds)
+    if target is not None and not (target > 0 and np.isfinite(target)):
+        raise UsageError(f"--target must be a finite number > 0, got {target}")
+    system = true_function(generator, ds.generator)
+    gc = generator_constant(lg, system if system is not None else ds.generator, ds.box, ds.lipschitz_data,
+                            seed, data=ds)
     cert = best_certificate(pred)
     l_f = None if cert is None else cert["value"]
     out: dict[str, Any] = {
@@ -320,6 +335,8 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
                     "certified": False, "sup_error_bound": None,
                     "reason": "the model has no certified Lipschitz bound l_f, so no error bound follows",
                     "probability": None, "check": None})
+        if target is not None:
+            raise UsageError("--plan needs a model with a certified l_f")
         return out
     base = [lipschitz_of_model(l_f), lipschitz_of_truth(gc.value, gc.source, gc.note), noise_bound(ds)]
     se = sup_error(ds.x, ds.box, residuals, l_f, gc.value, ds.noise_bound, tolerance)
@@ -344,35 +361,48 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
         out["probability_note"] = "the dataset's points are not (all known to be) i.i.d. uniform"
     t = np.linspace(0, t_final, 11)
     contraction = None
-    extra = _invariance_assumptions(ds, pred, l_f, gc)
+    extra = _invariance_assumptions(ds, pred, l_f, gc, system)
     if gain is not None:
         extra["gain"] = Assumption("gain", f"K = {gain:g} is an incremental gain of the true system on D", "given",
                                    "given with --gain")
-    if ds.generator and ds.n_in == ds.n_out:
-        from .systems import registered_systems
-
-        system = registered_systems().get(ds.generator)
-        if system is not None and system.affine_jacobian and system.jacobian is not None:
-            contraction = _contraction(ds.generator, ds.box)
+    if system is not None and ds.n_in == ds.n_out:
+        if system.affine_jacobian and system.jacobian is not None:
+            contraction = _contraction(system.name, ds.box)
             if contraction is not None:
                 extra["contraction"] = Assumption(
                     "contraction", f"g contracts on D in a verified metric (rate {contraction.rate:.3g}, "
                     f"gain {contraction.gain:.3g})", "proven",
-                    f"LMIs proven at the box vertices; '{ds.generator}' is registered with an affine Jacobian")
+                    f"LMIs proven at the box vertices; '{system.name}' is registered with an affine Jacobian")
     delta_fit = out["sup_error_bound_best"]
     sim = simulation_bounds(delta_fit, l_f, t, gain, contraction)
     out["simulation"] = {"t": t.tolist(), "delta": delta_fit, **curve_assumptions(sim, base, extra)}
     out["check"] = None
     if check:
-        from .systems import resolve_generator
+        if system is None:
+            if ds.generator:  # user code: resolving it says to name it with --generator
+                from .systems import resolve_generator
 
-        if not ds.generator:
-            raise UsageError("--check needs a known generator; the model's dataset records none")
-        system = resolve_generator(ds.generator, allow_import=False)
+                resolve_generator(ds.generator, allow_import=False)
+            raise UsageError("--check needs a known generator; the model's dataset records none: "
+                             "give --generator NAME")
         out["check"] = check_bound(pred, system, ds.box, seed)
         out["check"]["within_best_bound"] = out["check"]["observed_sup_error"] <= out["sup_error_bound_best"]
         sim_emp = simulation_bounds(out["check"]["observed_sup_error"], l_f, t, gain, contraction)
         out["simulation"]["empirical_delta"] = {
             "delta": out["check"]["observed_sup_error"], "label": "empirical (observed sup error), not certified",
             "minimum": _finite(_minimum(sim_emp))}
+    if target is not None:
+        budget = target - out["noise"] - out["train_residual"]
+        out["plan"] = {"target": target, **plan_samples(ds.box, l_f + out["l_g"], budget, delta)}
     return out
+
+
+def true_function(generator: str | None, recorded: str | None):
+    """The true function a bound is checked against: the one the caller named (user code is
+    imported, since it was named), else the dataset's recorded generator when it is registered;
+    None when neither is known."""
+    from .systems import registered_systems, resolve_generator
+
+    if generator is not None:
+        return resolve_generator(generator, allow_import=True)
+    return registered_systems().get(recorded) if recorded else None

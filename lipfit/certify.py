@@ -66,8 +66,13 @@ def best_certificate(pred: Any) -> dict[str, Any] | None:
 
 
 def certify_record(rec: ModelRecord, test: Dataset | None = None, seed: int = 0,
-                   effort: str = "normal") -> dict[str, Any]:
-    """One row of the paper's tables, as a JSON-ready dict (keys as in the design contract)."""
+                   effort: str = "normal", generator: str | None = None) -> dict[str, Any]:
+    """One row of the paper's tables, as a JSON-ready dict (keys as in the design contract).
+
+    With ``generator`` (a registered name, ``module:function`` or ``file.py:function``: the true
+    function, imported because it was named), ``truth`` holds the largest error against it
+    observed on dense uniform points of D and a local search: an observed lower bound on the sup
+    error, not a certificate."""
     if effort not in EFFORTS:
         from .errors import unknown_choice
 
@@ -86,7 +91,7 @@ def certify_record(rec: ModelRecord, test: Dataset | None = None, seed: int = 0,
                               seed, e.n_uniform, e.n_starts, e.iters)
     if upper is not None and est.value > upper * (1 + 1e-9):
         raise LipfitError(f"internal inconsistency: empirical {est.value} exceeds certified {upper}")
-    return {
+    row = {
         "model": rec.name,
         "backend": rec.backend,
         "method": rec.method,
@@ -99,6 +104,16 @@ def certify_record(rec: ModelRecord, test: Dataset | None = None, seed: int = 0,
         "train": train,
         "test": test_m,
     }
+    if generator is not None:
+        from .bounds import check_bound, true_function
+
+        system = true_function(generator, None)
+        if system.n_in is not None and system.n_in != ds.n_in:
+            raise LipfitError(f"generator '{system.name}' takes {system.n_in} inputs, the model {ds.n_in}")
+        row["truth"] = {"generator": system.name, **check_bound(pred, system, ds.box, seed),
+                        "label": "observed on dense uniform points of D and a local search: a lower bound "
+                                 "on the sup error, not certified"}
+    return row
 
 
 def rows_as_table(rows: list[dict[str, Any]]) -> tuple[list[str], list[list[str]]]:
@@ -134,7 +149,7 @@ def to_csv(rows: list[dict[str, Any]]) -> str:
     import io
 
     buf = io.StringIO()
-    w = csv.writer(buf)
+    w = csv.writer(buf, lineterminator="\n")
     w.writerow(["model", "backend", "method", "layer", "setup", "train_n", "train_mse", "train_max",
                 "test_n", "test_mse", "test_max", "empirical_lower", "certified_upper", "data"])
     for r in rows:

@@ -61,6 +61,21 @@ class Dataset:
     def input_names(self) -> tuple[str, ...]:
         return self.box.names
 
+    @classmethod
+    def from_arrays(cls, x: Any, y: Any, domain: Any = None, noise_bound: float | None = None,
+                    input_names: tuple[str, ...] = (), output_names: tuple[str, ...] = (),
+                    generator: str | None = None) -> "Dataset":
+        """A dataset from arrays: :func:`lipfit.from_arrays` (checked, L_data exact)."""
+        from .api import from_arrays
+
+        return from_arrays(x, y, domain, noise_bound, input_names, output_names, generator)
+
+    def save(self, path: str) -> str:
+        """Write the dataset file ``lipfit sample -o`` writes (atomically), with its provenance."""
+        from .artifacts import write_dataset
+
+        return write_dataset(path, self, self.provenance)
+
 
 def validate_arrays(x: Any, y: Any, box: Box | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Check shapes and finiteness; with ``box``, that every x lies in it (names the rows)."""

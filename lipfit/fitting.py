@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -99,3 +100,45 @@ def _fit_fold(ds: Dataset, method: str, options: dict[str, Any]):
     """Fit one cross-validation fold; returns its predict function."""
     impl = load_backend(backend_for_method(method))
     return impl.load(impl.fit(ds, method, options, lambda info: None)).predict
+
+
+
+@dataclass(frozen=True)
+class FitPlan:
+    """A checked `fit` request: the method, the backend that owns it, the options (the YAML
+    config's, overridden by the given ones) and the sha256 of the config file, if any."""
+
+    method: str
+    backend: str
+    options: dict[str, Any]
+    inputs: dict[str, str]
+
+
+def plan_fit(method: str | None = None, backend: str | None = None, options: dict[str, Any] | None = None,
+             config: str | None = None) -> FitPlan:
+    """Merge the YAML ``config`` file's options with ``options`` (None values ignored; given
+    ones win) and resolve the method and backend, before any data is read."""
+    from .provenance import sha256_file
+
+    opts = load_fit_config(config) if config else {}
+    method = method or opts.pop("method", None)
+    backend = backend or opts.pop("backend", None)
+    opts.update({k: v for k, v in (options or {}).items() if v is not None})
+    method, owner = resolve(method, backend)
+    return FitPlan(method, owner, opts, {config: sha256_file(config)} if config else {})
+
+
+def fit_stage(dataset: Dataset, plan: FitPlan, inputs: dict[str, str] | None = None,
+              progress: Progress | None = None) -> tuple[ModelRecord, dict[str, Any]]:
+    """The whole `fit` command as a function (the CLI and :func:`lipfit.fit` both call it):
+    :func:`fit` with the plan, and the provenance its model file records (``inputs``: the
+    dataset's file and sha256)."""
+    from .provenance import make_provenance
+
+    rec = fit(dataset, plan.method, plan.backend, plan.options, progress)
+    used = dict(rec.config)
+    info = discover().get(plan.backend)
+    prov = make_provenance("fit", {"method": plan.method, "backend": plan.backend, **plan.options, **used},
+                           used.get("seed"), {**(inputs or {}), **plan.inputs},
+                           {plan.backend: info.version if info else "?"})
+    return rec, prov

@@ -37,14 +37,25 @@ def read_points(path: str, n_in: int, names: tuple[str, ...]) -> np.ndarray:
             x = table.values[:, [cols.index(n) for n in names]]
         else:
             x = table.values
-    x = np.asarray(x, dtype=np.float64)
+    return check_points(x, n_in, f"'{path}'")
+
+
+def check_points(x: Any, n_in: int, where: str = "points") -> np.ndarray:
+    """Points as a float64 (N, n_in) array: non-empty, finite, one column an input (a 1-D array
+    is N points of a 1-input model, or one point of an n-input one)."""
+    try:
+        x = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise LipfitError(f"{where}: not an array of numbers ({exc})") from None
     if x.ndim == 1:
-        x = x[:, None]
+        x = x[:, None] if n_in == 1 else x[None, :]
+    if x.ndim != 2:
+        raise LipfitError(f"{where}: expected an (N, {n_in}) array, got shape {x.shape}")
     if x.shape[1] != n_in:
-        raise LipfitError(f"'{path}': points have {x.shape[1]} columns, the model takes {n_in} inputs")
+        raise LipfitError(f"{where}: {x.shape[1]} columns, the model takes {n_in} inputs")
     if x.shape[0] == 0 or not np.all(np.isfinite(x)):
-        raise LipfitError(f"'{path}': points must be non-empty and finite")
-    return x
+        raise LipfitError(f"{where}: points must be non-empty and finite")
+    return np.ascontiguousarray(x)
 
 
 def predict_with_bound(rec, x: np.ndarray, with_bound: bool, lg: float | None,
@@ -106,15 +117,9 @@ def write_predictions(path: str, x: np.ndarray, y: np.ndarray, bound: np.ndarray
     p = Path(path)
     suffix = p.suffix.lower()
     if suffix == ".csv":
-        import csv
-        import io
-
-        buf = io.StringIO()
-        w = csv.writer(buf)
-        w.writerow(table_header(in_names, out_names, bound is not None))
-        w.writerows(table_rows(x, y, bound, certified_rows))
+        text = predictions_csv(x, y, bound, certified_rows, in_names, out_names)
         with atomic_path(p) as tmp, open(tmp, "w", newline="") as fh:
-            fh.write(buf.getvalue())
+            fh.write(text)
         return [str(p)]
     if suffix == ".npy":
         written = [_save_npy(p, y)]
@@ -124,22 +129,40 @@ def write_predictions(path: str, x: np.ndarray, y: np.ndarray, bound: np.ndarray
             written.append(_save_npy(p.with_name(p.stem + ".certified.npy"), certified_rows.astype(bool)))
         return written
     if suffix in (".h5", ".hdf5"):
-        from .artifacts import PREDICTIONS, put_array, tag, write_output, write_provenance
+        from .artifacts import PREDICTIONS, label_dimensions, put_array, tag, write_output, write_provenance
 
         def build(f):
             tag(f, PREDICTIONS)
             put_array(f, "x", x)
             put_array(f, "y", y)
+            dims = {"x": ("point", "input"), "y": ("point", "output")}
             if bound is not None:
                 put_array(f, "bound", bound)
+                dims["bound"] = ("point",)
             if certified_rows is not None:
                 put_array(f, "certified", certified_rows.astype(np.int8))
+                dims["certified"] = ("point",)
             f.attrs["input_names"] = list(in_names)
             f.attrs["output_names"] = list(out_names)
             write_provenance(f, prov)
+            label_dimensions(f, {"point": np.arange(x.shape[0]), "input": list(in_names),
+                                 "output": list(out_names)}, dims)
 
         return [write_output(str(p), build)]
     raise UsageError(f"'{path}': unknown output format '{suffix}'; valid: .csv, .npy, .h5")
+
+
+def predictions_csv(x: np.ndarray, y: np.ndarray, bound: np.ndarray | None, certified_rows: np.ndarray | None,
+                    in_names: tuple[str, ...], out_names: tuple[str, ...]) -> str:
+    """The CSV text of predictions: a header row, then one row a point; lines end with \\n."""
+    import csv
+    import io
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(table_header(in_names, out_names, bound is not None))
+    w.writerows(table_rows(x, y, bound, certified_rows))
+    return buf.getvalue()
 
 
 def table_header(in_names, out_names, with_bound: bool) -> list[str]:

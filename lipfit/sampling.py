@@ -231,3 +231,62 @@ def import_dataset(
     ds = make_dataset(x, y, box, imp.output_names, eps, None, source, time_limit=time_limit,
                       design={"imported": path})
     return ds, f"{imp.note}; domain: {source}"
+
+
+@dataclass(frozen=True)
+class Sampled:
+    """What the `sample` stage produced: the dataset (its provenance attached) and a one-line
+    note of what was done."""
+
+    dataset: Dataset
+    note: str
+
+
+def sample_stage(
+    domain: str | DomainSpec | None = None,
+    generator: str | None = None,
+    grid: int | None = None,
+    n: int = 0,
+    scheme: str = "uniform",
+    noise: float | None = None,
+    seed: int | None = None,
+    from_file: str | None = None,
+    inputs: str | None = None,
+    outputs: str | None = None,
+    time_limit: float | None = None,
+) -> Sampled:
+    """The whole `sample` command as a function (the CLI and :func:`lipfit.sample` both call it):
+    sample a generator on a box, or import measurements with ``from_file``; the options are
+    checked as the command line checks them, with the same messages."""
+    from dataclasses import replace
+
+    from .dataset import with_provenance
+    from .domain import load_domain
+    from .provenance import make_provenance, sha256_file
+
+    path = domain if isinstance(domain, str) else None
+    options = {"domain": path, "generator": generator, "grid": grid, "n": n, "scheme": scheme,
+               "noise": noise, "from": from_file, "inputs": inputs, "outputs": outputs, "time_limit": time_limit}
+    if time_limit is not None and not time_limit > 0:
+        raise UsageError(f"--time-limit must be > 0 seconds, got {time_limit}")
+    if from_file is not None:
+        if grid is not None or n:
+            raise UsageError("--from imports measurements; it cannot be combined with --grid or --n")
+        if domain is not None and path is None:
+            raise UsageError("--from takes the domain as a YAML file path")
+        ds, how = import_dataset(from_file, inputs, outputs, path, noise, time_limit)
+        hashes, used_seed = {from_file: sha256_file(from_file)}, None
+        note = f"imported {ds.n_points} points from {from_file} ({how})"
+    else:
+        if inputs or outputs:
+            raise UsageError("--inputs/--outputs apply only with --from")
+        spec = load_domain(path) if path else domain
+        used_seed = draw_seed(seed)
+        req = plan_sample(spec, generator, True, grid, n, scheme, noise, used_seed)
+        ds = sample(replace(req, time_limit=time_limit))
+        hashes = {path: sha256_file(path)} if path else {}
+        parts = ([f"{grid ** req.box.dim} grid"] if grid else []) + ([f"{n} {scheme}"] if n else [])
+        note = (f"sampled {ds.n_points} points ({' + '.join(parts)}) of '{req.system.name}' "
+                f"on the {req.domain_source}, seed {used_seed}")
+    options["seed"] = used_seed
+    return Sampled(with_provenance(ds, make_provenance("sample", options, used_seed, hashes)), note)

@@ -156,3 +156,22 @@ def initial_conditions(box: Box, initial: np.ndarray | None, n: int | None, seed
     check_size(n, box.dim, 0)
     rng = np.random.default_rng(seed)
     return box.lo + rng.random((n, box.dim)) * box.widths
+
+
+def simulate_model(rec, generator: str | None = None, initial: np.ndarray | None = None, n: int | None = None,
+                   seed: int = 0, t_final: float = 10.0, dt: float = 0.01, method: str = "rk4",
+                   rtol: float = 1e-6, atol: float = 1e-8, stop_at_boundary: bool = False):
+    """The `simulate` command as a function: the learned and the true field of a model record
+    integrated from the same initial conditions (``initial`` rows, the first ``n`` of them, or
+    ``n`` uniform in D).  Returns (the simulation, the true system)."""
+    from .backend import load_predictor
+
+    if rec.dataset.n_in != rec.dataset.n_out:
+        raise LipfitError(f"simulate needs a vector field (n inputs = n outputs); the model is "
+                          f"{rec.dataset.n_in} -> {rec.dataset.n_out}")
+    pred = load_predictor(rec)
+    system, g = true_system(generator, rec.dataset.generator)
+    x0 = initial_conditions(rec.dataset.box, initial, n, seed)
+    sim = simulate(pred.predict, g, x0, rec.dataset.box, t_final, dt, method, rtol=rtol, atol=atol,
+                   stop_at_boundary=stop_at_boundary)
+    return sim, system

@@ -7,11 +7,15 @@ from typing import Any
 import h5py
 import numpy as np
 
-from .artifacts import TRAJECTORIES, put_array, tag, write_output, write_provenance
+from .artifacts import TRAJECTORIES, label_dimensions, put_array, tag, write_output, write_provenance
 from .simulate import Simulation
 
 
-def write_trajectories(target: str | None, sim: Simulation, meta: dict[str, Any], prov: dict[str, Any]) -> str:
+def write_trajectories(target: str | None, sim: Simulation, meta: dict[str, Any], prov: dict[str, Any],
+                       state_names: tuple[str, ...] = ()) -> str:
+    """Write a trajectories file; its arrays carry named dimensions (time, trajectory, state),
+    so xarray opens it with ``engine="h5netcdf"``."""
+
     def build(f: h5py.File) -> None:
         tag(f, TRAJECTORIES)
         f.attrs["method"] = sim.method
@@ -31,5 +35,13 @@ def write_trajectories(target: str | None, sim: Simulation, meta: dict[str, Any]
         for k, v in e.items():
             put_array(g, k, v)
         write_provenance(f, prov)
+        n_traj, n_state = sim.x0.shape
+        dims = {"t": ("time",), "x0": ("trajectory", "state"), "model": ("time", "trajectory", "state"),
+                "truth": ("time", "trajectory", "state"), "exit_time": ("trajectory",),
+                "stopped_at": ("trajectory",)}
+        dims.update({f"error/{k}": ("time",) for k in e})
+        label_dimensions(f, {"time": sim.t, "trajectory": np.arange(n_traj),
+                             "state": list(state_names) or [f"x{k + 1}" for k in range(n_state)]},
+                         dims)
 
     return write_output(target, build)

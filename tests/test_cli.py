@@ -3,6 +3,7 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from .conftest import BOX, sha
@@ -130,3 +131,65 @@ def test_shell_completion_completes_commands_and_options():
     assert "--method" in complete("lipfit fit --me", 2)
     help_text = subprocess.run([lipfit_script(), "--help"], capture_output=True, text=True).stdout
     assert "--install-completion" in help_text
+
+
+def test_user_generator_in_bound_and_certify(cli, tmp_path):
+    """A dataset of a user's file.py:function: `bound --check` and `certify` take --generator."""
+    (tmp_path / "mine.py").write_text("import numpy as np\n\ndef field(x):\n"
+                                      "    return np.stack([x[:, 1], -0.5 * x[:, 0]], axis=1)\n")
+    (tmp_path / "box.yaml").write_text("bounds:\n  a: [-1, 1]\n  b: [-1, 1]\n")
+    gen = f"{tmp_path / 'mine.py'}:field"
+    data, model = tmp_path / "d.h5", tmp_path / "m.h5"
+    assert cli("sample", "--domain", str(tmp_path / "box.yaml"), "--generator", gen, "--grid", "5", "--seed", "0",
+               "-o", str(data)).exit_code == 0
+    assert cli("fit", str(data), "--method", "kirszbraun", "-o", str(model)).exit_code == 0
+    r = cli("bound", str(model), "--check", "--lg", "1", "--json")
+    assert r.exit_code != 0 and "--generator" in r.output
+    r = cli("bound", str(model), "--check", "--lg", "1", "--generator", gen, "--json")
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.stdout)
+    # l_g = 1 is a true constant of the field (its Jacobian has norm 1): the bound must hold
+    assert doc["check"]["observed_sup_error"] <= doc["sup_error_bound_best"]
+    r = cli("certify", str(model), "--generator", gen, "--effort", "quick", "--json")
+    assert r.exit_code == 0, r.output
+    truth = json.loads(r.stdout)["truth"]
+    assert truth["observed_sup_error"] == doc["check"]["observed_sup_error"]  # the same search, same seed
+    assert "not certified" in truth["label"]
+
+
+def test_help_shows_flags_as_flags(cli):
+    for command in ("predict", "bound", "certify", "simulate"):
+        r = cli(command, "--help")
+        assert r.exit_code == 0 and "<bool>" not in r.stdout, command
+    assert "--no-check" not in cli("bound", "--help").stdout
+
+
+def test_predict_to_stdout_with_dash(cli, tmp_path, paper_data):
+    model = tmp_path / "m.h5"
+    assert cli("fit", str(paper_data), "--method", "mcshane", "-o", str(model)).exit_code == 0
+    np.savetxt(tmp_path / "p.csv", np.zeros((2, 3)), delimiter=",", header="x1,x2,x3", comments="")
+    dash = cli("predict", str(model), str(tmp_path / "p.csv"), "-o", "-")
+    plain = cli("predict", str(model), str(tmp_path / "p.csv"))
+    assert dash.exit_code == 0 and dash.stdout == plain.stdout
+    assert dash.stdout.count("\n") == 3 and "\r" not in dash.stdout
+
+
+def test_trajectories_and_predictions_open_in_xarray(cli, tmp_path, paper_data):
+    xr = pytest.importorskip("xarray")
+    pytest.importorskip("h5netcdf")
+    model, traj, pred = tmp_path / "m.h5", tmp_path / "t.h5", tmp_path / "p.h5"
+    assert cli("fit", str(paper_data), "--method", "mcshane", "-o", str(model)).exit_code == 0
+    assert cli("simulate", str(model), "--n", "4", "--t-final", "0.3", "-o", str(traj)).exit_code == 0
+    with xr.open_dataset(traj, engine="h5netcdf") as ds:
+        assert ds["model"].dims == ("time", "trajectory", "state")
+        assert list(ds["state"].values) == ["x1", "x2", "x3"]
+        assert ds.sizes["trajectory"] == 4
+        np.testing.assert_array_equal(ds["time"].values, ds["t"].values)
+        assert ds.attrs["format"] == "lipfit.trajectories"
+    with xr.open_dataset(traj, engine="h5netcdf", group="error") as err:
+        assert err["mse"].dims == ("time",)
+    np.savetxt(tmp_path / "p.csv", np.zeros((3, 3)), delimiter=",", header="x1,x2,x3", comments="")
+    assert cli("predict", str(model), str(tmp_path / "p.csv"), "--with-bound", "--lg", "9", "-o", str(pred)).exit_code == 0
+    with xr.open_dataset(pred, engine="h5netcdf") as ds:
+        assert ds["y"].dims == ("point", "output") and ds["bound"].dims == ("point",)
+    assert cli("info", str(traj)).exit_code == 0  # lipfit still reads its own file

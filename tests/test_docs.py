@@ -50,12 +50,18 @@ def test_dotted_module_names_resolve():
         importlib.import_module(name)
 
 
-def test_readme_python_example_runs(monkeypatch, capsys):
-    """The README's Python block runs as written, from the repository root."""
+def test_readme_python_example_runs(monkeypatch, capsys, tmp_path):
+    """The README's Python block runs as written, in a directory laid out like the repository's
+    root (it writes model.h5 there)."""
+    import shutil
+
     text = (ROOT / "README.md").read_text()
     blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
     assert blocks, "the README should show the Python API"
-    monkeypatch.chdir(ROOT)
+    shutil.copytree(ROOT / "examples", tmp_path / "examples", ignore=shutil.ignore_patterns("out*", "*.h5"))
+    monkeypatch.chdir(tmp_path)
     for block in blocks:
         exec(compile(block, "README.md", "exec"), {})
-    assert "certified_upper" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "certified_upper" in out and "Model(backend='extension', method='midpoint'" in out
+    assert (tmp_path / "model.h5").exists()

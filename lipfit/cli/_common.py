@@ -32,6 +32,25 @@ app = typer.Typer(
 stderr = Console(stderr=True, highlight=False, soft_wrap=True)
 
 
+def _show_flags_as_flags() -> None:
+    """Typer's rich help (0.2x) labels boolean flags ``<bool>`` as if they took a value; a flag
+    takes none, so its type column is left empty (the plain-text help already does this)."""
+    from typer.core import TyperOption
+
+    shown = getattr(TyperOption, "display_type_rich", None)
+    if shown is None or getattr(shown, "_lipfit_flags", False):
+        return
+
+    def display_type_rich(self: TyperOption, ctx: Any) -> str | None:
+        return None if self.is_flag else shown(self, ctx)
+
+    display_type_rich._lipfit_flags = True  # type: ignore[attr-defined]
+    TyperOption.display_type_rich = display_type_rich  # type: ignore[method-assign]
+
+
+_show_flags_as_flags()
+
+
 def stdout() -> Console:
     """Tables on stdout; when it is a pipe or file (no terminal width), use a wide page so
     tables are not truncated."""

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
 from typing import Annotated, Optional
 
 import typer
@@ -30,40 +29,13 @@ def sample(
 ) -> None:
     """Sample a generator on a box (grid and/or a design), or import measurements, into a dataset."""
     from ..artifacts import refuse_terminal, write_dataset
-    from ..errors import UsageError
-    from ..provenance import make_provenance, sha256_file
+    from ..sampling import sample_stage
 
     refuse_terminal(output)
-    options = {"domain": domain, "generator": generator, "grid": grid, "n": n, "scheme": scheme,
-               "noise": noise, "from": from_file, "inputs": inputs, "outputs": outputs, "time_limit": time_limit}
-    if time_limit is not None and not time_limit > 0:
-        raise UsageError(f"--time-limit must be > 0 seconds, got {time_limit}")
-    if from_file is not None:
-        from ..sampling import import_dataset
-
-        if grid is not None or n:
-            raise UsageError("--from imports measurements; it cannot be combined with --grid or --n")
-        ds, note = import_dataset(from_file, inputs, outputs, domain, noise, time_limit)
-        inputs_hash = {from_file: sha256_file(from_file)}
-        used_seed = None
-        stderr.print(f"imported {ds.n_points} points from {from_file} ({note})", markup=False)
-    else:
-        from ..domain import load_domain
-        from ..sampling import draw_seed, plan_sample
-        from ..sampling import sample as run_sample
-
-        if inputs or outputs:
-            raise UsageError("--inputs/--outputs apply only with --from")
-        spec = load_domain(domain) if domain else None
-        used_seed = draw_seed(seed)
-        req = plan_sample(spec, generator, True, grid, n, scheme, noise, used_seed)
-        ds = run_sample(replace(req, time_limit=time_limit))
-        inputs_hash = {domain: sha256_file(domain)} if domain else {}
-        parts = ([f"{grid ** req.box.dim} grid"] if grid else []) + ([f"{n} {scheme}"] if n else [])
-        stderr.print(f"sampled {ds.n_points} points ({' + '.join(parts)}) of '{req.system.name}' "
-                     f"on the {req.domain_source}, seed {used_seed}", markup=False)
-    options["seed"] = used_seed
-    prov = make_provenance("sample", options, used_seed, inputs_hash)
+    done = sample_stage(domain, generator, grid, n, scheme, noise, seed, from_file, inputs, outputs, time_limit)
+    ds = done.dataset
+    stderr.print(done.note, markup=False)
+    prov = ds.provenance
     where = write_dataset(output, ds, prov)
     if ds.lipschitz_data == ds.lipschitz_data_upper:
         stderr.print(f"L_data = {ds.lipschitz_data:.6g} (exact); wrote {where}", markup=False)

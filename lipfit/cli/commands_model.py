@@ -37,10 +37,8 @@ def fit(
 ) -> None:
     """Fit a Lipschitz-minimal model to a dataset."""
     from ..artifacts import read_dataset, refuse_terminal
-    from ..fitting import fit as run_fit
-    from ..fitting import load_fit_config, resolve
+    from ..fitting import fit_stage, plan_fit
     from ..model import write_model
-    from ..provenance import make_provenance, sha256_file
     from ._progress import progress_bar
 
     refuse_terminal(output)
@@ -48,23 +46,13 @@ def fit(
              "activation": activation, "steps": steps, "weight_decay": weight_decay,
              "lipschitz": lipschitz, "output_norm": output_norm, "seed": seed, "device": device,
              "resume": resume, "time_limit": time_limit, "cv": cv}
-    options = load_fit_config(config) if config else {}
-    method = method or options.pop("method", None)
-    backend = backend or options.pop("backend", None)
-    options.update({k: v for k, v in given.items() if v is not None})
-    method, owner = resolve(method, backend)
+    plan = plan_fit(method, backend, given, config)
     ds, digest = read_dataset(data)
-    inputs = {data or "-": digest}
-    if config:
-        inputs[config] = sha256_file(config)
-    with progress_bar(f"fit {method}") as update:
-        rec = run_fit(ds, method, owner, options, update)
-    used = dict(rec.config)
-    prov = make_provenance("fit", {"method": method, "backend": owner, **options, **used},
-                           used.get("seed"), inputs, {owner: _plugin_version(owner)})
+    with progress_bar(f"fit {plan.method}") as update:
+        rec, prov = fit_stage(ds, plan, {data or "-": digest}, update)
     where = write_model(output, rec, prov)
     cert = rec.certificate.upper
-    stderr.print(f"{owner}/{method}: certified Lipschitz "
+    stderr.print(f"{plan.backend}/{plan.method}: certified Lipschitz "
                  f"{'none' if cert is None else f'{cert:.6g}'} (L_data {ds.lipschitz_data:.6g})"
                  f"{'' if rec.status == 'complete' else f' [{rec.status}]'}; wrote {where}", markup=False)
     if rec.status == "time-limited":
@@ -72,13 +60,6 @@ def fit(
     if rec.status == "interrupted":
         stderr.print(f"interrupted: continue with --resume {where}", markup=False)
         raise typer.Exit(130)
-
-
-def _plugin_version(name: str) -> str:
-    from ..backend import discover
-
-    info = discover().get(name)
-    return info.version if info else "?"
 
 
 @command(example="lipfit certify mlp.h5 p1.h5 p2.h5 --test test.h5")
@@ -90,6 +71,7 @@ def certify(
     csv: Annotated[bool, typer.Option("--csv", help="Print CSV.")] = False,
     seed: Annotated[int, typer.Option(help="Seed of the empirical searches (deterministic).")] = 0,
     effort: Annotated[str, typer.Option(help="Empirical search effort: quick, normal or thorough.")] = "normal",
+    generator: Annotated[Optional[str], typer.Option(help="The true function (NAME, module:function or file.py:function): adds the observed error against it.")] = None,
 ) -> None:
     """Certified upper and empirical lower Lipschitz bounds, and train/test errors, one row per model."""
     from ..artifacts import read_dataset
@@ -104,7 +86,7 @@ def certify(
     rows = []
     for path in models or [None]:
         rec, _ = read_model(path)
-        rows.append(certify_record(rec, test_ds, seed, effort))
+        rows.append(certify_record(rec, test_ds, seed, effort, generator))
     if as_json:
         print_json(rows[0] if len(rows) == 1 else rows)
     elif markdown:
@@ -126,6 +108,11 @@ def certify(
             if len(row["certified_bounds"]) > 1:
                 console.print(f"{row['model']}: certified bounds by method: " + "; ".join(
                     f"{b['method']} {b['value']:.4f}" for b in row["certified_bounds"]), markup=False)
+            if "truth" in row:
+                t = row["truth"]
+                console.print(f"{row['model']}: largest error against '{t['generator']}' observed at "
+                              f"{t['n']} points and a local search: {t['observed_sup_error']:.4g} "
+                              "(not certified)", markup=False)
 
 
 @command(example="lipfit simulate p1.h5 --initial test.h5 --n 500 --t-final 10 --plot figs/p1 --json")
@@ -140,7 +127,7 @@ def simulate(
     method: Annotated[str, typer.Option(help="rk4 (fixed step, default) or dopri5 (adaptive).")] = "rk4",
     rtol: Annotated[float, typer.Option(help="dopri5 relative tolerance.")] = 1e-6,
     atol: Annotated[float, typer.Option(help="dopri5 absolute tolerance.")] = 1e-8,
-    stop_at_boundary: Annotated[bool, typer.Option(help="Stop learned trajectories when they leave D.")] = False,
+    stop_at_boundary: Annotated[bool, typer.Option("--stop-at-boundary", help="Stop learned trajectories when they leave D.")] = False,
     output: Out = None,
     plot: Annotated[Optional[str], typer.Option(help="Write PNG figures with this path prefix.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the JSON summary on stdout.")] = False,
@@ -152,7 +139,7 @@ def simulate(
     from ..backend import load_predictor
     from ..model import read_model
     from ..provenance import make_provenance
-    from ..simulate import initial_conditions, simulate as run, true_system
+    from ..simulate import simulate_model
     from ..trajectories import write_trajectories
     from ._common import print_json
 
@@ -161,32 +148,30 @@ def simulate(
 
         refuse_terminal(None)
     rec, digest = read_model(model)
-    pred = load_predictor(rec)
-    if rec.dataset.n_in != rec.dataset.n_out:
-        from ..errors import LipfitError
-
-        raise LipfitError(f"simulate needs a vector field (n inputs = n outputs); the model is "
-                          f"{rec.dataset.n_in} -> {rec.dataset.n_out}")
-    system, g = true_system(generator, rec.dataset.generator)
     inputs = {model or "-": digest}
     init = None
     if initial:
         test_ds, d2 = read_dataset(initial)
         init, inputs[initial] = test_ds.x, d2
-    x0 = initial_conditions(rec.dataset.box, init, n, seed)
-    sim = run(pred.predict, g, x0, rec.dataset.box, t_final, dt, method, rtol=rtol, atol=atol,
-              stop_at_boundary=stop_at_boundary)
+    sim, system = simulate_model(rec, generator, init, n, seed, t_final, dt, method, rtol, atol, stop_at_boundary)
+    x0 = sim.x0
     summary = sim.summary()
     prov = make_provenance("simulate", {"generator": system.name, "n": int(x0.shape[0]), "t_final": t_final,
                                         "dt": dt, "method": method, "rtol": rtol, "atol": atol,
                                         "stop_at_boundary": stop_at_boundary}, seed, inputs)
     if output is not None or not (as_json or plot):
         write_trajectories(output, sim, {"generator": system.name, "model_backend": rec.backend,
-                                         "model_method": rec.method}, prov)
+                                         "model_method": rec.method}, prov, rec.dataset.input_names)
     if plot:
         from pathlib import Path
 
         from .. import plots
+        from ..systems import evaluate
+
+        pred = load_predictor(rec)
+
+        def g(x):
+            return evaluate(system, x)
 
         label = f"{rec.backend}/{rec.method}" + (f" ({rec.layer})" if rec.layer else "")
         prefix = Path(plot)
@@ -222,17 +207,18 @@ def bound(
     lg: Annotated[Optional[str], typer.Option(help="Lipschitz constant l_g of the true function (trusted), or 'estimate' (from the data; not certified).")] = None,
     delta: Annotated[float, typer.Option(help="Failure probability for the random-sampling bound.")] = 0.05,
     tolerance: Annotated[float, typer.Option(help="Relative width of the covering-radius bracket.")] = 1e-3,
-    check: Annotated[bool, typer.Option(help="Compare with the observed sup error (known generator).")] = False,
+    check: Annotated[bool, typer.Option("--check", help="Compare with the observed sup error (known generator).")] = False,
+    generator: Annotated[Optional[str], typer.Option(help="The true function: NAME, module:function or file.py:function (default: the dataset's).")] = None,
     gain: Annotated[Optional[float], typer.Option(help="Incremental gain K of the true system (simulation bound).")] = None,
     t_final: Annotated[float, typer.Option(help="Horizon of the simulation-error curves.")] = 10.0,
-    plan: Annotated[bool, typer.Option(help="Plan the number of uniform samples for --target.")] = False,
+    plan: Annotated[bool, typer.Option("--plan", help="Plan the number of uniform samples for --target.")] = False,
     target: Annotated[Optional[float], typer.Option(help="With --plan: the sup error to guarantee.")] = None,
     seed: Annotated[int, typer.Option(help="Seed of the estimates and the check.")] = 0,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
     """Certified a-priori error bounds: covering radius, sup error on D, with high probability, and
     for simulations."""
-    from ..bounds import bound_model, plan_samples
+    from ..bounds import bound_model
     from ..errors import UsageError
     from ..model import read_model
     from ._common import print_json, stdout
@@ -242,12 +228,8 @@ def bound(
     if target is not None and not (target > 0 and math.isfinite(target)):
         raise UsageError(f"--target must be a finite number > 0, got {target}")
     rec, _ = read_model(model)
-    out = bound_model(rec, lg, delta, tolerance, check, gain, t_final, seed)
-    if plan:
-        if out["l_f"] is None:
-            raise UsageError("--plan needs a model with a certified l_f")
-        budget = target - out["noise"] - out["train_residual"]
-        out["plan"] = {"target": target, **plan_samples(rec.dataset.box, out["l_f"] + out["l_g"], budget, delta)}
+    out = bound_model(rec, lg, delta, tolerance, check, gain, t_final, seed, generator=generator,
+                      target=target if plan else None)
     if as_json:
         print_json(out)
         return
@@ -263,11 +245,11 @@ def predict(
     with_bound: Annotated[bool, typer.Option("--with-bound", help="Add certified pointwise error bars.")] = False,
     lg: Annotated[Optional[float], typer.Option(help="Lipschitz constant l_g of the true function.")] = None,
     lg_global: Annotated[bool, typer.Option("--lg-global", help="Declare --lg valid outside D too (bars outside D are otherwise not certified).")] = False,
-    output: Annotated[Optional[str], typer.Option("-o", "--output", help="Output: .csv, .npy or .h5 (default: CSV on stdout).")] = None,
+    output: Annotated[Optional[str], typer.Option("-o", "--output", help="Output: .csv, .npy or .h5; '-' or none: CSV on stdout.")] = None,
 ) -> None:
     """Evaluate a model at points, optionally with error bounds (a certified flag per row)."""
     from ..model import read_model
-    from ..predict import bound_note, predict_with_bound, read_points, table_header, table_rows, write_predictions
+    from ..predict import bound_note, predict_with_bound, predictions_csv, read_points, write_predictions
     from ..provenance import make_provenance, sha256_file
 
     rec, digest = read_model(model)
@@ -275,13 +257,12 @@ def predict(
     res = predict_with_bound(rec, x, with_bound, lg, lg_global)
     if with_bound:
         stderr.print(bound_note(res), markup=False)
-    if output is None:
-        import csv
+    if output in (None, "-"):
         import sys
 
-        w = csv.writer(sys.stdout)
-        w.writerow(table_header(rec.dataset.input_names, rec.dataset.output_names, with_bound))
-        w.writerows(table_rows(x, res["y"], res["bound"], res["certified_rows"]))
+        sys.stdout.write(predictions_csv(x, res["y"], res["bound"], res["certified_rows"],
+                                         rec.dataset.input_names, rec.dataset.output_names))
+        sys.stdout.flush()
         return
     prov = make_provenance("predict", {"with_bound": with_bound, "lg": lg, "lg_global": lg_global}, None,
                            {model: digest, points: sha256_file(points)})

@@ -156,8 +156,12 @@ class Kirszbraun:
     def __init__(self, x: np.ndarray, y: np.ndarray, L: float, n_candidates: int = 24):
         self.x = np.ascontiguousarray(x, dtype=np.float64)
         self.y = np.ascontiguousarray(y, dtype=np.float64)
-        if L <= 0:
-            raise ValueError("Kirszbraun extension needs L > 0")
+        self.constant: np.ndarray | None = None
+        if L <= 0:  # constant data (or one point): the only 0-Lipschitz extension is that constant
+            if L < 0 or not np.all(self.y == self.y[0]):
+                raise ValueError("Kirszbraun extension needs L > 0 unless all targets are equal")
+            self.constant = self.y[0].copy()
+            return
         self.L = float(L)
         self.z = np.hstack([self.x, self.y / self.L])
         self.a = np.einsum("ij,ij->i", self.x, self.x) - np.einsum("ij,ij->i", self.y, self.y) / self.L**2
@@ -229,6 +233,8 @@ class Kirszbraun:
     def __call__(self, q: np.ndarray) -> np.ndarray:
         """F at the rows of q (Q, n) -> (Q, m)."""
         q = np.ascontiguousarray(np.atleast_2d(q), dtype=np.float64)
+        if self.constant is not None:
+            return np.tile(self.constant, (q.shape[0], 1))
         out = np.empty((q.shape[0], self.y.shape[1]))
         for r in range(q.shape[0]):
             support, lam = self.weights(q[r])

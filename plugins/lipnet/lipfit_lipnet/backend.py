@@ -71,9 +71,14 @@ def _seed(options: dict[str, Any]) -> int:
     return draw_seed(options.get("seed"))
 
 
+def _writable(a: np.ndarray) -> np.ndarray:
+    """float64, C-contiguous and writable (torch cannot share a read-only buffer, e.g. a memmap)."""
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    return a if a.flags.writeable else a.copy()
+
+
 def _tensors(ds: Dataset, device: torch.device) -> tuple[torch.Tensor, torch.Tensor]:
-    return (torch.as_tensor(ds.x, dtype=torch.float64, device=device),
-            torch.as_tensor(ds.y, dtype=torch.float64, device=device))
+    return (torch.as_tensor(_writable(ds.x), device=device), torch.as_tensor(_writable(ds.y), device=device))
 
 
 def _state_arrays(net: torch.nn.Module) -> dict[str, np.ndarray]:
@@ -155,7 +160,7 @@ class TorchPredictor:
         return self._certified
 
     def predict(self, x: np.ndarray, batch: int = 65536) -> np.ndarray:
-        x = np.ascontiguousarray(np.atleast_2d(x), dtype=np.float64)
+        x = _writable(np.atleast_2d(x))
         out = []
         with torch.no_grad():
             for s in range(0, x.shape[0], batch):
@@ -175,7 +180,7 @@ class TorchPredictor:
         from torch.func import jacrev, vmap
 
         fn = vmap(jacrev(lambda v: self.net(v[None])[0]))
-        x = np.ascontiguousarray(np.atleast_2d(x), dtype=np.float64)
+        x = _writable(np.atleast_2d(x))
         out = [fn(torch.as_tensor(x[s : s + batch])).detach().numpy() for s in range(0, x.shape[0], batch)]
         return np.concatenate(out) if out else np.empty((0, self.n_out, self.n_in))
 
