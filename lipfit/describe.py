@@ -75,6 +75,10 @@ def history_summary(history: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 def describe(path: str | None) -> dict[str, Any]:
+    if path is not None and path != "-":
+        exported = _export_summary(path)
+        if exported is not None:
+            return exported
     with open_input(path) as inp:
         f, where = inp.file, inp.name
         fmt = check_format(f, (DATASET, MODEL, TRAJECTORIES), where)
@@ -117,3 +121,20 @@ def describe(path: str | None) -> dict[str, Any]:
             }
         out["provenance"] = read_provenance(f)
         return out
+
+
+def _export_summary(path: str) -> dict[str, Any] | None:
+    """`info` of a `lipfit export` file (torch archive or ONNX), from its metadata alone."""
+    from pathlib import Path
+
+    from .export import read_metadata
+    from .provenance import sha256_file
+
+    if not Path(path).is_file():
+        return None
+    meta = read_metadata(path)
+    if meta is None:
+        return None
+    return {"file": path, "format": meta.get("format", "lipfit.export"), "format_version": meta.get("format_version", ""),
+            "sha256": sha256_file(path), "export": {k: v for k, v in meta.items() if k != "provenance"},
+            "provenance": (meta.get("provenance") or {}).get("export", {})}

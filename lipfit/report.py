@@ -28,6 +28,21 @@ def render_info(summary: dict[str, Any], console: Console) -> None:
                   show_header=False)
     table.add_column("key", style="bold")
     table.add_column("value")
+    exported = summary.get("export")
+    if exported:
+        cert = exported.get("certified_lipschitz")
+        table.add_row("exported as", f"{exported.get('export_format')} ({exported.get('dtype', '')})")
+        table.add_row("backend / method", f"{exported.get('backend')} / {exported.get('method')}"
+                      + (f" ({exported['layer']})" if exported.get("layer") else ""))
+        table.add_row("certified Lipschitz", "none" if cert is None else
+                      f"{fmt(cert)} ({exported.get('certificate_method')}); the model's {fmt(exported.get('model_certified_lipschitz'))}")
+        table.add_row("L_data", fmt(exported.get("lipschitz_data")))
+        dom = exported.get("domain") or {}
+        table.add_row("domain", ", ".join(f"{n} in [{fmt(lo)}, {fmt(hi)}]" for n, lo, hi in
+                                          zip(dom.get("names", []), dom.get("lower", []), dom.get("upper", []))))
+        check = exported.get("check") or {}
+        table.add_row("check", f"outputs within {fmt(check.get('max_relative_difference'))} of the model at "
+                      f"{check.get('points')} points (tolerance {fmt(check.get('tolerance'))})")
     model = summary.get("model")
     if model:
         cert = model["certificate"]

@@ -269,3 +269,24 @@ def predict(
     files = write_predictions(output, x, res["y"], res["bound"], rec.dataset.input_names,
                               rec.dataset.output_names, prov, res["certified_rows"])
     stderr.print("wrote " + ", ".join(files), markup=False)
+
+
+@command(name="export", example="lipfit export p1.h5 -o p1.onnx")
+def export_model(
+    model: Annotated[str, typer.Argument(help="Model file.")],
+    output: Annotated[str, typer.Option("-o", "--output", help="Output file: .pt2 (torch) or .onnx.")],
+    format: Annotated[Optional[str], typer.Option("--format", help="torch or onnx (default: from the -o suffix).")] = None,
+) -> None:
+    """Export a model as a plain float64 torch module or ONNX graph, with its certificate
+    recomputed from the exported weights (Kirszbraun, a QP per query, cannot be exported)."""
+    from ..export import export_model as run_export
+    from ..model import read_model
+
+    rec, digest = read_model(model)
+    meta = run_export(rec, output, format, {model: digest})
+    cert = meta["certified_lipschitz"]
+    check = meta["check"]
+    stderr.print(f"{rec.backend}/{rec.method} as {meta['export_format']}: certified Lipschitz "
+                 f"{'none' if cert is None else f'{cert:.6g}'} (recomputed from the exported weights); outputs "
+                 f"agree with the model to {check['max_relative_difference']:.2g} at {check['points']} points; "
+                 f"wrote {output}", markup=False)

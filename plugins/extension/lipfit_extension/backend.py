@@ -82,6 +82,7 @@ class ExtensionPredictor:
         if constants.size != (1 if self.method == "kirszbraun" else self.n_out) or not np.all(constants >= 0):
             raise LipfitError(f"{rec.name}: extension parameter 'constants' does not match the dataset")
         self._certified = _rederived_certificate(rec.name, self.method, x, p, constants)
+        self._x, self._params, self._constants = x, p, constants
         if self.method == "kirszbraun":
             self._kirszbraun = Kirszbraun(x, np.asarray(p["targets"], dtype=np.float64), float(constants[0]))
         else:
@@ -108,6 +109,29 @@ class ExtensionPredictor:
             return np.stack([c.lower(x) for c in self._lower], axis=1)
         u, l = self._envelopes(x)
         return 0.5 * (u + l)
+
+    def export_graph(self):
+        """The envelopes as one explicit graph operation over the stored data, for ``lipfit
+        export``; the Kirszbraun extension has no fixed graph (each value solves a QP)."""
+        from lipfit.graph import Graph, Op
+
+        if self.method == "kirszbraun":
+            raise LipfitError("kirszbraun cannot be exported: each of its values solves a quadratic program "
+                              "over the data, which no fixed torch or ONNX graph computes; export mcshane, "
+                              "whitney or midpoint (same data, explicit formulas) or a LipNet instead")
+        arrays = {"points": self._x, "upper": np.asarray(self._params["upper_targets"], dtype=np.float64),
+                  "lower": np.asarray(self._params["lower_targets"], dtype=np.float64),
+                  "constants": self._constants}
+        return Graph(self.n_in, self.n_out, (Op("envelope", arrays, {"kind": self.method}),), "envelope")
+
+    @staticmethod
+    def certify_graph(graph) -> dict | None:
+        """The exported envelopes' certificate, re-derived from the graph's data and constants."""
+        (op,) = graph.ops
+        targets = {"upper_targets": op["upper"], "lower_targets": op["lower"]}
+        value = _rederived_certificate("the exported graph", op["kind"], op["points"], targets, op["constants"])
+        return {"value": value, "method": "McShane/Whitney envelopes: the component constants "
+                                          "(re-derived from the exported data)"}
 
     def band(self, x: np.ndarray) -> np.ndarray | None:
         """Per point, the Euclidean norm over outputs of (u - l)/2: every function with the

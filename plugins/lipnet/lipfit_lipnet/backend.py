@@ -175,6 +175,19 @@ class TorchPredictor:
 
         return mlp_certificates(self.net.weights())
 
+    def export_graph(self):
+        """The network as a plain graph (:mod:`lipfit.graph`) for ``lipfit export``."""
+        from .export import lipnet_graph, mlp_graph
+
+        return mlp_graph(self.net) if isinstance(self.net, MLPNet) else lipnet_graph(self.net)
+
+    @staticmethod
+    def certify_graph(graph) -> dict | None:
+        """A proven Lipschitz bound of an exported graph, from its own arrays."""
+        from .export import certify_graph
+
+        return certify_graph(graph)
+
     def jacobian(self, x: np.ndarray, batch: int = 4096) -> np.ndarray:
         """(N, m, n) Jacobians of the network at the rows of x."""
         from torch.func import jacrev, vmap

@@ -277,14 +277,20 @@ class SLLBlock(CachedWeights):
         return h - 2 * (self.act(h @ w.T + self.bias) * t) @ w
 
     def certified_factor(self) -> float:
-        # Jacobian I - 2 W^T T D W with D in [0, 1]: its norm is <= max(1, 2 lambda_max(W^T T W) - 1)
         with torch.no_grad():
-            w, t = (_np(v) for v in self.explicit())
-            tw = t[:, None] * w  # one rounding per entry: relative u, charged below
-            err = product_error(w.T, tw) * (1 + 2 * UNIT_ROUNDOFF) + UNIT_ROUNDOFF * float(
-                np.linalg.norm(np.abs(w.T) @ np.abs(tw)))
-            lam = eigenvalue_upper(w.T @ tw, err)
-            return max(1.0, (2 * lam - 1) * (1 + 2 * UNIT_ROUNDOFF))
+            return sll_factor(*(_np(v) for v in self.explicit()))
+
+
+def sll_factor(w: np.ndarray, t: np.ndarray) -> float:
+    """A proven Lipschitz bound of h -> h - 2 W^T diag(t) sigma(W h + b), sigma slope in [0, 1].
+
+    The Jacobian is I - 2 W^T T D W with D diagonal in [0, 1]; its norm is at most
+    max(1, 2 lambda_max(W^T T W) - 1), with lambda_max proven by :func:`lipfit.rigor.eigenvalue_upper`."""
+    tw = t[:, None] * w  # one rounding per entry: relative u, charged below
+    err = product_error(w.T, tw) * (1 + 2 * UNIT_ROUNDOFF) + UNIT_ROUNDOFF * float(
+        np.linalg.norm(np.abs(w.T) @ np.abs(tw)))
+    lam = eigenvalue_upper(w.T @ tw, err)
+    return max(1.0, (2 * lam - 1) * (1 + 2 * UNIT_ROUNDOFF))
 
 
 LAYERS: dict[str, type[CachedWeights]] = {
