@@ -138,10 +138,9 @@ def caption(rows: list[dict[str, Any]]) -> str:
 
 
 def to_markdown(rows: list[dict[str, Any]]) -> str:
-    header, body = rows_as_table(rows)
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(r) + " |" for r in body]
-    return "\n".join(lines) + f"\n\n{caption(rows)}\n"
+    from .report import markdown_table
+
+    return markdown_table(*rows_as_table(rows)) + f"\n{caption(rows)}\n"
 
 
 def to_csv(rows: list[dict[str, Any]]) -> str:

@@ -23,6 +23,13 @@ def fmt(v: Any, digits: int = 4) -> str:
     return str(v)
 
 
+def markdown_table(header: list[str], rows: list[list[str]]) -> str:
+    """A Markdown table (cells' | escaped), ending with a newline."""
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(cell).replace("|", "\\|") for cell in row) + " |" for row in rows]
+    return "\n".join(lines) + "\n"
+
+
 def render_info(summary: dict[str, Any], console: Console) -> None:
     table = Table(title=f"{summary['file']}  ({summary['format']} {summary['format_version']})",
                   show_header=False)

@@ -27,6 +27,15 @@ YAML = {
     "badgen.yaml": GOOD_YAML.replace("generator: paper", "generator: nosuchsystem"),
     "fitbad.yaml": "polish: [1, 2]\n",
     "fitunknown.yaml": "learning_rate_of_doom: 3\n",
+    "sweep_ok.yaml": "datasets: {d: data.h5}\ngrid: {method: mcshane}\n",
+    "sweep_unknownkey.yaml": "datasets: {d: data.h5}\ngrid: {method: mcshane}\ncolour: blue\n",
+    "sweep_badmethod.yaml": "datasets: {d: data.h5}\ngrid: {method: p9}\n",
+    "sweep_empty.yaml": "datasets: {d: data.h5}\ngrid: {method: []}\n",
+    "sweep_nothing.yaml": "datasets: {d: data.h5}\n",
+    "sweep_nodata.yaml": "datasets: {d: missing.h5}\ngrid: {method: mcshane}\n",
+    "sweep_option.yaml": "datasets: {d: data.h5}\ngrid: {method: mcshane, layr: sandwich}\n",
+    "sweep_layer.yaml": "datasets: {d: data.h5}\ngrid: {method: p1, layer: dense}\n",
+    "sweep_runopt.yaml": "datasets: {d: data.h5}\nruns: [{method: mcshane, layer: sandwich}]\n",
 }
 CSV = {
     "conflict.csv": "x1,x2,x3,y\n0,0,0,1\n0,0,0,2\n1,1,1,0\n",
@@ -240,6 +249,28 @@ CASES = [
     (["info", "{truncated.h5}"], 1, "truncated.h5"),
     (["info", "{wrongformat.h5}"], 1, "someone.else"),
     (["info", "missing.h5"], 1, "no such file"),
+    # --- export
+    (["export", "{text.h5}", "-o", "{OUT}.onnx"], 1, "not an HDF5 file"),
+    (["export", "missing.h5", "-o", "{OUT}.onnx"], 1, "no such file"),
+    (["export", "{data.h5}", "-o", "{OUT}.onnx"], 1, "expected lipfit.model"),
+    (["export", "{model.h5}", "--format", "tflite", "-o", "{OUT}.onnx"], 2, "valid choices: onnx, torch"),
+    (["export", "{model.h5}", "-o", "{OUT}.bin"], 2, "--format"),
+    (["export", "{model_noparams.h5}", "-o", "{OUT}.onnx"], 1, "parameters"),
+    # --- sweep: specs are checked before any directory is made
+    (["sweep", "{sweep_unknownkey.yaml}", "-o", "{OUT}"], 2, "colour"),
+    (["sweep", "{sweep_badmethod.yaml}", "-o", "{OUT}"], 2, "unknown method 'p9'"),
+    (["sweep", "{sweep_empty.yaml}", "-o", "{OUT}"], 2, "empty"),
+    (["sweep", "{sweep_nothing.yaml}", "-o", "{OUT}"], 2, "empty"),
+    (["sweep", "{sweep_nodata.yaml}", "-o", "{OUT}"], 1, "no such file"),
+    (["sweep", "{sweep_option.yaml}", "-o", "{OUT}"], 2, "layr"),
+    (["sweep", "{sweep_layer.yaml}", "-o", "{OUT}"], 2, "sandwich"),
+    (["sweep", "{sweep_runopt.yaml}", "-o", "{OUT}"], 2, "does not apply to method 'mcshane'"),
+    (["sweep", "{malformed.yaml}", "-o", "{OUT}"], 1, "not valid YAML"),
+    (["sweep", "missing.yaml", "-o", "{OUT}"], 1, "cannot read"),
+    (["sweep", "{sweep_ok.yaml}"], 2, "-o DIR"),
+    (["sweep", "{sweep_ok.yaml}", "-o", "{OUT}", "--scheduler", "tcp://127.0.0.1:9"], 1, "cannot reach"),
+    (["sweep", "{sweep_ok.yaml}", "-o", "{OUT}", "--workers", "0"], 2, "--workers"),
+    (["sweep", "--report", "{OUT}"], 1, "not a sweep directory"),
 ]
 WRITES = {"sample", "fit", "simulate", "predict"}
 

@@ -127,7 +127,7 @@ def test_shell_completion_completes_commands_and_options():
         return r.stdout.split()
 
     assert complete("lipfit ce", 1) == ["certify"]
-    assert set(complete("lipfit s", 1)) == {"sample", "simulate"}
+    assert set(complete("lipfit s", 1)) == {"sample", "simulate", "sweep"}
     assert "--method" in complete("lipfit fit --me", 2)
     help_text = subprocess.run([lipfit_script(), "--help"], capture_output=True, text=True).stdout
     assert "--install-completion" in help_text

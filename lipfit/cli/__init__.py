@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from ._common import app, version_callback
-from . import commands_data, commands_model  # noqa: F401  (register the commands)
+from . import commands_data, commands_model, commands_sweep  # noqa: F401  (register the commands)
 
 
 @app.callback()

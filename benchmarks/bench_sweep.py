@@ -1,0 +1,61 @@
+"""lipfit sweep: 8 short LipNet fits on a LocalCluster of 2 workers against the same 8 tasks run one
+after another in this process (one torch thread each way), in one run.
+
+    python benchmarks/bench_sweep.py
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import torch  # noqa: E402
+
+from _common import cpu_description  # noqa: E402
+from lipfit.sweep import _make_datasets, _payload, _data_paths, execute_task, run_sweep  # noqa: E402
+from lipfit.sweep_spec import load_spec  # noqa: E402
+
+BOX = Path(__file__).resolve().parents[1] / "examples" / "box.yaml"
+SPEC = f"""
+datasets:
+  paper: {{sample: {{domain: {BOX}, grid: 3, n: 200, seed: 0}}}}
+grid:
+  method: p1
+  layer: sandwich
+  width: 32
+  depth: 2
+  steps: 600
+  seed: [0, 1, 2, 3, 4, 5, 6, 7]
+"""
+
+
+def main() -> None:
+    torch.set_num_threads(1)
+    print(f"machine: {cpu_description()}; one torch thread per fit", flush=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        spec = Path(tmp) / "spec.yaml"
+        spec.write_text(SPEC)
+        plan = load_spec(str(spec))
+        serial = Path(tmp) / "serial"
+        for sub in ("data", "models", "records"):
+            (serial / sub).mkdir(parents=True)
+        _make_datasets(plan, serial)
+        t0 = time.perf_counter()
+        for task in plan.tasks:
+            execute_task(_payload(plan, task, serial, _data_paths(plan, serial)))
+        t_serial = time.perf_counter() - t0
+        print(f"8 fits one after another: {t_serial:.1f} s", flush=True)
+        t0 = time.perf_counter()
+        records = run_sweep(plan, str(Path(tmp) / "sweep"), workers=2)
+        t_sweep = time.perf_counter() - t0
+        assert all(r["status"] == "done" for r in records)
+        print(f"8 fits by lipfit sweep on 2 workers (LocalCluster start included): {t_sweep:.1f} s", flush=True)
+        print(f"speed-up: {t_serial / t_sweep:.2f}x", flush=True)
+
+
+if __name__ == "__main__":
+    main()

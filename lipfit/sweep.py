@@ -1,0 +1,252 @@
+"""`lipfit sweep`: a grid of fits (:mod:`lipfit.sweep_spec`) run as Dask tasks.
+
+Each task fits one model and certifies it (and bounds and simulates it, if the spec asks), in a
+Dask worker; it writes ``models/<task>.h5`` and then ``records/<task>.json`` in the output
+directory, each atomically.  A task whose record says ``done`` and whose model exists is skipped,
+so a sweep killed and run again finishes only what is missing; a task that fails records its
+one-line error and the others go on (failed tasks run again next time); a worker that dies
+mid-task has its task rescheduled by the scheduler.  Without a scheduler address a LocalCluster
+runs on this machine: one worker process per core, one thread each (Dask also sets
+``OMP_NUM_THREADS=1`` in the workers, so torch uses one thread).
+
+Layout of the output directory: ``sweep.yaml`` (the spec as run), ``data/<name>.h5`` (datasets
+the spec samples), ``models/``, ``records/``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from .errors import LipfitError
+from .sweep_spec import SweepPlan, Task
+
+RECORD_COLUMNS = ("task", "status", "setup", "certified L", "empirical L", "L_data", "train MSE", "train max",
+                  "test MSE", "test max", "sup bound", "seconds")
+
+Progress = Callable[[int, int, int, int], None]  # (done, failed, pending, total)
+
+
+def _payload(plan: SweepPlan, task: Task, out: Path, data: dict[str, str]) -> dict[str, Any]:
+    certify = dict(plan.certify)
+    if plan.test is not None:
+        certify["test"] = data["_test"]
+    return {"name": task.name, "dataset": task.dataset, "data": data[task.dataset], "method": task.method,
+            "options": task.options, "model": str(out / "models" / f"{task.name}.h5"),
+            "record": str(out / "records" / f"{task.name}.json"), "certify": certify,
+            "bound": plan.bound, "simulate": plan.simulate}
+
+
+def _one_line(exc: BaseException) -> str:
+    if isinstance(exc, LipfitError):
+        return str(exc)
+    text = str(exc).splitlines()[0] if str(exc) else ""
+    return f"internal error: {type(exc).__name__}: {text}"
+
+
+def write_json(path: str, obj: Any) -> None:
+    from .atomic import atomic_path
+    from .export import _json_safe
+
+    with atomic_path(path) as tmp:
+        Path(tmp).write_text(json.dumps(_json_safe(obj), indent=1, allow_nan=False) + "\n")
+
+
+def execute_task(p: dict[str, Any]) -> dict[str, Any]:
+    """Run one task (in a worker): fit, save the model, certify (bound, simulate), write the
+    record.  Never raises for a failed fit: the record says ``failed`` with the error line."""
+    import lipfit
+
+    t0 = time.perf_counter()
+    rec: dict[str, Any] = {"task": p["name"], "dataset": p["dataset"], "method": p["method"],
+                           "options": p["options"], "model": p["model"]}
+    try:
+        model = lipfit.fit(p["data"], p["method"], **p["options"])
+        model.save(p["model"])
+        certify = dict(p["certify"])
+        if "test" in certify:
+            certify["test"] = lipfit.load(certify["test"])
+        row = model.certify(**certify)
+        row["model"] = p["name"]
+        rec["certify"] = row
+        if p["bound"] is not None:
+            rec["bound"] = model.bound(**p["bound"])
+        if p["simulate"] is not None:
+            rec["simulate"] = model.simulate(**p["simulate"]).summary()
+        rec["status"] = "done"
+    except Exception as exc:  # recorded, so the sweep goes on
+        rec.update(status="failed", error=_one_line(exc))
+    rec["seconds"] = time.perf_counter() - t0
+    rec["worker_pid"] = os.getpid()
+    write_json(p["record"], rec)
+    return rec
+
+
+def finished(p: dict[str, Any]) -> dict[str, Any] | None:
+    """The task's record if it is done and its model exists (then it is skipped)."""
+    try:
+        rec = json.loads(Path(p["record"]).read_text())
+    except (OSError, ValueError):
+        return None
+    return rec if rec.get("status") == "done" and Path(p["model"]).is_file() else None
+
+
+def connect(scheduler: str | None, workers: int | None):
+    """A Dask client: to ``scheduler``, or to a new LocalCluster of ``workers`` processes."""
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise LipfitError("lipfit sweep needs Dask: pip install 'lipfit[dask]'") from None
+    import logging
+
+    if scheduler:
+        try:
+            return Client(scheduler, timeout="10s"), None
+        except (OSError, TimeoutError) as exc:
+            raise LipfitError(f"cannot reach the Dask scheduler at '{scheduler}' ({type(exc).__name__}: "
+                              f"{str(exc).splitlines()[0] if str(exc) else 'no answer'})") from None
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                           silence_logs=logging.ERROR)
+    return Client(cluster), cluster
+
+
+def run_sweep(plan: SweepPlan, out_dir: str, scheduler: str | None = None, workers: int | None = None,
+              progress: Progress | None = None, client=None) -> list[dict[str, Any]]:
+    """Run every task of the plan not already done; returns all records, in task order.
+
+    Nothing is started when every task is done.  The output directory is created only once the
+    cluster answers; if it was created now and the sweep fails before any task ran (a dataset
+    cannot be sampled), it is removed again."""
+    out = Path(out_dir)
+    payloads = [_payload(plan, t, out, _data_paths(plan, out)) for t in plan.tasks]
+    records = {p["name"]: {**done, "skipped": True} for p in payloads if (done := finished(p)) is not None}
+    todo = [p for p in payloads if p["name"] not in records]
+    report = progress or (lambda *a: None)
+    if todo:
+        own = client is None
+        cluster = None
+        if own:
+            client, cluster = connect(scheduler, workers)
+        report(len(records), 0, len(todo), len(payloads))
+        created = not out.exists()
+        try:
+            for sub in ("data", "models", "records"):
+                (out / sub).mkdir(parents=True, exist_ok=True)
+            if plan.source and Path(plan.source).is_file():
+                shutil.copyfile(plan.source, out / "sweep.yaml")
+            try:
+                _make_datasets(plan, out)
+            except BaseException:
+                if created:
+                    shutil.rmtree(out, ignore_errors=True)
+                raise
+            _run(client, todo, records, len(payloads), report)
+        finally:
+            if own:
+                client.close()
+                if cluster is not None:
+                    cluster.close()
+    else:
+        report(len(records), 0, 0, len(payloads))
+    return [records[p["name"]] for p in payloads]
+
+
+def _sources(plan: SweepPlan) -> dict:
+    sources = dict(plan.datasets)
+    if plan.test is not None:
+        sources["_test"] = plan.test
+    return sources
+
+
+def _data_paths(plan: SweepPlan, out: Path) -> dict[str, str]:
+    """Each dataset's file: the given one, or data/<name>.h5 for those the sweep samples."""
+    return {name: src.path if src.path is not None else str(out / "data" / f"{name}.h5")
+            for name, src in _sources(plan).items()}
+
+
+def _make_datasets(plan: SweepPlan, out: Path) -> None:
+    from .api import sample
+
+    for name, src in _sources(plan).items():
+        path = out / "data" / f"{name}.h5"
+        if src.sample is not None and not path.is_file():
+            sample(**src.sample).save(str(path))
+
+
+def _run(client, todo: list[dict], records: dict[str, dict], total: int, report: Progress) -> None:
+    from dask.distributed import as_completed
+
+    n_done, n_failed = len(records), 0
+    futures = {client.submit(execute_task, p, pure=False, key=f"lipfit-sweep-{p['name']}-{os.urandom(4).hex()}"): p
+               for p in todo}
+    pending = len(futures)
+    for fut in as_completed(futures):
+        p = futures[fut]
+        pending -= 1
+        try:
+            rec = fut.result()
+        except Exception as exc:  # the worker died every time the scheduler retried it
+            rec = {"task": p["name"], "dataset": p["dataset"], "method": p["method"], "options": p["options"],
+                   "model": p["model"], "status": "failed", "error": _one_line(exc)}
+            write_json(p["record"], rec)
+        records[p["name"]] = rec
+        if rec.get("status") == "done":
+            n_done += 1
+        else:
+            n_failed += 1
+        report(n_done, n_failed, pending, total)
+
+
+def read_records(out_dir: str) -> list[dict[str, Any]]:
+    """Every task record of a sweep directory (for ``lipfit sweep --report``), by task name."""
+    rdir = Path(out_dir) / "records"
+    if not rdir.is_dir():
+        raise LipfitError(f"'{out_dir}' is not a sweep directory (no records/ in it)")
+    out = []
+    for f in sorted(rdir.glob("*.json")):
+        try:
+            out.append(json.loads(f.read_text()))
+        except ValueError:
+            raise LipfitError(f"{f}: not a JSON record") from None
+    return out
+
+
+def _values(r: dict[str, Any]) -> list[Any]:
+    c = r.get("certify") or {}
+    lip = c.get("lipschitz") or {}
+    train, test = c.get("train") or {}, c.get("test") or {}
+    status = r["status"] if r["status"] == "done" else f"failed: {r.get('error', '')}"
+    return [r["task"], status, c.get("setup", r.get("method", "")), lip.get("certified_upper"),
+            lip.get("empirical_lower"), lip.get("data"), train.get("mse"), train.get("max"), test.get("mse"),
+            test.get("max"), (r.get("bound") or {}).get("sup_error_bound_best"), r.get("seconds")]
+
+
+def table(records: list[dict[str, Any]]) -> tuple[list[str], list[list[str]]]:
+    """One row a task (the columns of :data:`RECORD_COLUMNS`), numbers formatted for reading."""
+    from .report import fmt
+
+    return list(RECORD_COLUMNS), [[v if isinstance(v, str) else fmt(v) for v in _values(r)] for r in records]
+
+
+def to_csv(records: list[dict[str, Any]]) -> str:
+    """The table with full-precision numbers (empty where a task has none)."""
+    import csv
+    import io
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(RECORD_COLUMNS)
+    w.writerows([["" if v is None else v for v in _values(r)] for r in records])
+    return buf.getvalue()
+
+
+def to_markdown(records: list[dict[str, Any]]) -> str:
+    from .report import markdown_table
+
+    return markdown_table(*table(records))
