@@ -10,34 +10,15 @@ unless l_g is declared global).
 
 from __future__ import annotations
 
-from pathlib import Path
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from .atomic import atomic_path
 from .bounds import generator_constant
 from .errors import LipfitError, UsageError
 
 FORMATS = (".csv", ".npy", ".h5")
-
-
-def read_points(path: str, n_in: int, names: tuple[str, ...]) -> np.ndarray:
-    suffix = Path(path).suffix.lower()
-    if suffix not in FORMATS and suffix != ".hdf5":
-        raise UsageError(f"'{path}': unknown points format '{suffix}'; valid: .csv, .npy, .h5")
-    from .importing import read_table
-
-    table = read_table(path)
-    if isinstance(table, tuple):
-        x = table[0]
-    else:
-        cols = table.columns
-        if all(n in cols for n in names):
-            x = table.values[:, [cols.index(n) for n in names]]
-        else:
-            x = table.values
-    return check_points(x, n_in, f"'{path}'")
 
 
 def check_points(x: Any, n_in: int, where: str = "points") -> np.ndarray:
@@ -58,6 +39,61 @@ def check_points(x: Any, n_in: int, where: str = "points") -> np.ndarray:
     return np.ascontiguousarray(x)
 
 
+@dataclass
+class PredictContext:
+    """What every chunk of a prediction shares: the loaded predictor and, with bars, l_g and the
+    labels of the bound's assumptions (computed once, not per chunk)."""
+
+    rec: Any
+    pred: Any
+    with_bound: bool
+    lg_global: bool = False
+    gc: Any = None
+    labels: dict[str, Any] | None = None
+
+
+def prepare_predictions(rec, with_bound: bool, lg: float | None = None, lg_global: bool = False,
+                        pred: Any = None) -> PredictContext:
+    from .assumptions import labelled, lipschitz_of_truth, noise_bound
+    from .backend import load_predictor
+
+    if lg_global and lg is None:
+        raise UsageError("--lg-global declares a user's --lg valid outside D; give --lg L with it")
+    pred = pred if pred is not None else load_predictor(rec)
+    if not with_bound:
+        return PredictContext(rec, pred, False)
+    ds = rec.dataset
+    gc = generator_constant(lg, ds.generator, ds.box, ds.lipschitz_data)
+    labels = labelled([lipschitz_of_truth(gc.value, gc.source, gc.note), noise_bound(ds)])
+    return PredictContext(rec, pred, True, lg_global, gc, labels)
+
+
+def evaluate_points(ctx: PredictContext, x: np.ndarray) -> dict[str, Any]:
+    """Predictions (and bars, and per-row certified flags) at the rows of x."""
+    from .data_bound import pointwise_data_bound
+
+    y = ctx.pred.predict(x)
+    out: dict[str, Any] = {"y": y, "bound": None, "certified_rows": None}
+    if not ctx.with_bound:
+        return out
+    rec, gc = ctx.rec, ctx.gc
+    ds = rec.dataset
+    bar = pointwise_data_bound(x, y, ds.x, ds.y, gc.value, ds.noise_bound)
+    band = getattr(ctx.pred, "band", None)
+    if callable(band) and ds.noise_bound == 0 and rec.config.get("eps", 0) == 0:
+        b = band(x)
+        constants = np.asarray(rec.parameters.get("constants", []), dtype=float)
+        if b is not None and constants.size and gc.value <= constants.min():
+            b = b if rec.method == "midpoint" else 2 * b
+            bar = np.minimum(bar, b)
+    inside = ds.box.contains(x)
+    rows = np.full(x.shape[0], ctx.labels["certified"]) & (inside | ctx.lg_global)
+    out.update(bound=bar, certified_rows=rows, l_g=gc.value, l_g_source=gc.source,
+               certified=ctx.labels["certified"], reason=ctx.labels["not_certified_because"],
+               outside=int((~inside).sum()), lg_global=ctx.lg_global)
+    return out
+
+
 def predict_with_bound(rec, x: np.ndarray, with_bound: bool, lg: float | None,
                        lg_global: bool = False) -> dict[str, Any]:
     """Predictions at the rows of x and, with ``with_bound``, an error bar per row and whether it
@@ -69,100 +105,19 @@ def predict_with_bound(rec, x: np.ndarray, with_bound: bool, lg: float | None,
     the bound's assumptions hold (:mod:`lipfit.assumptions`: l_g proven or given, the noise bound
     given) and the row lies in D, where l_g is known to hold, unless ``lg_global`` declares l_g
     valid everywhere (only with a user-given ``lg``)."""
-    from .assumptions import labelled, lipschitz_of_truth, noise_bound
-    from .backend import load_predictor
-    from .data_bound import pointwise_data_bound
-
-    if lg_global and lg is None:
-        raise UsageError("--lg-global declares a user's --lg valid outside D; give --lg L with it")
-    pred = load_predictor(rec)
-    y = pred.predict(x)
-    out: dict[str, Any] = {"y": y, "bound": None, "certified_rows": None}
-    if not with_bound:
-        return out
-    ds = rec.dataset
-    gc = generator_constant(lg, ds.generator, ds.box, ds.lipschitz_data)
-    bar = pointwise_data_bound(x, y, ds.x, ds.y, gc.value, ds.noise_bound)
-    band = getattr(pred, "band", None)
-    if callable(band) and ds.noise_bound == 0 and rec.config.get("eps", 0) == 0:
-        b = band(x)
-        constants = np.asarray(rec.parameters.get("constants", []), dtype=float)
-        if b is not None and constants.size and gc.value <= constants.min():
-            b = b if rec.method == "midpoint" else 2 * b
-            bar = np.minimum(bar, b)
-    labels = labelled([lipschitz_of_truth(gc.value, gc.source, gc.note), noise_bound(ds)])
-    inside = ds.box.contains(x)
-    rows = np.full(x.shape[0], labels["certified"]) & (inside | lg_global)
-    out.update(bound=bar, certified_rows=rows, l_g=gc.value, l_g_source=gc.source, certified=labels["certified"],
-               reason=labels["not_certified_because"], outside=int((~inside).sum()), lg_global=lg_global)
-    return out
+    return evaluate_points(prepare_predictions(rec, with_bound, lg, lg_global), x)
 
 
 def bound_note(res: dict[str, Any]) -> str:
-    """The one-line stderr summary of ``predict --with-bound``."""
-    n = res["certified_rows"].size
-    k = int(res["certified_rows"].sum())
+    """The one-line stderr summary of ``predict --with-bound`` (``res``: the totals of
+    :func:`lipfit.stream.stream_predict`)."""
+    n, k = res["rows"], res["certified"]
     text = f"error bars with l_g = {res['l_g']:.6g} ({res['l_g_source']}): {k} of {n} certified"
-    if not res["certified"]:
+    if not res["certified_all"]:
         text += f"; NOT certified: {res['reason']}"
     elif res["outside"] and not res["lg_global"]:
         text += f"; {res['outside']} point(s) outside D, where l_g is not known to hold (--lg L --lg-global declares it global)"
     return text
-
-
-def write_predictions(path: str, x: np.ndarray, y: np.ndarray, bound: np.ndarray | None,
-                      in_names: tuple[str, ...], out_names: tuple[str, ...], prov: dict,
-                      certified_rows: np.ndarray | None = None) -> list[str]:
-    """Write predictions (and bars, and each bar's certified flag 1/0 after it) by extension."""
-    p = Path(path)
-    suffix = p.suffix.lower()
-    if suffix == ".csv":
-        text = predictions_csv(x, y, bound, certified_rows, in_names, out_names)
-        with atomic_path(p) as tmp, open(tmp, "w", newline="") as fh:
-            fh.write(text)
-        return [str(p)]
-    if suffix == ".npy":
-        written = [_save_npy(p, y)]
-        if bound is not None:
-            written.append(_save_npy(p.with_name(p.stem + ".bound.npy"), bound))
-        if certified_rows is not None:
-            written.append(_save_npy(p.with_name(p.stem + ".certified.npy"), certified_rows.astype(bool)))
-        return written
-    if suffix in (".h5", ".hdf5"):
-        from .artifacts import PREDICTIONS, label_dimensions, put_array, tag, write_output, write_provenance
-
-        def build(f):
-            tag(f, PREDICTIONS)
-            put_array(f, "x", x)
-            put_array(f, "y", y)
-            dims = {"x": ("point", "input"), "y": ("point", "output")}
-            if bound is not None:
-                put_array(f, "bound", bound)
-                dims["bound"] = ("point",)
-            if certified_rows is not None:
-                put_array(f, "certified", certified_rows.astype(np.int8))
-                dims["certified"] = ("point",)
-            f.attrs["input_names"] = list(in_names)
-            f.attrs["output_names"] = list(out_names)
-            write_provenance(f, prov)
-            label_dimensions(f, {"point": np.arange(x.shape[0]), "input": list(in_names),
-                                 "output": list(out_names)}, dims)
-
-        return [write_output(str(p), build)]
-    raise UsageError(f"'{path}': unknown output format '{suffix}'; valid: .csv, .npy, .h5")
-
-
-def predictions_csv(x: np.ndarray, y: np.ndarray, bound: np.ndarray | None, certified_rows: np.ndarray | None,
-                    in_names: tuple[str, ...], out_names: tuple[str, ...]) -> str:
-    """The CSV text of predictions: a header row, then one row a point; lines end with \\n."""
-    import csv
-    import io
-
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(table_header(in_names, out_names, bound is not None))
-    w.writerows(table_rows(x, y, bound, certified_rows))
-    return buf.getvalue()
 
 
 def table_header(in_names, out_names, with_bound: bool) -> list[str]:
@@ -176,9 +131,3 @@ def table_rows(x: np.ndarray, y: np.ndarray, bound: np.ndarray | None, certified
         for row, ok in zip(rows, certified_rows):
             row.append(int(ok))
     return rows
-
-
-def _save_npy(p: Path, arr: np.ndarray) -> str:
-    with atomic_path(p) as tmp, open(tmp, "wb") as fh:
-        np.save(fh, arr, allow_pickle=False)
-    return str(p)

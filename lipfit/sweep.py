@@ -67,6 +67,7 @@ def execute_task(p: dict[str, Any]) -> dict[str, Any]:
                            "options": p["options"], "model": p["model"]}
     try:
         model = lipfit.fit(p["data"], p["method"], **p["options"])
+        rec["fit_seconds"] = time.perf_counter() - t0
         model.save(p["model"])
         certify = dict(p["certify"])
         if "test" in certify:

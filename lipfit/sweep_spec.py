@@ -10,6 +10,7 @@
       seed: [0, 1]
     runs:                          # explicit fits besides the grid (optional), each crossed with
       - {name: kirszbraun, method: kirszbraun}   # the datasets; a name is kept as given
+                                                 # (config: opts.yaml, as fit --config, in either)
     certify: {test: test.h5, effort: quick}      # per model (optional); test: a file or {sample: ...}
     bound: {check: true}                         # per model (optional)
     simulate: {n: 100, t_final: 10}              # per model (optional)
@@ -137,17 +138,18 @@ def parse_spec(data: Any, base: Path, source: str = "sweep spec") -> SweepPlan:
     for combo in combos:
         method = combo.get("method")
         allowed = options_of(method, f"{source}: grid")
+        combo = _with_config(combo, base, f"{source}: grid")
         opts = {k: v for k, v in combo.items() if k != "method" and k in allowed}
         for ds in datasets:
             _add(tasks, Task(_task_name(ds, method, opts), ds, method, opts), source)
     used = set().union(*takes.values()) if takes else set()
-    unused = sorted(grid_keys - used)
+    unused = sorted(grid_keys - used - {"config"})
     if unused:
         raise UsageError(f"{source}: grid option '{unused[0]}' is taken by none of the methods "
                          f"({', '.join(sorted(takes))})")
     for k, run in enumerate(runs):
-        run = {str(a).replace("-", "_"): b for a, b in run.items()}
         where = f"{source}: runs[{k}]"
+        run = _with_config({str(a).replace("-", "_"): b for a, b in run.items()}, base, where)
         method = run.pop("method", None)
         name = run.pop("name", None)
         allowed = options_of(method, where)
@@ -175,6 +177,17 @@ def parse_spec(data: Any, base: Path, source: str = "sweep spec") -> SweepPlan:
 
 
 _LAYERS: dict[str, tuple[str, ...]] = {}
+
+
+def _with_config(options: dict[str, Any], base: Path, where: str) -> dict[str, Any]:
+    """``config: file.yaml`` (the options file of ``lipfit fit --config``) merged under the
+    given options, which win."""
+    if "config" not in options:
+        return options
+    from .fitting import load_fit_config
+
+    rest = {k: v for k, v in options.items() if k != "config"}
+    return {**load_fit_config(_rel(base, options["config"], f"{where}.config")), **rest}
 
 
 def _add(tasks: dict[str, Task], task: Task, source: str) -> None:

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Every experiment of the paper's numerical example (Tables I-III, Figs. 2-4), then RESULTS.md.
-# Long: about 4 hours of CPU; with the default FULL_JOBS=2 fits run two at a time (one per core,
-# one torch thread each), about 2 hours on a 2-core CPU.  Called by run.sh --full with the output
-# folder; $FIT_EXTRA (set by run.sh --quick) is added to every network fit.
+# Long: about 4 hours of CPU; the fits run as one `lipfit sweep` with FULL_JOBS=2 workers (one per
+# core, one torch thread each), about 2 hours on a 2-core CPU.  Called by run.sh --full with the
+# output folder; $FIT_EXTRA (set by run.sh --quick) is added to every network fit.
 # A fit whose model file or record exists is skipped (FULL_REFIT=1 refits recorded ones), so an
 # interrupted run continues where it stopped, even from a fresh clone; the report step
 # (report.sh) records each finished model and marks the others "not run".
@@ -34,37 +34,25 @@ experiments() {
 
 records="$(dirname "${RESULTS:-$here/RESULTS.md}")/results"  # report.sh's records of earlier runs
 
-fit() {  # fit NAME OPTION...: skip a finished or recorded fit; record the wall time of a new one
-  local name="$1"; shift
-  [ -f "$name.h5" ] && return 0
+# The experiments not fitted yet (no model file, no record of an earlier run) become the runs of
+# one `lipfit sweep`: a Dask LocalCluster of FULL_JOBS single-threaded workers, resumable (a
+# killed run continues where it stopped), each failure recorded while the other fits go on.
+todo=()
+while read -r name args; do
+  [ -f "$name.h5" ] && continue
   if [ -f "$records/$name.json" ] && [ -z "${FULL_REFIT:-}" ]; then
     echo "== $name: recorded by an earlier run (FULL_REFIT=1 fits it again)"
-    return 0
+    continue
   fi
-  local extra="${FIT_EXTRA:-}" t0
-  [ "$name" = kirszbraun ] && extra=""  # the exact extension has no network options
-  t0=$(date +%s)
-  echo "== fit $name: lipfit fit data.h5 $* (log: logs/$name.log)"
-  # shellcheck disable=SC2086
-  lipfit fit data.h5 "$@" $extra -o "$name.h5" > "logs/$name.log" 2>&1 || return $?
-  printf '%s\t%s\t%s\n' "$name" "$(( $(date +%s) - t0 ))" "$jobs" >> fit_times.tsv  # name, seconds, fits at once
-  echo "== $name done in $(( $(date +%s) - t0 )) s"
-}
-
-worker() {  # take the next unclaimed experiment until none is left (claims are atomic mkdirs)
-  local name args
-  while read -r name args; do
-    mkdir "claims/$name" 2>/dev/null || continue
-    # shellcheck disable=SC2086
-    fit "$name" $args || echo "== fit $name failed (exit $?, see logs/$name.log); the report marks it not run" >&2
-  done < <(experiments)
-}
-
-rm -rf claims && mkdir claims && mkdir -p logs
+  todo+=("$name $args")
+done < <(experiments)
 jobs="${FULL_JOBS:-2}"
-export OMP_NUM_THREADS="${OMP_NUM_THREADS:-1}"
-for _ in $(seq "$jobs"); do worker & done
-wait
-rm -rf claims
+if [ "${#todo[@]}" -gt 0 ]; then
+  printf '%s\n' "${todo[@]}" | python "$here/sweep_io.py" spec data.h5 test.h5 > sweep.yaml
+  echo "== lipfit sweep: ${#todo[@]} fits on $jobs workers (records: sweep/records, table: sweep_table.txt)"
+  lipfit sweep sweep.yaml -o sweep --workers "$jobs" > sweep_table.txt \
+    || echo "== some fits failed (see sweep_table.txt); the report marks them not run" >&2
+  python "$here/sweep_io.py" collect sweep . "$jobs"
+fi
 
 bash "$here/report.sh" "$out"

@@ -246,29 +246,27 @@ def predict(
     lg: Annotated[Optional[float], typer.Option(help="Lipschitz constant l_g of the true function.")] = None,
     lg_global: Annotated[bool, typer.Option("--lg-global", help="Declare --lg valid outside D too (bars outside D are otherwise not certified).")] = False,
     output: Annotated[Optional[str], typer.Option("-o", "--output", help="Output: .csv, .npy or .h5; '-' or none: CSV on stdout.")] = None,
+    chunk: Annotated[int, typer.Option(help="Rows read, predicted and written at a time (memory is bounded by it).")] = 100_000,
+    scheduler: Annotated[Optional[str], typer.Option(help="Address of a Dask scheduler whose workers predict the chunks.")] = None,
 ) -> None:
-    """Evaluate a model at points, optionally with error bounds (a certified flag per row)."""
+    """Evaluate a model at points, optionally with error bounds (a certified flag per row); files
+    of any size stream through in chunks."""
     from ..model import read_model
-    from ..predict import bound_note, predict_with_bound, predictions_csv, read_points, write_predictions
+    from ..predict import bound_note
     from ..provenance import make_provenance, sha256_file
+    from ..stream import stream_predict
 
     rec, digest = read_model(model)
-    x = read_points(points, rec.dataset.n_in, rec.dataset.input_names)
-    res = predict_with_bound(rec, x, with_bound, lg, lg_global)
-    if with_bound:
-        stderr.print(bound_note(res), markup=False)
-    if output in (None, "-"):
-        import sys
 
-        sys.stdout.write(predictions_csv(x, res["y"], res["bound"], res["certified_rows"],
-                                         rec.dataset.input_names, rec.dataset.output_names))
-        sys.stdout.flush()
-        return
-    prov = make_provenance("predict", {"with_bound": with_bound, "lg": lg, "lg_global": lg_global}, None,
-                           {model: digest, points: sha256_file(points)})
-    files = write_predictions(output, x, res["y"], res["bound"], rec.dataset.input_names,
-                              rec.dataset.output_names, prov, res["certified_rows"])
-    stderr.print("wrote " + ", ".join(files), markup=False)
+    def prov() -> dict:
+        return make_provenance("predict", {"with_bound": with_bound, "lg": lg, "lg_global": lg_global}, None,
+                               {model: digest, points: sha256_file(points)})
+
+    totals = stream_predict(rec, points, output, with_bound, lg, lg_global, prov, chunk, scheduler, (model, digest))
+    if with_bound:
+        stderr.print(bound_note(totals), markup=False)
+    if totals["files"]:
+        stderr.print("wrote " + ", ".join(totals["files"]), markup=False)
 
 
 @command(name="export", example="lipfit export p1.h5 -o p1.onnx")

@@ -1,0 +1,73 @@
+"""full.sh's bridge to `lipfit sweep`.
+
+    python sweep_io.py spec DATA TEST < experiments.txt > sweep.yaml
+        one experiment a line ("NAME --method p2 --rho 0.1 ..."), $FIT_EXTRA added to every
+        network fit; the spec's runs keep the names, and each model is certified on TEST
+    python sweep_io.py collect SWEEP_DIR OUT JOBS
+        hard-link each finished model to OUT/NAME.h5 and append NAME, fit seconds, JOBS to
+        OUT/fit_times.tsv (what report.sh and make_results.py read)
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shlex
+import sys
+from pathlib import Path
+
+
+def _value(text: str):
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def options(args: list[str]) -> dict:
+    """`lipfit fit` long options (--key value) as a mapping; paths stay as given."""
+    out = {}
+    it = iter(args)
+    for flag in it:
+        if not flag.startswith("--"):
+            raise SystemExit(f"sweep_io: expected an option, got '{flag}'")
+        out[flag[2:].replace("-", "_")] = _value(next(it))
+    return out
+
+
+def spec(data: str, test: str) -> None:
+    extra = options(shlex.split(os.environ.get("FIT_EXTRA", "")))
+    runs = []
+    for line in sys.stdin:
+        if not line.strip():
+            continue
+        name, *args = shlex.split(line)
+        run = {"name": name, **options(args)}
+        if run["method"] != "kirszbraun":  # the exact extension has no network options
+            run.update(extra)
+        runs.append(run)
+    effort = os.environ.get("CERTIFY_EXTRA", "").replace("--effort", "").strip() or "normal"
+    doc = {"datasets": {"paper": os.path.abspath(data)}, "runs": runs,
+           "certify": {"test": os.path.abspath(test), "effort": effort}}
+    print(json.dumps(doc, indent=1))  # JSON is YAML
+
+
+def collect(sweep_dir: str, out: str, jobs: str) -> None:
+    out_dir = Path(out)
+    for path in sorted(Path(sweep_dir, "records").glob("*.json")):
+        rec = json.loads(path.read_text())
+        target = out_dir / f"{rec['task']}.h5"
+        if rec.get("status") != "done" or target.exists():
+            continue
+        os.link(rec["model"], target)
+        with open(out_dir / "fit_times.tsv", "a") as fh:
+            fh.write(f"{rec['task']}\t{round(rec['fit_seconds'])}\t{jobs}\n")
+
+
+if __name__ == "__main__":
+    commands = {"spec": spec, "collect": collect}
+    if len(sys.argv) < 2 or sys.argv[1] not in commands:
+        sys.exit("usage: sweep_io.py spec DATA TEST < experiments | collect SWEEP_DIR OUT JOBS")
+    commands[sys.argv[1]](*sys.argv[2:])
