@@ -40,7 +40,7 @@ def _domain(domain: Any) -> str | DomainSpec | None:
 def sample(domain: Any = None, *, n: int = 0, grid: int | None = None, generator: str | None = None,
            scheme: str = "uniform", noise: float | None = None, seed: int | None = None,
            time_limit: float | None = None, from_file: str | None = None, inputs: str | None = None,
-           outputs: str | None = None) -> Dataset:
+           outputs: str | None = None, scheduler: str | None = None) -> Dataset:
     """``lipfit sample`` as a function: a grid of ``grid`` points per axis and/or ``n`` points of
     ``scheme`` on the domain (a YAML path, a :class:`Box` or a mapping like the YAML file; by
     default the generator's own domain), or measurements imported with ``from_file``.
@@ -54,7 +54,7 @@ def sample(domain: Any = None, *, n: int = 0, grid: int | None = None, generator
     from .sampling import sample_stage
 
     return sample_stage(_domain(domain), generator, grid, n, scheme, noise, seed, from_file, inputs, outputs,
-                        time_limit).dataset
+                        time_limit, scheduler).dataset
 
 
 def from_arrays(x: Any, y: Any, domain: Any = None, noise_bound: float | None = None,

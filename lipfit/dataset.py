@@ -124,11 +124,14 @@ def make_dataset(
     time_limit: float | None = None,
     design: dict[str, Any] | None = None,
     noise_source: str | None = None,
+    scheduler: str | None = None,
 ) -> Dataset:
     """Validate, merge identical duplicates (with a warning) and compute L_data exactly.
 
     ``noise_bound=None`` means none was given: it is 0 with ``noise_source`` "defaulted", and
-    bounds that rest on it say so; a number is "given" unless ``noise_source`` says otherwise."""
+    bounds that rest on it say so; a number is "given" unless ``noise_source`` says otherwise.
+    With ``scheduler`` (a Dask scheduler address) L_data is computed by its workers
+    (:mod:`lipfit.lipdata_dask`; the same value, or bracket with ``time_limit``)."""
     x, y = validate_arrays(x, y, box)
     if noise_source is None:
         noise_source = "defaulted" if noise_bound is None else "given"
@@ -144,13 +147,25 @@ def make_dataset(
     if len(names) != y.shape[1]:
         raise LipfitError(f"{len(names)} output names for {y.shape[1]} output columns")
     if x.shape[0] >= 2:
-        ld: LDataResult = lipschitz_data(x, y, time_limit=time_limit)
+        ld: LDataResult = (lipschitz_data(x, y, time_limit=time_limit) if scheduler is None
+                           else _distributed_lipschitz_data(x, y, scheduler, time_limit))
         lo, hi, pair, method = ld.lower, ld.upper, ld.pair, ld.method
     else:
         lo = hi = 0.0
         pair, method = (0, 0), "single point"
     return Dataset(x, y, box, names, float(noise_bound), generator, domain_source, noise_source, lo, hi,
                    pair, method, dict(design or {}))
+
+
+def _distributed_lipschitz_data(x: np.ndarray, y: np.ndarray, scheduler: str, time_limit: float | None) -> LDataResult:
+    from .cluster import connect
+    from .lipdata_dask import lipschitz_data_distributed
+
+    client, _ = connect(scheduler, None)
+    try:
+        return lipschitz_data_distributed(x, y, client, time_limit=time_limit)
+    finally:
+        client.close()
 
 
 def with_provenance(ds: Dataset, prov: dict[str, Any]) -> Dataset:

@@ -94,18 +94,25 @@ def _sorted_1d(x: np.ndarray, y: np.ndarray) -> LDataResult:
     return LDataResult(float(r[k]), float(r[k]), (i, j), "sorted (n = 1)")
 
 
-def _seed(x: np.ndarray, y: np.ndarray, k: int = 8) -> tuple[float, tuple[int, int]]:
+def _seed(x: np.ndarray, y: np.ndarray, k: int = 8, rows: int = 500_000) -> tuple[float, tuple[int, int]]:
+    """The best ratio over each point's k nearest neighbours (queried ``rows`` points at a time,
+    so memory stays bounded for large N)."""
     from scipy.spatial import cKDTree
 
     k = min(k + 1, x.shape[0])
-    _, nbr = cKDTree(x).query(x, k=k)
-    i = np.repeat(np.arange(x.shape[0]), k - 1)
-    j = nbr[:, 1:].ravel()
-    keep = i != j
-    i, j = i[keep], j[keep]
-    r = pair_ratios(x, y, i, j)
-    m = int(np.argmax(r))
-    return float(r[m]), tuple(sorted((int(i[m]), int(j[m]))))  # type: ignore[return-value]
+    tree = cKDTree(x)
+    best, pair = -1.0, (0, 1)
+    for s in range(0, x.shape[0], rows):
+        _, nbr = tree.query(x[s : s + rows], k=k)
+        i = np.repeat(np.arange(s, s + nbr.shape[0]), k - 1)
+        j = nbr[:, 1:].ravel()
+        keep = i != j
+        i, j = i[keep], j[keep]
+        r = pair_ratios(x, y, i, j)
+        m = int(np.argmax(r))
+        if r[m] > best:
+            best, pair = float(r[m]), tuple(sorted((int(i[m]), int(j[m]))))
+    return best, pair  # type: ignore[return-value]
 
 
 def _block_bounds(xlo, xhi, ylo, yhi, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -151,6 +158,51 @@ def _children(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return ca, cb
 
 
+def level_boxes(xs: np.ndarray, ys: np.ndarray, starts: list[np.ndarray]) -> list[tuple[np.ndarray, ...]]:
+    """Per tree level, the nodes' (x lower, x upper, y lower, y upper) boxes."""
+    return [node_boxes(xs, e) + node_boxes(ys, e) for e in starts]
+
+
+def refine_pairs(xs: np.ndarray, ys: np.ndarray, starts: list[np.ndarray], depth: int, d: int,
+                 a: np.ndarray, b: np.ndarray, best: float, batch_pairs: int = 2_000_000,
+                 deadline: float | None = None, boxes: list | None = None
+                 ) -> tuple[float, tuple[int, int] | None, float | None]:
+    """The largest ratio above ``best`` among point pairs under the node pairs (a_k <= b_k) of
+    level ``d`` of the tree (``xs``, ``ys`` in tree order, ``starts`` its level edges, ``boxes``
+    its :func:`level_boxes`, computed here when not given).
+
+    Returns (the best ratio, the positions of a pair attaining it or None when nothing beats
+    ``best``, None) — or, when ``deadline`` (a ``time.perf_counter()`` reading) passes first,
+    (best so far, its positions or None, an upper bound on every ratio not yet examined)."""
+    positions = None
+    if boxes is None:
+        boxes = [None] * d + level_boxes(xs, ys, starts[d:])
+    while True:
+        ub = _block_bounds(*boxes[d], a, b)
+        live = ub > best
+        a, b, ub = a[live], b[live], ub[live]
+        if d == depth:
+            break
+        if deadline is not None and time.perf_counter() > deadline:
+            return best, positions, float(ub.max()) if ub.size else best
+        a, b = _children(a, b)
+        d += 1
+    order = np.argsort(-ub, kind="stable")
+    a, b, ub = a[order], b[order], ub[order]
+    idx = padded_leaves(starts[depth])
+    per_batch = max(1, batch_pairs // idx.shape[1] ** 2)
+    pos = 0
+    while pos < a.size and ub[pos] > best:
+        if deadline is not None and time.perf_counter() > deadline:
+            return best, positions, float(ub[pos])
+        stop = pos + int(np.searchsorted(-ub[pos : pos + per_batch], -best, side="left"))
+        r, p = _best_in_blocks(xs, ys, idx, a[pos:stop], b[pos:stop])
+        if r > best:
+            best, positions = r, p
+        pos = max(stop, pos + 1)
+    return best, positions, None
+
+
 def lipschitz_data(
     x: np.ndarray,
     y: np.ndarray,
@@ -181,32 +233,12 @@ def lipschitz_data(
     xs, ys = x[perm], y[perm]
     d = min(depth, 6)
     a, b = np.triu_indices(2**d)
-    while True:
-        xlo, xhi = node_boxes(xs, starts[d])
-        ylo, yhi = node_boxes(ys, starts[d])
-        ub = _block_bounds(xlo, xhi, ylo, yhi, a, b)
-        live = ub > best
-        a, b, ub = a[live], b[live], ub[live]
-        if d == depth:
-            break
-        if time_limit is not None and time.perf_counter() - t0 > time_limit:
-            upper = float(ub.max()) if ub.size else best
-            return LDataResult(best, max(upper, best), pair, "branch-and-bound (stopped at time limit)")
-        a, b = _children(a, b)
-        d += 1
-    order = np.argsort(-ub, kind="stable")
-    a, b, ub = a[order], b[order], ub[order]
-    idx = padded_leaves(starts[depth])
-    per_batch = max(1, batch_pairs // idx.shape[1] ** 2)
-    pos = 0
-    while pos < a.size and ub[pos] > best:
-        if time_limit is not None and time.perf_counter() - t0 > time_limit:
-            return LDataResult(best, float(ub[pos]), pair, "branch-and-bound (stopped at time limit)")
-        stop = pos + int(np.searchsorted(-ub[pos : pos + per_batch], -best, side="left"))
-        r, p = _best_in_blocks(xs, ys, idx, a[pos:stop], b[pos:stop])
-        if r > best:
-            best, pair = r, tuple(sorted((int(perm[p[0]]), int(perm[p[1]]))))  # type: ignore[assignment]
-        pos = max(stop, pos + 1)
+    deadline = None if time_limit is None else t0 + time_limit
+    found, positions, upper = refine_pairs(xs, ys, starts, depth, d, a, b, best, batch_pairs, deadline)
+    if positions is not None:
+        best, pair = found, tuple(sorted((int(perm[positions[0]]), int(perm[positions[1]]))))  # type: ignore[assignment]
+    if upper is not None:
+        return LDataResult(best, max(upper, best), pair, "branch-and-bound (stopped at time limit)")
     # recompute on the caller's arrays so the value matches the reference bit for bit
     value = float(pair_ratios(x, y, np.array([pair[0]]), np.array([pair[1]]))[0])
     return LDataResult(value, value, pair, "branch-and-bound")

@@ -111,6 +111,7 @@ class SampleRequest:
     seed: int = 0
     domain_source: str = "given"
     time_limit: float | None = None
+    scheduler: str | None = None
 
 
 def check_size(n_points: int, dim: int, out_dim: int = 1) -> None:
@@ -152,7 +153,7 @@ def sample(req: SampleRequest) -> Dataset:
     names = tuple(f"y{k + 1}" for k in range(y.shape[1]))
     design = {"grid": req.grid, "n": req.n, "scheme": req.scheme, "seed": req.seed}
     return make_dataset(x, y, req.box, names, req.noise, req.system.name, req.domain_source, noise_source="sampled",
-                        time_limit=req.time_limit, design=design)
+                        time_limit=req.time_limit, design=design, scheduler=req.scheduler)
 
 
 def draw_seed(seed: int | None) -> int:
@@ -208,6 +209,7 @@ def import_dataset(
     domain_path: str | None,
     noise: float | None,
     time_limit: float | None = None,
+    scheduler: str | None = None,
 ) -> tuple[Dataset, str]:
     """A dataset from a user's measurements; the domain is the given box or the data's bounding
     box (the note says which)."""
@@ -229,7 +231,7 @@ def import_dataset(
         box, source = Box.bounding(x, imp.input_names), "bounding box of the data"
     eps = noise if noise is not None else (spec.noise if spec and spec.noise is not None else None)
     ds = make_dataset(x, y, box, imp.output_names, eps, None, source, time_limit=time_limit,
-                      design={"imported": path})
+                      design={"imported": path}, scheduler=scheduler)
     return ds, f"{imp.note}; domain: {source}"
 
 
@@ -254,10 +256,12 @@ def sample_stage(
     inputs: str | None = None,
     outputs: str | None = None,
     time_limit: float | None = None,
+    scheduler: str | None = None,
 ) -> Sampled:
     """The whole `sample` command as a function (the CLI and :func:`lipfit.sample` both call it):
     sample a generator on a box, or import measurements with ``from_file``; the options are
-    checked as the command line checks them, with the same messages."""
+    checked as the command line checks them, with the same messages.  ``scheduler``: compute
+    L_data on that Dask cluster."""
     from dataclasses import replace
 
     from .dataset import with_provenance
@@ -274,7 +278,7 @@ def sample_stage(
             raise UsageError("--from imports measurements; it cannot be combined with --grid or --n")
         if domain is not None and path is None:
             raise UsageError("--from takes the domain as a YAML file path")
-        ds, how = import_dataset(from_file, inputs, outputs, path, noise, time_limit)
+        ds, how = import_dataset(from_file, inputs, outputs, path, noise, time_limit, scheduler)
         hashes, used_seed = {from_file: sha256_file(from_file)}, None
         note = f"imported {ds.n_points} points from {from_file} ({how})"
     else:
@@ -283,7 +287,7 @@ def sample_stage(
         spec = load_domain(path) if path else domain
         used_seed = draw_seed(seed)
         req = plan_sample(spec, generator, True, grid, n, scheme, noise, used_seed)
-        ds = sample(replace(req, time_limit=time_limit))
+        ds = sample(replace(req, time_limit=time_limit, scheduler=scheduler))
         hashes = {path: sha256_file(path)} if path else {}
         parts = ([f"{grid ** req.box.dim} grid"] if grid else []) + ([f"{n} {scheme}"] if n else [])
         note = (f"sampled {ds.n_points} points ({' + '.join(parts)}) of '{req.system.name}' "

@@ -191,7 +191,7 @@ def stream_predict(rec, points: str, output: str | None, with_bound: bool, lg: f
     with ExitStack() as stack:
         n_rows, blocks = stack.enter_context(point_chunks(points, ds.n_in, in_names, chunk))
         if scheduler is not None:
-            from .sweep import connect
+            from .cluster import connect
 
             client, _ = connect(scheduler, None)
             stack.callback(client.close)

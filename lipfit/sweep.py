@@ -23,6 +23,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from .cluster import connect
 from .errors import LipfitError
 from .sweep_spec import SweepPlan, Task
 
@@ -95,26 +96,6 @@ def finished(p: dict[str, Any]) -> dict[str, Any] | None:
     except (OSError, ValueError):
         return None
     return rec if rec.get("status") == "done" and Path(p["model"]).is_file() else None
-
-
-def connect(scheduler: str | None, workers: int | None):
-    """A Dask client: to ``scheduler``, or to a new LocalCluster of ``workers`` processes."""
-    try:
-        from dask.distributed import Client, LocalCluster
-    except ImportError:
-        raise LipfitError("lipfit sweep needs Dask: pip install 'lipfit[dask]'") from None
-    import logging
-
-    if scheduler:
-        try:
-            return Client(scheduler, timeout="10s"), None
-        except (OSError, TimeoutError) as exc:
-            raise LipfitError(f"cannot reach the Dask scheduler at '{scheduler}' ({type(exc).__name__}: "
-                              f"{str(exc).splitlines()[0] if str(exc) else 'no answer'})") from None
-    n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                           silence_logs=logging.ERROR)
-    return Client(cluster), cluster
 
 
 def run_sweep(plan: SweepPlan, out_dir: str, scheduler: str | None = None, workers: int | None = None,

@@ -76,3 +76,16 @@ def lipfit_script() -> str:
     if not script.exists():
         raise RuntimeError(f"the lipfit console script is not installed beside {sys.executable}")
     return str(script)
+
+
+@pytest.fixture(scope="session")
+def dask_client():
+    """A real Dask LocalCluster of two worker processes (one thread each), shared by the tests."""
+    pytest.importorskip("distributed")
+    from dask.distributed import Client, LocalCluster
+
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    client = Client(cluster)
+    yield client
+    client.close()
+    cluster.close()

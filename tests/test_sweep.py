@@ -41,15 +41,10 @@ def _spec(tmp_path: Path, steps: int = 20, name: str = "spec.yaml", extra: str =
     return str(path)
 
 
-@pytest.fixture(scope="module")
-def client():
-    from dask.distributed import Client, LocalCluster
-
-    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
-    c = Client(cluster)
-    yield c
-    c.close()
-    cluster.close()
+@pytest.fixture
+def client(dask_client):
+    dask_client.wait_for_workers(2, timeout=60)
+    return dask_client
 
 
 def test_sweep_fits_certifies_and_resumes(client, tmp_path):

@@ -25,6 +25,7 @@ def sample(
     outputs: Annotated[Optional[str], typer.Option(help="With --from: output columns.")] = None,
     time_limit: Annotated[Optional[float], typer.Option(
         help="Seconds for the exact L_data search; past it a certified bracket [lower, upper] is stored.")] = None,
+    scheduler: Annotated[Optional[str], typer.Option(help="Address of a Dask scheduler whose workers compute L_data (tile-pair tasks).")] = None,
     output: Out = None,
 ) -> None:
     """Sample a generator on a box (grid and/or a design), or import measurements, into a dataset."""
@@ -32,7 +33,8 @@ def sample(
     from ..sampling import sample_stage
 
     refuse_terminal(output)
-    done = sample_stage(domain, generator, grid, n, scheme, noise, seed, from_file, inputs, outputs, time_limit)
+    done = sample_stage(domain, generator, grid, n, scheme, noise, seed, from_file, inputs, outputs, time_limit,
+                        scheduler)
     ds = done.dataset
     stderr.print(done.note, markup=False)
     prov = ds.provenance

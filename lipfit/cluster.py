@@ -1,0 +1,28 @@
+"""Dask clusters for lipfit's distributed stages (`sweep`, `predict --scheduler`, L_data with
+`sample --scheduler`): connect to a scheduler, or start a LocalCluster here."""
+
+from __future__ import annotations
+
+import os
+
+from .errors import LipfitError
+
+
+def connect(scheduler: str | None, workers: int | None):
+    """A Dask client: to ``scheduler``, or to a new LocalCluster of ``workers`` processes."""
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise LipfitError("this needs Dask: pip install 'lipfit[dask]'") from None
+    import logging
+
+    if scheduler:
+        try:
+            return Client(scheduler, timeout="10s"), None
+        except (OSError, TimeoutError) as exc:
+            raise LipfitError(f"cannot reach the Dask scheduler at '{scheduler}' ({type(exc).__name__}: "
+                              f"{str(exc).splitlines()[0] if str(exc) else 'no answer'})") from None
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                           silence_logs=logging.ERROR)
+    return Client(cluster), cluster
