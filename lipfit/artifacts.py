@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -40,6 +41,21 @@ _COMPRESS_ABOVE = 200_000  # elements; gzip makes small arrays bigger
 # --- small attribute helpers ------------------------------------------------------------------
 def set_json(obj: h5py.HLObject, key: str, value: Any) -> None:
     obj.attrs[key] = json.dumps(value, sort_keys=True)
+
+
+def json_safe(obj: Any) -> Any:
+    """``obj`` with numpy values as Python ones and non-finite floats as None (strict JSON)."""
+    if isinstance(obj, dict):
+        return {str(k): json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return json_safe(obj.tolist())
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
 
 
 def get_json(obj: h5py.HLObject, key: str, where: str, default: Any = ...) -> Any:

@@ -12,7 +12,6 @@ ONNX, relative to max(1, |y|)).  The file is written atomically.  Formats are a 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -78,22 +77,10 @@ def agreement(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.max(np.abs(a - b)) / max(1.0, float(np.max(np.abs(b)))))
 
 
-def _json_safe(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _json_safe(obj.tolist())
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
-
 def export_model(rec, path: str, fmt: str | None = None, inputs: dict[str, str] | None = None) -> dict[str, Any]:
     """Export a model record to ``path``; returns the metadata stored in the file."""
+    from ._version import __version__
+    from .artifacts import json_safe
     from .atomic import atomic_path
     from .backend import load_predictor
     from .certify import best_certificate
@@ -127,13 +114,10 @@ def export_model(rec, path: str, fmt: str | None = None, inputs: dict[str, str] 
         "lipschitz_data": ds.lipschitz_data, "noise_bound": ds.noise_bound,
         "domain": {"lower": list(ds.box.lower), "upper": list(ds.box.upper), "names": list(ds.box.names),
                    "source": ds.domain_source},
-        "dtype": "float64",
+        "dtype": "float64", "lipfit_version": __version__,
     }
-    from ._version import __version__
-
-    meta["lipfit_version"] = __version__
     try:
-        got = writer.evaluate_graph(graph, _json_safe(meta), pts)
+        got = writer.evaluate_graph(graph, json_safe(meta), pts)
     except ImportError as exc:
         raise LipfitError(f"checking the {fmt} export needs {spec.extra} ({exc.name} is not installed)") from None
     diff = agreement(got, reference)
@@ -144,7 +128,7 @@ def export_model(rec, path: str, fmt: str | None = None, inputs: dict[str, str] 
                      "against": "lipfit predict of the model"}
     meta["provenance"] = {"model": rec.provenance,
                           "export": make_provenance("export", {"format": fmt}, None, inputs)}
-    meta = _json_safe(meta)
+    meta = json_safe(meta)
     with atomic_path(path) as tmp:
         writer.write(graph, meta, tmp)
     return meta

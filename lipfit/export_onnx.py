@@ -119,18 +119,13 @@ def write(graph: Graph, meta: dict[str, Any], path: str) -> None:
     onnx.save_model(build(graph, meta), path)
 
 
-def evaluate(source: str | bytes, x: np.ndarray) -> np.ndarray:
-    """Outputs of an ONNX export (a path or the serialised model) at the rows of x, by
-    onnxruntime's CPU kernels with the default graph optimisations."""
+def evaluate_graph(graph: Graph, meta: dict[str, Any], x: np.ndarray) -> np.ndarray:
+    """onnxruntime's outputs of the graph (serialised in memory, CPU kernels, default graph
+    optimisations) at the rows of x, before anything is saved."""
     import onnxruntime as ort
 
-    session = ort.InferenceSession(source, providers=["CPUExecutionProvider"])
-    return session.run(["y"], {"x": np.ascontiguousarray(x, dtype=np.float64)})[0]
-
-
-def evaluate_graph(graph: Graph, meta: dict[str, Any], x: np.ndarray) -> np.ndarray:
-    """onnxruntime's outputs of the graph at the rows of x, before anything is saved."""
-    return evaluate(build(graph, meta).SerializeToString(), x)
+    runtime = ort.InferenceSession(build(graph, meta).SerializeToString(), providers=["CPUExecutionProvider"])
+    return runtime.run(["y"], {"x": np.ascontiguousarray(x, dtype=np.float64)})[0]
 
 
 def read_metadata(path: str) -> dict[str, Any] | None:

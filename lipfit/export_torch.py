@@ -85,10 +85,3 @@ def evaluate_graph(graph: Graph, meta: dict[str, Any], x: np.ndarray) -> np.ndar
     with torch.no_grad():
         return module(graph)(torch.as_tensor(np.array(x, dtype=np.float64))).numpy()
 
-
-def evaluate(path: str, x: np.ndarray) -> np.ndarray:
-    """Outputs of a saved export at the rows of x (for the export's self-check and tests)."""
-    program = torch.export.load(path)
-    with torch.no_grad():
-        return program.module()(torch.as_tensor(np.array(x, dtype=np.float64))).numpy()
-

@@ -102,7 +102,6 @@ def _fit_fold(ds: Dataset, method: str, options: dict[str, Any]):
     return impl.load(impl.fit(ds, method, options, lambda info: None)).predict
 
 
-
 @dataclass(frozen=True)
 class FitPlan:
     """A checked `fit` request: the method, the backend that owns it, the options (the YAML

@@ -293,7 +293,7 @@ class _Sink:
                 a.flush()
             del self.arrays
             return self.written
-        if self.kind not in (".csv",):
+        if self.kind in (".h5", ".hdf5"):
             from .artifacts import label_dimensions
 
             dims = {"x": ("point", "input"), "y": ("point", "output")}

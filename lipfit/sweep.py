@@ -52,10 +52,10 @@ def _one_line(exc: BaseException) -> str:
 
 def write_json(path: str, obj: Any) -> None:
     from .atomic import atomic_path
-    from .export import _json_safe
+    from .artifacts import json_safe
 
     with atomic_path(path) as tmp:
-        Path(tmp).write_text(json.dumps(_json_safe(obj), indent=1, allow_nan=False) + "\n")
+        Path(tmp).write_text(json.dumps(json_safe(obj), indent=1, allow_nan=False) + "\n")
 
 
 def execute_task(p: dict[str, Any]) -> dict[str, Any]:
@@ -106,7 +106,8 @@ def run_sweep(plan: SweepPlan, out_dir: str, scheduler: str | None = None, worke
     cluster answers; if it was created now and the sweep fails before any task ran (a dataset
     cannot be sampled), it is removed again."""
     out = Path(out_dir)
-    payloads = [_payload(plan, t, out, _data_paths(plan, out)) for t in plan.tasks]
+    data = _data_paths(plan, out)
+    payloads = [_payload(plan, t, out, data) for t in plan.tasks]
     records = {p["name"]: {**done, "skipped": True} for p in payloads if (done := finished(p)) is not None}
     todo = [p for p in payloads if p["name"] not in records]
     report = progress or (lambda *a: None)

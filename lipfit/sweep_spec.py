@@ -123,6 +123,7 @@ def parse_spec(data: Any, base: Path, source: str = "sweep spec") -> SweepPlan:
     if not combos and not runs:
         raise UsageError(f"{source}: the sweep is empty: give a grid (with a method) or runs")
     takes: dict[str, frozenset[str]] = {}
+    layers: dict[str, tuple[str, ...]] = {}
 
     def options_of(method: Any, where: str) -> frozenset[str]:
         if not isinstance(method, str):
@@ -130,7 +131,7 @@ def parse_spec(data: Any, base: Path, source: str = "sweep spec") -> SweepPlan:
         if method not in takes:
             impl = load_backend(backend_for_method(method))
             takes[method] = frozenset(impl.options)
-            _LAYERS[method] = tuple(getattr(impl, "layers", ()))
+            layers[method] = tuple(getattr(impl, "layers", ()))
         return takes[method]
 
     tasks: dict[str, Task] = {}
@@ -164,8 +165,8 @@ def parse_spec(data: Any, base: Path, source: str = "sweep spec") -> SweepPlan:
             _add(tasks, Task(label, ds, method, dict(run)), source)
     for t in tasks.values():
         layer = t.options.get("layer")
-        if layer is not None and layer not in _LAYERS.get(t.method, ()):
-            raise unknown_choice("layer", str(layer), _LAYERS.get(t.method, ()))
+        if layer is not None and layer not in layers.get(t.method, ()):
+            raise unknown_choice("layer", str(layer), layers.get(t.method, ()))
     certify = _mapping(top.get("certify"), f"{source}: certify")
     _keys(certify, CERTIFY_KEYS, f"{source}: certify")
     test = None
@@ -174,9 +175,6 @@ def parse_spec(data: Any, base: Path, source: str = "sweep spec") -> SweepPlan:
     bound = _stage(top, "bound", source)
     simulate = _stage(top, "simulate", source)
     return SweepPlan(datasets, list(tasks.values()), certify, bound, simulate, source, test)
-
-
-_LAYERS: dict[str, tuple[str, ...]] = {}
 
 
 def _with_config(options: dict[str, Any], base: Path, where: str) -> dict[str, Any]:

@@ -31,8 +31,8 @@ def _points(ds, n=10_000, seed=5):
 
 
 def _onnx_outputs(path, x):
-    session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
-    return session.run(["y"], {"x": x})[0]
+    runtime = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    return runtime.run(["y"], {"x": x})[0]
 
 
 def _torch_outputs(path, x):
