@@ -1,6 +1,7 @@
 """The LipNet/MLP trainer's budgets and bookkeeping: --steps bounds the whole fit, --time-limit
 stops it with a complete certified model, P2 holds eta at its cap, the spectral layer's power
-iteration keeps the certificate exact, and the history summary names every phase."""
+iteration keeps the certificate exact, the history summary names every phase, and the
+data-dependent biases put each kink at a training point without touching the certificate."""
 
 import time
 
@@ -150,3 +151,43 @@ def test_history_summary_names_each_phase_in_order():
     assert al["records"] == 2 and al["eta"] == pytest.approx(rec.history["eta"][-1])
     assert al["max_residual"] == pytest.approx(rec.history["max_residual"][-1])
     assert phases[2]["mse"] == pytest.approx(rec.history["polish_mse"][-1])
+
+
+@pytest.mark.parametrize("layer", sorted(LAYERS))
+def test_data_dependent_biases_put_each_kink_at_a_training_point(layer):
+    from lipfit_lipnet.network import LipNet, NetConfig, certify_lipnet
+
+    ds = _data(30)
+    torch.manual_seed(0)
+    net = LipNet(NetConfig(2, 2, layer, 16, 3, "relu", False), 2.0, np.zeros(2), np.zeros(2)).double().eval()
+    before = certify_lipnet(net)[0]
+    x = torch.as_tensor(ds.x)
+    net.data_dependent_biases(x, torch.Generator().manual_seed(0))
+    assert certify_lipnet(net)[0] == before  # biases enter no certificate
+    with torch.no_grad():  # every unit of every hidden layer is zero at one of the training inputs
+        h = torch.exp(0.5 * net.log_eta) * x
+        if net.out is None:
+            h = torch.nn.functional.pad(h, (0, net.cfg.width - 2))
+        for lay in net.hidden:
+            z = lay.preactivation(h) + lay.bias
+            assert float(z.abs().min(dim=0).values.max()) < 1e-12
+            assert float(lay.bias.abs().max()) > 0
+            h = lay(h)
+
+
+def test_bias_init_is_a_setting_with_named_choices():
+    ds = _data()
+    def largest_hidden_bias(rec):
+        return max(float(np.abs(v).max()) for k, v in rec.parameters.items()
+                   if k.startswith("hidden") and k.endswith(".bias"))
+
+    # one Adam step moves a bias by at most about lr = 5e-3
+    zero = fit(ds, "p3", options={**TINY, "steps": 1, "polish": 0, "bias_init": "zero"})
+    assert largest_hidden_bias(zero) < 0.01
+    data = fit(ds, "p3", options={**TINY, "steps": 1, "polish": 0})
+    assert data.config["settings"]["bias_init"] == "data"
+    assert largest_hidden_bias(data) > 0.1
+    with pytest.raises(UsageError, match="valid choices: data, zero"):
+        fit(ds, "p3", options={**TINY, "bias_init": "random"})
+    with pytest.raises(UsageError):
+        fit(ds, "mse", options={"width": 8, "depth": 1, "bias_init": "data"})

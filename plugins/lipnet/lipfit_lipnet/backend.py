@@ -238,6 +238,16 @@ class _TorchBackend:
             raise UsageError("--resume: the dataset differs from the one the model was fitted to")
 
 
+# each method's defaults over Settings': P1 weighs feasibility more (at mu0 = 100 its AL ended at
+# eta = 1.136 L_data with a train Max of 5.1e-4 on the paper's data, at 1000 at 1.218 L_data with
+# 1.9e-4); P3 is one Adam phase and the polish (docs/algorithms.md has the measurements)
+METHOD_SETTINGS: dict[str, dict[str, Any]] = {
+    "p1": {"mu0": 1000.0},
+    "p2": {},
+    "p3": {"outer": 1, "inner": 2000, "optimizer": "adam"},
+}
+
+
 class LipNetBackend(_TorchBackend):
     name = "lipnet"
     methods = ("p1", "p2", "p3")
@@ -260,8 +270,8 @@ class LipNetBackend(_TorchBackend):
         time_limit = _time_limit(options)
         previous = self._resume(options, method)
         seed, device = self._common(ds, options)
-        defaults = {"outer": 1, "inner": 6000, "optimizer": "adam"} if method == "p3" else {}
-        settings = Settings.from_options(options, {**defaults, **_stored_settings(previous)}, al=method != "p3")
+        settings = Settings.from_options(options, {**METHOD_SETTINGS[method], **_stored_settings(previous)},
+                                         al=method != "p3")
         if previous is not None:
             self._same_data(previous, ds)
             cfg = NetConfig(**previous.config["net"])
@@ -276,6 +286,8 @@ class LipNetBackend(_TorchBackend):
         eta_max = l_ref * (1 + rho)
         eta0 = {"p1": settings.eta_init * l_ref, "p2": eta_max, "p3": eta_max}[method]
         net = LipNet(cfg, eta0, (ds.box.lo + ds.box.hi) / 2, ds.y.mean(axis=0)).double()
+        if previous is None and settings.bias_init == "data":
+            net.data_dependent_biases(torch.as_tensor(_writable(ds.x)), torch.Generator().manual_seed(seed))
         st, x, y = self._prepare(net, previous, ds, device)
         polish_solver(net, settings, y.numel())  # refuse polish_method lm before any training
         # a P2 model written before eta was held fixed has it learnt, with the cap as a constraint
@@ -316,7 +328,7 @@ class MLPBackend(_TorchBackend):
     name = "mlp"
     methods = ("mse",)
     options = frozenset({"width", "depth", "activation", "steps", "seed", "device", "resume",
-                         "weight_decay", "time_limit"} | _SETTINGS)
+                         "weight_decay", "time_limit"} | (_SETTINGS - {"bias_init"}))
 
     def fit(self, ds: Dataset, method: str, options: dict[str, Any], progress: Progress) -> ModelRecord:
         if method not in self.methods:

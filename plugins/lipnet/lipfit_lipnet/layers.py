@@ -121,6 +121,10 @@ class SandwichLayer(CachedWeights):
             return h @ w[0] + self.bias
         return self.act(h @ w[0] + self.bias) @ w[1]
 
+    def preactivation(self, h: torch.Tensor) -> torch.Tensor:
+        """The activation's input without the bias (see :func:`~.network.data_dependent_biases`)."""
+        return h @ self.weights()[0]
+
     def certified_factor(self) -> float:
         with torch.no_grad():
             weights = tuple(t.double() for t in self.explicit())  # exactly what forward() uses
@@ -174,6 +178,10 @@ class _DenseLayer(CachedWeights):
         (w,) = self.weights()
         z = torch.nn.functional.linear(h, w, self.bias)
         return z if self.act is None else self.act(z)
+
+    def preactivation(self, h: torch.Tensor) -> torch.Tensor:
+        """The activation's input without the bias (see :func:`~.network.data_dependent_biases`)."""
+        return torch.nn.functional.linear(h, self.weights()[0])
 
     def certified_factor(self) -> float:
         with torch.no_grad():
@@ -275,6 +283,10 @@ class SLLBlock(CachedWeights):
     def forward(self, h: torch.Tensor) -> torch.Tensor:
         w, t = self.weights()
         return h - 2 * (self.act(h @ w.T + self.bias) * t) @ w
+
+    def preactivation(self, h: torch.Tensor) -> torch.Tensor:
+        """The activation's input without the bias (see :func:`~.network.data_dependent_biases`)."""
+        return h @ self.weights()[0].T
 
     def certified_factor(self) -> float:
         with torch.no_grad():

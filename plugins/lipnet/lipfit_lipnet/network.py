@@ -76,6 +76,23 @@ class LipNet(nn.Module):
             h = h[:, : self.cfg.n_out] if self.out is None else self.out(h)
         return s * h + self.out_bias + self.y_shift
 
+    def data_dependent_biases(self, x: torch.Tensor, generator: torch.Generator) -> None:
+        """Place every hidden unit's kink at a training point: layer by layer, unit j's bias
+        becomes minus its pre-activation at a training input drawn at random (``generator``),
+        with the layers below already set.  Biases enter no certificate, so every Lipschitz
+        bound is unchanged.  With zero biases every kink of the first layer passes through the
+        domain's centre, and first-order steps take thousands of iterations to spread them over
+        a domain of radius ~10 (docs/algorithms.md has the measured effect)."""
+        with torch.no_grad():
+            h = torch.exp(0.5 * self.log_eta) * (x - self.x_shift)
+            if self.out is None:
+                h = torch.nn.functional.pad(h, (0, self.cfg.width - self.cfg.n_in))
+            for layer in self.hidden:
+                z = layer.preactivation(h)
+                pick = torch.randint(0, z.shape[0], (z.shape[1],), generator=generator).to(z.device)
+                layer.bias.copy_(-z[pick, torch.arange(z.shape[1], device=z.device)])
+                h = layer(h)
+
     def _sandwich_chain(self, h: torch.Tensor) -> torch.Tensor:
         """The same map as applying the Sandwich layers one by one, with each layer's output
         matrix multiplied into the next layer's input matrix (128 x 128 products instead of

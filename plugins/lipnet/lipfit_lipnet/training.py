@@ -35,7 +35,7 @@ class Settings:
     """Optimisation settings; every field can be set with --config (and steps with --steps)."""
 
     optimizer: str = "lbfgs"     # inner solver of the AL: lbfgs or adam (P3/MLP use adam)
-    lr: float = 2e-3             # Adam learning rate (cosine schedule to lr_final)
+    lr: float = 5e-3             # Adam learning rate (cosine schedule to lr_final)
     lr_final: float = 1e-5
     outer: int = 15              # augmented-Lagrangian outer iterations
     inner: int = 10              # inner optimiser steps per outer iteration (L-BFGS: 20 evaluations each)
@@ -51,6 +51,7 @@ class Settings:
     polish_power: float = 8.0    # L-BFGS polish minimises (mean ||r_i||^p)^(2/p): p = 2 is the MSE, large p the max
     weight_decay: float = 0.0    # MLP baseline: AdamW's decoupled decay in the Adam phase
     history_every: int = 50      # MSE methods: record every this many steps
+    bias_init: str = "data"      # LipNets: "data" puts each unit's kink at a training point, "zero" keeps b = 0
 
     @property
     def steps(self) -> int:
@@ -113,12 +114,15 @@ class Settings:
             s.share_steps(steps, al, frozenset(k for k in ("warm_steps", "outer", "inner", "polish") if k in options))
         if s.optimizer not in ("adam", "lbfgs"):
             raise UsageError(f"unknown optimizer '{s.optimizer}'; valid choices: adam, lbfgs")
+        if s.bias_init not in BIAS_INITS:
+            raise UsageError(f"unknown bias_init '{s.bias_init}'; valid choices: {', '.join(BIAS_INITS)}")
         if s.polish_method not in POLISH_METHODS:
             raise UsageError(f"unknown polish_method '{s.polish_method}'; valid choices: {', '.join(POLISH_METHODS)}")
         return s
 
 
 POLISH_METHODS = ("auto", "lbfgs", "lm")
+BIAS_INITS = ("data", "zero")
 SMOOTH_ACTIVATIONS = frozenset({"tanh", "sigmoid", "softplus", "elu"})
 LM_MAX_ROWS = 8000  # Levenberg-Marquardt's kernel is (N m)^2 floats: 512 MB at this many rows
 
@@ -424,7 +428,11 @@ def minimise_mse(net, x, y, s: Settings, st: State, progress: Callable[[dict], N
                 time=time.perf_counter(), **eta).items()})
             progress({"step": done, "total": total, **eta, "mse": mse, "max residual": worst})
         st.tick()
-        if s.optimizer == "lm" and (opt.stalled or _worst(_residual(net, x, y)) <= s.tol):
+        if s.optimizer == "lm" and opt.stalled:
             break
+        if s.optimizer != "adam" and phase != "main":
+            with torch.no_grad():  # a quasi-Newton or second-order finish stops once within tol
+                if _worst(_residual(net, x, y)) <= s.tol:
+                    break
     st.finished.append(phase)
     return st
