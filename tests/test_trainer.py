@@ -191,3 +191,59 @@ def test_bias_init_is_a_setting_with_named_choices():
         fit(ds, "p3", options={**TINY, "bias_init": "random"})
     with pytest.raises(UsageError):
         fit(ds, "mse", options={"width": 8, "depth": 1, "bias_init": "data"})
+
+
+def test_float32_training_returns_a_float64_model_with_exact_shifts():
+    ds = _data()
+    rec = fit(ds, "mse", options={"width": 8, "depth": 2, "seed": 0, "steps": 20, "polish": 0,
+                                 "precision": "float32"})
+    weights = {k: v for k, v in rec.parameters.items() if k.endswith(".weight")}
+    assert weights and all(v.dtype == np.float64 for v in weights.values())
+    # trained in float32: every weight is a float32 number; the shifts keep their float64 values
+    assert all(np.array_equal(v, v.astype(np.float32).astype(np.float64)) for v in weights.values())
+    assert np.array_equal(rec.parameters["y_shift"], ds.y.mean(axis=0))
+    f64 = fit(ds, "mse", options={"width": 8, "depth": 2, "seed": 0, "steps": 20, "polish": 0})
+    assert not all(np.array_equal(v, v.astype(np.float32).astype(np.float64))
+                   for k, v in f64.parameters.items() if k.endswith(".weight"))
+    pred = load_predictor(rec).predict(ds.x)
+    assert pred.dtype == np.float64 and np.all(np.isfinite(pred))
+
+
+def test_stop_mse_ends_the_adam_phase_once_reached():
+    ds = _data()
+    mse0 = float(((ds.y - ds.y.mean(axis=0)) ** 2).sum(axis=1).mean())
+    opts = {"width": 8, "depth": 2, "seed": 0, "inner": 500, "polish": 0}
+    loose = fit(ds, "mse", options={**opts, "stop_mse": 10 * mse0})  # met by the first step's start
+    assert loose.config["trainer"]["phase_steps"]["main"] == 1
+    never = fit(ds, "mse", options={**opts, "inner": 30, "stop_mse": 1e-30})
+    assert never.config["trainer"]["phase_steps"]["main"] == 30
+    reached = fit(ds, "p3", options={**TINY, "inner": 3000, "polish": 0, "stop_mse": 0.05})
+    steps = reached.config["trainer"]["phase_steps"]["main"]
+    assert steps < 3000 and reached.history["loss"][-1] <= 0.05
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"precision": "float16"}, "valid choices: float64, float32"),
+    ({"stop_mse": -1.0}, "stop_mse"),
+])
+def test_bad_mlp_training_settings_are_refused(options, message):
+    with pytest.raises(UsageError, match=message):
+        fit(_data(), "mse", options={"width": 8, "depth": 1, **options})
+
+
+def test_lipnets_do_not_take_a_training_precision():
+    with pytest.raises(UsageError):
+        fit(_data(), "p3", options={**TINY, "precision": "float32"})
+
+
+def test_the_paper_mlp_preset_is_a_valid_fit_config():
+    from pathlib import Path
+
+    from lipfit.fitting import load_fit_config, plan_fit
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "presets" / "mlp-paper.yaml"
+    opts = load_fit_config(str(path))
+    assert opts["polish"] == 0 and opts["precision"] == "float32" and opts["stop_mse"] == 1e-9
+    plan = plan_fit("mse", None, {}, str(path))
+    s = Settings.from_options(plan.options, {})
+    assert (s.precision, s.polish, s.stop_mse, s.inner) == ("float32", 0, 1e-9, 100_000)

@@ -253,7 +253,7 @@ class LipNetBackend(_TorchBackend):
     methods = ("p1", "p2", "p3")
     layers = tuple(LAYERS)
     options = frozenset({"layer", "width", "depth", "activation", "rho", "eps", "steps", "seed",
-                         "device", "resume", "time_limit"} | _SETTINGS - {"weight_decay", "history_every"})
+                         "device", "resume", "time_limit"} | _SETTINGS - {"weight_decay", "history_every", "precision"})
 
     def fit(self, ds: Dataset, method: str, options: dict[str, Any], progress: Progress) -> ModelRecord:
         if method not in self.methods:

@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -52,6 +53,8 @@ class Settings:
     weight_decay: float = 0.0    # MLP baseline: AdamW's decoupled decay in the Adam phase
     history_every: int = 50      # MSE methods: record every this many steps
     bias_init: str = "data"      # LipNets: "data" puts each unit's kink at a training point, "zero" keeps b = 0
+    precision: str = "float64"   # MLP: the arithmetic of the Adam phase (float32 or float64); the rest is float64
+    stop_mse: float = 0.0        # the Adam phase after the warm start stops once the train MSE is at most this (0: never)
 
     @property
     def steps(self) -> int:
@@ -114,6 +117,8 @@ class Settings:
             s.share_steps(steps, al, frozenset(k for k in ("warm_steps", "outer", "inner", "polish") if k in options))
         if s.optimizer not in ("adam", "lbfgs"):
             raise UsageError(f"unknown optimizer '{s.optimizer}'; valid choices: adam, lbfgs")
+        if s.precision not in PRECISIONS:
+            raise UsageError(f"unknown precision '{s.precision}'; valid choices: {', '.join(PRECISIONS)}")
         if s.bias_init not in BIAS_INITS:
             raise UsageError(f"unknown bias_init '{s.bias_init}'; valid choices: {', '.join(BIAS_INITS)}")
         if s.polish_method not in POLISH_METHODS:
@@ -123,6 +128,7 @@ class Settings:
 
 POLISH_METHODS = ("auto", "lbfgs", "lm")
 BIAS_INITS = ("data", "zero")
+PRECISIONS: dict[str, torch.dtype] = {"float64": torch.float64, "float32": torch.float32}
 SMOOTH_ACTIVATIONS = frozenset({"tanh", "sigmoid", "softplus", "elu"})
 LM_MAX_ROWS = 8000  # Levenberg-Marquardt's kernel is (N m)^2 floats: 512 MB at this many rows
 
@@ -149,7 +155,7 @@ _RANGES: dict[str, tuple[float, bool]] = {
     "lr": (0, False), "lr_final": (0, True), "outer": (1, True), "inner": (1, True), "mu0": (0, False),
     "mu_growth": (1, True), "mu_max": (0, False), "shrink": (0, False), "tol": (0, False),
     "eta_init": (0, False), "warm_steps": (0, True), "polish": (0, True), "polish_power": (2, True),
-    "weight_decay": (0, True), "history_every": (1, True),
+    "weight_decay": (0, True), "history_every": (1, True), "stop_mse": (0, True),
 }
 
 
@@ -380,20 +386,33 @@ def polish(net, x, y, s: Settings, st: State, progress, eps: float = 0.0) -> Sta
     return st
 
 
-def minimise_mse(net, x, y, s: Settings, st: State, progress: Callable[[dict], None],
-                 eps: float = 0.0, power: float = 2.0, phase: str = "main") -> State:
-    """P3 / the MLP baseline: mean of ||f(x_i) - y_i||^2 (hinged at eps when given); with
-    ``power`` p > 2, (mean ||r_i||^p)^(2/p), which weighs the worst residuals more.  Runs
-    ``s.steps`` steps of ``phase``, continuing from ``st.phase_steps[phase]``.
-    Levenberg-Marquardt (``lm``) minimises the p = 2 form and stops early once the worst
-    residual is below ``s.tol`` or no step lowers the loss."""
-    if phase in st.finished:
-        return st
+@contextmanager
+def _precision(net, x: torch.Tensor, y: torch.Tensor, dtype: torch.dtype):
+    """Train in ``dtype`` (the parameters, x and y converted) and return to the data's dtype
+    afterwards, however the phase ends; buffers (input and output shifts, a fixed eta) get
+    their exact values back, so only the trained parameters carry the lower precision."""
+    if dtype == x.dtype:
+        yield x, y
+        return
+    buffers = {k: b.clone() for k, b in net.named_buffers()}
+    net.to(dtype)
+    try:
+        yield x.to(dtype), y.to(dtype)
+    finally:
+        net.to(x.dtype)
+        with torch.no_grad():
+            for k, b in net.named_buffers():
+                b.copy_(buffers[k])
+
+
+def _mse_steps(net, x, y, s: Settings, st: State, progress, eps: float, power: float, phase: str) -> None:
+    """The optimiser steps of :func:`minimise_mse`."""
     params = [p for p in net.parameters() if p.requires_grad]
     opt = _phase_optimizer(net, params, s, st, phase)
     total = s.steps
     prefix = "" if phase == "main" else f"{phase}_"
     loss_scale = 1.0 / s.tol**2 if s.optimizer == "lbfgs" else 1.0  # keep L-BFGS's line search in range
+    stop_mse = s.stop_mse if phase == "main" and power == 2 and eps == 0 else 0.0
     done = st.phase_steps.get(phase, 0)
     while done < total:
         if s.optimizer == "adam":
@@ -417,7 +436,9 @@ def minimise_mse(net, x, y, s: Settings, st: State, progress: Callable[[dict], N
         done += 1
         st.step += 1
         st.phase_steps[phase] = done
-        if done % s.history_every == 0 or done == total:
+        # the loss of a step is the MSE at the weights it started from
+        reached = stop_mse > 0 and float(loss.detach()) <= stop_mse
+        if done % s.history_every == 0 or done == total or reached:
             with torch.no_grad():
                 r = _residual(net, x, y)
                 worst = _worst(r)
@@ -428,11 +449,26 @@ def minimise_mse(net, x, y, s: Settings, st: State, progress: Callable[[dict], N
                 time=time.perf_counter(), **eta).items()})
             progress({"step": done, "total": total, **eta, "mse": mse, "max residual": worst})
         st.tick()
-        if s.optimizer == "lm" and opt.stalled:
+        if reached or (s.optimizer == "lm" and opt.stalled):
             break
         if s.optimizer != "adam" and phase != "main":
             with torch.no_grad():  # a quasi-Newton or second-order finish stops once within tol
                 if _worst(_residual(net, x, y)) <= s.tol:
                     break
+
+
+def minimise_mse(net, x, y, s: Settings, st: State, progress: Callable[[dict], None],
+                 eps: float = 0.0, power: float = 2.0, phase: str = "main") -> State:
+    """P3 / the MLP baseline: mean of ||f(x_i) - y_i||^2 (hinged at eps when given); with
+    ``power`` p > 2, (mean ||r_i||^p)^(2/p), which weighs the worst residuals more.  Runs
+    ``s.steps`` steps of ``phase``, continuing from ``st.phase_steps[phase]``.
+    Levenberg-Marquardt (``lm``) minimises the p = 2 form and stops early once the worst
+    residual is below ``s.tol`` or no step lowers the loss.  The main phase runs in
+    ``s.precision`` (the network returns to float64 afterwards, however it ends) and stops once
+    a step starts from a train MSE of at most ``s.stop_mse`` (in that arithmetic; 0: never)."""
+    if phase in st.finished:
+        return st
+    with _precision(net, x, y, PRECISIONS[s.precision] if phase == "main" else x.dtype) as (x, y):
+        _mse_steps(net, x, y, s, st, progress, eps, power, phase)
     st.finished.append(phase)
     return st
