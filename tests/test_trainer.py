@@ -14,7 +14,7 @@ from lipfit.backend import load_predictor  # noqa: E402
 from lipfit.dataset import make_dataset  # noqa: E402
 from lipfit.describe import history_summary  # noqa: E402
 from lipfit.domain import Box  # noqa: E402
-from lipfit.errors import UsageError  # noqa: E402
+from lipfit.errors import LipfitError, UsageError  # noqa: E402
 from lipfit.fitting import fit  # noqa: E402
 from lipfit_lipnet.layers import LAYERS  # noqa: E402
 from lipfit_lipnet.training import Settings  # noqa: E402
@@ -247,3 +247,17 @@ def test_the_paper_mlp_preset_is_a_valid_fit_config():
     plan = plan_fit("mse", None, {}, str(path))
     s = Settings.from_options(plan.options, {})
     assert (s.precision, s.polish, s.stop_mse, s.inner) == ("float32", 0, 1e-9, 100_000)
+
+
+def test_a_diverged_fit_is_refused_with_one_line():
+    with pytest.raises(LipfitError, match="training diverged") as info:
+        fit(_data(), "p3", options={**TINY, "steps": 5, "lr": 1e300})
+    assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("layer, mu0", [("sandwich", 1000.0), ("orthogonal", 1000.0), ("spectral", 100.0),
+                                        ("sll", 100.0)])
+def test_p1_penalty_default_by_layer(layer, mu0):
+    rec = fit(_data(), "p1", options={**TINY, "layer": layer, "steps": 3})
+    assert rec.config["settings"]["mu0"] == mu0
+    assert fit(_data(), "p1", options={**TINY, "layer": layer, "steps": 3, "mu0": 7.0}).config["settings"]["mu0"] == 7.0

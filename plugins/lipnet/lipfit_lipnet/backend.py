@@ -94,6 +94,13 @@ def _load_state(net: torch.nn.Module, params: dict[str, np.ndarray], where: str)
                           f"({str(exc).splitlines()[0]})") from exc
 
 
+def _finite(net: torch.nn.Module, s: Settings) -> None:
+    """Refuse a diverged fit (a parameter not finite) with a one-line error."""
+    if not all(bool(torch.isfinite(p).all()) for p in net.parameters()):
+        raise LipfitError(f"training diverged (non-finite weights); try a smaller mu0 (now {s.mu0:g}) "
+                          f"or lr (now {s.lr:g}) in --config")
+
+
 def _history(st: State) -> dict[str, np.ndarray]:
     return {k: np.asarray(v) for k, v in st.history.items()}
 
@@ -238,14 +245,16 @@ class _TorchBackend:
             raise UsageError("--resume: the dataset differs from the one the model was fitted to")
 
 
-# each method's defaults over Settings': P1 weighs feasibility more (at mu0 = 100 its AL ended at
-# eta = 1.136 L_data with a train Max of 5.1e-4 on the paper's data, at 1000 at 1.218 L_data with
-# 1.9e-4); P3 is one Adam phase and the polish (docs/algorithms.md has the measurements)
+# each method's defaults over Settings': P3 is one Adam phase and the polish
 METHOD_SETTINGS: dict[str, dict[str, Any]] = {
-    "p1": {"mu0": 1000.0},
+    "p1": {},
     "p2": {},
     "p3": {"outer": 1, "inner": 2000, "optimizer": "adam"},
 }
+# P1's initial penalty by layer, where measured better than Settings' 100: on the paper's data the
+# Sandwich AL ended at eta = 1.136 L_data with a train Max of 5.1e-4 at 100, at 1.218 L_data with
+# 1.9e-4 at 1000 (orthogonal: finite and 2.6e-4); a spectral P1 diverged at 1000 and keeps 100
+P1_MU0 = {"sandwich": 1000.0, "orthogonal": 1000.0}
 
 
 class LipNetBackend(_TorchBackend):
@@ -270,8 +279,11 @@ class LipNetBackend(_TorchBackend):
         time_limit = _time_limit(options)
         previous = self._resume(options, method)
         seed, device = self._common(ds, options)
-        settings = Settings.from_options(options, {**METHOD_SETTINGS[method], **_stored_settings(previous)},
-                                         al=method != "p3")
+        layer = previous.config["net"]["layer"] if previous is not None else options.get("layer", "sandwich")
+        defaults = dict(METHOD_SETTINGS[method])
+        if method == "p1" and layer in P1_MU0:
+            defaults["mu0"] = P1_MU0[layer]
+        settings = Settings.from_options(options, {**defaults, **_stored_settings(previous)}, al=method != "p3")
         if previous is not None:
             self._same_data(previous, ds)
             cfg = NetConfig(**previous.config["net"])
@@ -298,6 +310,7 @@ class LipNetBackend(_TorchBackend):
         else:
             status = _run(lambda: augmented_lagrangian(net, x, y, prob, settings, st, progress), st, time_limit)
         net.eval().cpu()
+        _finite(net, settings)
         bound, factors = certify_lipnet(net)
         if method != "p1" and status != "interrupted" and bound > eta_max:
             # the layers' verification slack (~1e-8), and a spectral layer's power-iteration lag
