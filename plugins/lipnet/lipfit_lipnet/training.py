@@ -115,20 +115,18 @@ class Settings:
             if steps < 1:
                 raise UsageError(f"--steps must be >= 1, got {steps}")
             s.share_steps(steps, al, frozenset(k for k in ("warm_steps", "outer", "inner", "polish") if k in options))
-        if s.optimizer not in ("adam", "lbfgs"):
-            raise UsageError(f"unknown optimizer '{s.optimizer}'; valid choices: adam, lbfgs")
-        if s.precision not in PRECISIONS:
-            raise UsageError(f"unknown precision '{s.precision}'; valid choices: {', '.join(PRECISIONS)}")
-        if s.bias_init not in BIAS_INITS:
-            raise UsageError(f"unknown bias_init '{s.bias_init}'; valid choices: {', '.join(BIAS_INITS)}")
-        if s.polish_method not in POLISH_METHODS:
-            raise UsageError(f"unknown polish_method '{s.polish_method}'; valid choices: {', '.join(POLISH_METHODS)}")
+        for key, choices in _CHOICES.items():
+            if getattr(s, key) not in choices:
+                raise UsageError(f"unknown {key} '{getattr(s, key)}'; valid choices: {', '.join(choices)}")
         return s
 
 
 POLISH_METHODS = ("auto", "lbfgs", "lm")
 BIAS_INITS = ("data", "zero")
 PRECISIONS: dict[str, torch.dtype] = {"float64": torch.float64, "float32": torch.float32}
+# the string settings and their valid values (checked by Settings.from_options)
+_CHOICES: dict[str, Any] = {"optimizer": ("adam", "lbfgs"), "precision": PRECISIONS, "bias_init": BIAS_INITS,
+                            "polish_method": POLISH_METHODS}
 SMOOTH_ACTIVATIONS = frozenset({"tanh", "sigmoid", "softplus", "elu"})
 LM_MAX_ROWS = 8000  # Levenberg-Marquardt's kernel is (N m)^2 floats: 512 MB at this many rows
 
