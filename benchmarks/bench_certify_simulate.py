@@ -1,5 +1,5 @@
 """certify of the 6x128 LipNet (10,000 test points) and MLP (with LipSDP); simulation of 500
-trajectories over 10 s (rk4 dt=0.01 and dopri5).  Networks are briefly trained P3/MSE fits:
+trajectories over 10 s (rk4 dt=0.01 and dopri5), without and with the integration error estimate.  Networks are briefly trained P3/MSE fits:
 the timings do not depend on how well they fit."""
 
 import time
@@ -27,7 +27,10 @@ for name, rec in (("LipNet 6x128 (sandwich)", lipnet), ("MLP 6x128 incl. LipSDP"
 pred = load_predictor(lipnet)
 x0 = test.x[:500]
 for method in ("rk4", "dopri5"):
-    t = time.perf_counter()
-    sim = simulate(pred.predict, paper_field, x0, ds.box, 10.0, 0.01, method)
-    print(f"simulate 500 trajectories x 10 s, LipNet 6x128, {method}: {time.perf_counter() - t:.1f} s "
-          f"({sim.n_evals:,} model evaluations)")
+    for estimate in (False, True):
+        t = time.perf_counter()
+        sim = simulate(pred.predict, paper_field, x0, ds.box, 10.0, 0.01, method, error_estimate=estimate)
+        label = "with the error estimate (reference solve)" if estimate else "without the error estimate"
+        print(f"simulate 500 trajectories x 10 s, LipNet 6x128, {method}, {label}: {time.perf_counter() - t:.1f} s "
+              f"({sim.n_evals:,} model evaluations in the main solve; estimate "
+              f"{sim.integration.get('error_estimate')})")

@@ -110,10 +110,11 @@ class Model:
 
     def simulate(self, initial: Any = None, n: int | None = None, generator: str | None = None,
                  t_final: float = 10.0, dt: float = 0.01, method: str = "rk4", rtol: float = 1e-6,
-                 atol: float = 1e-8, stop_at_boundary: bool = False, seed: int = 0):
+                 atol: float = 1e-8, stop_at_boundary: bool = False, seed: int = 0, error_estimate: bool = True):
         """Integrate the learned and the true field (``lipfit simulate``) from ``initial``
         ((B, n) points or a :class:`Dataset`, whose inputs are used), or from ``n`` uniform points
-        of D; returns the :class:`~lipfit.simulate.Simulation` (``summary()`` is the JSON)."""
+        of D; returns the :class:`~lipfit.simulate.Simulation` (``summary()`` is the JSON; its
+        ``integration`` has the integration error estimate unless ``error_estimate=False``)."""
         from .simulate import simulate_model
 
         if isinstance(initial, Dataset):
@@ -123,7 +124,7 @@ class Model:
 
             initial = check_points(initial, self.dataset.n_in, "initial conditions")
         sim, _ = simulate_model(self.record, generator, initial, n, seed, t_final, dt, method, rtol, atol,
-                                stop_at_boundary)
+                                stop_at_boundary, error_estimate)
         return sim
 
     def save(self, path: str) -> str:

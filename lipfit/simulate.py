@@ -16,7 +16,7 @@ import numpy as np
 from .domain import Box
 from .errors import LipfitError, UsageError, unknown_choice
 from .sampling import MAX_BYTES, check_size
-from .integrate import INTEGRATORS, Solution, dopri5, rk4
+from .integrate import Solution, dopri5, rk4
 
 
 @dataclass
@@ -32,6 +32,7 @@ class Simulation:
     method: str
     dt: float | None
     n_evals: int
+    integration: dict[str, Any] | None = None  # settings, steps and the error estimate (see simulate)
 
     def errors(self) -> dict[str, np.ndarray]:
         """Per output time: mean and max over trajectories of ||x_f - x_g||^2 and ||x_f - x_g||,
@@ -66,6 +67,7 @@ class Simulation:
             "exit_times": [None if not np.isfinite(v) else float(v) for v in self.exit_time],
             "method": self.method,
             "dt": self.dt,
+            "integration": self.integration,
         }
 
 
@@ -94,11 +96,19 @@ def _exit_times(sol: Solution, box: Box) -> np.ndarray:
 
 def simulate(model_field, true_field, x0: np.ndarray, box: Box, t_final: float, dt: float = 0.01,
              method: str = "rk4", n_out: int | None = None, rtol: float = 1e-6, atol: float = 1e-8,
-             h_min: float = 1e-10, stop_at_boundary: bool = False, blowup: float = 1e6) -> Simulation:
+             h_min: float = 1e-10, stop_at_boundary: bool = False, blowup: float = 1e6,
+             error_estimate: bool = True) -> Simulation:
     """Integrate both fields from ``x0`` (B, n); outputs on a common grid of ``n_out + 1`` times
-    (default: every step of ``dt`` up to 1001 points)."""
-    if method not in INTEGRATORS:
-        raise unknown_choice("integration method", method, INTEGRATORS)
+    (default: every step of ``dt`` up to 1001 points).
+
+    Each field is integrated twice, the second time as a reference (rk4 at ``dt / 2``, dopri5 at
+    a tenth of ``rtol`` and ``atol``); ``integration`` reports the largest difference on the grid
+    (``error_estimate``, an estimate of the integration error, not a bound) and for dopri5 the
+    largest componentwise ratio of that difference to ``atol + rtol |x|`` (``tolerance_ratio``;
+    ``tolerance_met`` when it is at most 1).  The reference costs about 2x (rk4) or 1.6x (dopri5)
+    the main solve; ``error_estimate=False`` skips it (``integration`` then has the steps only)."""
+    if method not in SOLVERS:
+        raise unknown_choice("integration method", method, SOLVERS)
     if not (t_final > 0 and dt > 0):
         raise UsageError("--t-final and --dt must be > 0")
     if not (rtol > 0 and atol >= 0 and h_min > 0):
@@ -117,17 +127,79 @@ def simulate(model_field, true_field, x0: np.ndarray, box: Box, t_final: float, 
         raise LipfitError(f"{x0.shape[0]:,} trajectories at {t_out.size:,} output times would need about "
                           f"{need / 2**30:.1f} GiB; the limit is {MAX_BYTES / 2**30:.0f} GiB (use fewer --n or a larger --dt)")
     stop = (lambda x: ~box.contains(x)) if stop_at_boundary else None
-    if method == "rk4":
-        learned = rk4(model_field, x0, t_final, dt, t_out, blowup, stop)
-        truth = rk4(true_field, x0, t_final, dt, t_out, blowup)
-    else:
-        learned = dopri5(model_field, x0, t_final, t_out, rtol, atol, min(dt, 0.01), h_min, blowup, stop)
-        truth = dopri5(true_field, x0, t_final, t_out, rtol, atol, min(dt, 0.01), h_min, blowup)
+    solve = SOLVERS[method]
+    runs = {}
+    for name, field, stopper in (("learned", model_field, stop), ("true", true_field, None)):
+        main = solve(field, x0, t_final, t_out, dt, rtol, atol, h_min, blowup, stopper, False)
+        ref = solve(field, x0, t_final, t_out, dt, rtol, atol, h_min, blowup, stopper, True) if error_estimate else None
+        runs[name] = (main, ref)
+    learned, truth = runs["learned"][0], runs["true"][0]
     if (truth.reason == "blow-up").any():
         raise LipfitError("the true system blew up from some initial conditions; check the generator")
+    integration = _integration_report(method, dt, rtol, atol, runs)
     return Simulation(t_out, x0, learned.x, truth.x, _exit_times(learned, box), _exit_times(truth, box),
                       learned.stopped_at, learned.reason, method, dt if method == "rk4" else None,
-                      learned.n_evals)
+                      learned.n_evals, integration)
+
+
+def _rk4(field, x0, t_final, t_out, dt, rtol, atol, h_min, blowup, stop, reference: bool) -> Solution:
+    return rk4(field, x0, t_final, dt / 2 if reference else dt, t_out, blowup, stop)
+
+
+def _dopri5(field, x0, t_final, t_out, dt, rtol, atol, h_min, blowup, stop, reference: bool) -> Solution:
+    f = 0.1 if reference else 1.0
+    return dopri5(field, x0, t_final, t_out, rtol * f, atol * f, None, h_min, blowup, stop)
+
+
+# method -> solve(field, x0, t_final, t_out, dt, rtol, atol, h_min, blowup, stop, reference); the
+# reference solve (half the step, or a tenth of the tolerances) is what the error is estimated from
+SOLVERS = {"rk4": _rk4, "dopri5": _dopri5}
+REFERENCES = {"rk4": "the same integration at dt/2", "dopri5": "the same integration at rtol/10 and atol/10"}
+
+
+def _difference(main: Solution, ref: Solution, rtol: float, atol: float) -> tuple[float, float]:
+    """Largest ||x - x_ref|| over output times and trajectories finite in both, and the largest
+    componentwise |x - x_ref| / (atol + rtol |x_ref|)."""
+    d = main.x - ref.x
+    both = np.all(np.isfinite(d), axis=2)
+    if not both.any():
+        return float("nan"), float("nan")
+    d, r = d[both], ref.x[both]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.abs(d) / (atol + rtol * np.abs(r))
+    return float(np.linalg.norm(d, axis=1).max()), float(np.nanmax(ratio))
+
+
+def _integration_report(method: str, dt: float, rtol: float, atol: float,
+                        runs: dict[str, tuple[Solution, Solution | None]]) -> dict[str, Any]:
+    """What the integration asked for and what it reached.  ``error_estimate`` is an estimate,
+    not a bound: the largest difference on the output grid from a reference solve."""
+    rep: dict[str, Any] = {"method": method}
+    if method == "rk4":
+        rep["dt"] = dt
+    else:
+        rep.update(rtol=rtol, atol=atol)
+    for name, (main, _) in runs.items():
+        rep[f"steps_{name}"] = main.steps
+        if method == "dopri5":
+            rep[f"rejected_{name}"] = main.rejected
+    if any(ref is None for _, ref in runs.values()):
+        return rep
+    rep["reference"] = REFERENCES[method]
+    errors, ratios = [], []
+    for name, (main, ref) in runs.items():
+        err, ratio = _difference(main, ref, rtol, atol)
+        rep[f"error_estimate_{name}"] = err if np.isfinite(err) else None
+        errors.append(err)
+        ratios.append(ratio)
+    finite = [e for e in errors if np.isfinite(e)]
+    rep["error_estimate"] = max(finite) if finite else None  # None: no trajectory finite in both solves
+    if method == "dopri5":  # an infinite ratio (atol = 0 at a zero component) is reported as None, not met
+        known = [r for r in ratios if not np.isnan(r)]
+        worst_ratio = max(known) if known else float("nan")
+        rep["tolerance_ratio"] = worst_ratio if np.isfinite(worst_ratio) else None
+        rep["tolerance_met"] = bool(np.isfinite(worst_ratio) and worst_ratio <= 1.0)
+    return rep
 
 
 def true_system(name: str | None, dataset_generator: str | None):
@@ -160,7 +232,8 @@ def initial_conditions(box: Box, initial: np.ndarray | None, n: int | None, seed
 
 def simulate_model(rec, generator: str | None = None, initial: np.ndarray | None = None, n: int | None = None,
                    seed: int = 0, t_final: float = 10.0, dt: float = 0.01, method: str = "rk4",
-                   rtol: float = 1e-6, atol: float = 1e-8, stop_at_boundary: bool = False):
+                   rtol: float = 1e-6, atol: float = 1e-8, stop_at_boundary: bool = False,
+                   error_estimate: bool = True):
     """The `simulate` command as a function: the learned and the true field of a model record
     integrated from the same initial conditions (``initial`` rows, the first ``n`` of them, or
     ``n`` uniform in D).  Returns (the simulation, the true system)."""
@@ -173,5 +246,5 @@ def simulate_model(rec, generator: str | None = None, initial: np.ndarray | None
     system, g = true_system(generator, rec.dataset.generator)
     x0 = initial_conditions(rec.dataset.box, initial, n, seed)
     sim = simulate(pred.predict, g, x0, rec.dataset.box, t_final, dt, method, rtol=rtol, atol=atol,
-                   stop_at_boundary=stop_at_boundary)
+                   stop_at_boundary=stop_at_boundary, error_estimate=error_estimate)
     return sim, system

@@ -72,6 +72,67 @@ def test_simulate_cli(cli, tmp_path, paper_data):
     assert r.exit_code == 0, r.stderr
     s = json.loads(r.stdout)
     assert s["n"] == 5 and len(s["t"]) == len(s["mse"]) == 21 and s["mse"][0] == 0.0
+    assert s["integration"]["method"] == "rk4" and s["integration"]["error_estimate"] >= 0
+    r = cli("simulate", str(m), "--n", "5", "--t-final", "1", "--dt", "0.05", "--method", "dopri5", "--json",
+            "--no-error-estimate")
+    assert r.exit_code == 0, r.stderr
+    integration = json.loads(r.stdout)["integration"]
+    assert integration["steps_learned"] > 0 and "error_estimate" not in integration
     assert (tmp_path / "figs" / "k_error.png").exists() and (tmp_path / "figs" / "k_field_high.png").exists()
     r = cli("info", str(out), "--json")
     assert json.loads(r.stdout)["format"] == "lipfit.trajectories"
+
+
+def _tight(field, x0, t_out):
+    return np.stack([solve_ivp(lambda _, v: field(v[None])[0], (0, t_out[-1]), xi, t_eval=t_out, method="DOP853",
+                               rtol=1e-13, atol=1e-14).y.T for xi in x0], axis=1)
+
+
+@pytest.mark.parametrize("tol", [1e-4, 1e-6, 1e-8])
+def test_dopri5_dense_output_is_as_accurate_as_its_steps(tol):
+    """Output times between steps come from the method's 4th-order dense output: the error on a
+    fine output grid stays within rtol times the state's size (a cubic Hermite interpolant between
+    the steps was 3-21 times that here; this one 0.06-0.17)."""
+    x0 = np.array([[1.0, 5.0, -1.0], [0.5, 2.5, -0.5], [-1.5, -8.0, 1.5]])
+    fine = np.linspace(0, 5, 1001)
+    ref = _tight(paper_field, x0, fine)
+    sol = dopri5(paper_field, x0, 5.0, fine, rtol=tol, atol=tol * 1e-2)
+    assert np.abs(sol.x - ref).max() <= 0.5 * tol * np.abs(ref).max()
+    assert sol.rejected >= 0 and sol.steps > 0
+
+
+def test_dopri5_error_control_is_per_component():
+    """A component far below its peers is still held to atol + rtol |x| (an RMS norm over the
+    components would let it drift by sqrt(n) times more)."""
+    scales = np.array([1.0, 1e-6])
+    field = lambda x: -x * np.array([1.0, 3.0])  # noqa: E731
+    x0 = scales[None, :].copy()
+    t_out = np.linspace(0, 2, 21)
+    sol = dopri5(field, x0, 2.0, t_out, rtol=1e-8, atol=1e-14)
+    exact = x0 * np.exp(-np.outer(t_out, [1.0, 3.0]))[:, None, :]
+    rel = np.abs(sol.x - exact) / np.abs(exact)
+    assert rel[:, 0, 1].max() <= 1e-6
+
+
+@pytest.mark.parametrize("method", ["rk4", "dopri5"])
+def test_simulate_reports_integration_error_estimate(method):
+    """The reported estimate is close to the integration error measured against a tight solve."""
+    box = Box((-2.0, -10.0, -2.0), (2.0, 10.0, 2.0))
+    x0 = np.random.default_rng(3).uniform(box.lo, box.hi, (8, 3))
+    model = lambda x: paper_field(x) * 1.01  # noqa: E731
+    dt = 0.05 if method == "rk4" else 0.01
+    sim = simulate(model, paper_field, x0, box, 4.0, dt, method=method, rtol=1e-5, atol=1e-8)
+    rep = sim.summary()["integration"]
+    json.dumps(rep)
+    assert rep["method"] == method and rep["steps_learned"] > 0
+    actual = np.linalg.norm(sim.truth - _tight(paper_field, x0, sim.t), axis=2).max()
+    assert actual > 0
+    assert 0.5 * actual <= rep["error_estimate_true"] <= 2.0 * actual
+    assert rep["error_estimate"] >= rep["error_estimate_true"]
+    if method == "dopri5":
+        assert rep["rtol"] == 1e-5 and isinstance(rep["tolerance_met"], bool)
+        ratio = np.abs(sim.model - _tight(model, x0, sim.t)) / (1e-8 + 1e-5 * np.abs(sim.model))
+        assert 0.3 * ratio.max() <= rep["tolerance_ratio"] <= 3.0 * ratio.max()
+        assert rep["tolerance_met"] == (rep["tolerance_ratio"] <= 1.0)
+    else:
+        assert rep["dt"] == dt and "tolerance_ratio" not in rep

@@ -125,14 +125,20 @@ def simulate(
     t_final: Annotated[float, typer.Option(help="Final time.")] = 10.0,
     dt: Annotated[float, typer.Option(help="Step (rk4) and output spacing.")] = 0.01,
     method: Annotated[str, typer.Option(help="rk4 (fixed step, default) or dopri5 (adaptive).")] = "rk4",
-    rtol: Annotated[float, typer.Option(help="dopri5 relative tolerance.")] = 1e-6,
-    atol: Annotated[float, typer.Option(help="dopri5 absolute tolerance.")] = 1e-8,
+    rtol: Annotated[float, typer.Option(help="dopri5 relative tolerance (each component, each step).")] = 1e-6,
+    atol: Annotated[float, typer.Option(help="dopri5 absolute tolerance (each component, each step).")] = 1e-8,
     stop_at_boundary: Annotated[bool, typer.Option("--stop-at-boundary", help="Stop learned trajectories when they leave D.")] = False,
+    error_estimate: Annotated[bool, typer.Option("--error-estimate/--no-error-estimate",
+                                                 help="Integrate again as a reference (rk4 at dt/2, dopri5 at tolerances/10) and report the difference.")] = True,
     output: Out = None,
     plot: Annotated[Optional[str], typer.Option(help="Write PNG figures with this path prefix.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the JSON summary on stdout.")] = False,
 ) -> None:
-    """Integrate the learned and the true vector field from the same initial conditions."""
+    """Integrate the learned and the true vector field from the same initial conditions.
+
+    Each field is integrated a second time as a reference (rk4 at dt/2, dopri5 at a tenth of the
+    tolerances; --no-error-estimate skips it); the JSON's "integration" reports the difference (an
+    error estimate) and, for dopri5, whether the tolerances asked for were met."""
     import numpy as np
 
     from ..artifacts import read_dataset
@@ -153,12 +159,14 @@ def simulate(
     if initial:
         test_ds, d2 = read_dataset(initial)
         init, inputs[initial] = test_ds.x, d2
-    sim, system = simulate_model(rec, generator, init, n, seed, t_final, dt, method, rtol, atol, stop_at_boundary)
+    sim, system = simulate_model(rec, generator, init, n, seed, t_final, dt, method, rtol, atol, stop_at_boundary,
+                                 error_estimate)
     x0 = sim.x0
     summary = sim.summary()
     prov = make_provenance("simulate", {"generator": system.name, "n": int(x0.shape[0]), "t_final": t_final,
                                         "dt": dt, "method": method, "rtol": rtol, "atol": atol,
-                                        "stop_at_boundary": stop_at_boundary}, seed, inputs)
+                                        "stop_at_boundary": stop_at_boundary, "error_estimate": error_estimate},
+                           seed, inputs)
     if output is not None or not (as_json or plot):
         write_trajectories(output, sim, {"generator": system.name, "model_backend": rec.backend,
                                          "model_method": rec.method}, prov, rec.dataset.input_names)
