@@ -132,6 +132,25 @@ def test_spectral_power_iteration_keeps_the_certificate_exact():
     assert layer.certified_factor() == pytest.approx(1.0, abs=1e-11)
 
 
+def test_spectral_lbfgs_polish_optimises_one_fixed_function():
+    """L-BFGS's line search compares losses of one function; a power-iteration estimate moving
+    between its evaluations made a spectral polish end far above where it began (train MSE
+    4.6e-2 -> 1.4e-1 on the paper's data).  On exact norms the polish only descends, and the
+    network kept divides by the exact norms of its final weights."""
+    from lipfit_lipnet.layers import SpectralLayer
+
+    ds = _data()
+    start = fit(ds, "p3", options={**TINY, "layer": "spectral", "inner": 40, "polish": 0})
+    polished = fit(ds, "p3", options={**TINY, "layer": "spectral", "inner": 40, "polish": 15, "tol": 1e-12})
+    mse = lambda rec: float(((load_predictor(rec).predict(ds.x) - ds.y) ** 2).sum(axis=1).mean())  # noqa: E731
+    assert polished.history["polish_mse"][0] <= mse(start) * (1 + 1e-9)  # the polish starts where Adam ended
+    assert mse(polished) < 0.8 * mse(start)
+    assert all(b <= a * (1 + 1e-12) for a, b in zip(polished.history["polish_mse"], polished.history["polish_mse"][1:]))
+    net = load_predictor(polished).net
+    for layer in (m for m in net.modules() if isinstance(m, SpectralLayer)):
+        assert layer.certified_factor() == pytest.approx(1.0, abs=1e-10)
+
+
 def test_spectral_files_without_a_stored_divisor_keep_their_function():
     torch.manual_seed(1)
     layer = LAYERS["spectral"](5, 7, "relu", last=True).double()

@@ -17,6 +17,7 @@ Miyato et al. 2018 (spectral), Araujo et al. 2023 (SLL), Prach & Lampert 2022 (A
 from __future__ import annotations
 
 import math
+from contextlib import contextmanager
 
 import numpy as np
 import torch
@@ -208,7 +209,13 @@ class SpectralLayer(_DenseLayer):
     below sigma_max(W); that costs nothing in rigour, because :meth:`certified_factor` is the exact
     spectral norm (full SVD) of the explicit weight W / s, which may then slightly exceed 1.
     :meth:`exact_scale` sets s = sigma_max(W) exactly (the factor becomes 1 to rounding).
+
+    With ``exact_norm`` set (see :func:`exact_spectral_norms`) training divides by the exact,
+    differentiable sigma_max(W) instead: a fixed function of the parameters, as a quasi-Newton
+    line search needs (a power iteration moving between its evaluations broke L-BFGS polishes).
     """
+
+    exact_norm = False
 
     def __init__(self, n_in: int, n_out: int, activation: str = "relu", last: bool = False):
         super().__init__(n_in, n_out, activation, last)
@@ -218,6 +225,11 @@ class SpectralLayer(_DenseLayer):
         self.register_buffer("scale", torch.linalg.matrix_norm(self.w.detach().double(), ord=2).reshape(()))
 
     def explicit(self) -> tuple[torch.Tensor, ...]:
+        if self.exact_norm and not _transformed():
+            sigma = torch.linalg.matrix_norm(self.w, ord=2)
+            with torch.no_grad():
+                self.scale.copy_(sigma.detach())
+            return (self.w / sigma,)
         if self.training and torch.is_grad_enabled() and not _transformed():
             with torch.no_grad():  # one power iteration on the carried vector
                 w = self.w.detach()
@@ -242,6 +254,22 @@ class SpectralLayer(_DenseLayer):
             state_dict[prefix + "scale"] = torch.linalg.matrix_norm(w.double(), ord=2).to(w.dtype)
             state_dict[prefix + "u"] = self.u.detach().clone()
         return super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
+
+
+@contextmanager
+def exact_spectral_norms(net: nn.Module):
+    """Within the block, spectral layers train on their exact norms (``exact_norm``); on leaving
+    it each divides by the exact norm of its final weights, so the network kept is the function
+    that was optimised."""
+    layers = [m for m in net.modules() if isinstance(m, SpectralLayer)]
+    for m in layers:
+        m.exact_norm, m._cache = True, None
+    try:
+        yield
+    finally:
+        for m in layers:
+            m.exact_norm = False
+            m.exact_scale()
 
 
 def _transformed() -> bool:

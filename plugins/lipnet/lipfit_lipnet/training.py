@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -29,6 +29,8 @@ import torch
 
 from lipfit.errors import LipfitError, UsageError
 from lipfit.interrupt import check_interrupt
+
+from .layers import exact_spectral_norms
 
 
 @dataclass
@@ -301,48 +303,51 @@ def augmented_lagrangian(net, x, y, prob: Problem, s: Settings, st: State,
             pen = pen + (torch.clamp(st.lam_eta + st.mu * h, min=0) ** 2 - st.lam_eta**2) / (2 * st.mu)
         return j + pen, r, eta
 
-    for outer in range(st.outer_done, s.outer):
-        while st.inner_done < s.inner:
-            if s.optimizer == "adam":
-                for group in opt.param_groups:
-                    group["lr"] = _lr_at(s, st.step)
+    # a quasi-Newton solver needs one fixed function: spectral layers on exact norms
+    norms = exact_spectral_norms(net) if s.optimizer != "adam" else nullcontext()
+    with norms:
+        for outer in range(st.outer_done, s.outer):
+            while st.inner_done < s.inner:
+                if s.optimizer == "adam":
+                    for group in opt.param_groups:
+                        group["lr"] = _lr_at(s, st.step)
 
-            def closure():
-                opt.zero_grad(set_to_none=True)
-                loss, _, _ = al_terms()
-                loss.backward()
-                return loss
+                def closure():
+                    opt.zero_grad(set_to_none=True)
+                    loss, _, _ = al_terms()
+                    loss.backward()
+                    return loss
 
-            opt.step(closure)
-            st.step += 1
-            st.inner_done += 1
+                opt.step(closure)
+                st.step += 1
+                st.inner_done += 1
+                st.tick()
+            with torch.no_grad():
+                loss, r, eta = al_terms()
+                worst = _worst(r)
+                if prob.eps > 0:
+                    g = (r**2).sum(dim=1) - prob.eps**2
+                    st.lam = torch.clamp(st.lam + st.mu * g, min=0)
+                    viol = float(torch.clamp(g, min=0).max())
+                else:
+                    st.lam = st.lam + st.mu * r
+                    viol = worst
+                eta_v = float(eta)
+                if prob.eta_max is not None:
+                    h = (eta_v - prob.eta_max) / prob.l_data
+                    st.lam_eta = max(0.0, st.lam_eta + st.mu * h)
+                    viol = max(viol, max(h, 0.0) * prob.l_data)
+            if worst > s.shrink * st.prev_worst:
+                st.mu = min(st.mu * s.mu_growth, s.mu_max)
+            st.prev_worst = worst
+            st.outer_done, st.inner_done = outer + 1, 0
+            st.record(outer=outer + 1, eta=eta_v, max_residual=worst, violation=viol, mu=st.mu,
+                      loss=float(loss.detach()), time=time.perf_counter())
+            progress({"step": outer + 1, "total": s.outer, "eta": eta_v, "max residual": worst})
+            target = prob.eps * (1 + 1e-9) if prob.eps > 0 else s.tol
             st.tick()
-        with torch.no_grad():
-            loss, r, eta = al_terms()
-            worst = _worst(r)
-            if prob.eps > 0:
-                g = (r**2).sum(dim=1) - prob.eps**2
-                st.lam = torch.clamp(st.lam + st.mu * g, min=0)
-                viol = float(torch.clamp(g, min=0).max())
-            else:
-                st.lam = st.lam + st.mu * r
-                viol = worst
-            eta_v = float(eta)
-            if prob.eta_max is not None:
-                h = (eta_v - prob.eta_max) / prob.l_data
-                st.lam_eta = max(0.0, st.lam_eta + st.mu * h)
-                viol = max(viol, max(h, 0.0) * prob.l_data)
-        if worst > s.shrink * st.prev_worst:
-            st.mu = min(st.mu * s.mu_growth, s.mu_max)
-        st.prev_worst = worst
-        st.outer_done, st.inner_done = outer + 1, 0
-        st.record(outer=outer + 1, eta=eta_v, max_residual=worst, violation=viol, mu=st.mu,
-                  loss=float(loss.detach()), time=time.perf_counter())
-        progress({"step": outer + 1, "total": s.outer, "eta": eta_v, "max residual": worst})
-        target = prob.eps * (1 + 1e-9) if prob.eps > 0 else s.tol
-        st.tick()
-        if worst <= max(target, s.tol if prob.eps > 0 else 0) and (prob.eta_max is None or eta_v <= prob.eta_max):
-            break
+            if worst <= max(target, s.tol if prob.eps > 0 else 0) and (prob.eta_max is None or eta_v <= prob.eta_max):
+                break
     if prob.eta_max is not None:  # P2: a penalty leaves eta feasible only approximately; project it
         with torch.no_grad():
             if float(net.eta) > prob.eta_max:
@@ -466,7 +471,9 @@ def minimise_mse(net, x, y, s: Settings, st: State, progress: Callable[[dict], N
     a step starts from a train MSE of at most ``s.stop_mse`` (in that arithmetic; 0: never)."""
     if phase in st.finished:
         return st
-    with _precision(net, x, y, PRECISIONS[s.precision] if phase == "main" else x.dtype) as (x, y):
+    # a quasi-Newton or second-order solver needs one fixed function: spectral layers on exact norms
+    norms = exact_spectral_norms(net) if s.optimizer != "adam" else nullcontext()
+    with _precision(net, x, y, PRECISIONS[s.precision] if phase == "main" else x.dtype) as (x, y), norms:
         _mse_steps(net, x, y, s, st, progress, eps, power, phase)
     st.finished.append(phase)
     return st
