@@ -63,7 +63,8 @@ def test_paper_pipeline_full_writes_results(tmp_path):
     assert "| not run |" not in text  # every experiment of the paper produced its row
     assert text.count("| mlp_wd_") == 8 and "| p3_spectral_0.1 |" in text
     assert (results.parent / "figs" / "p1_sandwich_error.png").exists()
-    assert len(list((results.parent / "results").glob("*.json"))) == 24 + 3  # models, 2 simulations, bound
+    assert len(list((results.parent / "results").glob("*.json"))) == 26 + 7 + 1  # models, simulations, bound
+    assert (results.parent / "figs" / "mlp_paper_relu_error.png").exists()
 
 
 def _make_results():
@@ -74,9 +75,10 @@ def _make_results():
     return mod
 
 
-def _record(name: str, train_max: float, test_mse: float, cert: float | None) -> dict:
-    row = {"model": f"{name}.h5", "lipschitz": {"certified_upper": cert, "empirical_lower": 4.0, "data": 4.0},
-           "train": {"n": 527, "mse": 1e-8, "max": train_max}, "test": {"n": 10000, "mse": test_mse, "max": 0.5}}
+def _record(name: str, train_max: float, test_mse: float, cert: float | None, train_mse: float = 1e-8,
+            emp: float = 4.0) -> dict:
+    row = {"model": f"{name}.h5", "lipschitz": {"certified_upper": cert, "empirical_lower": emp, "data": 4.0},
+           "train": {"n": 527, "mse": train_mse, "max": train_max}, "test": {"n": 10000, "mse": test_mse, "max": 0.5}}
     return {"name": name, "certify": row, "fit_seconds": 600, "fits_at_once": 2, "lipfit_version": "0.1.0",
             "machine": "test machine"}
 
@@ -94,7 +96,7 @@ def test_results_page_reports_records_and_marks_the_rest_not_run(tmp_path, capsy
          "sup_error_bound": 0.5, "sup_error_bound_tight": 0.4, "observed_sup_error": 0.6, "machine": "m"}))
     mr.page(records)
     text = capsys.readouterr().out
-    assert "3 of 24 models have been fitted" in text
+    assert "3 of 26 models have been fitted" in text
     p1 = next(line for line in text.splitlines() if line.startswith("| p1_sandwich |"))
     assert "2.5e-04" in p1 and "1.3e-03" in p1 and "1.225" in p1 and "10.0 min" in p1  # 4.9 / 4.0; 600 s
     assert text.count("| mlp_wd_0.5 | not run |") == 1 and "| kirszbraun | not run |" in text
@@ -103,6 +105,41 @@ def test_results_page_reports_records_and_marks_the_rest_not_run(tmp_path, capsy
     assert "**p1_sandwich**" not in text
     assert "**p1_orthogonal**: Cert. / L_data 2.000 vs 1.333 (higher)" in text  # 8 / 4 vs 5.7713 / 4.3282
     assert "THE BOUND IS VIOLATED" in text  # observed 0.6 > bound 0.5 is never reported as holding
+
+
+def test_results_page_flags_train_mse_and_checks_the_papers_claims(tmp_path, capsys):
+    import json
+    mr = _make_results()
+    records = tmp_path / "results"
+    records.mkdir()
+    recs = {"p1_sandwich": _record("p1_sandwich", 2e-4, 1.2e-3, 4.9, train_mse=1e-9),
+            "p2_sandwich_0.1": _record("p2_sandwich_0.1", 0.07, 9e-3, 4.4, train_mse=4e-4),
+            "p3_sandwich_0.05": _record("p3_sandwich_0.05", 0.1, 8e-3, 4.2, train_mse=2e-3),
+            "mlp": _record("mlp", 1e-5, 0.2, None, emp=40.0), "mlp_paper": _record("mlp_paper", 1e-3, 2e-3, None)}
+    for name, rec in recs.items():
+        (records / f"{name}.json").write_text(json.dumps(rec))
+    for name, end, peak in (("p1_sandwich", 1e-7, 5e-4), ("mlp", 0.3, 0.5)):
+        (records / f"sim_{name}.json").write_text(json.dumps(
+            {"n": 500, "t_final": 10.0, "method": "rk4", "dt": 0.01, "mse_end": end, "mse_max": peak,
+             "left_domain": 0, "blown_up": 0, "integration_error_estimate": 1e-9, "machine": "m"}))
+    mr.page(records)
+    text = capsys.readouterr().out
+    row = lambda key: next(line for line in text.splitlines() if line.startswith(f"| {key} |"))  # noqa: E731
+    assert "4.0e-04 (3.1e-10) ⚑" in row("p2_sandwich_0.1")  # > 100x the paper's train MSE
+    assert "⚑" not in row("p1_sandwich")  # 10x
+    assert "| 10.000 (17.584) |" in row("mlp")  # Emp. L / L_data (40 / 4) beside the paper's 76.1062 / 4.3282
+    # one paragraph per kind of difference, then its rows: P2 and P3 rows are not under one text
+    assert text.count("**P2 at a small rho.**") == 1 and text.count("**P3 at a small rho.**") == 1
+    p2_at = text.index("**P2 at a small rho.**")
+    assert text.index("- **p2_sandwich_0.1**") > p2_at and "train MSE 4.0e-04 vs 3.1e-10 (higher ⚑)" in text
+    claims = text[text.index("## The paper's claims, checked"):]
+    line = lambda start: next(ln for ln in claims.splitlines() if start in ln)  # noqa: E731
+    # mlp 0.2 / 1.2e-3 = 167x (larger), mlp_paper 2e-3 / 1.2e-3 = 1.7x (not): partly
+    assert "**partly holds**" in line("The test error of the MLP")
+    assert "**holds**" in line("remains below 1e-3")  # P1: peak 5e-4, end 1e-7
+    assert "**holds**" in line("quickly increases to 0.1")  # mlp ends at 0.3
+    assert "P1 achieves" not in claims  # needs the P1, P2 and P3 rows at rho = 0.1; p3_sandwich_0.1 is not run
+    assert "integration error (estimate, against a dt/2 solve) 1.0e-09" in text
 
 
 def test_results_record_takes_the_last_fit_time_and_the_provenance(tmp_path):
@@ -139,4 +176,4 @@ def test_paper_pipeline_full_keeps_recorded_fits(tmp_path):
         assert (doc / "results" / f"{name}.json").read_bytes() == \
             (ROOT / "examples/paper/results" / f"{name}.json").read_bytes()
     text = (doc / "RESULTS.md").read_text()
-    assert "All 24 models were fitted." in text and "| not run |" not in text
+    assert "All 26 models were fitted." in text and "| not run |" not in text

@@ -9,6 +9,7 @@
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 out="$1"
+preset="$(cd "$here/../presets" && pwd)/mlp-paper.yaml"
 cd "$out"
 
 # One experiment per line: model name, then its `lipfit fit` options.  Table I first (and what
@@ -18,6 +19,9 @@ experiments() {
   echo "p1_sandwich --method p1 --layer sandwich --seed 0"
   echo "mlp --method mse --seed 0"
   echo "mlp_relu --method mse --activation relu --seed 0"
+  # the paper-like MLP setup (examples/presets/mlp-paper.yaml: Adam only, float32, to MSE 1e-9)
+  echo "mlp_paper --method mse --config $preset --seed 0"
+  echo "mlp_paper_relu --method mse --config $preset --activation relu --seed 0"
   for rho in 0.1 0.05 0; do
     echo "p2_sandwich_$rho --method p2 --rho $rho --layer sandwich --seed 0"
     echo "p3_sandwich_$rho --method p3 --rho $rho --layer sandwich --seed 0"

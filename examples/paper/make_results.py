@@ -18,6 +18,9 @@ from pathlib import Path
 PAPER_T1 = {
     "mlp": (1.0e-9, 9.8e-4, 2.8e-1, 2.95, 76.1062, None),
     "mlp_relu": (1.0e-9, 9.8e-4, 2.8e-1, 2.95, 76.1062, None),  # the paper does not name its activation
+    # the paper-like setup (examples/presets/mlp-paper.yaml), tanh and ReLU, beside the same paper row
+    "mlp_paper": (1.0e-9, 9.8e-4, 2.8e-1, 2.95, 76.1062, None),
+    "mlp_paper_relu": (1.0e-9, 9.8e-4, 2.8e-1, 2.95, 76.1062, None),
     "p1_sandwich": (1.0e-10, 6.7e-5, 1.2e-3, 0.34, 4.6021, 5.3692),
     "p2_sandwich_0.1": (3.1e-10, 2.0e-4, 1.4e-3, 0.42, 4.5207, 4.7608),
     "p2_sandwich_0.05": (3.4e-10, 3.2e-4, 1.9e-3, 0.46, 4.4233, 4.5446),
@@ -43,6 +46,7 @@ PAPER_T3 = {
 
 
 PAPER_L_DATA = 4.3282  # L_data of the paper's draw
+SIMULATED = ("p1_sandwich", "p2_sandwich_0.1", "p3_sandwich_0.1", "mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu")
 
 
 def _f(v, fmt=".1e"):
@@ -83,9 +87,11 @@ def record(out: Path, name: str, certify_json: Path) -> dict:
 def record_simulation(sim: dict) -> dict:
     """The summary of a `simulate --json` run that the page reports (not the whole curves)."""
     finite = [v for v in sim["mse"] if v is not None]
+    integration = sim.get("integration") or {}
     return {"n": sim["n"], "t_final": sim["t"][-1], "method": sim["method"], "dt": sim["dt"],
             "mse_end": sim["mse"][-1], "mse_max": max(finite) if finite else None,
-            "left_domain": sim["left_domain"], "blown_up": sim["blown_up"], "machine": _machine()}
+            "left_domain": sim["left_domain"], "blown_up": sim["blown_up"],
+            "integration_error_estimate": integration.get("error_estimate"), "machine": _machine()}
 
 
 def record_bound(b: dict) -> dict:
@@ -102,25 +108,41 @@ def _machine() -> str:
     return f"{platform.machine()}, {cpu_description()}, Python {platform.python_version()}"
 
 
+def _pair(ours, theirs, fmt=".1e") -> str:
+    return f"{_f(ours, fmt)} ({_f(theirs, fmt)})" if theirs is not None else _f(ours, fmt)
+
+
+def far_off(ours: float | None, theirs: float | None, factor: float = 100.0) -> bool:
+    """Whether two positive figures differ by more than ``factor`` either way."""
+    if ours is None or theirs is None or ours <= 0 or theirs <= 0:
+        return False
+    return max(ours / theirs, theirs / ours) > factor
+
+
 def table(recs: dict[str, dict], paper: dict, l_data: float | None) -> str:
-    """One line per paper row: lipfit's measured numbers (or "not run") beside the paper's."""
-    lines = ["| model | train MSE | train Max | test MSE | test Max | Emp. L | Cert. L | Cert. / L_data | "
-             "fit time | paper: train MSE / test MSE / Emp. L / Cert. L |", "|---" * 10 + "|"]
+    """One line per paper row: lipfit's measured figures, the paper's in parentheses (or "not
+    run"); the Lipschitz columns as ratios to each draw's L_data; ⚑ marks a train MSE more than
+    100x off the paper's."""
+    lines = ["| model | train MSE | train Max | test MSE | test Max | Emp. L / L_data | Cert. / L_data | fit time |",
+             "|---" * 8 + "|"]
     for key, p in paper.items():
-        ref = "– (not in the paper)" if p is None else (
-            f"{_f(p[0])} / {_f(p[2])} / {p[4]:.4f} / {_f(p[5] if len(p) > 5 else None, '.4f')}")
         rec = recs.get(key)
         if rec is None:
-            lines.append(f"| {key} | not run | | | | | | | | {ref} |")
+            lines.append(f"| {key} | not run | | | | | | |")
             continue
+        p = p or (None,) * 6
         r = rec["certify"]
         lip, test = r["lipschitz"], r["test"] or {}
-        cert = lip["certified_upper"]
-        ratio = "–" if cert is None or not l_data else f"{cert / l_data:.3f}"
+        cert, data = lip["certified_upper"], lip.get("data") or l_data
+        ratio = lambda v: None if v is None or not data else v / data  # noqa: E731
+        theirs = lambda v: None if v is None else v / PAPER_L_DATA  # noqa: E731
+        flag = " ⚑" if far_off(r["train"]["mse"], p[0]) else ""
         t = rec.get("fit_seconds")
-        lines.append(f"| {key} | {_f(r['train']['mse'])} | {_f(r['train']['max'])} | {_f(test.get('mse'))} | "
-                     f"{_f(test.get('max'), '.2f')} | {lip['empirical_lower']:.4f} | {_f(cert, '.4f')} | {ratio} | "
-                     f"{'–' if t is None else f'{t / 60:.1f} min'} | {ref} |")
+        lines.append(f"| {key} | {_pair(r['train']['mse'], p[0])}{flag} | {_pair(r['train']['max'], p[1])} | "
+                     f"{_pair(test.get('mse'), p[2])} | {_pair(test.get('max'), p[3], '.2f')} | "
+                     f"{_pair(ratio(lip['empirical_lower']), theirs(p[4]), '.3f')} | "
+                     f"{_pair(ratio(cert), theirs(p[5] if len(p) > 5 else None), '.3f')} | "
+                     f"{'–' if t is None else f'{t / 60:.1f} min'} |")
     return "\n".join(lines)
 
 
@@ -151,6 +173,12 @@ def page(records: Path) -> None:
           + (f", {' or '.join(map(str, at_once))} fits at a time" if at_once else
              ", two fits at a time (full.sh's default)") + "; they are as run, not benchmarks "
           "(`benchmarks/bench_fit.py` times a fit alone).\n")
+    print("Each cell is lipfit's figure with the paper's in parentheses. The Lipschitz columns are ratios to "
+          "each draw's L_data (the paper's divided by its 4.3282), so the two draws compare; ⚑ marks a train MSE "
+          "more than 100x off the paper's. `mlp` and `mlp_relu` are lipfit's MLP setup (Adam, then a "
+          "Levenberg-Marquardt or L-BFGS polish); `mlp_paper` and `mlp_paper_relu` the paper-like one "
+          "(`examples/presets/mlp-paper.yaml`: Adam only, float32, until train MSE 1e-9 or 100,000 steps); all "
+          "four sit beside the paper's one MLP row.\n")
     print("## Table I (Sandwich layers; MLP baseline; exact Kirszbraun extension as an extra row)\n")
     print(table(recs, {**PAPER_T1, "kirszbraun": None}, l_data))
     print("\n## Table II (MLP, weight decay)\n")
@@ -160,19 +188,27 @@ def page(records: Path) -> None:
     diffs = differences(recs, {**PAPER_T1, **PAPER_T2_ROWS, **PAPER_T3})
     if diffs:
         print("\n## Where lipfit differs from the paper\n")
-        print("Beyond the different random draw (L_data 4.1062 here, 4.3282 in the paper), which shifts every "
-              "Lipschitz column, these rows differ by more than noise (test MSE by more than a factor 1.5, "
-              "train Max by more than a factor 10, Cert. / L_data by more than 10 %):\n")
+        print("Beyond the different random draw (L_data 4.1062 here, 4.3282 in the paper), these rows differ by "
+              "more than noise (test MSE by more than a factor 1.5, train Max by more than a factor 10, train MSE "
+              "by more than a factor 100, Cert. / L_data by more than 10 %), grouped by the kind of difference:\n")
         print("\n".join(diffs))
+    sims = {k: sim for k in SIMULATED if (sim := _load(records, f"sim_{k}")) is not None}
+    verdicts = claims(recs, sims)
+    if verdicts:
+        print("\n## The paper's claims, checked\n")
+        print("Each line is computed from the records above (figures as measured here).\n")
+        print("\n".join(verdicts))
     print("\n## Simulation (Figs. 2-4)\n")
-    for key in ("p1_sandwich", "mlp"):
+    for key in SIMULATED:
         sim = _load(records, f"sim_{key}")
         if sim is None:
             print(f"- {key}: not simulated yet.")
             continue
+        est = sim.get("integration_error_estimate")
         print(f"- {key}: {sim['n']} test initial conditions over {sim['t_final']:g} s ({sim['method']}, dt = "
               f"{sim['dt']:g}); MSE at the end {_f(sim['mse_end'])}, largest MSE over time {_f(sim['mse_max'])}; "
-              f"{sim['left_domain']} trajectories left D, {sim['blown_up']} blew up.")
+              f"{sim['left_domain']} trajectories left D, {sim['blown_up']} blew up"
+              + ("." if est is None else f"; integration error (estimate, against a dt/2 solve) {_f(est)}."))
         for fig in ("error", "trajectory", "field_mid", "field_high"):
             if (records.parent / "figs" / f"{key}_{fig}.png").exists():
                 print(f"  ![{key} {fig}](figs/{key}_{fig}.png)")
@@ -191,60 +227,182 @@ def page(records: Path) -> None:
                  if holds else "THE BOUND IS VIOLATED: this is a bug; please report it."))
 
 
-WHY = {  # the likely reason for each family's difference; the figures are in the line itself
-    "mlp": "lipfit's MLP baseline (tanh, 6,000 Adam steps, then a Levenberg-Marquardt polish) is trained to "
-           "interpolation as the paper's was (train MSE ~1e-12 here, 1e-9 in the paper), and generalises far "
-           "better than the paper's MLP and than every LipNet: a smooth interpolant of 527 well-spread points of "
-           "this smooth field. The paper does not name its MLP's activation or optimiser; the failure mode it "
-           "reports does not appear here.",
-    "mlp_relu": "The same MLP with ReLU (lipfit's default before; L-BFGS polish, since Levenberg-Marquardt "
-                "needs a smooth network) stops short of interpolation (train MSE ~6e-7) and does not show "
-                "the paper's failure mode either.",
-    "mlp_wd": "lipfit's weight decay is AdamW's decoupled decay during the 6,000 Adam steps, with no polish "
-              "after it (a polish of the plain MSE would undo the decay). Like the paper's, the train error "
-              "grows with wd, but this short Adam phase stops near train MSE 2e-4 where the paper's training, "
-              "of unstated length, reached 1e-9 to 1e-5 at wd <= 0.1; and lipfit's MLP did not overfit in "
-              "the first place (see the mlp row), so weight decay has no test error to win back.",
-    "p2": "Lipfit's P2 meets the constraint eta <= (1 + rho) L_data exactly but interpolates loosely: the "
-          "augmented Lagrangian plus the polish at fixed eta leave larger worst training residuals than the "
-          "paper reports.",
-    "p3": "P3 fixes eta = (1 + rho) L_data and minimises the MSE; lipfit's Adam + L-BFGS training leaves larger "
-          "worst training residuals than the paper reports.",
-    "p1": "P1 minimises max(eta, L_data) subject to interpolation, a non-convex problem: with another "
-          "random draw and another optimiser (Adam, augmented Lagrangian, L-BFGS polish) lipfit reaches "
-          "another local solution than the paper's.",
-    "p1_orthogonal": "With orthogonal layers the certificate is eta itself (each Cayley layer has norm 1 "
-                     "exactly), and lipfit's P1 ends at a larger eta than the paper's: the same "
-                     "non-convex problem as for the other layers, another local solution.",
+WHY = {  # (title, the likely reason) for each kind of difference; the figures are in the row lines
+    "mlp": ("lipfit's MLP setup, tanh", "Adam, then a Levenberg-Marquardt polish, trains far past the paper's "
+            "train error (MSE ~1e-12 against 1e-9). That polish is the minimum-norm correction of the linearised "
+            "network, a kernel fit of the residuals that favours smooth functions, and the result generalises "
+            "far better than the paper's MLP and than every LipNet. The paper names no optimiser; the "
+            "paper-like rows show what first-order training to the paper's train error gives instead."),
+    "mlp_relu": ("lipfit's MLP setup, ReLU", "Levenberg-Marquardt needs a smooth network, so the ReLU MLP's polish "
+                 "is L-BFGS, which stops short of interpolation; its test error is of the LipNets' order."),
+    "mlp_paper": ("The paper-like MLP setup", "Adam only, float32, full batch, learning rate 1e-3 decayed to 1e-6 "
+                  "over 100,000 steps (examples/presets/mlp-paper.yaml). With tanh it reaches the paper's train "
+                  "error, and then generalises worse than the LipNets, as the paper reports, but by an order of "
+                  "magnitude less than the paper's MLP; with ReLU it stops short of the paper's train error. "
+                  "The paper's choices that are not in its text (learning rate and its schedule, steps, "
+                  "initialisation, activation) are the likely cause of the remaining gap."),
+    "mlp_wd": ("Weight decay (Table II, lipfit's MLP setup)", "AdamW's decoupled decay during 6,000 Adam steps, "
+               "with no polish after it (a polish of the plain MSE would undo the decay). Like the paper's, the "
+               "train error grows with the decay, but the short Adam phase stops near train MSE 2e-4 where the "
+               "paper's training reached 1e-9 to 1e-5 at wd <= 0.1, and this MLP setup did not overfit in the "
+               "first place, so the decay has no test error to win back. Table II with the paper-like setup is "
+               "not run yet."),
+    "p1": ("P1", "P1 minimises max(eta, L_data) subject to interpolation, a non-convex problem: with another "
+           "random draw and another optimiser (Adam, augmented Lagrangian, L-BFGS polish) lipfit reaches another "
+           "local solution than the paper's."),
+    "p2": ("P2 at a small rho", "P2 holds eta at (1 + rho) L_data by construction, so its certificate meets the "
+           "cap exactly. The smaller rho, the less Lipschitz room there is to interpolate, and lipfit's "
+           "optimiser (Adam, then the augmented Lagrangian's and the polish's L-BFGS steps, 6-8 minutes here) "
+           "stops at larger worst residuals than the paper's training, of unstated length."),
+    "p3": ("P3 at a small rho", "P3 fixes eta = (1 + rho) L_data and minimises the MSE (2,000 Adam steps, then "
+           "300 L-BFGS steps on the 8-th power mean, 5 minutes here); the worst residuals still fall when the "
+           "budget ends, so they stay above the paper's at rho <= 0.05."),
+    "orthogonal": ("Orthogonal layers", "Each Cayley layer has norm 1 exactly, so the certificate is eta itself: "
+                   "P1 ends at a larger eta than the paper's (another local solution of the same non-convex "
+                   "problem), and at P2/P3's eta = 1.1 L_data the fit is looser than with Sandwich layers, more "
+                   "so than in the paper."),
+    "spectral": ("Spectral layers", "Each layer is divided by its largest singular value, so the certificate "
+                 "is eta times a product of norms that are 1, while the network's actual Lipschitz constant is "
+                 "usually well below it: at P2/P3's eta = 1.1 L_data the spectral LipNet has little usable "
+                 "room, and lipfit's fits end near train MSE 1e-2 where the paper reports 1e-4; P1, which may "
+                 "raise eta, interpolates better and generalises as well as the paper's."),
 }
 
 
 def _family(key: str) -> str:
-    return key if key in WHY else "mlp_wd" if key.startswith("mlp_wd") else key.split("_")[0]
+    if key in WHY:
+        return key
+    for family in ("mlp_wd", "mlp_paper", "spectral", "orthogonal"):
+        if family in key:
+            return family
+    return key.split("_")[0]
+
+
+def _row_notes(rec: dict, p: tuple) -> list[str]:
+    r = rec["certify"]
+    if r.get("test") is None:
+        return []
+    test, train_max, train_mse = r["test"]["mse"], r["train"]["max"], r["train"]["mse"]
+    side = lambda a, b: "lower" if a < b else "higher"  # noqa: E731
+    notes = []
+    if not (p[2] / 1.5 <= test <= p[2] * 1.5):
+        notes.append(f"test MSE {test:.1e} vs {p[2]:.1e} ({side(test, p[2])})")
+    if not (p[1] / 10 <= train_max <= p[1] * 10):
+        notes.append(f"train Max {train_max:.1e} vs {p[1]:.1e} ({side(train_max, p[1])})")
+    if far_off(train_mse, p[0]):
+        notes.append(f"train MSE {train_mse:.1e} vs {p[0]:.1e} ({side(train_mse, p[0])} ⚑)")
+    lip = r["lipschitz"]
+    if p[5] is not None and lip["certified_upper"] is not None:  # compare Cert. / L_data
+        ours, theirs = lip["certified_upper"] / lip["data"], p[5] / PAPER_L_DATA
+        if abs(ours / theirs - 1) > 0.1:
+            notes.append(f"Cert. / L_data {ours:.3f} vs {theirs:.3f} ({side(ours, theirs)})")
+    return notes
 
 
 def differences(recs: dict[str, dict], paper: dict) -> list[str]:
     """Rows whose test MSE differs from the paper's by more than a factor 1.5, whose train Max
-    differs by more than a factor 10, or whose Cert. / L_data differs by more than 10 %, with the
-    numbers and the likely reason."""
-    out = []
+    differs by more than a factor 10, whose train MSE differs by more than a factor 100, or whose
+    Cert. / L_data differs by more than 10 %: one paragraph per kind of difference (WHY), then
+    its rows with their numbers."""
+    groups: dict[str, list[str]] = {}
     for key, rec in recs.items():
-        p, r = paper.get(key), rec["certify"]
-        if p is None or r.get("test") is None:
+        p = paper.get(key)
+        if p is None:
             continue
-        test, train_max = r["test"]["mse"], r["train"]["max"]
-        notes = []
-        if not (p[2] / 1.5 <= test <= p[2] * 1.5):
-            notes.append(f"test MSE {test:.1e} vs {p[2]:.1e} ({'lower' if test < p[2] else 'higher'})")
-        if not (p[1] / 10 <= train_max <= p[1] * 10):
-            notes.append(f"train Max {train_max:.1e} vs {p[1]:.1e} ({'lower' if train_max < p[1] else 'higher'})")
-        lip = r["lipschitz"]
-        if p[5] is not None and lip["certified_upper"] is not None:  # compare Cert. / L_data
-            ours, theirs = lip["certified_upper"] / lip["data"], p[5] / PAPER_L_DATA
-            if abs(ours / theirs - 1) > 0.1:
-                notes.append(f"Cert. / L_data {ours:.3f} vs {theirs:.3f} ({'lower' if ours < theirs else 'higher'})")
+        notes = _row_notes(rec, p)
         if notes:
-            out.append(f"- **{key}**: {'; '.join(notes)}. {WHY.get(_family(key), '')}".rstrip())
+            groups.setdefault(_family(key), []).append(f"- **{key}**: {'; '.join(notes)}.")
+    out = []
+    for family, rows in groups.items():
+        title, why = WHY.get(family, (family, ""))
+        out.append(f"**{title}.** {why}".rstrip() + "\n")
+        out.extend(rows)
+        out.append("")
+    return out[:-1] if out else out
+
+
+def _test_mse(recs: dict[str, dict], key: str) -> float | None:
+    rec = recs.get(key)
+    return None if rec is None or rec["certify"].get("test") is None else rec["certify"]["test"]["mse"]
+
+
+def _emp_ratio(recs: dict[str, dict], key: str) -> float | None:
+    rec = recs.get(key)
+    if rec is None:
+        return None
+    lip = rec["certify"]["lipschitz"]
+    return lip["empirical_lower"] / lip["data"]
+
+
+def _verdict(holds: bool | None, text: str) -> str:
+    word = {True: "holds", False: "does not hold", None: "partly holds"}[holds]
+    return f"{text} **{word}** here"
+
+
+def claims(recs: dict[str, dict], sims: dict[str, dict]) -> list[str]:
+    """A verdict line for each of the paper's figures and claims that the records can check."""
+    out = []
+    lip, mlps = "p1_sandwich", [k for k in ("mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu") if k in recs]
+    if lip in recs and mlps:
+        worse = {k: _test_mse(recs, k) / _test_mse(recs, lip) for k in mlps}
+        holds = True if all(v > 10 for v in worse.values()) else False if all(v <= 10 for v in worse.values()) else None
+        out.append("- " + _verdict(holds, "*\"The test error of the MLP is significantly larger\"* (than LipNet-P1's; "
+                   "test MSE ratio MLP / P1: " + ", ".join(f"{k} {v:.3g}" for k, v in worse.items()) +
+                   "; *significantly* read as more than 10x):"))
+        big = {k: _emp_ratio(recs, k) for k in mlps}
+        holds = True if all(v > 2 for v in big.values()) else False if all(v <= 2 for v in big.values()) else None
+        out.append("- " + _verdict(holds, "*\"consistent with its large Lipschitz bound\"* (Emp. L / L_data, paper "
+                   f"{76.1062 / PAPER_L_DATA:.1f}: " + ", ".join(f"{k} {v:.2f}" for k, v in big.items()) +
+                   f"; LipNet-P1 {_emp_ratio(recs, lip):.2f}; large read as more than 2):"))
+    lipnets = [k for k in SIMULATED if not k.startswith("mlp") and k in sims]
+    sim_mlps = [k for k in SIMULATED if k.startswith("mlp") and k in sims]
+    if lipnets:
+        ok = [sims[k]["mse_max"] is not None and sims[k]["mse_max"] < 1e-3 and sims[k]["mse_end"] < sims[k]["mse_max"]
+              for k in lipnets]
+        out.append("- " + _verdict(True if all(ok) else False if not any(ok) else None,
+                   "Fig. 2, *\"the MSE simulation error of LipNet remains below 1e-3 and decreases\"* ("
+                   + ", ".join(f"{k}: largest {_f(sims[k]['mse_max'])}, at 10 s {_f(sims[k]['mse_end'])}"
+                               for k in lipnets) + "):"))
+    if sim_mlps:
+        ok = [sims[k]["mse_end"] is not None and sims[k]["mse_end"] >= 0.1 for k in sim_mlps]
+        out.append("- " + _verdict(True if all(ok) else False if not any(ok) else None,
+                   "Figs. 2-3, *\"the MSE simulation error of MLP quickly increases to 0.1 and remains above\"* ("
+                   + ", ".join(f"{k}: largest {_f(sims[k]['mse_max'])}, at 10 s {_f(sims[k]['mse_end'])}"
+                               for k in sim_mlps) + "):"))
+    if lip in recs and mlps:
+        rough = {k: _emp_ratio(recs, k) / _emp_ratio(recs, lip) for k in mlps}
+        holds = True if all(v > 2 for v in rough.values()) else False if all(v <= 2 for v in rough.values()) else None
+        out.append("- " + _verdict(holds, "Fig. 4, *\"the MLP produces a non-smooth field\"* (read from the "
+                   "empirical Lipschitz constant on D, MLP / LipNet-P1: " + ", ".join(f"{k} {v:.2f}" for k, v in rough.items())
+                   + "; the field plots are in the figures below):"))
+    wd = [(float(k[len("mlp_wd_"):]), recs[k]) for k in PAPER_T2_ROWS if k in recs]
+    if len(wd) >= 3:
+        small = [r for w, r in wd if w <= 0.01]
+        mid = [r for w, r in wd if 0.05 <= w <= 1.0]
+        if small and mid:
+            t_small = min(r["certify"]["test"]["mse"] for r in small)
+            t_mid = min(r["certify"]["test"]["mse"] for r in mid)
+            e_small = min(r["certify"]["lipschitz"]["empirical_lower"] for r in small)
+            e_mid = min(r["certify"]["lipschitz"]["empirical_lower"] for r in mid)
+            holds = True if t_mid < t_small and e_mid < e_small else False if t_mid >= t_small and e_mid >= e_small else None
+            out.append("- " + _verdict(holds, "Table II, *\"increasing the weight decay reduces the empirical "
+                       "Lipschitz bound and improves test accuracy\"* (best test MSE at wd <= 0.01 "
+                       f"{t_small:.1e}, at 0.05-1.0 {t_mid:.1e}; least Emp. L {e_small:.3f} and {e_mid:.3f}):"))
+    rows = {k: _test_mse(recs, k) for k in ("p1_sandwich", "p2_sandwich_0.1", "p3_sandwich_0.1") if k in recs}
+    if len(rows) == 3:
+        best = min(rows, key=rows.get)
+        out.append("- " + _verdict(best == "p1_sandwich", "*\"P1 achieves the best overall performance\"* (test MSE "
+                   + ", ".join(f"{k} {v:.2e}" for k, v in rows.items()) + "):"))
+    layers = {k: recs[k]["certify"] for k in ("p1_sandwich", "p1_orthogonal", "p1_spectral") if k in recs}
+    if len(layers) == 3:
+        cert = {k: r["lipschitz"]["certified_upper"] / r["lipschitz"]["data"] for k, r in layers.items()}
+        test = {k: r["test"]["mse"] for k, r in layers.items()}
+        order_cert = sorted(cert, key=cert.get) == ["p1_sandwich", "p1_orthogonal", "p1_spectral"]
+        best_test = min(test, key=test.get) == "p1_sandwich"
+        out.append("- " + _verdict(True if order_cert and best_test else False if not (order_cert or best_test) else None,
+                   "Table III, *\"Sandwich layers produce tightest Lipschitz bounds and best approximation accuracy, "
+                   "closely followed by Orthogonal\"* (P1, Cert. / L_data " + ", ".join(f"{k} {v:.3f}" for k, v in cert.items())
+                   + "; test MSE " + ", ".join(f"{k} {v:.2e}" for k, v in test.items()) + "):"))
     return out
 
 

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Record each model of full.sh that exists in OUT, simulate and bound LipNet-P1 and the MLP, then
+# Record each model of full.sh that exists in OUT, simulate the Table I models (not the exact
+# extension: its evaluation is too slow for 500 trajectories), bound LipNet-P1, then
 # write RESULTS.md from the records.
 #   bash examples/paper/report.sh OUT
 # A record (results/NAME.json beside RESULTS.md, committed) is the model's `lipfit certify --json`
@@ -15,7 +16,7 @@ figs="$(dirname "$results")/figs"
 mkdir -p "$records" "$figs"
 trap 'rm -f "$records"/*.json.tmp "$results.tmp"' EXIT  # no half-written record or page
 cd "$out"
-models=(mlp mlp_relu p1_sandwich p2_sandwich_0.1 p2_sandwich_0.05 p2_sandwich_0 p3_sandwich_0.1 p3_sandwich_0.05
+models=(mlp mlp_relu mlp_paper mlp_paper_relu p1_sandwich p2_sandwich_0.1 p2_sandwich_0.05 p2_sandwich_0 p3_sandwich_0.1 p3_sandwich_0.05
   p3_sandwich_0 kirszbraun p1_orthogonal p1_spectral p2_orthogonal_0.1 p2_spectral_0.1 p3_orthogonal_0.1
   p3_spectral_0.1 mlp_wd_0.001 mlp_wd_0.005 mlp_wd_0.01 mlp_wd_0.05 mlp_wd_0.1 mlp_wd_0.5 mlp_wd_1.0
   mlp_wd_5.0)
@@ -31,10 +32,11 @@ for m in "${models[@]}"; do
 done
 
 # Figs. 2-4: 500 test initial conditions over 10 s
+simulated=(p1_sandwich p2_sandwich_0.1 p3_sandwich_0.1 mlp mlp_relu mlp_paper mlp_paper_relu)
 n_sim="${SIM_N:-500}"
 t_final="${T_FINAL:-10}"
 mkdir -p figs
-for m in p1_sandwich mlp; do
+for m in "${simulated[@]}"; do
   if stale "$m.h5" "$records/sim_$m.json"; then
     echo "== simulate $m"
     lipfit simulate "$m.h5" --initial test.h5 --n "$n_sim" --t-final "$t_final" --plot "figs/$m" \
