@@ -334,6 +334,12 @@ def _emp_ratio(recs: dict[str, dict], key: str) -> float | None:
     return lip["empirical_lower"] / lip["data"]
 
 
+def _agreement(flags) -> bool | None:
+    """True when every flag holds, False when none does, None (partly) otherwise."""
+    flags = list(flags)
+    return True if all(flags) else False if not any(flags) else None
+
+
 def _verdict(holds: bool | None, text: str) -> str:
     word = {True: "holds", False: "does not hold", None: "partly holds"}[holds]
     return f"{text} **{word}** here"
@@ -345,12 +351,12 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> list[str]:
     lip, mlps = "p1_sandwich", [k for k in ("mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu") if k in recs]
     if lip in recs and mlps:
         worse = {k: _test_mse(recs, k) / _test_mse(recs, lip) for k in mlps}
-        holds = True if all(v > 10 for v in worse.values()) else False if all(v <= 10 for v in worse.values()) else None
+        holds = _agreement(v > 10 for v in worse.values())
         out.append("- " + _verdict(holds, "*\"The test error of the MLP is significantly larger\"* (than LipNet-P1's; "
                    "test MSE ratio MLP / P1: " + ", ".join(f"{k} {v:.3g}" for k, v in worse.items()) +
                    "; *significantly* read as more than 10x):"))
         big = {k: _emp_ratio(recs, k) for k in mlps}
-        holds = True if all(v > 2 for v in big.values()) else False if all(v <= 2 for v in big.values()) else None
+        holds = _agreement(v > 2 for v in big.values())
         out.append("- " + _verdict(holds, "*\"consistent with its large Lipschitz bound\"* (Emp. L / L_data, paper "
                    f"{76.1062 / PAPER_L_DATA:.1f}: " + ", ".join(f"{k} {v:.2f}" for k, v in big.items()) +
                    f"; LipNet-P1 {_emp_ratio(recs, lip):.2f}; large read as more than 2):"))
@@ -359,19 +365,19 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> list[str]:
     if lipnets:
         ok = [sims[k]["mse_max"] is not None and sims[k]["mse_max"] < 1e-3 and sims[k]["mse_end"] < sims[k]["mse_max"]
               for k in lipnets]
-        out.append("- " + _verdict(True if all(ok) else False if not any(ok) else None,
+        out.append("- " + _verdict(_agreement(ok),
                    "Fig. 2, *\"the MSE simulation error of LipNet remains below 1e-3 and decreases\"* ("
                    + ", ".join(f"{k}: largest {_f(sims[k]['mse_max'])}, at 10 s {_f(sims[k]['mse_end'])}"
                                for k in lipnets) + "):"))
     if sim_mlps:
         ok = [sims[k]["mse_end"] is not None and sims[k]["mse_end"] >= 0.1 for k in sim_mlps]
-        out.append("- " + _verdict(True if all(ok) else False if not any(ok) else None,
+        out.append("- " + _verdict(_agreement(ok),
                    "Figs. 2-3, *\"the MSE simulation error of MLP quickly increases to 0.1 and remains above\"* ("
                    + ", ".join(f"{k}: largest {_f(sims[k]['mse_max'])}, at 10 s {_f(sims[k]['mse_end'])}"
                                for k in sim_mlps) + "):"))
     if lip in recs and mlps:
         rough = {k: _emp_ratio(recs, k) / _emp_ratio(recs, lip) for k in mlps}
-        holds = True if all(v > 2 for v in rough.values()) else False if all(v <= 2 for v in rough.values()) else None
+        holds = _agreement(v > 2 for v in rough.values())
         out.append("- " + _verdict(holds, "Fig. 4, *\"the MLP produces a non-smooth field\"* (read from the "
                    "empirical Lipschitz constant on D, MLP / LipNet-P1: " + ", ".join(f"{k} {v:.2f}" for k, v in rough.items())
                    + "; the field plots are in the figures below):"))
@@ -384,7 +390,7 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> list[str]:
             t_mid = min(r["certify"]["test"]["mse"] for r in mid)
             e_small = min(r["certify"]["lipschitz"]["empirical_lower"] for r in small)
             e_mid = min(r["certify"]["lipschitz"]["empirical_lower"] for r in mid)
-            holds = True if t_mid < t_small and e_mid < e_small else False if t_mid >= t_small and e_mid >= e_small else None
+            holds = _agreement((t_mid < t_small, e_mid < e_small))
             out.append("- " + _verdict(holds, "Table II, *\"increasing the weight decay reduces the empirical "
                        "Lipschitz bound and improves test accuracy\"* (best test MSE at wd <= 0.01 "
                        f"{t_small:.1e}, at 0.05-1.0 {t_mid:.1e}; least Emp. L {e_small:.3f} and {e_mid:.3f}):"))
@@ -399,7 +405,7 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> list[str]:
         test = {k: r["test"]["mse"] for k, r in layers.items()}
         order_cert = sorted(cert, key=cert.get) == ["p1_sandwich", "p1_orthogonal", "p1_spectral"]
         best_test = min(test, key=test.get) == "p1_sandwich"
-        out.append("- " + _verdict(True if order_cert and best_test else False if not (order_cert or best_test) else None,
+        out.append("- " + _verdict(_agreement((order_cert, best_test)),
                    "Table III, *\"Sandwich layers produce tightest Lipschitz bounds and best approximation accuracy, "
                    "closely followed by Orthogonal\"* (P1, Cert. / L_data " + ", ".join(f"{k} {v:.3f}" for k, v in cert.items())
                    + "; test MSE " + ", ".join(f"{k} {v:.2e}" for k, v in test.items()) + "):"))
