@@ -10,6 +10,7 @@
       seed: [0, 1]
     runs:                          # explicit fits besides the grid (optional), each crossed with
       - {name: kirszbraun, method: kirszbraun}   # the datasets; a name is kept as given
+      - {name: p1_mine, method: p1, dataset: mine}   # dataset: on that dataset only
                                                  # (config: opts.yaml, as fit --config, in either)
     certify: {test: test.h5, effort: quick}      # per model (optional); test: a file or {sample: ...}
     bound: {check: true}                         # per model (optional)
@@ -153,14 +154,17 @@ def parse_spec(data: Any, base: Path, source: str = "sweep spec") -> SweepPlan:
         run = _with_config({str(a).replace("-", "_"): b for a, b in run.items()}, base, where)
         method = run.pop("method", None)
         name = run.pop("name", None)
+        only = run.pop("dataset", None)
+        if only is not None and only not in datasets:
+            raise UsageError(f"{where}: unknown dataset '{only}'; valid choices: {', '.join(sorted(datasets))}")
         allowed = options_of(method, where)
         for opt in run:
             if opt not in allowed:
                 raise UsageError(f"{where}: option '{opt}' does not apply to method '{method}'; it takes "
                                  + (", ".join(sorted(allowed)) or "no options"))
-        for ds in datasets:
+        for ds in [only] if only is not None else datasets:
             label = _name(name, where) if name else _task_name(ds, method, run)
-            if name and len(datasets) > 1:
+            if name and only is None and len(datasets) > 1:
                 label = f"{ds}-{label}"
             _add(tasks, Task(label, ds, method, dict(run)), source)
     for t in tasks.values():

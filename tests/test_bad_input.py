@@ -36,6 +36,7 @@ YAML = {
     "sweep_option.yaml": "datasets: {d: data.h5}\ngrid: {method: mcshane, layr: sandwich}\n",
     "sweep_layer.yaml": "datasets: {d: data.h5}\ngrid: {method: p1, layer: dense}\n",
     "sweep_runopt.yaml": "datasets: {d: data.h5}\nruns: [{method: mcshane, layer: sandwich}]\n",
+    "sweep_rundata.yaml": "datasets: {d: data.h5}\nruns: [{method: mcshane, dataset: e}]\n",
 }
 CSV = {
     "conflict.csv": "x1,x2,x3,y\n0,0,0,1\n0,0,0,2\n1,1,1,0\n",
@@ -265,6 +266,7 @@ CASES = [
     (["sweep", "{sweep_option.yaml}", "-o", "{OUT}"], 2, "layr"),
     (["sweep", "{sweep_layer.yaml}", "-o", "{OUT}"], 2, "sandwich"),
     (["sweep", "{sweep_runopt.yaml}", "-o", "{OUT}"], 2, "does not apply to method 'mcshane'"),
+    (["sweep", "{sweep_rundata.yaml}", "-o", "{OUT}"], 2, "unknown dataset 'e'; valid choices: d"),
     (["sweep", "{malformed.yaml}", "-o", "{OUT}"], 1, "not valid YAML"),
     (["sweep", "missing.yaml", "-o", "{OUT}"], 1, "cannot read"),
     (["sweep", "{sweep_ok.yaml}"], 2, "-o DIR"),

@@ -61,10 +61,13 @@ def test_paper_pipeline_full_writes_results(tmp_path):
     for heading in ("## Table I", "## Table II", "## Table III", "## Simulation", "## A-priori bound"):
         assert heading in text
     assert "| not run |" not in text  # every experiment of the paper produced its row
-    assert text.count("| mlp_wd_") == 8 and "| p3_spectral_0.1 |" in text
+    assert text.count("| mlp_wd_") == 8 and text.count("| mlp_paper_wd_") == 8 and "| p3_spectral_0.1 |" in text
+    assert "| p1_sandwich | 0, 2, 3 |" in text and "| kirszbraun | 0, 2, 3 |" in text  # every draw fitted
     assert (results.parent / "figs" / "p1_sandwich_error.png").exists()
-    assert len(list((results.parent / "results").glob("*.json"))) == 26 + 7 + 1  # models, simulations, bound
+    # models, simulations (Table I, Table II with both setups, the network rows of two more draws), bound
+    assert len(list((results.parent / "results").glob("*.json"))) == 44 + (7 + 16 + 8) + 1
     assert (results.parent / "figs" / "mlp_paper_relu_error.png").exists()
+    assert not list((results.parent / "figs").glob("mlp_wd_*")) and not list((results.parent / "figs").glob("*_data2*"))
 
 
 def _make_results():
@@ -96,7 +99,7 @@ def test_results_page_reports_records_and_marks_the_rest_not_run(tmp_path, capsy
          "sup_error_bound": 0.5, "sup_error_bound_tight": 0.4, "observed_sup_error": 0.6, "machine": "m"}))
     mr.page(records)
     text = capsys.readouterr().out
-    assert "3 of 26 models have been fitted" in text
+    assert "3 of 44 models have been fitted" in text
     p1 = next(line for line in text.splitlines() if line.startswith("| p1_sandwich |"))
     assert "2.5e-04" in p1 and "1.3e-03" in p1 and "1.225" in p1 and "10.0 min" in p1  # 4.9 / 4.0; 600 s
     assert text.count("| mlp_wd_0.5 | not run |") == 1 and "| kirszbraun | not run |" in text
@@ -142,6 +145,51 @@ def test_results_page_flags_train_mse_and_checks_the_papers_claims(tmp_path, cap
     assert "integration error (estimate, against a dt/2 solve) 1.0e-09" in text
 
 
+def test_results_page_summarises_the_draws_and_both_weight_decay_setups(tmp_path, capsys):
+    import json
+    mr = _make_results()
+    records = tmp_path / "results"
+    records.mkdir()
+    recs = {"p1_sandwich": _record("p1_sandwich", 1e-4, 1e-3, 4.8),
+            "p1_sandwich_data2": _record("p1_sandwich_data2", 3e-4, 2e-3, 5.2),
+            "p1_sandwich_data3": _record("p1_sandwich_data3", 2e-4, 3e-3, 5.0),
+            "mlp_paper": _record("mlp_paper", 1e-3, 2e-2, None),
+            "mlp_paper_data2": _record("mlp_paper_data2", 1e-3, 5e-3, None)}
+    # the paper-like Table II: the decay lowers the test error and Emp. L; lipfit's: it raises both
+    for k, (t_p, e_p, t_l, e_l) in {"0.001": (2e-2, 20.0, 5e-4, 6.0), "0.01": (1e-2, 12.0, 6e-4, 6.1),
+                                    "0.1": (3e-3, 6.0, 9e-4, 6.3)}.items():
+        recs[f"mlp_paper_wd_{k}"] = _record(f"mlp_paper_wd_{k}", 1e-3, t_p, None, emp=e_p)
+        recs[f"mlp_wd_{k}"] = _record(f"mlp_wd_{k}", 1e-3, t_l, None, emp=e_l)
+    for name, rec in recs.items():
+        (records / f"{name}.json").write_text(json.dumps(rec))
+    for name, end in (("p1_sandwich", 1e-8), ("p1_sandwich_data3", 3e-8), ("mlp_paper", 0.3), ("mlp_paper_wd_0.1", 0.2)):
+        (records / f"sim_{name}.json").write_text(json.dumps(
+            {"n": 500, "t_final": 10.0, "method": "rk4", "dt": 0.01, "mse_end": end, "mse_max": 1e-3,
+             "left_domain": 0, "blown_up": 0, "integration_error_estimate": 1e-9, "machine": "m"}))
+    mr.page(records)
+    text = capsys.readouterr().out
+    row = lambda key, after: next(ln for ln in text[text.index(after):].splitlines()  # noqa: E731
+                                  if ln.startswith(f"| {key} |"))
+    draws = "## The headline rows over three draws"
+    # mean [min, max] over the draws; the certificate as a ratio to each draw's L_data (4.0)
+    # (the simulations: draws 0 and 3 only)
+    assert row("p1_sandwich", draws) == ("| p1_sandwich | 0, 2, 3 | 4.000 [4.000, 4.000] | 1.0e-08 [1.0e-08, 1.0e-08] | "
+                                         "2.0e-04 [1.0e-04, 3.0e-04] | 2.0e-03 [1.0e-03, 3.0e-03] | 1.000 [1.000, 1.000] | "
+                                         "1.250 [1.200, 1.300] | 1.0e-03 [1.0e-03, 1.0e-03] | 2.0e-08 [1.0e-08, 3.0e-08] |")
+    assert row("kirszbraun", draws) == "| kirszbraun | not run | | | | | | | | |"
+    assert row("mlp_paper", draws).split(" | ")[1] == "0, 2"
+    claims = text[text.index("## The paper's claims, checked"):]
+    line = lambda start: next(ln for ln in claims.splitlines() if start in ln)  # noqa: E731
+    assert "**holds**" in line("Table II (the paper-like setup)")
+    assert "**does not hold**" in line("Table II (lipfit's MLP setup)")
+    # mlp_paper / P1 per draw: seed 0 20x, seed 2 2.5x
+    assert "**partly holds**" in line("Over the data draws") and "seed 0 20, seed 2 2.5" in line("Over the data draws")
+    drift = line("Figs. 2-3")  # every MLP simulation ends above 0.1: mlp_paper (Table I) and mlp_paper_wd_0.1
+    assert "**holds**" in drift and "mlp_paper: largest 1.0e-03, at 10 s 3.0e-01" in drift
+    assert "other MLP simulations (1: Table II, further draws): largest MSE at 10 s 2.0e-01 (mlp_paper_wd_0.1)" in drift
+    assert "| mlp_paper_wd_0.1 | rk4, dt = 0.01 | 1.0e-03 | 2.0e-01 | 0 | 0 | 1.0e-09 |" in text
+
+
 def test_results_record_takes_the_last_fit_time_and_the_provenance(tmp_path):
     import json
 
@@ -176,4 +224,4 @@ def test_paper_pipeline_full_keeps_recorded_fits(tmp_path):
         assert (doc / "results" / f"{name}.json").read_bytes() == \
             (ROOT / "examples/paper/results" / f"{name}.json").read_bytes()
     text = (doc / "RESULTS.md").read_text()
-    assert "All 26 models were fitted." in text and "| not run |" not in text
+    assert "All 44 models were fitted." in text and "| not run |" not in text

@@ -127,3 +127,16 @@ def test_cli_sweep_killed_and_run_again_finishes_what_is_missing(tmp_path):
     assert len(lines) == 6 and lines[0].startswith("task,status")
     certified = [float(line.split(",")[3]) for line in lines[1:]]
     assert np.all(np.isfinite(certified))
+
+
+def test_a_run_can_name_its_dataset(tmp_path):
+    from lipfit.sweep_spec import parse_spec
+
+    sample = {"sample": {"domain": str(BOX), "n": 10}}
+    spec = {"datasets": {"a": sample, "b": sample},
+            "runs": [{"name": "k", "method": "kirszbraun"},
+                     {"name": "k_b", "method": "kirszbraun", "dataset": "b"},
+                     {"method": "mcshane", "dataset": "a"}]}
+    tasks = {t.name: t.dataset for t in parse_spec(spec, tmp_path).tasks}
+    # an unrestricted run is crossed with every dataset (prefixed names); a restricted one is not
+    assert tasks == {"a-k": "a", "b-k": "b", "k_b": "b", "a-mcshane": "a"}

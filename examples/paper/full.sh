@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Every experiment of the paper's numerical example (Tables I-III, Figs. 2-4), then RESULTS.md.
-# Long: about 4 hours of CPU; the fits run as one `lipfit sweep` with FULL_JOBS=2 workers (one per
-# core, one torch thread each), about 2 hours on a 2-core CPU.  Called by run.sh --full with the
+# Long: about 7 hours of CPU; the fits run as one `lipfit sweep` with FULL_JOBS=2 workers (one per
+# core, one torch thread each), about 3.5 hours on a 2-core CPU.  Called by run.sh --full with the
 # output folder; $FIT_EXTRA (set by run.sh --quick) is added to every network fit.
 # A fit whose model file or record exists is skipped (FULL_REFIT=1 refits recorded ones), so an
 # interrupted run continues where it stopped, even from a fresh clone; the report step
@@ -34,9 +34,25 @@ experiments() {
   for wd in 0.001 0.005 0.01 0.05 0.1 0.5 1.0 5.0; do
     echo "mlp_wd_$wd --method mse --weight-decay $wd --seed 0"
   done
+  # the headline rows on two more draws of the paper's recipe (data seeds 2 and 3; seed 1 is the
+  # test set), network seed 0 as on draw 0: mean and range over the three draws
+  for k in 2 3; do
+    echo "kirszbraun_data$k --method kirszbraun --data data$k.h5"
+    echo "p1_sandwich_data$k --method p1 --layer sandwich --seed 0 --data data$k.h5"
+    echo "p3_sandwich_0.1_data$k --method p3 --rho 0.1 --layer sandwich --seed 0 --data data$k.h5"
+    echo "mlp_data$k --method mse --seed 0 --data data$k.h5"
+    echo "mlp_paper_data$k --method mse --config $preset --seed 0 --data data$k.h5"
+  done
+  # Table II with the paper-like setup
+  for wd in 0.001 0.005 0.01 0.05 0.1 0.5 1.0 5.0; do
+    echo "mlp_paper_wd_$wd --method mse --config $preset --weight-decay $wd --seed 0"
+  done
 }
 
 records="$(dirname "${RESULTS:-$here/RESULTS.md}")/results"  # report.sh's records of earlier runs
+for k in 2 3; do  # the further draws of the training data (data.h5, seed 0, is run.sh's)
+  [ -f "data$k.h5" ] || lipfit sample --domain "$here/../box.yaml" --grid 3 --n 500 --seed "$k" -o "data$k.h5"
+done
 
 # The experiments not fitted yet (no model file, no record of an earlier run) become the runs of
 # one `lipfit sweep`: a Dask LocalCluster of FULL_JOBS single-threaded workers, resumable (a

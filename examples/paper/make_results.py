@@ -45,8 +45,18 @@ PAPER_T3 = {
 }
 
 
+PAPER_T2_ROWS = {f"mlp_wd_{k}": v + (None,) for k, v in PAPER_T2.items()}  # lipfit's MLP setup
+PAPER_T2_PAPER_ROWS = {f"mlp_paper_wd_{k}": v + (None,) for k, v in PAPER_T2.items()}  # the paper-like one
 PAPER_L_DATA = 4.3282  # L_data of the paper's draw
+# simulated with their figures (Figs. 2-4); the rest of SIM_ROWS are simulated and tabled
 SIMULATED = ("p1_sandwich", "p2_sandwich_0.1", "p3_sandwich_0.1", "mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu")
+DRAWS = (2, 3)  # data seeds of the further draws of the paper's recipe (0 is data.h5, 1 the test set)
+HEADLINE = ("p1_sandwich", "p3_sandwich_0.1", "mlp", "mlp_paper", "kirszbraun")  # fitted on every draw
+DRAW_ROWS = tuple(f"{m}_data{k}" for m in HEADLINE for k in DRAWS)
+SIM_ROWS = (*SIMULATED, *PAPER_T2_ROWS, *PAPER_T2_PAPER_ROWS,
+            *(k for k in DRAW_ROWS if not k.startswith("kirszbraun")))
+MODELS = (*PAPER_T1, "kirszbraun", *PAPER_T2_ROWS, *PAPER_T2_PAPER_ROWS,
+          *(k for k in PAPER_T3 if k not in PAPER_T1), *DRAW_ROWS)
 
 
 def _f(v, fmt=".1e"):
@@ -146,12 +156,65 @@ def table(recs: dict[str, dict], paper: dict, l_data: float | None) -> str:
     return "\n".join(lines)
 
 
+def _spread(values: list[float], fmt: str) -> str:
+    """mean [min, max] of the values (just the value when there is one)."""
+    if not values:
+        return "–"
+    if len(values) == 1:
+        return format(values[0], fmt)
+    return f"{format(sum(values) / len(values), fmt)} [{format(min(values), fmt)}, {format(max(values), fmt)}]"
+
+
+def _draws(base: str) -> list[tuple[int, str]]:
+    """(data seed, record name) of BASE on every draw: seed 0 is the unsuffixed row."""
+    return [(0, base)] + [(k, f"{base}_data{k}") for k in DRAWS]
+
+
+def draws_table(recs: dict[str, dict], sims: dict[str, dict]) -> str:
+    """The headline rows over the data draws: mean [min, max] of each figure over the draws
+    recorded so far, the Lipschitz columns as ratios to each draw's own L_data."""
+    lines = ["| model | data seeds | L_data | train MSE | train Max | test MSE | Emp. L / L_data | Cert. / L_data | "
+             "simulation MSE, largest | simulation MSE at the end |", "|---" * 10 + "|"]
+    for base in HEADLINE:
+        got = [(k, recs[name]["certify"], sims.get(name)) for k, name in _draws(base) if name in recs]
+        if not got:
+            lines.append(f"| {base} | not run | | | | | | | | |")
+            continue
+        col = lambda f: [v for _, r, _s in got if (v := f(r)) is not None]  # noqa: E731
+        ratio = lambda key: col(lambda r: None if r["lipschitz"][key] is None  # noqa: E731
+                                else r["lipschitz"][key] / r["lipschitz"]["data"])
+        sim = lambda key: [s[key] for _, _r, s in got if s is not None and s[key] is not None]  # noqa: E731
+        lines.append(f"| {base} | {', '.join(str(k) for k, _r, _s in got)} | "
+                     f"{_spread(col(lambda r: r['lipschitz']['data']), '.3f')} | "
+                     f"{_spread(col(lambda r: r['train']['mse']), '.1e')} | "
+                     f"{_spread(col(lambda r: r['train']['max']), '.1e')} | "
+                     f"{_spread(col(lambda r: (r['test'] or {}).get('mse')), '.1e')} | "
+                     f"{_spread(ratio('empirical_lower'), '.3f')} | {_spread(ratio('certified_upper'), '.3f')} | "
+                     f"{_spread(sim('mse_max'), '.1e')} | {_spread(sim('mse_end'), '.1e')} |")
+    return "\n".join(lines)
+
+
+def sims_table(sims: dict[str, dict], keys) -> str:
+    """One line per simulation of KEYS that has been run."""
+    lines = ["| model | method | MSE, largest | MSE at the end | left D | blew up | integration error (estimate) |",
+             "|---" * 7 + "|"]
+    for key in keys:
+        sim = sims.get(key)
+        if sim is None:
+            lines.append(f"| {key} | not simulated yet | | | | | |")
+            continue
+        method = sim["method"] + (f", dt = {sim['dt']:g}" if sim.get("dt") else "")
+        lines.append(f"| {key} | {method} | {_f(sim['mse_max'])} | {_f(sim['mse_end'])} | {sim['left_domain']} | "
+                     f"{sim['blown_up']} | {_f(sim.get('integration_error_estimate'))} |")
+    return "\n".join(lines)
+
+
 def page(records: Path) -> None:
     """Print RESULTS.md from the records in RECORDS."""
-    recs = {k: rec for k in (*PAPER_T1, "kirszbraun", *PAPER_T2_ROWS, *PAPER_T3)
-            if (rec := _load(records, k)) is not None}
-    l_data = next((r["certify"]["lipschitz"]["data"] for r in recs.values()), None)
-    total = len({**PAPER_T1, **PAPER_T2_ROWS, **PAPER_T3}) + 1
+    recs = {k: rec for k in MODELS if (rec := _load(records, k)) is not None}
+    draw0 = [r for k, r in recs.items() if k not in DRAW_ROWS]
+    l_data = next((r["certify"]["lipschitz"]["data"] for r in draw0), None)
+    total = len(MODELS)
     machines = sorted({r["machine"] for r in recs.values()})
     versions = sorted({str(r.get("lipfit_version")) for r in recs.values()})
     print("# Reproducing the paper's numerical example\n")
@@ -164,7 +227,9 @@ def page(records: Path) -> None:
     if l_data is not None:
         print(f"L_data of this draw (seed 0): {l_data:.4f}; the paper's draw had 4.3282. The draws differ, so "
               "figures that scale with L_data (the Lipschitz columns) differ too; compare the ratio "
-              "Cert. / L_data with the paper's (P1: 5.3692 / 4.3282 = 1.24).\n")
+              "Cert. / L_data with the paper's (P1: 5.3692 / 4.3282 = 1.24). Tables I-III are this draw; the "
+              "headline rows are also fitted on two more draws of the same recipe (data seeds "
+              f"{' and '.join(map(str, DRAWS))}), summarised after Table III.\n")
     if len(machines) > 1:
         print("The records come from more than one machine (each record names its own): fit times compare "
               "only between rows of the same machine.\n")
@@ -182,17 +247,29 @@ def page(records: Path) -> None:
     print("## Table I (Sandwich layers; MLP baseline; exact Kirszbraun extension as an extra row)\n")
     print(table(recs, {**PAPER_T1, "kirszbraun": None}, l_data))
     print("\n## Table II (MLP, weight decay)\n")
+    print("lipfit's MLP setup with AdamW's decoupled weight decay: 6,000 Adam steps, no polish (a polish of the "
+          "plain MSE would undo the decay).\n")
     print(table(recs, PAPER_T2_ROWS, l_data))
+    print("\nThe paper-like setup (`examples/presets/mlp-paper.yaml`, tanh, 100,000 Adam steps with the cosine "
+          "schedule) with the same decoupled weight decay.\n")
+    print(table(recs, PAPER_T2_PAPER_ROWS, l_data))
     print("\n## Table III (layers; rho = 0.1 for P2 and P3)\n")
     print(table(recs, PAPER_T3, l_data))
-    diffs = differences(recs, {**PAPER_T1, **PAPER_T2_ROWS, **PAPER_T3})
+    sims = {k: sim for k in SIM_ROWS if (sim := _load(records, f"sim_{k}")) is not None}
+    print("\n## The headline rows over three draws of the data\n")
+    print("The paper's recipe (27 grid points and 500 uniform points on D) drawn with data seeds 0, "
+          f"{', '.join(map(str, DRAWS))}; the same test set (seed 1) and network seed 0 throughout. Each cell is "
+          "the mean over the draws recorded so far, with the smallest and largest in brackets; the Lipschitz "
+          "columns are ratios to each draw's own L_data, the simulations are 500 test initial conditions over "
+          "10 s as below.\n")
+    print(draws_table(recs, sims))
+    diffs = differences(recs, {**PAPER_T1, **PAPER_T2_ROWS, **PAPER_T2_PAPER_ROWS, **PAPER_T3})
     if diffs:
         print("\n## Where lipfit differs from the paper\n")
         print("Beyond the different random draw (L_data 4.1062 here, 4.3282 in the paper), these rows differ by "
               "more than noise (test MSE by more than a factor 1.5, train Max by more than a factor 10, train MSE "
               "by more than a factor 100, Cert. / L_data by more than 10 %), grouped by the kind of difference:\n")
         print("\n".join(diffs))
-    sims = {k: sim for k in SIMULATED if (sim := _load(records, f"sim_{k}")) is not None}
     verdicts = claims(recs, sims)
     if verdicts:
         print("\n## The paper's claims, checked\n")
@@ -200,7 +277,7 @@ def page(records: Path) -> None:
         print("\n".join(verdicts))
     print("\n## Simulation (Figs. 2-4)\n")
     for key in SIMULATED:
-        sim = _load(records, f"sim_{key}")
+        sim = sims.get(key)
         if sim is None:
             print(f"- {key}: not simulated yet.")
             continue
@@ -212,6 +289,10 @@ def page(records: Path) -> None:
         for fig in ("error", "trajectory", "field_mid", "field_high"):
             if (records.parent / "figs" / f"{key}_{fig}.png").exists():
                 print(f"  ![{key} {fig}](figs/{key}_{fig}.png)")
+    rest = [k for k in SIM_ROWS if k not in SIMULATED]
+    print("\nThe Table II models and the further draws, simulated the same way (500 test initial conditions, "
+          "10 s; figures not kept):\n")
+    print(sims_table(sims, rest))
     b = _load(records, "bound_p1_sandwich")
     if b is not None:
         holds = b["observed_sup_error"] <= b["sup_error_bound"]
@@ -272,7 +353,7 @@ WHY = {  # (title, the likely reason) for each kind of difference; the figures a
 def _family(key: str) -> str:
     if key in WHY:
         return key
-    for family in ("mlp_wd", "mlp_paper", "spectral", "orthogonal"):
+    for family in ("mlp_paper_wd", "mlp_wd", "mlp_paper", "spectral", "orthogonal"):
         if family in key:
             return family
     return key.split("_")[0]
@@ -345,6 +426,24 @@ def _verdict(holds: bool | None, text: str) -> str:
     return f"{text} **{word}** here"
 
 
+def _weight_decay_claim(recs: dict[str, dict], rows: dict, setup: str) -> str | None:
+    """Table II's claim checked on one MLP setup's rows (None until three of them are recorded)."""
+    prefix = next(iter(rows)).rsplit("_", 1)[0] + "_"
+    wd = [(float(k[len(prefix):]), recs[k]) for k in rows if k in recs]
+    small = [r for w, r in wd if w <= 0.01]
+    mid = [r for w, r in wd if 0.05 <= w <= 1.0]
+    if len(wd) < 3 or not small or not mid:
+        return None
+    t_small = min(r["certify"]["test"]["mse"] for r in small)
+    t_mid = min(r["certify"]["test"]["mse"] for r in mid)
+    e_small = min(r["certify"]["lipschitz"]["empirical_lower"] for r in small)
+    e_mid = min(r["certify"]["lipschitz"]["empirical_lower"] for r in mid)
+    holds = _agreement((t_mid < t_small, e_mid < e_small))
+    return "- " + _verdict(holds, f"Table II ({setup}), *\"increasing the weight decay reduces the empirical "
+                           "Lipschitz bound and improves test accuracy\"* (best test MSE at wd <= 0.01 "
+                           f"{t_small:.1e}, at 0.05-1.0 {t_mid:.1e}; least Emp. L {e_small:.3f} and {e_mid:.3f}):")
+
+
 def claims(recs: dict[str, dict], sims: dict[str, dict]) -> list[str]:
     """A verdict line for each of the paper's figures and claims that the records can check."""
     out = []
@@ -370,30 +469,33 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> list[str]:
                    + ", ".join(f"{k}: largest {_f(sims[k]['mse_max'])}, at 10 s {_f(sims[k]['mse_end'])}"
                                for k in lipnets) + "):"))
     if sim_mlps:
-        ok = [sims[k]["mse_end"] is not None and sims[k]["mse_end"] >= 0.1 for k in sim_mlps]
+        others = [k for k in SIM_ROWS if k.startswith("mlp") and k not in SIMULATED and k in sims]
+        ok = [sims[k]["mse_end"] is not None and sims[k]["mse_end"] >= 0.1 for k in (*sim_mlps, *others)]
+        worst = max(others, key=lambda k: sims[k]["mse_end"] or 0.0, default=None)
         out.append("- " + _verdict(_agreement(ok),
                    "Figs. 2-3, *\"the MSE simulation error of MLP quickly increases to 0.1 and remains above\"* ("
                    + ", ".join(f"{k}: largest {_f(sims[k]['mse_max'])}, at 10 s {_f(sims[k]['mse_end'])}"
-                               for k in sim_mlps) + "):"))
+                               for k in sim_mlps)
+                   + ("" if worst is None else f"; other MLP simulations ({len(others)}: Table II, further "
+                      f"draws): largest MSE at 10 s {_f(sims[worst]['mse_end'])} ({worst})") + "):"))
     if lip in recs and mlps:
         rough = {k: _emp_ratio(recs, k) / _emp_ratio(recs, lip) for k in mlps}
         holds = _agreement(v > 2 for v in rough.values())
         out.append("- " + _verdict(holds, "Fig. 4, *\"the MLP produces a non-smooth field\"* (read from the "
                    "empirical Lipschitz constant on D, MLP / LipNet-P1: " + ", ".join(f"{k} {v:.2f}" for k, v in rough.items())
                    + "; the field plots are in the figures below):"))
-    wd = [(float(k[len("mlp_wd_"):]), recs[k]) for k in PAPER_T2_ROWS if k in recs]
-    if len(wd) >= 3:
-        small = [r for w, r in wd if w <= 0.01]
-        mid = [r for w, r in wd if 0.05 <= w <= 1.0]
-        if small and mid:
-            t_small = min(r["certify"]["test"]["mse"] for r in small)
-            t_mid = min(r["certify"]["test"]["mse"] for r in mid)
-            e_small = min(r["certify"]["lipschitz"]["empirical_lower"] for r in small)
-            e_mid = min(r["certify"]["lipschitz"]["empirical_lower"] for r in mid)
-            holds = _agreement((t_mid < t_small, e_mid < e_small))
-            out.append("- " + _verdict(holds, "Table II, *\"increasing the weight decay reduces the empirical "
-                       "Lipschitz bound and improves test accuracy\"* (best test MSE at wd <= 0.01 "
-                       f"{t_small:.1e}, at 0.05-1.0 {t_mid:.1e}; least Emp. L {e_small:.3f} and {e_mid:.3f}):"))
+    for rows, setup in ((PAPER_T2_ROWS, "lipfit's MLP setup"), (PAPER_T2_PAPER_ROWS, "the paper-like setup")):
+        line = _weight_decay_claim(recs, rows, setup)
+        if line:
+            out.append(line)
+    per_draw = {k: [(seed, _test_mse(recs, name) / _test_mse(recs, p1)) for (seed, name), (_s, p1)
+                    in zip(_draws(k), _draws(lip)) if name in recs and p1 in recs] for k in ("mlp", "mlp_paper")}
+    if any(len(v) > 1 for v in per_draw.values()):
+        flags = [r > 10 for v in per_draw.values() for _seed, r in v]
+        out.append("- " + _verdict(_agreement(flags), "Over the data draws, *\"the test error of the MLP is "
+                   "significantly larger\"* (test MSE ratio MLP / P1 per data seed: " + "; ".join(
+                       f"{k} " + ", ".join(f"seed {seed} {r:.3g}" for seed, r in v) for k, v in per_draw.items() if v)
+                   + "):"))
     rows = {k: _test_mse(recs, k) for k in ("p1_sandwich", "p2_sandwich_0.1", "p3_sandwich_0.1") if k in recs}
     if len(rows) == 3:
         best = min(rows, key=rows.get)
@@ -411,8 +513,6 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> list[str]:
                    + "; test MSE " + ", ".join(f"{k} {v:.2e}" for k, v in test.items()) + "):"))
     return out
 
-
-PAPER_T2_ROWS = {f"mlp_wd_{k}": v + (None,) for k, v in PAPER_T2.items()}
 
 COMMANDS = {
     "record": lambda out, name, certify_json: _dump(record(Path(out), name, Path(certify_json))),

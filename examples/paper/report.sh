@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Record each model of full.sh that exists in OUT, simulate the Table I models (not the exact
-# extension: its evaluation is too slow for 500 trajectories), bound LipNet-P1, then
+# Record each model of full.sh that exists in OUT, simulate the network models of Tables I-II and
+# of the further data draws (not the exact extension: its evaluation is too slow for 500
+# trajectories), bound LipNet-P1, then
 # write RESULTS.md from the records.
 #   bash examples/paper/report.sh OUT
 # A record (results/NAME.json beside RESULTS.md, committed) is the model's `lipfit certify --json`
@@ -18,8 +19,13 @@ trap 'rm -f "$records"/*.json.tmp "$results.tmp"' EXIT  # no half-written record
 cd "$out"
 models=(mlp mlp_relu mlp_paper mlp_paper_relu p1_sandwich p2_sandwich_0.1 p2_sandwich_0.05 p2_sandwich_0 p3_sandwich_0.1 p3_sandwich_0.05
   p3_sandwich_0 kirszbraun p1_orthogonal p1_spectral p2_orthogonal_0.1 p2_spectral_0.1 p3_orthogonal_0.1
-  p3_spectral_0.1 mlp_wd_0.001 mlp_wd_0.005 mlp_wd_0.01 mlp_wd_0.05 mlp_wd_0.1 mlp_wd_0.5 mlp_wd_1.0
-  mlp_wd_5.0)
+  p3_spectral_0.1)
+wds=(0.001 0.005 0.01 0.05 0.1 0.5 1.0 5.0)
+draws=()
+for k in 2 3; do draws+=(kirszbraun_data$k p1_sandwich_data$k p3_sandwich_0.1_data$k mlp_data$k mlp_paper_data$k); done
+for wd in "${wds[@]}"; do models+=("mlp_wd_$wd"); done
+for wd in "${wds[@]}"; do models+=("mlp_paper_wd_$wd"); done
+models+=("${draws[@]}")
 stale() { [ -f "$1" ] && { [ ! -f "$2" ] || [ "$1" -nt "$2" ]; }; }  # stale SOURCE RECORD
 for m in "${models[@]}"; do
   if stale "$m.h5" "$records/$m.json"; then
@@ -31,19 +37,26 @@ for m in "${models[@]}"; do
   fi
 done
 
-# Figs. 2-4: 500 test initial conditions over 10 s
-simulated=(p1_sandwich p2_sandwich_0.1 p3_sandwich_0.1 mlp mlp_relu mlp_paper mlp_paper_relu)
+# Figs. 2-4: 500 test initial conditions over 10 s, for the Table I networks with their figures
+# (kept beside RESULTS.md), then for every network of Table II and of the further draws
+plotted=(p1_sandwich p2_sandwich_0.1 p3_sandwich_0.1 mlp mlp_relu mlp_paper mlp_paper_relu)
+simulated=("${plotted[@]}")
+for m in "${models[@]}"; do
+  case "$m" in kirszbraun*) ;; mlp_wd_*|mlp_paper_wd_*|*_data[0-9]) simulated+=("$m") ;; esac
+done
 n_sim="${SIM_N:-500}"
 t_final="${T_FINAL:-10}"
 mkdir -p figs
 for m in "${simulated[@]}"; do
   if stale "$m.h5" "$records/sim_$m.json"; then
     echo "== simulate $m"
-    lipfit simulate "$m.h5" --initial test.h5 --n "$n_sim" --t-final "$t_final" --plot "figs/$m" \
+    plot=()
+    [[ " ${plotted[*]} " == *" $m "* ]] && plot=(--plot "figs/$m")
+    lipfit simulate "$m.h5" --initial test.h5 --n "$n_sim" --t-final "$t_final" "${plot[@]}" \
       -o "traj_$m.h5" --json > "sim_$m.json"
     python "$here/make_results.py" record-simulation "sim_$m.json" > "$records/sim_$m.json.tmp"
     mv "$records/sim_$m.json.tmp" "$records/sim_$m.json"
-    cp "figs/$m"_*.png "$figs/"
+    [ "${#plot[@]}" = 0 ] || cp "figs/$m"_*.png "$figs/"
   fi
 done
 if stale p1_sandwich.h5 "$records/bound_p1_sandwich.json"; then

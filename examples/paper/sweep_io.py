@@ -2,7 +2,8 @@
 
     python sweep_io.py spec DATA TEST < experiments.txt > sweep.yaml
         one experiment a line ("NAME --method p2 --rho 0.1 ..."), $FIT_EXTRA added to every
-        network fit; the spec's runs keep the names, and each model is certified on TEST
+        network fit; the spec's runs keep the names, and each model is certified on TEST.  A
+        line's "--data FILE" fits that dataset instead of DATA (the data draws)
     python sweep_io.py collect SWEEP_DIR OUT JOBS
         hard-link each finished model to OUT/NAME.h5 and append NAME, fit seconds, JOBS to
         OUT/fit_times.tsv (what report.sh and make_results.py read)
@@ -40,16 +41,21 @@ def options(args: list[str]) -> dict:
 def spec(data: str, test: str) -> None:
     extra = options(shlex.split(os.environ.get("FIT_EXTRA", "")))
     runs = []
+    datasets = {"paper": os.path.abspath(data)}
     for line in sys.stdin:
         if not line.strip():
             continue
         name, *args = shlex.split(line)
         run = {"name": name, **options(args)}
+        file = run.pop("data", data)
+        dataset = "paper" if file == data else Path(file).stem
+        datasets[dataset] = os.path.abspath(file)
+        run["dataset"] = dataset
         if run["method"] != "kirszbraun":  # the exact extension has no network options
             run.update(extra)
         runs.append(run)
     effort = os.environ.get("CERTIFY_EXTRA", "").replace("--effort", "").strip() or "normal"
-    doc = {"datasets": {"paper": os.path.abspath(data)}, "runs": runs,
+    doc = {"datasets": datasets, "runs": runs,
            "certify": {"test": os.path.abspath(test), "effort": effort}}
     print(json.dumps(doc, indent=1))  # JSON is YAML
 
