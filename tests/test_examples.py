@@ -162,7 +162,7 @@ def test_results_page_summarises_the_draws_and_both_weight_decay_setups(tmp_path
         recs[f"mlp_wd_{k}"] = _record(f"mlp_wd_{k}", 1e-3, t_l, None, emp=e_l)
     for name, rec in recs.items():
         (records / f"{name}.json").write_text(json.dumps(rec))
-    for name, end in (("p1_sandwich", 1e-8), ("p1_sandwich_data3", 3e-8), ("mlp_paper", 0.3), ("mlp_paper_wd_0.1", 0.2)):
+    for name, end in (("p1_sandwich", 1e-8), ("p1_sandwich_data3", 3e-8), ("mlp_paper", 0.3), ("mlp_paper_wd_0.1", 1e-8)):
         (records / f"sim_{name}.json").write_text(json.dumps(
             {"n": 500, "t_final": 10.0, "method": "rk4", "dt": 0.01, "mse_end": end, "mse_max": 1e-3,
              "left_domain": 0, "blown_up": 0, "integration_error_estimate": 1e-9, "machine": "m"}))
@@ -184,10 +184,13 @@ def test_results_page_summarises_the_draws_and_both_weight_decay_setups(tmp_path
     assert "**does not hold**" in line("Table II (lipfit's MLP setup)")
     # mlp_paper / P1 per draw: seed 0 20x, seed 2 2.5x
     assert "**partly holds**" in line("Over the data draws") and "seed 0 20, seed 2 2.5" in line("Over the data draws")
-    drift = line("Figs. 2-3")  # every MLP simulation ends above 0.1: mlp_paper (Table I) and mlp_paper_wd_0.1
+    # the interpolating MLP (mlp_paper) ends above 0.1; the weight-decay one is reported, not judged
+    drift = line("Figs. 2-3")
     assert "**holds**" in drift and "mlp_paper: largest 1.0e-03, at 10 s 3.0e-01" in drift
-    assert "other MLP simulations (1: Table II, further draws): largest MSE at 10 s 2.0e-01 (mlp_paper_wd_0.1)" in drift
-    assert "| mlp_paper_wd_0.1 | rk4, dt = 0.01 | 1.0e-03 | 2.0e-01 | 0 | 0 | 1.0e-09 |" in text
+    assert "1 Table II MLPs, not in the verdict (weight decay): largest MSE at 10 s 1.0e-08 (mlp_paper_wd_0.1)" in drift
+    # the further draws' LipNet simulations are judged with Table I's
+    assert "1 further draws: largest MSE at 10 s 3.0e-08 (p1_sandwich_data3)" in line("Fig. 2,")
+    assert "| mlp_paper_wd_0.1 | rk4, dt = 0.01 | 1.0e-03 | 1.0e-08 | 0 | 0 | 1.0e-09 |" in text
 
 
 def test_results_record_takes_the_last_fit_time_and_the_provenance(tmp_path):

@@ -326,8 +326,14 @@ WHY = {  # (title, the likely reason) for each kind of difference; the figures a
                "with no polish after it (a polish of the plain MSE would undo the decay). Like the paper's, the "
                "train error grows with the decay, but the short Adam phase stops near train MSE 2e-4 where the "
                "paper's training reached 1e-9 to 1e-5 at wd <= 0.1, and this MLP setup did not overfit in the "
-               "first place, so the decay has no test error to win back. Table II with the paper-like setup is "
-               "not run yet."),
+               "first place, so the decay has no test error to win back (the paper-like rows show the paper's "
+               "trend)."),
+    "mlp_paper_wd": ("Weight decay (Table II, the paper-like setup)", "The paper-like setup (100,000 Adam steps "
+                     "on the cosine schedule) with AdamW's decoupled decay. Its rows follow the paper's trend: "
+                     "the train error grows with the decay while the empirical Lipschitz constant and the test "
+                     "error fall. Both stay below the paper's at small decay because this setup's MLP overfits "
+                     "less to begin with (Table I: test MSE 2.4e-2 here, 0.28 in the paper), so the rows differ "
+                     "from the paper's in level, not in direction."),
     "p1": ("P1", "P1 minimises max(eta, L_data) subject to interpolation, a non-convex problem: with another "
            "random draw and another optimiser (Adam, augmented Lagrangian, L-BFGS polish) lipfit reaches another "
            "local solution than the paper's."),
@@ -444,6 +450,16 @@ def _weight_decay_claim(recs: dict[str, dict], rows: dict, setup: str) -> str | 
                            f"{t_small:.1e}, at 0.05-1.0 {t_mid:.1e}; least Emp. L {e_small:.3f} and {e_mid:.3f}):")
 
 
+def _also(sims: dict[str, dict], keys: list[str], what: str) -> str:
+    """"; N WHAT: largest MSE at 10 s V (key)" for the simulations of KEYS, or nothing."""
+    if not keys:
+        return ""
+    worst = max(keys, key=lambda k: sims[k]["mse_end"] or 0.0)
+    peak = max(keys, key=lambda k: sims[k]["mse_max"] or 0.0)
+    return (f"; {len(keys)} {what}: largest MSE at 10 s {_f(sims[worst]['mse_end'])} ({worst}), over time "
+            f"{_f(sims[peak]['mse_max'])} ({peak})")
+
+
 def claims(recs: dict[str, dict], sims: dict[str, dict]) -> list[str]:
     """A verdict line for each of the paper's figures and claims that the records can check."""
     out = []
@@ -459,25 +475,28 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> list[str]:
         out.append("- " + _verdict(holds, "*\"consistent with its large Lipschitz bound\"* (Emp. L / L_data, paper "
                    f"{76.1062 / PAPER_L_DATA:.1f}: " + ", ".join(f"{k} {v:.2f}" for k, v in big.items()) +
                    f"; LipNet-P1 {_emp_ratio(recs, lip):.2f}; large read as more than 2):"))
+    # Figs. 2-3 are about the interpolating networks: Table I's and the further draws' (the Table II
+    # MLPs, regularised away from interpolation, are reported beside the verdict, not in it)
+    drawn = [k for k in DRAW_ROWS if k in sims]
+    trail = lambda keys: ", ".join(f"{k}: largest {_f(sims[k]['mse_max'])}, at 10 s {_f(sims[k]['mse_end'])}"  # noqa: E731
+                                   for k in keys)
     lipnets = [k for k in SIMULATED if not k.startswith("mlp") and k in sims]
-    sim_mlps = [k for k in SIMULATED if k.startswith("mlp") and k in sims]
     if lipnets:
+        judged = lipnets + [k for k in drawn if not k.startswith("mlp")]
         ok = [sims[k]["mse_max"] is not None and sims[k]["mse_max"] < 1e-3 and sims[k]["mse_end"] < sims[k]["mse_max"]
-              for k in lipnets]
+              for k in judged]
         out.append("- " + _verdict(_agreement(ok),
                    "Fig. 2, *\"the MSE simulation error of LipNet remains below 1e-3 and decreases\"* ("
-                   + ", ".join(f"{k}: largest {_f(sims[k]['mse_max'])}, at 10 s {_f(sims[k]['mse_end'])}"
-                               for k in lipnets) + "):"))
+                   + trail(lipnets) + _also(sims, judged[len(lipnets):], "further draws") + "):"))
+    sim_mlps = [k for k in SIMULATED if k.startswith("mlp") and k in sims]
     if sim_mlps:
-        others = [k for k in SIM_ROWS if k.startswith("mlp") and k not in SIMULATED and k in sims]
-        ok = [sims[k]["mse_end"] is not None and sims[k]["mse_end"] >= 0.1 for k in (*sim_mlps, *others)]
-        worst = max(others, key=lambda k: sims[k]["mse_end"] or 0.0, default=None)
+        judged = sim_mlps + [k for k in drawn if k.startswith("mlp")]
+        ok = [sims[k]["mse_end"] is not None and sims[k]["mse_end"] >= 0.1 for k in judged]
+        decayed = [k for k in (*PAPER_T2_ROWS, *PAPER_T2_PAPER_ROWS) if k in sims]
         out.append("- " + _verdict(_agreement(ok),
                    "Figs. 2-3, *\"the MSE simulation error of MLP quickly increases to 0.1 and remains above\"* ("
-                   + ", ".join(f"{k}: largest {_f(sims[k]['mse_max'])}, at 10 s {_f(sims[k]['mse_end'])}"
-                               for k in sim_mlps)
-                   + ("" if worst is None else f"; other MLP simulations ({len(others)}: Table II, further "
-                      f"draws): largest MSE at 10 s {_f(sims[worst]['mse_end'])} ({worst})") + "):"))
+                   + trail(sim_mlps) + _also(sims, judged[len(sim_mlps):], "further draws")
+                   + _also(sims, decayed, "Table II MLPs, not in the verdict (weight decay)") + "):"))
     if lip in recs and mlps:
         rough = {k: _emp_ratio(recs, k) / _emp_ratio(recs, lip) for k in mlps}
         holds = _agreement(v > 2 for v in rough.values())
