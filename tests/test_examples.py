@@ -61,13 +61,16 @@ def test_paper_pipeline_full_writes_results(tmp_path):
     for heading in ("## Table I", "## Table II", "## Table III", "## Simulation", "## A-priori bound"):
         assert heading in text
     assert "| not run |" not in text  # every experiment of the paper produced its row
-    assert text.count("| mlp_wd_") == 8 and text.count("| mlp_paper_wd_") == 8 and "| p3_spectral_0.1 |" in text
+    table2 = text[text.index("## Table II"):text.index("## Table III")]
+    assert table2.count("| mlp_wd_") == 8 and table2.count("| mlp_paper_wd_") == 8 and "| p3_spectral_0.1 |" in text
     assert "| p1_sandwich | 0, 2, 3 |" in text and "| kirszbraun | 0, 2, 3 |" in text  # every draw fitted
     assert (results.parent / "figs" / "p1_sandwich_error.png").exists()
     # models, simulations (Table I, Table II with both setups, the network rows of two more draws), bound
     assert len(list((results.parent / "results").glob("*.json"))) == 44 + (7 + 16 + 8) + 1
     assert (results.parent / "figs" / "mlp_paper_relu_error.png").exists()
-    assert not list((results.parent / "figs").glob("mlp_wd_*")) and not list((results.parent / "figs").glob("*_data2*"))
+    assert (results.parent / "figs" / "mlp_paper_wd_0.1_field_mid.png").exists()  # Table II's figures are kept
+    assert not list((results.parent / "figs").glob("*_data2*"))  # the further draws' are not
+    assert "[error](figs/mlp_wd_5.0_error.png)" in text
 
 
 def _make_results():
@@ -190,7 +193,7 @@ def test_results_page_summarises_the_draws_and_both_weight_decay_setups(tmp_path
     assert "1 Table II MLPs, not in the verdict (weight decay): largest MSE at 10 s 1.0e-08 (mlp_paper_wd_0.1)" in drift
     # the further draws' LipNet simulations are judged with Table I's
     assert "1 further draws: largest MSE at 10 s 3.0e-08 (p1_sandwich_data3)" in line("Fig. 2,")
-    assert "| mlp_paper_wd_0.1 | rk4, dt = 0.01 | 1.0e-03 | 1.0e-08 | 0 | 0 | 1.0e-09 |" in text
+    assert "| mlp_paper_wd_0.1 | rk4, dt = 0.01 | 1.0e-03 | 1.0e-08 | 0 | 0 | 1.0e-09 | – |" in text
 
 
 def test_results_record_takes_the_last_fit_time_and_the_provenance(tmp_path):

@@ -194,18 +194,23 @@ def draws_table(recs: dict[str, dict], sims: dict[str, dict]) -> str:
     return "\n".join(lines)
 
 
-def sims_table(sims: dict[str, dict], keys) -> str:
-    """One line per simulation of KEYS that has been run."""
-    lines = ["| model | method | MSE, largest | MSE at the end | left D | blew up | integration error (estimate) |",
-             "|---" * 7 + "|"]
+FIGURES = ("error", "trajectory", "field_mid", "field_high")  # simulate --plot's figures (Figs. 2-4)
+
+
+def sims_table(sims: dict[str, dict], keys, figs: Path) -> str:
+    """One line per simulation of KEYS that has been run, with links to its figures in FIGS."""
+    lines = ["| model | method | MSE, largest | MSE at the end | left D | blew up | integration error (estimate) "
+             "| figures |", "|---" * 8 + "|"]
     for key in keys:
         sim = sims.get(key)
         if sim is None:
-            lines.append(f"| {key} | not simulated yet | | | | | |")
+            lines.append(f"| {key} | not simulated yet | | | | | | |")
             continue
         method = sim["method"] + (f", dt = {sim['dt']:g}" if sim.get("dt") else "")
+        links = ", ".join(f"[{fig}]({figs.name}/{key}_{fig}.png)" for fig in FIGURES
+                          if (figs / f"{key}_{fig}.png").exists()) or "–"
         lines.append(f"| {key} | {method} | {_f(sim['mse_max'])} | {_f(sim['mse_end'])} | {sim['left_domain']} | "
-                     f"{sim['blown_up']} | {_f(sim.get('integration_error_estimate'))} |")
+                     f"{sim['blown_up']} | {_f(sim.get('integration_error_estimate'))} | {links} |")
     return "\n".join(lines)
 
 
@@ -286,13 +291,13 @@ def page(records: Path) -> None:
               f"{sim['dt']:g}); MSE at the end {_f(sim['mse_end'])}, largest MSE over time {_f(sim['mse_max'])}; "
               f"{sim['left_domain']} trajectories left D, {sim['blown_up']} blew up"
               + ("." if est is None else f"; integration error (estimate, against a dt/2 solve) {_f(est)}."))
-        for fig in ("error", "trajectory", "field_mid", "field_high"):
+        for fig in FIGURES:
             if (records.parent / "figs" / f"{key}_{fig}.png").exists():
                 print(f"  ![{key} {fig}](figs/{key}_{fig}.png)")
     rest = [k for k in SIM_ROWS if k not in SIMULATED]
     print("\nThe Table II models and the further draws, simulated the same way (500 test initial conditions, "
-          "10 s; figures not kept):\n")
-    print(sims_table(sims, rest))
+          "10 s; the figures are kept for the Table II models):\n")
+    print(sims_table(sims, rest, records.parent / "figs"))
     b = _load(records, "bound_p1_sandwich")
     if b is not None:
         holds = b["observed_sup_error"] <= b["sup_error_bound"]

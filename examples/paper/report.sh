@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Record each model of full.sh that exists in OUT, simulate the network models of Tables I-II and
-# of the further data draws (not the exact extension: its evaluation is too slow for 500
+# Record each model of full.sh that exists in OUT, simulate the network models of Tables I-II
+# (with their figures) and of the further data draws (not the exact extension: its evaluation is too slow for 500
 # trajectories), bound LipNet-P1, then
 # write RESULTS.md from the records.
 #   bash examples/paper/report.sh OUT
@@ -37,12 +37,15 @@ for m in "${models[@]}"; do
   fi
 done
 
-# Figs. 2-4: 500 test initial conditions over 10 s, for the Table I networks with their figures
-# (kept beside RESULTS.md), then for every network of Table II and of the further draws
+# Figs. 2-4: 500 test initial conditions over 10 s, for the networks of Tables I and II with their
+# figures (kept beside RESULTS.md), then for the networks of the further draws (figures not kept)
 plotted=(p1_sandwich p2_sandwich_0.1 p3_sandwich_0.1 mlp mlp_relu mlp_paper mlp_paper_relu)
+for m in "${models[@]}"; do
+  case "$m" in mlp_wd_*|mlp_paper_wd_*) plotted+=("$m") ;; esac
+done
 simulated=("${plotted[@]}")
 for m in "${models[@]}"; do
-  case "$m" in kirszbraun*) ;; mlp_wd_*|mlp_paper_wd_*|*_data[0-9]) simulated+=("$m") ;; esac
+  case "$m" in kirszbraun*) ;; *_data[0-9]) simulated+=("$m") ;; esac
 done
 n_sim="${SIM_N:-500}"
 t_final="${T_FINAL:-10}"
