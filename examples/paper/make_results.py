@@ -439,8 +439,7 @@ def _verdict(holds: bool | None, text: str) -> str:
 
 def _weight_decay_claim(recs: dict[str, dict], rows: dict, setup: str) -> str | None:
     """Table II's claim checked on one MLP setup's rows (None until three of them are recorded)."""
-    prefix = next(iter(rows)).rsplit("_", 1)[0] + "_"
-    wd = [(float(k[len(prefix):]), recs[k]) for k in rows if k in recs]
+    wd = [(float(w), recs[k]) for w, k in zip(PAPER_T2, rows) if k in recs]  # rows are keyed like PAPER_T2
     small = [r for w, r in wd if w <= 0.01]
     mid = [r for w, r in wd if 0.05 <= w <= 1.0]
     if len(wd) < 3 or not small or not mid:
