@@ -5,6 +5,7 @@ Usage (called by report.sh):
     python make_results.py record-simulation SIM_JSON > results/sim_NAME.json
     python make_results.py record-bound BOUND_JSON > results/bound_NAME.json
     python make_results.py page RESULTS_DIR > RESULTS.md
+    python make_results.py names models|plotted|simulated    (the lists report.sh works through)
 """
 
 from __future__ import annotations
@@ -53,8 +54,8 @@ SIMULATED = ("p1_sandwich", "p2_sandwich_0.1", "p3_sandwich_0.1", "mlp", "mlp_re
 DRAWS = (2, 3)  # data seeds of the further draws of the paper's recipe (0 is data.h5, 1 the test set)
 HEADLINE = ("p1_sandwich", "p3_sandwich_0.1", "mlp", "mlp_paper", "kirszbraun")  # fitted on every draw
 DRAW_ROWS = tuple(f"{m}_data{k}" for m in HEADLINE for k in DRAWS)
-SIM_ROWS = (*SIMULATED, *PAPER_T2_ROWS, *PAPER_T2_PAPER_ROWS,
-            *(k for k in DRAW_ROWS if not k.startswith("kirszbraun")))
+PLOTTED = (*SIMULATED, *PAPER_T2_ROWS, *PAPER_T2_PAPER_ROWS)  # simulated with figures kept
+SIM_ROWS = (*PLOTTED, *(k for k in DRAW_ROWS if not k.startswith("kirszbraun")))  # every simulated network
 MODELS = (*PAPER_T1, "kirszbraun", *PAPER_T2_ROWS, *PAPER_T2_PAPER_ROWS,
           *(k for k in PAPER_T3 if k not in PAPER_T1), *DRAW_ROWS)
 
@@ -542,6 +543,8 @@ COMMANDS = {
     "record-simulation": lambda sim_json: _dump(record_simulation(json.loads(Path(sim_json).read_text()))),
     "record-bound": lambda bound_json: _dump(record_bound(json.loads(Path(bound_json).read_text()))),
     "page": lambda records: page(Path(records)),
+    # the model lists report.sh works through, one name a line (this file is their one source)
+    "names": lambda which: print("\n".join({"models": MODELS, "plotted": PLOTTED, "simulated": SIM_ROWS}[which])),
 }
 
 

@@ -17,15 +17,12 @@ figs="$(dirname "$results")/figs"
 mkdir -p "$records" "$figs"
 trap 'rm -f "$records"/*.json.tmp "$results.tmp"' EXIT  # no half-written record or page
 cd "$out"
-models=(mlp mlp_relu mlp_paper mlp_paper_relu p1_sandwich p2_sandwich_0.1 p2_sandwich_0.05 p2_sandwich_0 p3_sandwich_0.1 p3_sandwich_0.05
-  p3_sandwich_0 kirszbraun p1_orthogonal p1_spectral p2_orthogonal_0.1 p2_spectral_0.1 p3_orthogonal_0.1
-  p3_spectral_0.1)
-wds=(0.001 0.005 0.01 0.05 0.1 0.5 1.0 5.0)
-draws=()
-for k in 2 3; do draws+=(kirszbraun_data$k p1_sandwich_data$k p3_sandwich_0.1_data$k mlp_data$k mlp_paper_data$k); done
-for wd in "${wds[@]}"; do models+=("mlp_wd_$wd"); done
-for wd in "${wds[@]}"; do models+=("mlp_paper_wd_$wd"); done
-models+=("${draws[@]}")
+names() {  # names VAR LIST: make_results.py's model list LIST into the array VAR
+  local listed
+  listed="$(python "$here/make_results.py" names "$2")"
+  mapfile -t "$1" <<< "$listed"
+}
+names models models
 stale() { [ -f "$1" ] && { [ ! -f "$2" ] || [ "$1" -nt "$2" ]; }; }  # stale SOURCE RECORD
 for m in "${models[@]}"; do
   if stale "$m.h5" "$records/$m.json"; then
@@ -39,14 +36,8 @@ done
 
 # Figs. 2-4: 500 test initial conditions over 10 s, for the networks of Tables I and II with their
 # figures (kept beside RESULTS.md), then for the networks of the further draws (figures not kept)
-plotted=(p1_sandwich p2_sandwich_0.1 p3_sandwich_0.1 mlp mlp_relu mlp_paper mlp_paper_relu)
-for m in "${models[@]}"; do
-  case "$m" in mlp_wd_*|mlp_paper_wd_*) plotted+=("$m") ;; esac
-done
-simulated=("${plotted[@]}")
-for m in "${models[@]}"; do
-  case "$m" in kirszbraun*) ;; *_data[0-9]) simulated+=("$m") ;; esac
-done
+names plotted plotted
+names simulated simulated
 n_sim="${SIM_N:-500}"
 t_final="${T_FINAL:-10}"
 mkdir -p figs
