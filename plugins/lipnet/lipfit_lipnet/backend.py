@@ -18,6 +18,7 @@ from lipfit.model import Certificate, ModelRecord
 
 from . import __version__
 from .activations import ACTIVATIONS
+from .allocator import retain_freed_memory
 from .layers import LAYERS
 from .network import LipNet, MLPNet, NetConfig, certify_lipnet
 from .checkpoint import load_state, save_state
@@ -212,6 +213,7 @@ class _TorchBackend:
     def _common(self, ds: Dataset, options: dict[str, Any]) -> tuple[int, torch.device]:
         seed = _seed(options)
         torch.manual_seed(seed)
+        retain_freed_memory()  # each step's tensors reuse their pages (allocator.py)
         return seed, pick_device(options.get("device"))
 
     def _resume(self, options: dict[str, Any], method: str) -> ModelRecord | None:
