@@ -1,7 +1,8 @@
 """Batched ODE integration of dx/dt = F(x) for many initial conditions at once.
 
 * ``rk4`` — classical fixed-step Runge-Kutta; deterministic and independent of the batch (each
-  trajectory's arithmetic is the same whatever else is in the batch).
+  trajectory's arithmetic is the same whatever else is in the batch); outputs between steps from
+  the cubic Hermite interpolant of the step.
 * ``dopri5`` — Dormand-Prince 5(4) with per-trajectory step-size control (each trajectory keeps
   its own step and is advanced only where every component's error estimate is within
   ``atol + rtol * |x|``), the method's own 4th-order dense output onto the common output grid,
@@ -62,9 +63,36 @@ def _bad(x: np.ndarray, blowup: float) -> np.ndarray:
     return ~np.all(np.isfinite(x), axis=1) | (np.linalg.norm(np.nan_to_num(x, nan=np.inf), axis=1) > blowup)
 
 
+def _hermite(x0: np.ndarray, f0: np.ndarray, x1: np.ndarray, f1: np.ndarray, h: float, theta: float) -> np.ndarray:
+    """The cubic Hermite interpolant of a step of length h at x(t0 + theta h): 4th order, as RK4."""
+    t2, t3 = theta * theta, theta * theta * theta
+    return ((2 * t3 - 3 * t2 + 1) * x0 + (t3 - 2 * t2 + theta) * h * f0 + (3 * t2 - 2 * t3) * x1
+            + (t3 - t2) * h * f1)
+
+
+def _rk4_outputs(t_out: np.ndarray, dt: float) -> tuple[dict[int, list[int]], dict[int, list[tuple[int, float]]]]:
+    """Which output falls on which step (within rounding), and which inside which step (with its
+    fraction of the step)."""
+    s = np.asarray(t_out, dtype=np.float64) / dt
+    near = np.rint(s)
+    on_grid = np.abs(s - near) <= 1e-9 * np.maximum(1.0, np.abs(s))
+    at: dict[int, list[int]] = {}
+    inside: dict[int, list[tuple[int, float]]] = {}
+    for k in range(s.size):
+        if on_grid[k]:
+            at.setdefault(int(near[k]), []).append(k)
+        else:
+            n = int(np.floor(s[k]))
+            inside.setdefault(n, []).append((k, float(s[k] - n)))
+    return at, inside
+
+
 def rk4(f: Field, x0: np.ndarray, t_final: float, dt: float, t_out: np.ndarray,
         blowup: float = 1e6, stop: Callable[[np.ndarray], np.ndarray] | None = None) -> Solution:
-    """Fixed-step RK4; outputs at t_out (which must be multiples of dt up to rounding)."""
+    """Fixed-step RK4 with outputs at t_out: an output on the step grid (within rounding) is the
+    step's state; one between two steps is the cubic Hermite interpolant of the step (the states
+    and fields at both ends; 4th order like the method), which costs one more field evaluation
+    for that step, reused as the next step's first stage."""
     n_steps = int(round(t_final / dt))
     x = np.array(x0, dtype=np.float64)
     b = x.shape[0]
@@ -72,34 +100,45 @@ def rk4(f: Field, x0: np.ndarray, t_final: float, dt: float, t_out: np.ndarray,
     alive = np.ones(b, dtype=bool)
     stopped = np.full(b, np.inf)
     reason = np.array([""] * b, dtype=object)
-    out_steps = np.rint(t_out / dt).astype(int)
-    k_out = 0
+    at, inside = _rk4_outputs(t_out, dt)
+    f_next = np.zeros_like(x)      # F at the current state, where already evaluated
+    have_next = np.zeros(b, dtype=bool)
     evals = 0
     for step in range(n_steps + 1):
-        while k_out < out_steps.size and out_steps[k_out] == step:
-            out[k_out, alive] = x[alive]
-            k_out += 1
+        for k in at.get(step, ()):
+            out[k, alive] = x[alive]
         if step == n_steps or not alive.any():
             break
         xa = x[alive]
-        k1 = f(xa)
+        if have_next[alive].all():
+            k1 = f_next[alive]
+        else:
+            k1 = f(xa)
+            evals += xa.shape[0]
+        have_next[:] = False
         k2 = f(xa + 0.5 * dt * k1)
         k3 = f(xa + 0.5 * dt * k2)
         k4 = f(xa + dt * k3)
-        evals += 4 * xa.shape[0]
+        evals += 3 * xa.shape[0]
         x[alive] = xa + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         t_now = (step + 1) * dt
         idx = np.flatnonzero(alive)
         bad = _bad(x[idx], blowup)
         if bad.any():
             stopped[idx[bad]], reason[idx[bad]], alive[idx[bad]] = t_now, "blow-up", False
+        if step in inside:  # outputs inside this step, for the trajectories that finished it
+            ok = ~bad
+            f1 = f(x[idx[ok]])
+            evals += int(ok.sum())
+            f_next[idx[ok]], have_next[idx[ok]] = f1, True
+            for k, theta in inside[step]:
+                out[k, idx[ok]] = _hermite(xa[ok], k1[ok], x[idx[ok]], f1, dt, theta)
         if stop is not None:
             idx = np.flatnonzero(alive)
             s = stop(x[idx])
             if s.any():
-                out_k = out_steps == step + 1
-                if out_k.any():
-                    out[np.flatnonzero(out_k)[0], idx[s]] = x[idx[s]]
+                for k in at.get(step + 1, ()):  # the stopping state is still output
+                    out[k, idx[s]] = x[idx[s]]
                 stopped[idx[s]], reason[idx[s]], alive[idx[s]] = t_now, "stop", False
     return Solution(t_out, out, stopped, reason, evals, step)
 

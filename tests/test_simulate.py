@@ -136,3 +136,23 @@ def test_simulate_reports_integration_error_estimate(method):
         assert rep["tolerance_met"] == (rep["tolerance_ratio"] <= 1.0)
     else:
         assert rep["dt"] == dt and "tolerance_ratio" not in rep
+
+
+def test_rk4_outputs_between_steps_are_fourth_order_and_grid_outputs_unchanged():
+    a = np.array([[-0.3, 2.0], [-2.0, -0.3]])  # x' = A x: x(t) = expm(t A) x0
+    field = lambda x: x @ a.T  # noqa: E731
+    x0 = np.array([[1.0, 0.0], [0.5, -2.0]])
+    from scipy.linalg import expm
+    exact = lambda ts: np.stack([x0 @ expm(t * a).T for t in ts])  # noqa: E731
+    fine = np.linspace(0, 2, 1001)  # output every 0.002 with steps of 0.01
+    errors = {}
+    for dt in (0.02, 0.01):
+        sol = rk4(field, x0, 2.0, dt, fine)
+        errors[dt] = np.abs(sol.x - exact(fine)).max()
+    # off-grid outputs are interpolated, not rounded to a step (rounding is off by ~|F| dt ~ 1e-2)
+    assert errors[0.01] < 1e-7 and 10 < errors[0.02] / errors[0.01] < 40  # ~2^4 when halving dt
+    grid = np.linspace(0, 2, 21)
+    on_grid = rk4(field, x0, 2.0, 0.01, grid)
+    with_fine = rk4(field, x0, 2.0, 0.01, np.concatenate([grid, grid[:-1] + 0.0037]))
+    np.testing.assert_array_equal(with_fine.x[:grid.size], on_grid.x)  # the same states on the grid
+    assert on_grid.n_evals == 4 * 200 * 2  # a grid of step multiples costs no extra evaluation
