@@ -62,15 +62,19 @@ def test_paper_pipeline_full_writes_results(tmp_path):
         assert heading in text
     assert "| not run |" not in text  # every experiment of the paper produced its row
     table2 = text[text.index("## Table II"):text.index("## Table III")]
-    assert table2.count("| mlp_wd_") == 8 and table2.count("| mlp_paper_wd_") == 8 and "| p3_spectral_0.1 |" in text
+    for prefix in ("mlp_wd", "mlp_paper_wd", "mlp_wd_relu", "mlp_paper_wd_relu"):  # both setups, both activations
+        assert sum(line.startswith(f"| {prefix}_") and line.split(" | ")[0][len(prefix) + 3:][0].isdigit()
+                   for line in table2.splitlines()) == 8, prefix
+    assert "| p3_spectral_0.1 |" in text
     assert "| p1_sandwich | 0, 2, 3 |" in text and "| kirszbraun | 0, 2, 3 |" in text  # every draw fitted
     assert (results.parent / "figs" / "p1_sandwich_error.png").exists()
-    # models, simulations (Table I, Table II with both setups, the network rows of two more draws), bound
-    assert len(list((results.parent / "results").glob("*.json"))) == 44 + (7 + 16 + 8) + 1
+    # models, simulations (Table I, Table II with both setups and activations, the network rows of two
+    # more draws), bound
+    assert len(list((results.parent / "results").glob("*.json"))) == 60 + (7 + 32 + 8) + 1
     assert (results.parent / "figs" / "mlp_paper_relu_error.png").exists()
     assert (results.parent / "figs" / "mlp_paper_wd_0.1_field_mid.png").exists()  # Table II's figures are kept
     assert not list((results.parent / "figs").glob("*_data2*"))  # the further draws' are not
-    assert "[error](figs/mlp_wd_5.0_error.png)" in text
+    assert "[error](figs/mlp_wd_5.0_error.png)" in text and "[error](figs/mlp_paper_wd_relu_5.0_error.png)" in text
 
 
 def _make_results():
@@ -102,7 +106,7 @@ def test_results_page_reports_records_and_marks_the_rest_not_run(tmp_path, capsy
          "sup_error_bound": 0.5, "sup_error_bound_tight": 0.4, "observed_sup_error": 0.6, "machine": "m"}))
     mr.page(records)
     text = capsys.readouterr().out
-    assert "3 of 44 models have been fitted" in text
+    assert "3 of 60 models have been fitted" in text
     p1 = next(line for line in text.splitlines() if line.startswith("| p1_sandwich |"))
     assert "2.5e-04" in p1 and "1.3e-03" in p1 and "1.225" in p1 and "10.0 min" in p1  # 4.9 / 4.0; 600 s
     assert text.count("| mlp_wd_0.5 | not run |") == 1 and "| kirszbraun | not run |" in text
@@ -163,6 +167,8 @@ def test_results_page_summarises_the_draws_and_both_weight_decay_setups(tmp_path
                                     "0.1": (3e-3, 6.0, 9e-4, 6.3)}.items():
         recs[f"mlp_paper_wd_{k}"] = _record(f"mlp_paper_wd_{k}", 1e-3, t_p, None, emp=e_p)
         recs[f"mlp_wd_{k}"] = _record(f"mlp_wd_{k}", 1e-3, t_l, None, emp=e_l)
+        # ReLU, paper-like: the decay lowers the test error but not Emp. L (partly); lipfit's: no rows
+        recs[f"mlp_paper_wd_relu_{k}"] = _record(f"mlp_paper_wd_relu_{k}", 1e-3, t_p, None, emp=e_l)
     for name, rec in recs.items():
         (records / f"{name}.json").write_text(json.dumps(rec))
     for name, end in (("p1_sandwich", 1e-8), ("p1_sandwich_data3", 3e-8), ("mlp_paper", 0.3), ("mlp_paper_wd_0.1", 1e-8)):
@@ -183,8 +189,10 @@ def test_results_page_summarises_the_draws_and_both_weight_decay_setups(tmp_path
     assert row("mlp_paper", draws).split(" | ")[1] == "0, 2"
     claims = text[text.index("## The paper's claims, checked"):]
     line = lambda start: next(ln for ln in claims.splitlines() if start in ln)  # noqa: E731
-    assert "**holds**" in line("Table II (the paper-like setup)")
-    assert "**does not hold**" in line("Table II (lipfit's MLP setup)")
+    assert "**holds**" in line("Table II (the paper-like setup, tanh)")
+    assert "**does not hold**" in line("Table II (lipfit's MLP setup, tanh)")
+    assert "**partly holds**" in line("Table II (the paper-like setup, ReLU)")
+    assert "Table II (lipfit's MLP setup, ReLU)" not in claims  # nothing to judge without its rows
     # mlp_paper / P1 per draw: seed 0 20x, seed 2 2.5x
     assert "**partly holds**" in line("Over the data draws") and "seed 0 20, seed 2 2.5" in line("Over the data draws")
     # the interpolating MLP (mlp_paper) ends above 0.1; the weight-decay one is reported, not judged
@@ -213,21 +221,42 @@ def test_results_record_takes_the_last_fit_time_and_the_provenance(tmp_path):
     assert rec["certify"]["train"]["max"] == 1e-4
 
 
+def test_sweep_collect_links_models_and_keeps_the_sweeps_certificates(tmp_path):
+    import json
+    sweep = tmp_path / "sweep"
+    (sweep / "records").mkdir(parents=True)
+    (sweep / "m.h5").write_bytes(b"model")
+    row = _record("p1_sandwich", 1e-4, 1e-3, 5.0)["certify"]
+    (sweep / "records" / "p1_sandwich.json").write_text(json.dumps(
+        {"task": "p1_sandwich", "model": str(sweep / "m.h5"), "fit_seconds": 61.6, "status": "done",
+         "certify": {**row, "model": "p1_sandwich"}}))
+    (sweep / "records" / "mlp.json").write_text(json.dumps({"task": "mlp", "status": "failed"}))
+    subprocess.run([sys.executable, str(ROOT / "examples/paper/sweep_io.py"), "collect", str(sweep), str(tmp_path), "2"],
+                   check=True)
+    assert (tmp_path / "p1_sandwich.h5").read_bytes() == b"model" and not (tmp_path / "mlp.h5").exists()
+    assert json.loads((tmp_path / "certify_p1_sandwich.json").read_text()) == [row]  # named like the CLI's
+    assert (tmp_path / "fit_times.tsv").read_text() == "p1_sandwich\t62\t2\n"
+
+
 @pytest.mark.slow
 def test_paper_pipeline_full_keeps_recorded_fits(tmp_path):
     """A fresh clone (no out/full) with committed records fits only what is not recorded."""
     doc = tmp_path / "doc"
     (doc / "results").mkdir(parents=True)
-    kept = ("p1_sandwich", "p2_orthogonal_0.1", "sim_p1_sandwich")
+    committed = ROOT / "examples/paper/results"
+    # these records are left out, so these fits run (and any experiment not recorded yet)
+    fitted = {"p1_orthogonal", "mlp", "mlp_wd_relu_0.1", "p3_sandwich_0.1_data2"}
+    fitted |= {m for m in _make_results().MODELS if not (committed / f"{m}.json").exists()}
+    kept = [p.stem for p in committed.glob("*.json") if p.stem.removeprefix("sim_") not in fitted]
     for name in kept:
-        shutil.copy(ROOT / "examples/paper/results" / f"{name}.json", doc / "results")
+        shutil.copy(committed / f"{name}.json", doc / "results")
     out = tmp_path / "out"
     r = _run([str(ROOT / "examples/paper/run.sh"), "--full", "--quick"], out, RESULTS=str(doc / "RESULTS.md"))
     assert "== p1_sandwich: recorded by an earlier run" in r.stdout
     assert not (out / "p1_sandwich.h5").exists() and not (out / "p2_orthogonal_0.1.h5").exists()
-    assert (out / "p1_orthogonal.h5").exists() and (out / "mlp.h5").exists()
+    assert sorted(p.stem for p in out.glob("*.h5") if not p.stem.startswith(("data", "test", "traj_"))) == sorted(fitted)
     for name in kept:  # records of earlier runs are left as they were
         assert (doc / "results" / f"{name}.json").read_bytes() == \
-            (ROOT / "examples/paper/results" / f"{name}.json").read_bytes()
+            (committed / f"{name}.json").read_bytes()
     text = (doc / "RESULTS.md").read_text()
-    assert "All 44 models were fitted." in text and "| not run |" not in text
+    assert "All 60 models were fitted." in text and "| not run |" not in text

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Every experiment of the paper's numerical example (Tables I-III, Figs. 2-4), then RESULTS.md.
-# Long: about 7 hours of CPU; the fits run as one `lipfit sweep` with FULL_JOBS=2 workers (one per
-# core, one torch thread each), about 3.5 hours on a 2-core CPU.  Called by run.sh --full with the
+# Long (hours; README gives the time measured on a 2-core CPU): the fits run as one `lipfit sweep`
+# with FULL_JOBS=2 workers (one per core, one torch thread each).  Called by run.sh --full with the
 # output folder; $FIT_EXTRA (set by run.sh --quick) is added to every network fit.
 # A fit whose model file or record exists is skipped (FULL_REFIT=1 refits recorded ones), so an
 # interrupted run continues where it stopped, even from a fresh clone; the report step
@@ -13,7 +13,7 @@ preset="$(cd "$here/../presets" && pwd)/mlp-paper.yaml"
 cd "$out"
 
 # One experiment per line: model name, then its `lipfit fit` options.  Table I first (and what
-# Figs. 2-4 need), then Table III, then Table II.
+# Figs. 2-4 need), then Table III, then Table II (tanh, then ReLU).
 experiments() {
   echo "kirszbraun --method kirszbraun"
   echo "p1_sandwich --method p1 --layer sandwich --seed 0"
@@ -43,9 +43,13 @@ experiments() {
     echo "mlp_data$k --method mse --seed 0 --data data$k.h5"
     echo "mlp_paper_data$k --method mse --config $preset --seed 0 --data data$k.h5"
   done
-  # Table II with the paper-like setup
+  # Table II with the paper-like setup, then both setups with ReLU
   for wd in 0.001 0.005 0.01 0.05 0.1 0.5 1.0 5.0; do
     echo "mlp_paper_wd_$wd --method mse --config $preset --weight-decay $wd --seed 0"
+  done
+  for wd in 0.001 0.005 0.01 0.05 0.1 0.5 1.0 5.0; do
+    echo "mlp_wd_relu_$wd --method mse --activation relu --weight-decay $wd --seed 0"
+    echo "mlp_paper_wd_relu_$wd --method mse --config $preset --activation relu --weight-decay $wd --seed 0"
   done
 }
 

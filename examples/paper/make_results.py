@@ -46,18 +46,31 @@ PAPER_T3 = {
 }
 
 
-PAPER_T2_ROWS = {f"mlp_wd_{k}": v + (None,) for k, v in PAPER_T2.items()}  # lipfit's MLP setup
-PAPER_T2_PAPER_ROWS = {f"mlp_paper_wd_{k}": v + (None,) for k, v in PAPER_T2.items()}  # the paper-like one
+# Table II's MLP setups, each fitted at the paper's eight decays: row-name prefix -> (the setup's
+# name in the claims, the sentence above its table)
+T2_SETUPS = {
+    "mlp_wd": ("lipfit's MLP setup, tanh", "lipfit's MLP setup with AdamW's decoupled weight decay: 6,000 Adam "
+               "steps, no polish (a polish of the plain MSE would undo the decay)."),
+    "mlp_paper_wd": ("the paper-like setup, tanh", "The paper-like setup (`examples/presets/mlp-paper.yaml`, tanh, "
+                     "100,000 Adam steps with the cosine schedule) with the same decoupled weight decay."),
+    "mlp_wd_relu": ("lipfit's MLP setup, ReLU", "lipfit's MLP setup with ReLU (`--activation relu`), otherwise as "
+                    "above: 6,000 AdamW steps, no polish."),
+    "mlp_paper_wd_relu": ("the paper-like setup, ReLU", "The paper-like setup with ReLU (the preset with "
+                          "`--activation relu`), otherwise as above."),
+}
+T2_ROWS = {prefix: {f"{prefix}_{k}": v + (None,) for k, v in PAPER_T2.items()} for prefix in T2_SETUPS}
+T2_ALL = {key: p for rows in T2_ROWS.values() for key, p in rows.items()}  # every Table II row
 PAPER_L_DATA = 4.3282  # L_data of the paper's draw
 # simulated with their figures (Figs. 2-4); the rest of SIM_ROWS are simulated and tabled
 SIMULATED = ("p1_sandwich", "p2_sandwich_0.1", "p3_sandwich_0.1", "mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu")
 DRAWS = (2, 3)  # data seeds of the further draws of the paper's recipe (0 is data.h5, 1 the test set)
 HEADLINE = ("p1_sandwich", "p3_sandwich_0.1", "mlp", "mlp_paper", "kirszbraun")  # fitted on every draw
 DRAW_ROWS = tuple(f"{m}_data{k}" for m in HEADLINE for k in DRAWS)
-PLOTTED = (*SIMULATED, *PAPER_T2_ROWS, *PAPER_T2_PAPER_ROWS)  # simulated with figures kept
+PLOTTED = (*SIMULATED, *T2_ALL)  # simulated with figures kept
 SIM_ROWS = (*PLOTTED, *(k for k in DRAW_ROWS if not k.startswith("kirszbraun")))  # every simulated network
-MODELS = (*PAPER_T1, "kirszbraun", *PAPER_T2_ROWS, *PAPER_T2_PAPER_ROWS,
-          *(k for k in PAPER_T3 if k not in PAPER_T1), *DRAW_ROWS)
+MODELS = (*PAPER_T1, "kirszbraun", *T2_ROWS["mlp_wd"], *T2_ROWS["mlp_paper_wd"],
+          *(k for k in PAPER_T3 if k not in PAPER_T1), *DRAW_ROWS, *T2_ROWS["mlp_wd_relu"],
+          *T2_ROWS["mlp_paper_wd_relu"])  # in the order full.sh fits them
 
 
 def _f(v, fmt=".1e"):
@@ -253,12 +266,7 @@ def page(records: Path) -> None:
     print("## Table I (Sandwich layers; MLP baseline; exact Kirszbraun extension as an extra row)\n")
     print(table(recs, {**PAPER_T1, "kirszbraun": None}, l_data))
     print("\n## Table II (MLP, weight decay)\n")
-    print("lipfit's MLP setup with AdamW's decoupled weight decay: 6,000 Adam steps, no polish (a polish of the "
-          "plain MSE would undo the decay).\n")
-    print(table(recs, PAPER_T2_ROWS, l_data))
-    print("\nThe paper-like setup (`examples/presets/mlp-paper.yaml`, tanh, 100,000 Adam steps with the cosine "
-          "schedule) with the same decoupled weight decay.\n")
-    print(table(recs, PAPER_T2_PAPER_ROWS, l_data))
+    print("\n\n".join(f"{text}\n\n{table(recs, T2_ROWS[prefix], l_data)}" for prefix, (_s, text) in T2_SETUPS.items()))
     print("\n## Table III (layers; rho = 0.1 for P2 and P3)\n")
     print(table(recs, PAPER_T3, l_data))
     sims = {k: sim for k in SIM_ROWS if (sim := _load(records, f"sim_{k}")) is not None}
@@ -269,7 +277,7 @@ def page(records: Path) -> None:
           "columns are ratios to each draw's own L_data, the simulations are 500 test initial conditions over "
           "10 s as below.\n")
     print(draws_table(recs, sims))
-    diffs = differences(recs, {**PAPER_T1, **PAPER_T2_ROWS, **PAPER_T2_PAPER_ROWS, **PAPER_T3})
+    diffs = differences(recs, {**PAPER_T1, **T2_ALL, **PAPER_T3})
     if diffs:
         print("\n## Where lipfit differs from the paper\n")
         print("Beyond the different random draw (L_data 4.1062 here, 4.3282 in the paper), these rows differ by "
@@ -340,6 +348,17 @@ WHY = {  # (title, the likely reason) for each kind of difference; the figures a
                      "error fall. Both stay below the paper's at small decay because this setup's MLP overfits "
                      "less to begin with (Table I: test MSE 2.4e-2 here, 0.28 in the paper), so the rows differ "
                      "from the paper's in level, not in direction."),
+    "mlp_wd_relu": ("Weight decay (Table II, lipfit's MLP setup, ReLU)", "As with tanh, 6,000 AdamW steps and no "
+                    "polish; with ReLU they end near train MSE 5e-4 to 7e-4 and Emp. L / L_data near 1.25 at every "
+                    "decay up to 0.1, so the decay changes neither the train error nor the Lipschitz constant "
+                    "measurably (the short Adam phase, not the decay, sets the fit); above it the decay underfits "
+                    "(train MSE 1.5e-3 at 0.5 to 1.9e-2 at 5)."),
+    "mlp_paper_wd_relu": ("Weight decay (Table II, the paper-like setup, ReLU)", "100,000 AdamW steps on the "
+                          "cosine schedule: the train error grows with the decay as in the paper (MSE 5.6e-8 at "
+                          "wd 0.001 to 2.3e-5 at 0.1, paper 9.4e-10 to 1.0e-5), but the ReLU MLP trained this way "
+                          "does not overfit to begin with (Table I's mlp_paper_relu: Emp. L / L_data 1.67 where the "
+                          "tanh one has 4.97), so its test error stays near 3e-3 at every decay and there is no "
+                          "Lipschitz excess for the decay to remove."),
     "p1": ("P1", "P1 minimises max(eta, L_data) subject to interpolation, a non-convex problem: with another "
            "random draw and another optimiser (Adam, augmented Lagrangian, L-BFGS polish) lipfit reaches another "
            "local solution than the paper's."),
@@ -365,7 +384,7 @@ WHY = {  # (title, the likely reason) for each kind of difference; the figures a
 def _family(key: str) -> str:
     if key in WHY:
         return key
-    for family in ("mlp_paper_wd", "mlp_wd", "mlp_paper", "spectral", "orthogonal"):
+    for family in (*sorted(T2_SETUPS, key=len, reverse=True), "mlp_paper", "spectral", "orthogonal"):
         if family in key:
             return family
     return key.split("_")[0]
@@ -497,7 +516,7 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> list[str]:
     if sim_mlps:
         judged = sim_mlps + [k for k in drawn if k.startswith("mlp")]
         ok = [sims[k]["mse_end"] is not None and sims[k]["mse_end"] >= 0.1 for k in judged]
-        decayed = [k for k in (*PAPER_T2_ROWS, *PAPER_T2_PAPER_ROWS) if k in sims]
+        decayed = [k for k in T2_ALL if k in sims]
         out.append("- " + _verdict(_agreement(ok),
                    "Figs. 2-3, *\"the MSE simulation error of MLP quickly increases to 0.1 and remains above\"* ("
                    + trail(sim_mlps) + _also(sims, judged[len(sim_mlps):], "further draws")
@@ -508,8 +527,8 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> list[str]:
         out.append("- " + _verdict(holds, "Fig. 4, *\"the MLP produces a non-smooth field\"* (read from the "
                    "empirical Lipschitz constant on D, MLP / LipNet-P1: " + ", ".join(f"{k} {v:.2f}" for k, v in rough.items())
                    + "; the field plots are in the figures below):"))
-    for rows, setup in ((PAPER_T2_ROWS, "lipfit's MLP setup"), (PAPER_T2_PAPER_ROWS, "the paper-like setup")):
-        line = _weight_decay_claim(recs, rows, setup)
+    for prefix, (setup, _text) in T2_SETUPS.items():
+        line = _weight_decay_claim(recs, T2_ROWS[prefix], setup)
         if line:
             out.append(line)
     per_draw = {k: [(seed, _test_mse(recs, name) / _test_mse(recs, p1)) for (seed, name), (_s, p1)

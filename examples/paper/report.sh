@@ -5,7 +5,7 @@
 # write RESULTS.md from the records.
 #   bash examples/paper/report.sh OUT
 # A record (results/NAME.json beside RESULTS.md, committed) is the model's `lipfit certify --json`
-# row plus its fit time, the lipfit version and the machine.  A model is recorded again only when
+# row (the sweep's, when full.sh's sweep certified the model) plus its fit time, the lipfit version and the machine.  A model is recorded again only when
 # its file is newer than its record, so the page accumulates over interrupted or partial runs and
 # survives the loss of OUT.
 set -euo pipefail
@@ -15,7 +15,7 @@ results="${RESULTS:-$here/RESULTS.md}"
 records="$(dirname "$results")/results"
 figs="$(dirname "$results")/figs"
 mkdir -p "$records" "$figs"
-trap 'rm -f "$records"/*.json.tmp "$results.tmp"' EXIT  # no half-written record or page
+trap 'rm -f "$records"/*.json.tmp "$results.tmp" "$out"/certify_*.json.tmp' EXIT  # nothing half-written
 cd "$out"
 names() {  # names VAR LIST: make_results.py's model list LIST into the array VAR
   local listed
@@ -27,8 +27,11 @@ stale() { [ -f "$1" ] && { [ ! -f "$2" ] || [ "$1" -nt "$2" ]; }; }  # stale SOU
 for m in "${models[@]}"; do
   if stale "$m.h5" "$records/$m.json"; then
     echo "== record $m"
-    # shellcheck disable=SC2086
-    lipfit certify "$m.h5" --test test.h5 ${CERTIFY_EXTRA:-} --json > "certify_$m.json"
+    if stale "$m.h5" "certify_$m.json"; then  # the sweep's certificate (sweep_io.py collect) or a new one
+      # shellcheck disable=SC2086
+      lipfit certify "$m.h5" --test test.h5 ${CERTIFY_EXTRA:-} --json > "certify_$m.json.tmp"
+      mv "certify_$m.json.tmp" "certify_$m.json"
+    fi
     python "$here/make_results.py" record "$out" "$m" "certify_$m.json" > "$records/$m.json.tmp"
     mv "$records/$m.json.tmp" "$records/$m.json"
   fi

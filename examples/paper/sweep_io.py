@@ -5,7 +5,9 @@
         network fit; the spec's runs keep the names, and each model is certified on TEST.  A
         line's "--data FILE" fits that dataset instead of DATA (the data draws)
     python sweep_io.py collect SWEEP_DIR OUT JOBS
-        hard-link each finished model to OUT/NAME.h5 and append NAME, fit seconds, JOBS to
+        hard-link each finished model to OUT/NAME.h5, write the sweep's certificate of it as
+        OUT/certify_NAME.json (what `lipfit certify NAME.h5 --test TEST --json` prints, so
+        report.sh need not certify it again) and append NAME, fit seconds, JOBS to
         OUT/fit_times.tsv (what report.sh and make_results.py read)
 """
 
@@ -68,6 +70,9 @@ def collect(sweep_dir: str, out: str, jobs: str) -> None:
         if rec.get("status") != "done" or target.exists():
             continue
         os.link(rec["model"], target)
+        if rec.get("certify"):
+            row = {**rec["certify"], "model": target.name}  # named as `lipfit certify` names it
+            (out_dir / f"certify_{rec['task']}.json").write_text(json.dumps([row], indent=1) + "\n")
         with open(out_dir / "fit_times.tsv", "a") as fh:
             fh.write(f"{rec['task']}\t{round(rec['fit_seconds'])}\t{jobs}\n")
 
