@@ -468,10 +468,12 @@ def _weight_decay_claim(recs: dict[str, dict], rows: dict, setup: str) -> str | 
     t_mid = min(r["certify"]["test"]["mse"] for r in mid)
     e_small = min(r["certify"]["lipschitz"]["empirical_lower"] for r in small)
     e_mid = min(r["certify"]["lipschitz"]["empirical_lower"] for r in mid)
-    holds = _agreement((t_mid < t_small, e_mid < e_small))
+    # an improvement beyond the page's noise thresholds: test MSE by a factor 1.5, Emp. L by 10 %
+    holds = _agreement((t_mid < t_small / 1.5, e_mid < e_small / 1.1))
     return "- " + _verdict(holds, f"Table II ({setup}), *\"increasing the weight decay reduces the empirical "
                            "Lipschitz bound and improves test accuracy\"* (best test MSE at wd <= 0.01 "
-                           f"{t_small:.1e}, at 0.05-1.0 {t_mid:.1e}; least Emp. L {e_small:.3f} and {e_mid:.3f}):")
+                           f"{t_small:.1e}, at 0.05-1.0 {t_mid:.1e}; least Emp. L {e_small:.3f} and {e_mid:.3f}; "
+                           "read as lower by more than a factor 1.5 and 10 %):")
 
 
 def _also(sims: dict[str, dict], keys: list[str], what: str) -> str:
