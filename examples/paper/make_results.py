@@ -357,7 +357,7 @@ WHY = {  # (title, the likely reason) for each kind of difference; the figures a
                           "cosine schedule: the train error grows with the decay as in the paper (MSE 5.6e-8 at "
                           "wd 0.001 to 2.3e-5 at 0.1, paper 9.4e-10 to 1.0e-5), but the ReLU MLP trained this way "
                           "does not overfit to begin with (Table I's mlp_paper_relu: Emp. L / L_data 1.67 where the "
-                          "tanh one has 4.97), so its test error stays near 3e-3 at every decay and there is no "
+                          "tanh one has 4.97), so its test error stays near 3e-3 from wd 0.001 to 0.1 and there is no "
                           "Lipschitz excess for the decay to remove."),
     "p1": ("P1", "P1 minimises max(eta, L_data) subject to interpolation, a non-convex problem: with another "
            "random draw and another optimiser (Adam, augmented Lagrangian, L-BFGS polish) lipfit reaches another "
