@@ -5,9 +5,9 @@
 # write RESULTS.md from the records.
 #   bash examples/paper/report.sh OUT
 # A record (results/NAME.json beside RESULTS.md, committed) is the model's `lipfit certify --json`
-# row (the sweep's, when full.sh's sweep certified the model) plus its fit time, the lipfit version and the machine.  A model is recorded again only when
-# its file is newer than its record, so the page accumulates over interrupted or partial runs and
-# survives the loss of OUT.
+# row (the sweep's, when full.sh's sweep certified the model) plus its fit time, the lipfit
+# version and the machine.  A model is recorded again only when its file is newer than its
+# record, so the page accumulates over interrupted or partial runs and survives the loss of OUT.
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 out="$(cd "$1" && pwd)"

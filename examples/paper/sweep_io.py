@@ -72,7 +72,9 @@ def collect(sweep_dir: str, out: str, jobs: str) -> None:
         os.link(rec["model"], target)
         if rec.get("certify"):
             row = {**rec["certify"], "model": target.name}  # named as `lipfit certify` names it
-            (out_dir / f"certify_{rec['task']}.json").write_text(json.dumps([row], indent=1) + "\n")
+            tmp = out_dir / f"certify_{rec['task']}.json.tmp"  # report.sh trusts a certify file it finds
+            tmp.write_text(json.dumps([row], indent=1) + "\n")
+            os.replace(tmp, out_dir / f"certify_{rec['task']}.json")
         with open(out_dir / "fit_times.tsv", "a") as fh:
             fh.write(f"{rec['task']}\t{round(rec['fit_seconds'])}\t{jobs}\n")
 
