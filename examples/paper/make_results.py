@@ -355,10 +355,12 @@ WHY = {  # (title, the likely reason) for each kind of difference; the figures a
                     "(train MSE 1.5e-3 at 0.5 to 1.9e-2 at 5)."),
     "mlp_paper_wd_relu": ("Weight decay (Table II, the paper-like setup, ReLU)", "100,000 AdamW steps on the "
                           "cosine schedule: the train error grows with the decay as in the paper (MSE 5.6e-8 at "
-                          "wd 0.001 to 2.3e-5 at 0.1, paper 9.4e-10 to 1.0e-5), but the ReLU MLP trained this way "
+                          "wd 0.001 to 5.4e-4 at 5, paper 9.4e-10 to 0.76), but the ReLU MLP trained this way "
                           "does not overfit to begin with (Table I's mlp_paper_relu: Emp. L / L_data 1.67 where the "
-                          "tanh one has 4.97), so its test error stays near 3e-3 from wd 0.001 to 0.1 and there is no "
-                          "Lipschitz excess for the decay to remove."),
+                          "tanh one has 4.97), so the decay has little to remove: the test MSE stays at 2.6e-3 to "
+                          "2.9e-3 up to wd 0.5 and falls only to 1.2e-3 at 5, Emp. L / L_data from 1.35-1.76 below "
+                          "wd 0.5 to 1.20-1.31 from it. At wd 5 this network still fits the data (train MSE "
+                          "5.4e-4), where the paper's ReLU network had 0.76 and lipfit's setup 1.9e-2."),
     "p1": ("P1", "P1 minimises max(eta, L_data) subject to interpolation, a non-convex problem: with another "
            "random draw and another optimiser (Adam, augmented Lagrangian, L-BFGS polish) lipfit reaches another "
            "local solution than the paper's."),
