@@ -34,9 +34,9 @@ def _data(n=40):
 @pytest.mark.parametrize("al", [True, False])
 def test_share_steps_never_exceeds_the_budget(steps, al):
     s = Settings() if al else Settings(outer=1, inner=6000, optimizer="adam")
-    default_total = s.total_steps if al else s.outer * s.inner + s.polish
+    default_total = s.total_steps(al)
     s.share_steps(steps, al)
-    total = s.total_steps if al else s.outer * s.inner + s.polish
+    total = s.total_steps(al)
     assert 1 <= s.outer * s.inner
     assert total <= max(steps, 1)
     if steps >= default_total:  # a budget above the defaults changes nothing
@@ -49,7 +49,7 @@ def test_share_steps_keeps_explicit_budgets():
     assert (s.polish, s.outer * s.inner) == (100, 200)
     s = Settings(warm_steps=50, polish=10)
     s.share_steps(100, al=True, fixed=frozenset({"warm_steps", "polish"}))
-    assert (s.warm_steps, s.polish) == (50, 10) and s.total_steps <= 100
+    assert (s.warm_steps, s.polish) == (50, 10) and s.total_steps(al=True) <= 100
     with pytest.raises(UsageError, match="--steps 20 is less than"):
         Settings(polish=30).share_steps(20, al=False, fixed=frozenset({"polish"}))
 

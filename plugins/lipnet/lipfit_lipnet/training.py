@@ -97,10 +97,10 @@ class Settings:
         if al:
             self.warm_steps = budgets["warm"]
 
-    @property
-    def total_steps(self) -> int:
-        """The most optimiser steps a fit with these settings takes (warm start included)."""
-        return self.warm_steps + self.outer * self.inner + self.polish
+    def total_steps(self, al: bool) -> int:
+        """The most optimiser steps a fit with these settings takes: the warm start (P1/P2 only:
+        ``al``; P3 and the MLP have none), the main phase and the polish."""
+        return (self.warm_steps if al else 0) + self.outer * self.inner + self.polish
 
     @classmethod
     def from_options(cls, options: dict[str, Any], defaults: dict[str, Any], al: bool = False) -> "Settings":
