@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -63,8 +64,7 @@ def test_paper_pipeline_full_writes_results(tmp_path):
     assert "| not run |" not in text  # every experiment of the paper produced its row
     table2 = text[text.index("## Table II"):text.index("## Table III")]
     for prefix in ("mlp_wd", "mlp_paper_wd", "mlp_wd_relu", "mlp_paper_wd_relu"):  # both setups, both activations
-        assert sum(line.startswith(f"| {prefix}_") and line.split(" | ")[0][len(prefix) + 3:][0].isdigit()
-                   for line in table2.splitlines()) == 8, prefix
+        assert len(re.findall(rf"^\| {prefix}_\d", table2, re.M)) == 8, prefix
     assert "| p3_spectral_0.1 |" in text
     assert "| p1_sandwich | 0, 2, 3 |" in text and "| kirszbraun | 0, 2, 3 |" in text  # every draw fitted
     assert (results.parent / "figs" / "p1_sandwich_error.png").exists()

@@ -14,6 +14,7 @@ cd "$out"
 
 # One experiment per line: model name, then its `lipfit fit` options.  Table I first (and what
 # Figs. 2-4 need), then Table III, then Table II (tanh, then ReLU).
+decays="0.001 0.005 0.01 0.05 0.1 0.5 1.0 5.0"  # Table II's weight decays (make_results.py's PAPER_T2)
 experiments() {
   echo "kirszbraun --method kirszbraun"
   echo "p1_sandwich --method p1 --layer sandwich --seed 0"
@@ -31,7 +32,7 @@ experiments() {
     echo "p2_${layer}_0.1 --method p2 --rho 0.1 --layer $layer --seed 0"
     echo "p3_${layer}_0.1 --method p3 --rho 0.1 --layer $layer --seed 0"
   done
-  for wd in 0.001 0.005 0.01 0.05 0.1 0.5 1.0 5.0; do
+  for wd in $decays; do
     echo "mlp_wd_$wd --method mse --weight-decay $wd --seed 0"
   done
   # the headline rows on two more draws of the paper's recipe (data seeds 2 and 3; seed 1 is the
@@ -44,10 +45,10 @@ experiments() {
     echo "mlp_paper_data$k --method mse --config $preset --seed 0 --data data$k.h5"
   done
   # Table II with the paper-like setup, then both setups with ReLU
-  for wd in 0.001 0.005 0.01 0.05 0.1 0.5 1.0 5.0; do
+  for wd in $decays; do
     echo "mlp_paper_wd_$wd --method mse --config $preset --weight-decay $wd --seed 0"
   done
-  for wd in 0.001 0.005 0.01 0.05 0.1 0.5 1.0 5.0; do
+  for wd in $decays; do
     echo "mlp_wd_relu_$wd --method mse --activation relu --weight-decay $wd --seed 0"
     echo "mlp_paper_wd_relu_$wd --method mse --config $preset --activation relu --weight-decay $wd --seed 0"
   done
