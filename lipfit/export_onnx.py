@@ -61,10 +61,9 @@ class _Builder:
             return self.op("Where", positive, h, self.op("Mul", h, self.const(0.01)))
         if name == "elu":  # alpha = 1
             return self.op("Where", positive, h, self.op("Sub", self.op("Exp", h), self.const(1.0)))
-        if name == "softplus":  # torch: log(1 + e^x), linear above 20
-            big = self.op("Greater", h, self.const(20.0))
-            soft = self.op("Log", self.op("Add", self.const(1.0), self.op("Exp", self.op("Min", h, self.const(20.0)))))
-            return self.op("Where", big, h, soft)
+        if name == "softplus":  # relu(x) + log(1 + e^-|x|): exactly log(1 + e^x), no switch point
+            tail = self.op("Log", self.op("Add", self.const(1.0), self.op("Exp", self.op("Neg", self.op("Abs", h)))))
+            return self.op("Add", self.op("Relu", h), tail)
         raise ValueError(name)
 
 

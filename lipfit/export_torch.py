@@ -19,11 +19,20 @@ from torch.nn import functional as F
 from .export import METADATA
 from .graph import Graph
 
+
+def continuous_softplus(x: torch.Tensor) -> torch.Tensor:
+    """log(1 + e^x) as relu(x) + log1p(e^-|x|): one formula for every x, so the function it
+    evaluates is exactly softplus (continuous, increasing, slope in (0, 1)).  torch's own
+    ``F.softplus`` returns x itself above its ``threshold`` (20), a step down of log1p(e^-20)
+    = 2.1e-9 there that no Lipschitz certificate covers."""
+    return F.relu(x) + torch.log1p(torch.exp(-x.abs()))
+
+
 _ACT = {
     "relu": F.relu,
     "tanh": torch.tanh,
     "sigmoid": torch.sigmoid,
-    "softplus": F.softplus,
+    "softplus": continuous_softplus,
     "elu": F.elu,
     "leaky_relu": F.leaky_relu,
 }
