@@ -41,6 +41,7 @@ _EXPORTS = {
     "bound_model": "bounds", "pointwise_bound": "bounds", "plan_samples": "bounds",
     "probable_covering_radius": "bounds",
     "predict_with_bound": "predict",
+    "LipfitError": "errors", "UsageError": "errors", "LipfitWarning": "errors",
 }
 
 __all__ = ["__version__", *_EXPORTS]
@@ -51,3 +52,7 @@ def __getattr__(name: str) -> Any:
         module, _, attr = _EXPORTS[name].partition(":")
         return getattr(import_module(f".{module}", __name__), attr or name)
     raise AttributeError(f"module 'lipfit' has no attribute '{name}'")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

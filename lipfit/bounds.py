@@ -55,7 +55,7 @@ def parse_lg(value: Any) -> float | str | None:
 
 def generator_constant(lg: float | str | None, generator, box: Box, l_data: float,
                        seed: int = 0, data=None) -> GeneratorConstant:
-    """l_g from the user, an exact system constant, an estimate (max Jacobian norm on D, or with
+    """l_g from the user, a proven system constant, an estimate (max Jacobian norm on D, or with
     ``lg="estimate"`` the statistical estimate of :mod:`lipfit.lg_estimate` from ``data``), or
     L_data (a lower bound on l_g only: the resulting bound is then not certified).  ``generator``
     is a registered name, a resolved :class:`~lipfit.systems.System`, or None."""
@@ -65,9 +65,11 @@ def generator_constant(lg: float | str | None, generator, box: Box, l_data: floa
         if data is None:
             raise UsageError("--lg estimate needs the model's training data")
         e = estimate(data.x, data.y, data.noise_bound, seed)
+        proof = (f"the data prove only l_g >= {e['lower_certified']:.6g}" if not data.noise_assumed else
+                 f"the data give l_g >= {e['lower_certified']:.6g} only if every ||y_i - g(x_i)|| <= "
+                 f"{data.noise_bound:g}, a noise bound nobody gave")
         return GeneratorConstant(float(e["value"]), "estimated",
-                                 f"not certified: l_g estimated ({ESTIMATOR}); the data prove only "
-                                 f"l_g >= {e['lower_certified']:.6g}")
+                                 f"not certified: l_g estimated ({ESTIMATOR}); {proof}")
     if lg is not None:
         if not lg >= 0:
             raise UsageError(f"--lg must be >= 0, got {lg}")
@@ -83,7 +85,7 @@ def generator_constant(lg: float | str | None, generator, box: Box, l_data: floa
     if system is not None:
         exact = system.known_lipschitz(box)
         if exact is not None:
-            return GeneratorConstant(float(exact), "system", f"exact constant of '{generator}' on D")
+            return GeneratorConstant(float(exact), "system", f"proven constant of '{generator}' on D (closed form, rounding charged)")
         if system.jacobian is not None:
             return GeneratorConstant(estimate_generator_constant(system, box, seed), "estimated",
                                      f"max Jacobian norm of '{generator}' over dense points of D (an estimate)")
@@ -326,9 +328,11 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
         "noise": ds.noise_bound, "noise_source": ds.noise_source, "train_residual": float(residuals.max()),
     }
     if lg == "estimate":
-        from .lg_estimate import certified_lower_bound
+        from .lg_estimate import lower_bound_summary
 
-        out["l_g_lower_certified"] = certified_lower_bound(ds.x, ds.y, ds.noise_bound)
+        low = lower_bound_summary(ds)
+        out["l_g_lower"] = low
+        out["l_g_lower_certified"] = low["value"] if low["certified"] else None
     if l_f is None:
         h = covering_radius(ds.x, ds.box, tolerance)
         out.update({"covering_radius": {"lower": h.lower, "upper": h.upper, "argmax": list(h.argmax)},

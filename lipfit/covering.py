@@ -33,9 +33,13 @@ def _maxdist(lo: np.ndarray, hi: np.ndarray, s: np.ndarray) -> np.ndarray:
 
 
 def weighted_covering(x: np.ndarray, box: Box, c: float = 1.0, r: np.ndarray | None = None,
-                      tolerance: float = 1e-3, max_cells: int = 4_000_000, time_limit: float = 60.0,
+                      tolerance: float = 1e-3, max_cells: int = 1_000_000, time_limit: float | None = None,
                       k: int = 8) -> Bracket:
     """Certified bracket of sup_{x in D} min_i (c ||x - x_i|| + r_i).
+
+    The search stops at the relative gap ``tolerance`` or after ``max_cells`` cells (a work
+    count, so the result does not depend on the machine's speed or load; ``time_limit`` adds a
+    clock only when a caller asks for one); the upper end holds either way.
 
     A cell's upper bound, min over its k nearest sites of c * maxdist + r_s, is raised by
     gamma_{n+6} relative: the float64 subtractions, squares, sum, root, product and sum that

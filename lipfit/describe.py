@@ -74,6 +74,30 @@ def history_summary(history: dict[str, Any]) -> list[dict[str, Any]]:
     return out
 
 
+def rederived_certificate(rec) -> dict[str, Any]:
+    """The model's certificate as its backend re-derives it from the stored parameters on load
+    (``lipschitz_upper``; ``rederived`` True), beside the value the file stores (``stored``),
+    which nothing checks.  Without the backend installed nothing is re-derived: ``lipschitz_upper``
+    is None and ``stored`` the file's unchecked value."""
+    from .backend import load_predictor
+    from .errors import LipfitError
+
+    out: dict[str, Any] = {"lipschitz_upper": None, "method": rec.certificate.method,
+                           "domain": rec.certificate.domain, "stored": rec.certificate.upper,
+                           "rederived": False, "note": None}
+    try:
+        pred = load_predictor(rec)
+    except LipfitError as exc:
+        out["note"] = f"not re-derived: {exc}"
+        return out
+    out["lipschitz_upper"] = pred.certified_lipschitz
+    out["rederived"] = True
+    stored = rec.certificate.upper
+    if stored is not None and out["lipschitz_upper"] is not None and stored != out["lipschitz_upper"]:
+        out["note"] = f"the file stores {stored:.17g}, which is not what its parameters prove"
+    return out
+
+
 def describe(path: str | None) -> dict[str, Any]:
     if path is not None and path != "-":
         exported = _export_summary(path)
@@ -100,11 +124,7 @@ def describe(path: str | None) -> dict[str, Any]:
                 "layer": rec.layer,
                 "status": rec.status,
                 "config": rec.config,
-                "certificate": {
-                    "lipschitz_upper": rec.certificate.upper,
-                    "method": rec.certificate.method,
-                    "domain": rec.certificate.domain,
-                },
+                "certificate": rederived_certificate(rec),
                 "n_parameters": int(sum(np.asarray(v).size for v in rec.parameters.values())),
                 "history_length": int(max((len(v) for v in rec.history.values()), default=0)),
                 "history": history_summary(rec.history),

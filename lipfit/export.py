@@ -48,6 +48,10 @@ FORMATS: dict[str, ExportFormat] = {
 
 CERTIFICATE_RTOL = 1e-12
 
+#: what an export's certificate is a statement about (in its metadata, ``certificate_scope``)
+CERTIFICATE_SCOPE = ("the certificate is a Lipschitz bound of the function that the exported float64 arrays "
+                     "define in exact arithmetic; a float64 runtime evaluates it to rounding; a float32 (or "
+                     "lower-precision) runtime evaluates a different function, which it does not cover")
 
 def format_for(path: str, fmt: str | None) -> str:
     if fmt is not None:
@@ -111,6 +115,7 @@ def export_model(rec, path: str, fmt: str | None = None, inputs: dict[str, str] 
         "certified_lipschitz": None if cert is None else cert["value"],
         "certificate_method": None if cert is None else cert["method"],
         "model_certified_lipschitz": None if model_cert is None else model_cert["value"],
+        "certificate_scope": CERTIFICATE_SCOPE,
         "lipschitz_data": ds.lipschitz_data, "noise_bound": ds.noise_bound,
         "domain": {"lower": list(ds.box.lower), "upper": list(ds.box.upper), "names": list(ds.box.names),
                    "source": ds.domain_source},

@@ -20,14 +20,15 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .lipdata import tolerant_lower_bound
-from .rigor import gamma
+from .lipdata import noisy_slopes, tolerant_lower_bound
 
 ESTIMATOR = "reverse-Weibull fit to batch maxima of nearest-neighbour slopes (after Wood & Zhang 1996)"
 
 
 def certified_lower_bound(x: np.ndarray, y: np.ndarray, noise: float) -> float:
-    """max (||y_i - y_j|| - 2 eps-bar)_+ / ||x_i - x_j||, rounded down: proven <= l_g."""
+    """max (||y_i - y_j|| - 2 eps-bar)_+ / ||x_i - x_j||, every pair's rounding charged before the
+    noise is taken off (:func:`lipfit.lipdata.noisy_slopes`): at most l_g *if* every
+    ||y_i - g(x_i)|| <= eps-bar; a lower bound on l_g only under that noise bound."""
     if x.shape[0] < 2:
         return 0.0
     if x.shape[0] > 20_000:  # O(N^2) is too much: nearest-neighbour pairs, still a lower bound
@@ -36,10 +37,19 @@ def certified_lower_bound(x: np.ndarray, y: np.ndarray, noise: float) -> float:
         j = np.asarray(nb)[:, 1:].ravel()
         d = np.linalg.norm(x[i] - x[j], axis=1)
         ok = d > 0
-        value = float((np.maximum(np.linalg.norm(y[i] - y[j], axis=1)[ok] - 2 * noise, 0.0) / d[ok]).max(initial=0.0))
-    else:
-        value = tolerant_lower_bound(x, y, noise)
-    return float(value * (1 - gamma(x.shape[1] + y.shape[1] + 8)))
+        dy = np.linalg.norm(y[i] - y[j], axis=1)[ok]
+        return float(noisy_slopes(dy, d[ok], noise, x.shape[1], y.shape[1], round_down=True).max(initial=0.0))
+    return tolerant_lower_bound(x, y, noise, round_down=True)
+
+
+def lower_bound_summary(ds) -> dict[str, Any]:
+    """The data's lower bound on l_g with what it assumes: ``certified`` only when the dataset's
+    noise bound holds (given or sampled by lipfit), never on a noise bound of 0 nobody gave."""
+    from .assumptions import labelled, noise_bound
+
+    out = {"value": certified_lower_bound(ds.x, ds.y, ds.noise_bound)}
+    out.update(labelled([noise_bound(ds)]))
+    return out
 
 
 def estimate(x: np.ndarray, y: np.ndarray, noise: float, seed: int = 0, k: int = 8,

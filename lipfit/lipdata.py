@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import LipfitError
+from .rigor import gamma
 from .partition import balanced_tree, depth_for, node_boxes, padded_leaves
 
 #: an upper bound of a block is inflated by this factor before it is compared with the best ratio
@@ -273,11 +274,27 @@ def merge_duplicates(x: np.ndarray, y: np.ndarray) -> MergeReport:
     return MergeReport(keep, int(x.shape[0] - keep.size))
 
 
-def tolerant_lower_bound(x: np.ndarray, y: np.ndarray, eps: float, chunk_pairs: int = 4_000_000) -> float:
+def noisy_slopes(dy: np.ndarray, dx: np.ndarray, eps: float, n_in: int, n_out: int,
+                 round_down: bool = False) -> np.ndarray:
+    """(dy - 2 eps)_+ / dx per pair, from the float64 norms dy = ||y_i - y_j||, dx = ||x_i - x_j||.
+
+    With ``round_down`` each slope is at most the exact one: dy is lowered and dx raised by the
+    rounding of the norms that made them (gamma_{m+4}, gamma_{n+4}) *before* 2 eps is taken off,
+    so the cancellation of dy - 2 eps cannot lift the result, then the subtraction and the
+    division are charged (gamma_3)."""
+    if not round_down:
+        return np.maximum(dy - 2 * eps, 0.0) / dx
+    num = np.maximum(dy * (1 - gamma(n_out + 4)) - 2 * eps, 0.0)
+    return num / (dx * (1 + gamma(n_in + 4))) * (1 - gamma(3))
+
+
+def tolerant_lower_bound(x: np.ndarray, y: np.ndarray, eps: float, chunk_pairs: int = 4_000_000,
+                         round_down: bool = False) -> float:
     """max_{i<j} (||y_i - y_j|| - 2 eps)_+ / ||x_i - x_j|| over all pairs (exact, O(N^2)).
 
     With ||y_i - g(x_i)|| <= eps for every i, each term is at most ||g(x_i) - g(x_j)|| / ||x_i - x_j||,
-    so the value bounds the Lipschitz constant of g from below; with eps = 0 it is L_data."""
+    so the value bounds the Lipschitz constant of g from below; with eps = 0 it is L_data.  With
+    ``round_down`` the float64 value is never above the exact one (:func:`noisy_slopes`)."""
     x = np.ascontiguousarray(x, dtype=np.float64)
     y = np.ascontiguousarray(y, dtype=np.float64)
     n = x.shape[0]
@@ -289,5 +306,5 @@ def tolerant_lower_bound(x: np.ndarray, y: np.ndarray, eps: float, chunk_pairs: 
         jj = np.concatenate([np.arange(k + 1, n) for k in i])
         dy = np.sqrt(((y[ii] - y[jj]) ** 2).sum(axis=1))
         dx = np.sqrt(((x[ii] - x[jj]) ** 2).sum(axis=1))
-        best = max(best, float((np.maximum(dy - 2 * eps, 0.0) / dx).max(initial=0.0)))
+        best = max(best, float(noisy_slopes(dy, dx, eps, x.shape[1], y.shape[1], round_down).max(initial=0.0)))
     return best

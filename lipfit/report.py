@@ -43,6 +43,8 @@ def render_info(summary: dict[str, Any], console: Console) -> None:
                       + (f" ({exported['layer']})" if exported.get("layer") else ""))
         table.add_row("certified Lipschitz", "none" if cert is None else
                       f"{fmt(cert)} ({exported.get('certificate_method')}); the model's {fmt(exported.get('model_certified_lipschitz'))}")
+        if exported.get("certificate_scope"):
+            table.add_row("certificate covers", exported["certificate_scope"])
         table.add_row("L_data", fmt(exported.get("lipschitz_data")))
         dom = exported.get("domain") or {}
         table.add_row("domain", ", ".join(f"{n} in [{fmt(lo)}, {fmt(hi)}]" for n, lo, hi in
@@ -56,9 +58,15 @@ def render_info(summary: dict[str, Any], console: Console) -> None:
         table.add_row("backend / method", f"{model['backend']} / {model['method']}")
         table.add_row("layer", model["layer"] or "-")
         table.add_row("status", model["status"])
-        table.add_row("certified Lipschitz",
-                      f"{fmt(cert['lipschitz_upper'])} ({cert['method']}, {cert['domain']})"
-                      if cert["lipschitz_upper"] is not None else f"none ({cert['method'] or 'not certified'})")
+        if cert.get("rederived", True):
+            table.add_row("certified Lipschitz",
+                          f"{fmt(cert['lipschitz_upper'])} ({cert['method']}, {cert['domain']}; re-derived from "
+                          "the parameters)" if cert["lipschitz_upper"] is not None
+                          else f"none ({cert['method'] or 'not certified'})")
+        else:
+            table.add_row("stored Lipschitz", f"{fmt(cert['stored'])} (stored in the file, unchecked: {cert['note']})")
+        if cert.get("rederived") and cert.get("note"):
+            table.add_row("stored certificate", cert["note"])
         table.add_row("parameters", str(model["n_parameters"]))
         auto = (model.get("config") or {}).get("auto")
         if isinstance(auto, dict):
@@ -109,9 +117,12 @@ def render_bound(b: dict[str, Any], console: Console) -> None:
     table.add_row("covering radius h", f"[{fmt(h['lower'])}, {fmt(h['upper'])}]", "sup over D of the distance to the nearest training input (certified bracket)")
     table.add_row("l_f", fmt(b["l_f"]), "the model's certified Lipschitz bound")
     table.add_row("l_g", f"{fmt(b['l_g'])} ({b['l_g_source']})", b.get("l_g_note", ""))
-    if b.get("l_g_lower_certified") is not None:
-        table.add_row("l_g lower bound", fmt(b["l_g_lower_certified"]),
-                      "max (||y_i - y_j|| - 2 eps-bar) / ||x_i - x_j||: what the data prove (certified)")
+    low = b.get("l_g_lower")
+    if low is not None:
+        table.add_row("l_g lower bound", fmt(low["value"]),
+                      "max (||y_i - y_j|| - 2 eps-bar) / ||x_i - x_j||: what the data prove "
+                      + ("(certified)" if low["certified"] else f"only if the noise bound holds; NOT certified: "
+                                                               f"{low['not_certified_because']}"))
     table.add_row("noise", fmt(b["noise"]), "eps-bar: ||y_i - g(x_i)|| <= it")
     table.add_row("train residual", fmt(b["train_residual"]), "eps: max ||f(x_i) - y_i||")
     table.add_row("sup error bound", fmt(b["sup_error_bound"]), "Corollary 1: (l_f + l_g) h + eps-bar + eps")

@@ -19,8 +19,9 @@ Array = np.ndarray
 class System:
     """A named generator with what is known about it.
 
-    ``lipschitz(box)`` returns the *exact* Euclidean Lipschitz constant of ``func`` on ``box``
-    where it is known in closed form (None otherwise); ``jacobian`` maps (N, n) -> (N, m, n).
+    ``lipschitz(box)`` returns a proven upper bound on the Euclidean Lipschitz constant of
+    ``func`` on ``box``, equal to the exact constant up to the rounding charged in computing it,
+    where a closed form is known (None otherwise); ``jacobian`` maps (N, n) -> (N, m, n).
     """
 
     name: str

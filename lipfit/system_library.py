@@ -12,12 +12,24 @@ import math
 import numpy as np
 
 from .domain import Box
+from .rigor import gamma, inflate, spectral_norm_upper
 from .system import System
 
 
+def proven_norm(jacobians: np.ndarray, entry_ops: int = 3) -> float:
+    """A proven upper bound on max_k ||J_k||_2 for the exact matrices that the float64 arrays
+    ``jacobians`` (K, m, n) approximate, each entry within ``entry_ops`` roundings of its exact
+    value: :func:`lipfit.rigor.spectral_norm_upper` of each, plus gamma_{entry_ops} ||J_k||_F
+    (||J - J~||_2 <= ||J - J~||_F), rounded up."""
+    j = np.asarray(jacobians, dtype=np.float64)
+    entries = gamma(entry_ops) * np.sqrt((j**2).sum(axis=(1, 2)))
+    return max(inflate(spectral_norm_upper(jk) + float(e), 2) for jk, e in zip(j, entries))
+
+
 def affine_jacobian_lipschitz(jacobian, box: Box) -> float:
-    """max over D of ||J(x)||_2 for J affine in x: attained at a vertex of the box (convexity)."""
-    return float(np.linalg.norm(jacobian(box.vertices()), ord=2, axis=(1, 2)).max())
+    """max over D of ||J(x)||_2 for J affine in x: attained at a vertex of the box (convexity),
+    bounded there with every rounding charged (:func:`proven_norm`)."""
+    return proven_norm(jacobian(box.vertices()))
 
 
 def _vertex_constant(jacobian):
@@ -82,10 +94,17 @@ def _cos_range(lo: float, hi: float) -> tuple[float, float]:
     return min(vals), max(vals)
 
 
+def _cos_range_wide(lo: float, hi: float) -> tuple[float, float]:
+    """An interval holding cos's exact range on [lo, hi]: libm's cos is within an ulp or two, and
+    the float multiples of pi can sit an ulp off the true extrema (both charged, clipped to [-1, 1])."""
+    cmin, cmax = _cos_range(lo, hi)
+    slack = 4 * np.spacing(1.0)
+    return max(-1.0, cmin - slack), min(1.0, cmax + slack)
+
+
 def pendulum_lipschitz(box: Box) -> float:
     # J is affine in c = cos(x1): the norm is convex in c, so its max is at an end of cos's range.
-    cmin, cmax = _cos_range(box.lower[0], box.upper[0])
-    return float(np.linalg.norm(_pendulum_j([cmin, cmax]), ord=2, axis=(1, 2)).max())
+    return proven_norm(_pendulum_j(list(_cos_range_wide(box.lower[0], box.upper[0]))))
 
 
 # --- Van der Pol (mu = 1) ----------------------------------------------------------------------
@@ -131,7 +150,7 @@ def sine_jacobian(x):
 
 
 def sine_lipschitz(box: Box) -> float:
-    cmin, cmax = _cos_range(box.lower[0], box.upper[0])
+    cmin, cmax = _cos_range_wide(box.lower[0], box.upper[0])
     return max(abs(cmin), abs(cmax))
 
 
@@ -171,7 +190,7 @@ BUILTIN_SYSTEMS: dict[str, System] = {
         System("vanderpol", vanderpol_field, 2, 2, _box((-3, 3), (-3, 3)),
                None, vanderpol_jacobian, "Van der Pol oscillator (mu=1)"),
         System("linear", linear_map, 2, 2, _box((-1, 1), (-1, 1)),
-               lambda box: float(np.linalg.norm(_A, 2)), linear_jacobian,
+               lambda box: proven_norm(_A[None], entry_ops=0), linear_jacobian,
                "the linear map x -> A x, A = [[1, 2], [-0.5, 1]]", affine_jacobian=True),
         System("norm", norm_function, 3, None, _box((-1, 1), (-1, 1), (-1, 1)),
                lambda box: 1.0, norm_jacobian, "scalar Euclidean norm ||x|| (Lipschitz 1)"),

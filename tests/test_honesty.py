@@ -109,3 +109,154 @@ def test_softplus_activation_has_no_step():
     v = act(z).numpy()
     assert np.all(np.diff(v) >= 0)  # monotone: the old one stepped down by 2.1e-9 at 20
     assert v[1] == pytest.approx(20.0 + np.log1p(np.exp(-20.0)), abs=1e-14)
+
+
+# --- stored envelope targets are checked against the embedded dataset -------------------------
+def _midpoint_file(tmp_path, eps: float = 0.0):
+    rng = np.random.default_rng(1)
+    x = rng.uniform(-1, 1, (40, 2))
+    ds = lipfit.from_arrays(x, np.sin(2 * x[:, :1]) + x[:, 1:], noise_bound=0.0)
+    path = tmp_path / "mid.h5"
+    lipfit.fit(ds, method="midpoint", eps=eps).save(str(path))
+    return path
+
+
+@pytest.mark.parametrize("eps", [0.0, 0.05])
+def test_shifted_envelope_targets_are_refused(tmp_path, cli, eps):
+    path = _midpoint_file(tmp_path, eps)
+    with h5py.File(path, "r+") as f:
+        for key in ("upper_targets", "lower_targets"):
+            f["parameters"][key][...] = f["parameters"][key][...] + 5.0
+    before = path.read_bytes()
+    pts = tmp_path / "pts.npy"
+    np.save(pts, np.zeros((3, 2)))
+    out = tmp_path / "pred.csv"
+    res = cli("predict", str(path), str(pts), "--with-bound", "--lg", "3", "-o", str(out))
+    assert res.exit_code == 1 and "upper_targets" in res.output and "inconsistent" in res.output
+    assert not out.exists() and path.read_bytes() == before
+
+
+def test_kirszbraun_targets_far_from_y_are_refused(tmp_path):
+    rng = np.random.default_rng(2)
+    x = rng.uniform(-1, 1, (20, 2))
+    ds = lipfit.from_arrays(x, np.stack([x[:, 0], x[:, 1] ** 2], axis=1), noise_bound=0.0)
+    path = tmp_path / "k.h5"
+    lipfit.fit(ds, method="kirszbraun").save(str(path))
+    with h5py.File(path, "r+") as f:
+        f["parameters"]["targets"][...] = f["parameters"]["targets"][...] + 1.0
+    with pytest.raises(lipfit.LipfitError, match="targets"):
+        lipfit.load(str(path)).predict(np.zeros((1, 2)))
+
+
+def test_untouched_envelope_files_still_load(tmp_path):
+    for eps in (0.0, 0.05):
+        model = lipfit.load(str(_midpoint_file(tmp_path, eps)))
+        y, bound, ok = model.predict(np.zeros((2, 2)), return_bound=True, lg=3.0)
+        assert np.all(np.isfinite(bound))
+
+
+# --- info shows the re-derived certificate, not the stored one --------------------------------
+def test_info_shows_the_rederived_certificate(tmp_path, cli):
+    path = _midpoint_file(tmp_path)
+    true_l = lipfit.load(str(path)).certified_lipschitz
+    with h5py.File(path, "r+") as f:
+        f["certificate"].attrs["lipschitz_upper"] = 0.001
+    res = cli("info", str(path), "--json")
+    assert res.exit_code == 0, res.output
+    cert = json.loads(res.output)["model"]["certificate"]
+    assert cert["lipschitz_upper"] == true_l and cert["rederived"] is True
+    assert cert["stored"] == 0.001 and "not what its parameters prove" in cert["note"]
+    table = cli("info", str(path)).output
+    assert "re-derived" in table and "1.0e-03" not in table.split("stored certificate")[0]
+
+
+def test_info_labels_a_certificate_it_cannot_rederive_as_stored(tmp_path, cli):
+    path = _midpoint_file(tmp_path)
+    with h5py.File(path, "r+") as f:
+        f.attrs["backend"] = "no_such_backend"
+    res = cli("info", str(path), "--json")
+    cert = json.loads(res.output)["model"]["certificate"]
+    assert cert["lipschitz_upper"] is None and cert["rederived"] is False and "not re-derived" in cert["note"]
+    table = cli("info", str(path)).output
+    assert "certified Lipschitz" not in table and "unchecked" in table
+
+
+# --- the data's lower bound on l_g is certified only under a noise bound someone gave --------
+def _noise_only_data(noise_given: bool):
+    from lipfit.domain import Box
+    from lipfit.dataset import make_dataset
+
+    rng = np.random.default_rng(3)
+    x = rng.random((120, 2))
+    y = 0.05 * rng.uniform(-1, 1, (120, 1))  # g = 0: l_g = 0
+    return make_dataset(x, y, Box.from_arrays([0, 0], [1, 1]), noise_bound=0.05 if noise_given else None)
+
+
+def test_lg_lower_bound_on_a_defaulted_noise_bound_is_not_certified():
+    from lipfit.bounds import bound_model
+    from lipfit.fitting import fit
+
+    ds = _noise_only_data(noise_given=False)
+    assert ds.noise_assumed
+    b = bound_model(fit(ds, "midpoint"), lg="estimate")
+    assert b["l_g_lower"]["value"] > 0.5  # a slope of pure noise: the true l_g is 0
+    assert b["l_g_lower"]["certified"] is False and b["l_g_lower_certified"] is None
+    assert "noise" in b["l_g_lower"]["not_certified_because"]
+    assert "only if every" in b["l_g_note"]
+    ds = _noise_only_data(noise_given=True)
+    b = bound_model(fit(ds, "midpoint"), lg="estimate")
+    assert b["l_g_lower"]["certified"] is True and b["l_g_lower_certified"] == b["l_g_lower"]["value"] == 0.0
+
+
+def test_lg_lower_bound_charges_the_rounding_before_the_cancellation():
+    from fractions import Fraction
+
+    from lipfit.lg_estimate import certified_lower_bound
+
+    # ||y_i - y_j|| lands within a few ulps of 2 eps: the exact slope is tiny or zero, and a
+    # rounding of dy upwards must not survive the subtraction
+    rng = np.random.default_rng(4)
+    for _ in range(200):
+        x = rng.random((2, 3))
+        eps = float(rng.uniform(0.1, 1.0))
+        d = rng.normal(size=3)
+        y0 = rng.normal(size=3)
+        y1 = y0 + d / np.linalg.norm(d) * 2 * eps * (1 + rng.integers(-4, 5) * 2.0**-52)
+        y = np.stack([y0, y1])
+        got = certified_lower_bound(x, y, eps)
+        dy2 = sum((Fraction(a) - Fraction(b)) ** 2 for a, b in zip(y[0], y[1]))
+        dx2 = sum((Fraction(a) - Fraction(b)) ** 2 for a, b in zip(x[0], x[1]))
+        # got <= (sqrt(dy2) - 2 eps)_+ / sqrt(dx2), checked without roots: got * sqrt(dx2) + 2 eps <= sqrt(dy2)
+        lhs = Fraction(got) * Fraction(float(np.sqrt(float(dx2)))) * (1 - Fraction(1, 2**50))
+        if got > 0:
+            t = lhs + 2 * Fraction(eps)
+            assert t * t <= dy2, (got, eps)
+
+
+# --- constants of the registered systems are proven upper bounds ------------------------------
+def test_registered_constants_are_upper_bounds_of_the_exact_ones():
+    from fractions import Fraction
+
+    from lipfit.system_library import BUILTIN_SYSTEMS
+
+    # linear: ||A||_2^2 is the largest root of t^2 - 6.25 t + 4, exactly
+    lin = BUILTIN_SYSTEMS["linear"]
+    c = Fraction(lin.lipschitz(lin.domain))
+    t = c * c
+    assert t * t - Fraction(25, 4) * t + 4 > 0 and t > Fraction(25, 8)  # above the largest root
+    assert float(c) >= 2.35078105935821220  # the unrounded LAPACK value 2.3507810593582112 is below it
+    # the paper's field: sigma_max at the vertex (-2, 2) equals the exact value up to rounding
+    paper = BUILTIN_SYSTEMS["paper"]
+    j = np.array([[-1.0, 0, 1], [-4, -1, 3], [-1, 0, -1]])
+    exact = np.sqrt(max(np.linalg.eigvalsh(j.T @ j)))
+    assert paper.lipschitz(paper.domain) >= exact * (1 + 1e-15) and paper.lipschitz(paper.domain) <= exact * (1 + 1e-12)
+
+
+# --- exports say what their certificate is about ----------------------------------------------
+def test_export_metadata_states_the_certificates_scope(tmp_path):
+    from lipfit.export import read_metadata
+
+    model = lipfit.load(str(_midpoint_file(tmp_path)))
+    model.export(str(tmp_path / "m.pt2"))
+    meta = read_metadata(str(tmp_path / "m.pt2"))
+    assert "exact arithmetic" in meta["certificate_scope"] and "float32" in meta["certificate_scope"]

@@ -65,6 +65,29 @@ def _rederived_certificate(name: str, method: str, x: np.ndarray, p: dict, const
     return inflate(float(np.sqrt((constants**2).sum())), 2 * constants.size + 2)
 
 
+def _check_targets(rec: ModelRecord) -> None:
+    """The stored envelope targets must be what the fit makes of the embedded dataset: y shifted
+    by the recorded eps (y itself when eps = 0), bit for bit, since the envelope band of
+    ``predict --with-bound`` takes them for the data.  Kirszbraun's targets must lie within eps
+    of y.  A file whose targets were changed is refused, not believed."""
+    y = rec.dataset.y
+    eps = float(rec.config.get("eps", 0.0))
+    if not (np.isfinite(eps) and eps >= 0):
+        raise LipfitError(f"{rec.name}: the recorded eps {eps!r} is not a number >= 0 (the file is inconsistent)")
+    p = rec.parameters
+    if rec.method == "kirszbraun":
+        off = np.linalg.norm(np.asarray(p["targets"], dtype=np.float64) - y, axis=1)
+        if not np.all(off <= eps * (1 + 1e-12)):
+            raise LipfitError(f"{rec.name}: the stored targets lie up to {off.max():.6g} from the embedded "
+                              f"dataset's y, beyond the recorded eps {eps:g} (the file is inconsistent)")
+        return
+    for key, want in (("upper_targets", y + eps), ("lower_targets", y - eps)):
+        if not np.array_equal(np.asarray(p[key], dtype=np.float64), want):
+            raise LipfitError(f"{rec.name}: the stored {key} are not the embedded dataset's y "
+                              + (f"shifted by the recorded eps {eps:g}" if eps else "")
+                              + " (the file is inconsistent)")
+
+
 class ExtensionPredictor:
     """Evaluates a fitted extension; ``band`` gives the certified half-width (u - l)/2 of the
     set of all L-Lipschitz fits (componentwise methods)."""
@@ -81,6 +104,7 @@ class ExtensionPredictor:
                 raise LipfitError(f"{rec.name}: extension parameter '{key}' is missing or has the wrong shape")
         if constants.size != (1 if self.method == "kirszbraun" else self.n_out) or not np.all(constants >= 0):
             raise LipfitError(f"{rec.name}: extension parameter 'constants' does not match the dataset")
+        _check_targets(rec)
         self._certified = _rederived_certificate(rec.name, self.method, x, p, constants)
         self._x, self._params, self._constants = x, p, constants
         if self.method == "kirszbraun":
