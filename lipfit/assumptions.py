@@ -73,6 +73,17 @@ def noise_bound(ds) -> Assumption:
     return Assumption("noise", text, "given", detail)
 
 
+def evaluation_accuracy(error: float | None) -> Assumption:
+    """The delivered float64 values are close to the certified function (``error``: the
+    backend's proven bound over D, see :mod:`lipfit.forward_error`; None: no bound)."""
+    text = "predict's float64 values are within the charged evaluation error of the certified function on D"
+    if error is None:
+        return Assumption("evaluation", text, "unknown",
+                          "the backend bounds no float evaluation error (e.g. Kirszbraun's values solve a QP "
+                          "to a tolerance), so the delivered values are not proven close to the certified function")
+    return Assumption("evaluation", text, "proven", f"running error bound {error:.3g}, charged to every sup bound")
+
+
 def lipschitz_of_model(l_f: float) -> Assumption:
     return Assumption("l_f", f"the model is {l_f:.6g}-Lipschitz (global)", "proven", "the model's certificate")
 

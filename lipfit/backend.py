@@ -45,6 +45,22 @@ class Predictor(Protocol):
         """A proven global Lipschitz upper bound (Euclidean norms), or None."""
         ...
 
+    # Optional: ``evaluation_error(lo, hi) -> float | None``, a proven bound on
+    # sup_{x in [lo, hi]} ||predict(x) - f(x)||_2 with f the exact-arithmetic function the
+    # certificate describes (:mod:`lipfit.forward_error`).  A predictor without it (or returning
+    # None) gets no certified sup error bound: its delivered values are not known to be close to
+    # the certified function (:func:`evaluation_error`).
+
+
+def evaluation_error(pred: Any, lo: np.ndarray, hi: np.ndarray) -> float | None:
+    """The predictor's proven bound on its float evaluation error over the box [lo, hi], or None
+    when its backend offers none."""
+    fn = getattr(pred, "evaluation_error", None)
+    if not callable(fn):
+        return None
+    value = fn(np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64))
+    return None if value is None or not np.isfinite(value) else float(value)
+
 
 class Backend(Protocol):
     name: str

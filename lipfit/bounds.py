@@ -29,7 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from .assumptions import (Assumption, certified, labelled, lipschitz_of_model, lipschitz_of_truth, noise_bound,
+from .assumptions import (Assumption, certified, evaluation_accuracy, labelled, lipschitz_of_model,
+                          lipschitz_of_truth, noise_bound,
                           stays_in_domain, union)
 from .covering import covering_radius, weighted_covering
 from .domain import Box
@@ -206,17 +207,20 @@ def curve_assumptions(sim: dict[str, Any], base: list[Assumption], extra: dict[s
 
 
 def sup_error(x: np.ndarray, box: Box, residuals: np.ndarray, l_f: float, l_g: float, noise: float,
-              tolerance: float) -> dict[str, Any]:
+              tolerance: float, evaluation: float = 0.0) -> dict[str, Any]:
+    """Corollary 1 and its tight form for the certified function (``residuals``: its residuals
+    at the data, bounded above), plus ``evaluation`` (the delivered values' distance to it), so
+    both bound the error of what ``predict`` returns."""
     h = covering_radius(x, box, tolerance)
     c = l_f + l_g
     eps = float(residuals.max())
     tight = weighted_covering(x, box, c, residuals, tolerance)
     return {
         "covering_radius": {"lower": h.lower, "upper": h.upper, "argmax": list(h.argmax)},
-        # (l_f + l_g) h + eps-bar + eps: three rounded operations on non-negative terms
-        "sup_error_bound": inflate(c * h.upper + noise + eps, 4),
-        "sup_error_bound_tight": inflate(tight.upper + noise, 1),
-        "tight_bracket": {"lower": tight.lower + noise, "upper": inflate(tight.upper + noise, 1)},
+        # (l_f + l_g) h + eps-bar + eps + evaluation: four rounded operations on non-negative terms
+        "sup_error_bound": inflate(c * h.upper + noise + eps + evaluation, 5),
+        "sup_error_bound_tight": inflate(tight.upper + noise + evaluation, 2),
+        "tight_bracket": {"lower": tight.lower + noise, "upper": inflate(tight.upper + noise + evaluation, 2)},
     }
 
 
@@ -301,7 +305,7 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
     ``file.py:function``, imported because the caller named it); by default the dataset's
     recorded generator, if registered.  ``target`` adds ``plan``: the uniform sample size that
     guarantees that sup error (the `--plan --target` of the CLI)."""
-    from .backend import load_predictor
+    from .backend import evaluation_error, load_predictor
     from .certify import best_certificate
     from .data_bound import certified_sup, data_bound_summary
 
@@ -342,11 +346,18 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
         if target is not None:
             raise UsageError("--plan needs a model with a certified l_f")
         return out
-    base = [lipschitz_of_model(l_f), lipschitz_of_truth(gc.value, gc.source, gc.note), noise_bound(ds)]
-    se = sup_error(ds.x, ds.box, residuals, l_f, gc.value, ds.noise_bound, tolerance)
+    lo, hi = np.minimum(ds.box.lo, ds.x.min(axis=0)), np.maximum(ds.box.hi, ds.x.max(axis=0))
+    e_eval = evaluation_error(pred, lo, hi)
+    base = [lipschitz_of_model(l_f), lipschitz_of_truth(gc.value, gc.source, gc.note), noise_bound(ds),
+            evaluation_accuracy(e_eval)]
+    charge = 0.0 if e_eval is None else e_eval
+    out["evaluation_error"] = e_eval
+    # the certified function's residuals: the float ones rounded up, plus the evaluation error
+    exact_res = residuals * (1 + gamma(ds.n_out + 3)) + charge
+    se = sup_error(ds.x, ds.box, exact_res, l_f, gc.value, ds.noise_bound, tolerance, charge)
     out.update(se)
-    data = certified_sup(pred.predict, ds.x, ds.y, ds.box, l_f, gc.value, ds.noise_bound, residuals,
-                         data_tolerance, data_cells)
+    data = certified_sup(pred.predict, ds.x, ds.y, ds.box, l_f, gc.value, ds.noise_bound, exact_res,
+                         data_tolerance, data_cells, charge)
     out["sup_error_bound_data"] = data_bound_summary(data)
     out["sup_error_bound_best"] = min(out["sup_error_bound"], out["sup_error_bound_tight"], data.upper)
     out.update(labelled(base))
@@ -355,7 +366,8 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
     n_uni = _uniform_count(ds)
     if n_uni:
         p = probable_covering_radius(ds.box, n_uni, delta)
-        p["sup_error_bound"] = inflate((l_f + gc.value) * p["covering_radius"] + ds.noise_bound + out["train_residual"], 4)
+        p["sup_error_bound"] = inflate((l_f + gc.value) * p["covering_radius"] + ds.noise_bound
+                                       + float(exact_res.max()) + charge, 5)
         p.update(labelled(base + [Assumption(
             "uniform", f"the dataset's {n_uni} uniform points are i.i.d. uniform on D; the bound then holds "
             f"with probability >= {1 - delta:g} over their draw", "given", "recorded by lipfit's sampler")]))

@@ -15,7 +15,8 @@ sup_C b <= min_i (||f(c) - y_i|| + l_f rho + l_g maxdist(C, x_i)) + eps-bar, whi
 bound of :mod:`lipfit.branch_bound` uses (also taking, site by site, the smaller of that and
 Lemma 1's (l_f + l_g) maxdist(C, x_i) + r_i).  The result is a certified upper bound of
 sup_D ||f - g|| for the model's function as its certificate l_f describes it (the network its
-weights define, the exact extension), every float64 step of the bound itself rounded upwards.
+weights define, the exact extension), every float64 step of the bound itself rounded upwards,
+and — with the backend's evaluation-error bound charged — of the values ``predict`` delivers.
 """
 
 from __future__ import annotations
@@ -54,8 +55,14 @@ def pointwise_data_bound(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.nda
 
 
 def certified_sup(predict, x: np.ndarray, y: np.ndarray, box: Box, l_f: float, lg: float, noise: float,
-                  residuals: np.ndarray, tolerance: float = 1e-2, max_cells: int = 300_000) -> Bracket:
+                  residuals: np.ndarray, tolerance: float = 1e-2, max_cells: int = 300_000,
+                  evaluation: float = 0.0) -> Bracket:
     """Certified bracket of sup_D b (see the module docstring); ``predict`` maps (K, n) -> (K, m).
+
+    ``residuals`` bound the certified function's residuals at the data and ``evaluation`` the
+    distance of ``predict``'s float values to that function on D (:mod:`lipfit.forward_error`):
+    a cell's bound uses predict(c) + ``evaluation`` for f(c), and the upper end adds
+    ``evaluation`` once more, so it bounds the error of the values predict delivers.
 
     The search stops at a relative gap ``tolerance`` or after ``max_cells`` cells (deterministic:
     no clock); the upper end holds either way."""
@@ -79,12 +86,11 @@ def certified_sup(predict, x: np.ndarray, y: np.ndarray, box: Box, l_f: float, l
             e = slice(s, s + step)
             far = _maxdist(lo[e], hi[e], x[None, :, :])
             dy = np.linalg.norm(fc[e, None, :] - y[None, :, :], axis=2)
-            site = np.minimum(dy + l_f * rho[e, None] + lg * far, (l_f + lg) * far + residuals[None, :])
+            site = np.minimum(dy + evaluation + l_f * rho[e, None] + lg * far, (l_f + lg) * far + residuals[None, :])
             out[e] = site.min(axis=1)
-        return (out + noise) * margin
+        return (out + noise + evaluation) * margin
 
-    return maximise(box, values, cell_upper, tolerance, max_cells=max_cells,
-                    initial_cells=max(64, x.shape[0]))
+    return maximise(box, values, cell_upper, tolerance, max_cells=max_cells, initial_cells=max(64, x.shape[0]))
 
 
 def data_bound_summary(br: Bracket) -> dict[str, Any]:

@@ -70,7 +70,9 @@ def prepare_predictions(rec, with_bound: bool, lg: float | None = None, lg_globa
 
 def evaluate_points(ctx: PredictContext, x: np.ndarray) -> dict[str, Any]:
     """Predictions (and bars, and per-row certified flags) at the rows of x."""
+    from .backend import evaluation_error
     from .data_bound import pointwise_data_bound
+    from .rigor import gamma
 
     y = ctx.pred.predict(x)
     out: dict[str, Any] = {"y": y, "bound": None, "certified_rows": None}
@@ -83,9 +85,13 @@ def evaluate_points(ctx: PredictContext, x: np.ndarray) -> dict[str, Any]:
     if callable(band) and ds.noise_bound == 0 and rec.config.get("eps", 0) == 0:
         b = band(x)
         constants = np.asarray(rec.parameters.get("constants", []), dtype=float)
-        if b is not None and constants.size and gc.value <= constants.min():
-            b = b if rec.method == "midpoint" else 2 * b
-            bar = np.minimum(bar, b)
+        lo, hi = np.minimum(x.min(axis=0), ds.x.min(axis=0)), np.maximum(x.max(axis=0), ds.x.max(axis=0))
+        e_eval = evaluation_error(ctx.pred, lo, hi)
+        if b is not None and constants.size and gc.value <= constants.min() and e_eval is not None:
+            # the band is computed from float envelopes: u - l and the delivered value are each
+            # within the evaluation error of the exact ones (3 charges in all)
+            b = (b if rec.method == "midpoint" else 2 * b) + 3 * e_eval
+            bar = np.minimum(bar, b * (1 + gamma(4)))
     inside = ds.box.contains(x)
     rows = np.full(x.shape[0], ctx.labels["certified"]) & (inside | ctx.lg_global)
     out.update(bound=bar, certified_rows=rows, l_g=gc.value, l_g_source=gc.source,

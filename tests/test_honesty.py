@@ -260,3 +260,95 @@ def test_export_metadata_states_the_certificates_scope(tmp_path):
     model.export(str(tmp_path / "m.pt2"))
     meta = read_metadata(str(tmp_path / "m.pt2"))
     assert "exact arithmetic" in meta["certificate_scope"] and "float32" in meta["certificate_scope"]
+
+
+# --- the sup bounds charge the float evaluation error of the delivered values -----------------
+def test_sup_bounds_hold_for_the_delivered_values_near_1e15():
+    from fractions import Fraction
+
+    from lipfit.bounds import bound_model
+
+    x = np.array([[0.0], [1.0]])
+    ds = lipfit.from_arrays(x, np.full((2, 1), 1e15), noise_bound=0.0)
+    model = lipfit.fit(ds, method="mcshane", lipschitz=0.876)
+    b = bound_model(model.record, lg=1e-9)  # g: any 1e-9-Lipschitz function through the data
+    assert b["certified"] and b["evaluation_error"] > 0
+    q = np.linspace(0.0, 1.0, 4001)[:, None]
+    delivered = model.predict(q)[:, 0]
+    # g = 1e15 is 1e-9-Lipschitz and fits the data: the delivered error against it, exactly
+    observed = max(abs(Fraction(float(v)) - 10**15) for v in delivered)
+    assert observed == 0.5  # the float rounding of 1e15 + 0.438 at the middle
+    for key in ("sup_error_bound", "sup_error_bound_tight", "sup_error_bound_best"):
+        assert b[key] >= observed, key
+    assert b["sup_error_bound_data"]["upper"] >= observed  # it was 0.378 before the charge
+
+
+def _reference(graph, x):
+    """The graph in 80-bit extended precision: a reference 11 bits finer than float64."""
+    ld = np.longdouble
+    h = x.astype(ld)
+    act = {"relu": lambda z: np.maximum(z, 0), "tanh": np.tanh,
+           "softplus": lambda z: np.maximum(z, 0) + np.log1p(np.exp(-np.abs(z)))}
+    for op in graph.ops:
+        a = {k: np.asarray(v).astype(ld) for k, v in op.arrays.items()}
+        if op.kind == "affine":
+            h = h @ a["weight"].T + a["bias"]
+        elif op.kind == "activation":
+            h = act[op["name"]](h)
+        elif op.kind == "sandwich":
+            h = act[op["activation"]](h @ a["weight_in"].T + a["bias"]) @ a["weight_out"].T
+        elif op.kind == "sll":
+            h = h - 2 * (act[op["activation"]](h @ a["weight"].T + a["bias"]) * a["t"]) @ a["weight"]
+        else:
+            raise AssertionError(op.kind)
+    return h
+
+
+@pytest.mark.parametrize("method, options", [
+    ("p1", {"layer": "sandwich"}), ("p1", {"layer": "orthogonal"}), ("p1", {"layer": "sll"}),
+    ("p1", {"layer": "aol", "activation": "softplus"}), ("mse", {"activation": "tanh"})])
+def test_evaluation_error_bounds_the_float_error_of_predict(method, options):
+    from lipfit.backend import evaluation_error
+
+    rng = np.random.default_rng(7)
+    x = rng.uniform(-3, 3, (50, 2))
+    y = np.stack([np.sin(x[:, 0]) * x[:, 1], x[:, 0] - x[:, 1] ** 2], axis=1) * 1e6 + 3e11  # large outputs
+    ds = lipfit.from_arrays(x, y, noise_bound=0.0)
+    model = lipfit.fit(ds, method=method, width=16, depth=2, steps=10, seed=2, **options)
+    pred = model.predictor
+    bound = evaluation_error(pred, ds.box.lo, ds.box.hi)
+    q = ds.box.lo + rng.random((3000, 2)) * ds.box.widths
+    err = np.linalg.norm((pred.predict(q).astype(np.longdouble) - _reference(pred.export_graph(), q)), axis=1)
+    assert float(err.max()) > 0 and float(err.max()) <= bound, (float(err.max()), bound)
+
+
+def test_kirszbraun_value_error_bound_covers_perturbed_weights():
+    from lipfit_extension.kirszbraun import Kirszbraun
+
+    rng = np.random.default_rng(8)
+    x = rng.uniform(-2, 2, (30, 3))
+    y = np.stack([x[:, 0] * x[:, 1], np.sin(x[:, 2])], axis=1)
+    from lipfit.lipdata import lipschitz_data_reference
+
+    k = Kirszbraun(x, y, lipschitz_data_reference(x, y).value * 1.1)
+    for q in rng.uniform(-2.5, 2.5, (20, 3)):
+        support, lam = k.weights(q)
+        anchor = k.y[support[0]]
+        value = anchor + lam @ (k.y[support] - anchor)
+        base = k.errors.error(q, support, lam, anchor)
+        assert base <= k.budget(float(np.linalg.norm(q)))
+        for scale in (1e-6, 1e-3, 1e-1):  # worse weights: their bound must cover how far they moved
+            bad = np.abs(lam + scale * rng.normal(size=lam.size))
+            bad /= bad.sum()
+            moved = anchor + bad @ (k.y[support] - anchor)
+            assert k.errors.error(q, support, bad, anchor) >= np.linalg.norm(moved - value) - base
+
+
+def test_kirszbraun_sup_bounds_charge_their_evaluation_budget():
+    from lipfit.bounds import bound_model
+
+    rng = np.random.default_rng(8)
+    x = rng.uniform(-1, 1, (25, 2))
+    ds = lipfit.from_arrays(x, np.stack([x[:, 0], np.sin(x[:, 1])], axis=1), noise_bound=0.0)
+    b = bound_model(lipfit.fit(ds, method="kirszbraun").record, lg=2.0)
+    assert b["certified"] and 0 < b["evaluation_error"] < 1e-3

@@ -157,6 +157,19 @@ class ExtensionPredictor:
         return {"value": value, "method": "McShane/Whitney envelopes: the component constants "
                                           "(re-derived from the exported data)"}
 
+    def evaluation_error(self, lo: np.ndarray, hi: np.ndarray) -> float | None:
+        """A proven bound on the float64 evaluation error of the envelopes over [lo, hi]
+        (:func:`lipfit.forward_error.graph_evaluation_error` of their graph),
+        and for Kirszbraun the budget every delivered value is checked against (the QP's duality
+        gap, :mod:`.kirszbraun_error`)."""
+        if self.method == "kirszbraun":
+            corners = np.stack([lo, hi])
+            radius = float(np.sqrt((np.abs(corners).max(axis=0) ** 2).sum()))
+            return self._kirszbraun.budget(inflate(radius, lo.size + 2))
+        from lipfit.forward_error import graph_evaluation_error
+
+        return graph_evaluation_error(self.export_graph(), lo, hi)
+
     def band(self, x: np.ndarray) -> np.ndarray | None:
         """Per point, the Euclidean norm over outputs of (u - l)/2: every function with the
         fit's component constants that fits the data (within eps) lies in [l, u].

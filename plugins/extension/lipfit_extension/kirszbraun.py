@@ -28,6 +28,8 @@ from functools import lru_cache
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .kirszbraun_error import ValueErrorBound
+
 
 #: KKT conditions (primal feasibility, complementarity) are accepted to this tolerance relative to
 #: the problem's scale; the label of a Kirszbraun model's certificate quotes it
@@ -169,6 +171,13 @@ class Kirszbraun:
         self._tree = cKDTree(self.x)
         self.scale = max(1.0, float(np.abs(self.a).max()), float(np.einsum("ij,ij->i", self.z, self.z).max()))
         self._maps: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray, np.ndarray, bool]] = {}
+        self.errors = ValueErrorBound(self.x, self.y, self.L, KKT_TOLERANCE, self.scale)
+
+    def budget(self, radius: float) -> float:
+        """A proven bound on ||value - F(q)|| for every value this evaluator delivers at a query
+        with ||q|| <= radius (each is checked against it: :mod:`.kirszbraun_error`); 0 for
+        constant data."""
+        return 0.0 if self.constant is not None else self.errors.budget(radius)
 
     def _weights_on(self, support: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, bool]:
         """The affine map's weights at q on this support, and whether the map is regular."""
@@ -241,4 +250,14 @@ class Kirszbraun:
             # centred on one support value, so rounding in sum(lam) = 1 is not multiplied by |y|
             anchor = self.y[support[0]]
             out[r] = anchor + lam @ (self.y[support] - anchor)
+            self._verify(q[r], support, lam, anchor)
         return out
+
+    def _verify(self, q: np.ndarray, support: np.ndarray, lam: np.ndarray, anchor: np.ndarray) -> None:
+        """Refuse a value whose proven distance to F(q) exceeds the a-priori budget: the sup error
+        bounds charge that budget for every value delivered."""
+        err = self.errors.error(q, support, lam, anchor)
+        allowed = self.budget(float(np.linalg.norm(q)))
+        if not err <= allowed:
+            raise RuntimeError(f"Kirszbraun value at {q.tolist()} is proven only within {err:.3g} of the exact "
+                               f"extension, above the {allowed:.3g} its error bounds charge")

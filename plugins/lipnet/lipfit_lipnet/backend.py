@@ -189,6 +189,21 @@ class TorchPredictor:
 
         return mlp_graph(self.net) if isinstance(self.net, MLPNet) else lipnet_graph(self.net)
 
+    def evaluation_error(self, lo: np.ndarray, hi: np.ndarray) -> float | None:
+        """A proven bound on sup over [lo, hi] of ||predict(x) - f(x)||, f the exact-arithmetic
+        network of the weights the certificate is about: the graph's running error bound
+        (:mod:`lipfit.forward_error`), with what this forward does differently charged — the
+        Sandwich chain's pre-multiplied matrices, and the shifts it adds in separate steps where
+        the graph folds them into one bias."""
+        from lipfit.forward_error import graph_evaluation_error
+
+        from .export import shift_charges
+
+        graph = self.export_graph()
+        return graph_evaluation_error(graph, lo, hi, reassociated=self.net.cfg.layer == "sandwich"
+                                      if not isinstance(self.net, MLPNet) else False,
+                                      extra=shift_charges(self.net, graph))
+
     @staticmethod
     def certify_graph(graph) -> dict | None:
         """A proven Lipschitz bound of an exported graph, from its own arrays."""

@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from lipfit.graph import Graph, Op, activation, affine
-from lipfit.rigor import spectral_norm_upper
+from lipfit.rigor import gamma, spectral_norm_upper
 
 from .layers import SandwichLayer, SLLBlock, sandwich_lmi_factor, sll_factor
 from .network import LipNet, MLPNet
@@ -78,6 +78,23 @@ def mlp_graph(net: MLPNet) -> Graph:
             else:
                 ops += [affine(w, b), activation(cfg.activation)]
     return Graph(cfg.n_in, cfg.n_out, tuple(ops), "mlp")
+
+
+def shift_charges(net, graph: Graph) -> dict[int, float]:
+    """Absolute errors that the torch forward adds beyond the graph's own evaluation, by op index:
+    the output shift (``out_bias + y_shift`` added one after the other, where the graph stores
+    their rounded sum: gamma_4 (||out_bias|| + ||y_shift||)) and, for an MLP, the input shift
+    (``W (x - x_shift) + b``, where the graph stores ``b - W x_shift``: gamma_{n+4} times
+    2 (||W||_F ||x_shift|| + ||b||)).  A LipNet's input scaling s (x - x_shift) is within the
+    graph's own charge for ``affine(s I, -s x_shift)``."""
+    with torch.no_grad():
+        last = len(graph.ops) - 1
+        y_shift = float(np.linalg.norm(_np(net.y_shift)))
+        if isinstance(net, MLPNet):
+            w0, b0, xs = _np(net.hidden[0].weight), _np(net.hidden[0].bias), _np(net.x_shift)
+            first = gamma(w0.shape[1] + 4) * 2 * (np.linalg.norm(w0) * np.linalg.norm(xs) + np.linalg.norm(b0))
+            return {0: float(first), last: gamma(4) * (float(np.linalg.norm(_np(net.out.bias))) + y_shift)}
+        return {last: gamma(4) * (float(np.linalg.norm(_np(net.out_bias))) + y_shift)}
 
 
 def certify_graph(graph: Graph) -> dict | None:

@@ -1,0 +1,96 @@
+"""A proven bound on the distance of a computed Kirszbraun value to the exact extension F(q).
+
+F(q) = L * (the y-part of w*), where w* maximises the strongly concave dual of the simplex QP of
+:mod:`.kirszbraun` (in the original coordinates, c_i = ||x_i||^2 - ||y_i||^2 / L^2 - 4 <x_i, q>,
+z_i = (x_i, y_i / L)):
+
+    Q(lambda) = sum_i lambda_i c_i + ||Z^T lambda||^2              (the QP, lambda in the simplex)
+    P(w)      = -||w||^2 + min_i (c_i + 2 <w, z_i>)                (its dual; max P = min Q)
+
+P is 2-strongly concave, so for any w and any lambda in the simplex,
+||w - w*||^2 <= P(w*) - P(w) <= Q(lambda) - P(w).  Taking w = Z^T lambda~ for the computed weights
+lambda~ (any signs, any sum) and lambda = lambda~_+ / sum(lambda~_+), the value delivered,
+anchor + lambda~ . (y_S - anchor), is within
+
+    L sqrt(Q(lambda) - P(w)) + |1 - sum lambda~| ||anchor|| + (its own rounding)
+
+of F(q).  Every float64 quantity in that expression is bounded with its rounding charged
+(gamma_k terms, Higham 2002), so the bound holds in exact arithmetic.  :func:`budget` is the
+a-priori bound that every delivered value is checked against (the evaluator refuses a value
+that fails it), which makes it a proven bound over a box for the sup error bounds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lipfit.rigor import gamma, inflate
+
+#: the budget's allowance for the QP's KKT residual, in units of its acceptance tolerance
+KKT_ALLOWANCE = 64
+#: the budget's allowance for the charged rounding, in units of one gamma_{n+m+8} x scale
+ROUNDING_ALLOWANCE = 64
+
+
+def _row_norms(a: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.einsum("ij,ij->i", a, a)) * (1 + gamma(a.shape[1] + 2))
+
+
+class ValueErrorBound:
+    """Per-extension constants of the bound (data norms), computed once."""
+
+    def __init__(self, x: np.ndarray, y: np.ndarray, L: float, kkt_tolerance: float, scale: float):
+        self.x, self.y, self.L = x, y, L
+        self.z = np.hstack([x, y / L])
+        self.nx, self.nz = _row_norms(x), _row_norms(self.z)
+        self.ny = _row_norms(y)
+        self.sq = self.nx**2 + (self.ny / L) ** 2
+        self.g = gamma(x.shape[1] + y.shape[1] + 8)
+        self.kkt, self.scale = kkt_tolerance, scale
+        self.spread = float(self.ny.max()) * 2
+
+    def _tau_c(self, rq: float) -> np.ndarray:
+        """|c~_i - c_i|: the computed c_i against the exact ones, for ||q|| <= rq."""
+        return self.g * (self.sq + 4 * self.nx * rq)
+
+    def error(self, q: np.ndarray, support: np.ndarray, lam: np.ndarray, anchor: np.ndarray) -> float:
+        """A proven bound on ||value - F(q)|| for the value anchor + lam . (y_S - anchor)."""
+        L, g = self.L, self.g
+        rq = float(np.linalg.norm(q)) * (1 + gamma(q.size + 2))
+        c = np.einsum("ij,ij->i", self.x, self.x) - np.einsum("ij,ij->i", self.y, self.y) / L**2 - 4.0 * (self.x @ q)
+        tau_c = self._tau_c(rq)
+        k = support.size
+        zs, abs_lam = self.z[support], np.abs(lam)
+        # w = Z_S^T lam (exact) against its float value v
+        v = zs.T @ lam
+        dv = gamma(k + 2) * float(abs_lam @ self.nz[support])
+        nv = float(np.linalg.norm(v)) * (1 + gamma(v.size + 2))
+        # P(w) from below: min_i (c_i + 2 <w, z_i>) - ||w||^2
+        gi = c + 2.0 * (self.z @ v)
+        err_g = tau_c + 2 * self.nz * (dv + g * nv) + g * np.abs(gi)
+        p_low = float((gi - err_g).min()) - (nv + dv) ** 2
+        # Q(lambda) from above, lambda = lam_+ / sum(lam_+) (exactly in the simplex)
+        lp = np.maximum(lam, 0.0)
+        lh = lp / lp.sum()
+        drift = gamma(k + 4)  # |lh - lambda| <= drift * lambda componentwise, and sum(lh) within k u of 1
+        cs, ts = c[support], tau_c[support]
+        q_c = float(lh @ cs) + float(lh @ ts) + drift * (float(lh @ np.abs(cs)) + float(np.abs(cs).max()))
+        vh = zs.T @ lh
+        nvh = float(np.linalg.norm(vh)) + gamma(k + 4) * (float(lh @ self.nz[support]) + float(self.nz[support].max()))
+        q_up = q_c + nvh**2
+        gap = inflate(max(q_up - p_low, 0.0) * (1 + 8 * g) + 8 * g * (abs(q_up) + abs(p_low)), 2)
+        # the delivered value against L * w_y = sum lam_i y_i
+        s = float(lam.sum())
+        sum_err = abs(1.0 - s) + gamma(k + 2) * float(abs_lam.sum())
+        na = float(np.linalg.norm(anchor)) * (1 + gamma(anchor.size + 2))
+        spread = float(abs_lam @ _row_norms(self.y[support] - anchor))
+        form = sum_err * na + gamma(k + 4) * (na + spread)
+        return inflate(L * float(np.sqrt(gap)) * (1 + gamma(2)) + form, 3)
+
+    def budget(self, rq: float) -> float:
+        """The a-priori bound every delivered value at a query with ||q|| <= rq must meet."""
+        scale = self.scale + 4 * float(self.nx.max()) * rq
+        gap = KKT_ALLOWANCE * self.kkt * scale + ROUNDING_ALLOWANCE * self.g * (
+            float(self.sq.max()) + 4 * float(self.nx.max()) * rq + 8 * float(self.nz.max()) ** 2)
+        form = ROUNDING_ALLOWANCE * gamma(64) * (float(self.ny.max()) + self.spread)
+        return inflate(self.L * float(np.sqrt(gap)) + form, 3)
