@@ -6,12 +6,22 @@
 passes scikit-learn's estimator checks (``tests/test_sklearn.py`` lists any it skips, with the
 reason) and works in ``Pipeline`` and ``GridSearchCV``.
 
-After ``fit``: ``model_`` (a :class:`lipfit.Model`), ``certified_lipschitz_`` (a proven global
-Lipschitz bound of the fitted function in the inputs it was given — after a scaler in a
-pipeline, the scaled ones), ``lipschitz_data_`` (the training data's exact L_data) and
-``domain_`` (the box D: ``domain`` if given, else the training inputs' bounding box).
-``predict(X, return_bound=True)`` returns ``(y, bound, certified)``, the certified pointwise error
-bars of ``lipfit predict --with-bound``; it needs ``lg``, the true function's Lipschitz constant.
+**Units.** ``lg`` (the true function's Lipschitz constant, for ``return_bound``) and
+``certified_lipschitz_`` are in the units of the ``X`` this estimator receives.  To standardise
+inputs and still state ``lg`` in your own units, let the estimator scale them
+(``input_scaling="standard"`` or ``"minmax"``): it fits in scaled coordinates and converts
+exactly (``lg`` x max_j s_j inwards, the certificate / min_j s_j outwards, every rounding
+charged).  Behind a ``StandardScaler`` in a pipeline the estimator sees only scaled inputs and
+cannot know your units: with ``lg_units="auto"`` (the default) training inputs that look
+standardised (every column mean 0 and standard deviation 1) make the bars *not certified*, with
+a warning; ``lg_units="inputs"`` declares that ``lg`` is already in the scaled units.
+
+After ``fit``: ``model_`` (a :class:`lipfit.Model`, in the scaled coordinates when the estimator
+scales), ``certified_lipschitz_`` (a proven global Lipschitz bound of the fitted function of
+``X``), ``lipschitz_data_`` (the training data's exact L_data, in the fit's coordinates) and
+``domain_`` (the box D in the fit's coordinates: ``domain`` if given, else the training inputs'
+bounding box).  ``predict(X, return_bound=True)`` returns ``(y, bound, certified)``, the
+certified pointwise error bars of ``lipfit predict --with-bound``.
 """
 
 from __future__ import annotations
@@ -25,6 +35,22 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 #: constructor parameters passed to lipfit.fit as options (None: the method's default)
 _FIT_OPTIONS = ("lipschitz", "eps", "output_norm", "layer", "rho", "width", "depth", "activation", "steps",
                 "weight_decay", "seed", "device", "cv")
+
+
+#: input_scaling -> (centre, scale) of each column of the training inputs
+_SCALINGS = {
+    "standard": lambda x: (x.mean(axis=0), x.std(axis=0)),
+    "minmax": lambda x: (x.min(axis=0), x.max(axis=0) - x.min(axis=0)),
+}
+LG_UNITS = ("auto", "inputs")
+
+
+def _looks_standardised(x: np.ndarray) -> bool:
+    """Every column has mean 0 and standard deviation 1 (to rounding): a StandardScaler's output."""
+    if x.shape[0] < 2:
+        return False
+    mean, std = x.mean(axis=0), x.std(axis=0)
+    return bool(np.all(np.abs(mean) <= 1e-8) and np.all(np.abs(std - 1) <= 1e-8))
 
 
 def _takes_seed(method: str) -> bool:
@@ -49,7 +75,8 @@ class LipschitzRegressor(RegressorMixin, BaseEstimator):
                  rho: float | None = None, width: int | None = None, depth: int | None = None,
                  activation: str | None = None, steps: int | None = None, weight_decay: float | None = None,
                  seed: int | None = 0, device: str | None = None, cv: int | None = None,
-                 domain: Any = None, noise_bound: float | None = None, lg: float | None = None):
+                 domain: Any = None, noise_bound: float | None = None, lg: float | None = None,
+                 input_scaling: str | None = None, lg_units: str = "auto"):
         self.method = method
         self.lipschitz = lipschitz
         self.eps = eps
@@ -67,6 +94,8 @@ class LipschitzRegressor(RegressorMixin, BaseEstimator):
         self.domain = domain
         self.noise_bound = noise_bound
         self.lg = lg
+        self.input_scaling = input_scaling
+        self.lg_units = lg_units
 
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()
@@ -79,14 +108,28 @@ class LipschitzRegressor(RegressorMixin, BaseEstimator):
         from .api import fit as lipfit_fit
         from .api import from_arrays
 
+        from .errors import unknown_choice
+
         X, y = validate_data(self, X, y, multi_output=True, y_numeric=True, dtype=np.float64)
         self._y_1d = np.ndim(y) == 1
-        ds = from_arrays(X, y, self.domain, self.noise_bound)
+        if self.lg_units not in LG_UNITS:
+            raise unknown_choice("lg_units", str(self.lg_units), LG_UNITS)
+        if self.input_scaling is None:
+            self.scaling_ = None
+            ds = from_arrays(X, y, self.domain, self.noise_bound)
+        else:
+            if self.input_scaling not in _SCALINGS:
+                raise unknown_choice("input_scaling", str(self.input_scaling), tuple(_SCALINGS))
+            centre, scale = _SCALINGS[self.input_scaling](X)
+            self.scaling_ = (centre, np.where(scale > 0, scale, 1.0))
+            self._train_x = X
+            ds = from_arrays(self._scaled(X), y, self._scaled_domain(), self.noise_bound)
+        self._x_looks_scaled = self.input_scaling is None and _looks_standardised(X)
         options = {k: getattr(self, k) for k in _FIT_OPTIONS if getattr(self, k) is not None}
         if "auto" not in (options.get("eps"), options.get("lipschitz")) and not _takes_seed(self.method):
             options.pop("seed", None)  # the exact extensions draw nothing at random
         self.model_ = lipfit_fit(ds, self.method, **options)
-        self.certified_lipschitz_ = self.model_.certified_lipschitz
+        self.certified_lipschitz_ = self._lipschitz_in_inputs(self.model_.certified_lipschitz)
         self.lipschitz_data_ = float(ds.lipschitz_data)
         self.domain_ = ds.box
         self.n_outputs_ = ds.n_out
@@ -102,9 +145,64 @@ class LipschitzRegressor(RegressorMixin, BaseEstimator):
             if self.lg is None:
                 raise ValueError("return_bound=True needs lg, the true function's Lipschitz constant "
                                  "(LipschitzRegressor(..., lg=L))")
-            y, bound, certified = self.model_.predict(X, return_bound=True, lg=self.lg)
-            return self._shape(y), bound, certified
-        return self._shape(self.model_.predict(X))
+            return self._predict_with_bound(X)
+        return self._shape(self.model_.predict(self._scaled(X)))
+
+    def _predict_with_bound(self, X: np.ndarray):
+        import warnings
+
+        from .errors import LipfitWarning
+        from .rigor import gamma, inflate
+
+        z = self._scaled(X)
+        if self.scaling_ is None:
+            y, bound, certified = self.model_.predict(z, return_bound=True, lg=self.lg)
+        else:
+            centre, scale = self.scaling_
+            lg_z = inflate(float(self.lg) * float(scale.max()), 1)  # ||s (z - z')|| <= max s ||z - z'||
+            y, bound, certified = self.model_.predict(z, return_bound=True, lg=lg_z)
+            # z = fl((x - c) / s) maps back to c + s z within delta of x (and likewise at the data):
+            # g there differs from g(x) by at most lg * delta at the query and at a datum
+            reach = lambda a: gamma(4) * np.sqrt(((np.abs(a) + np.abs(centre)) ** 2).sum(axis=1))  # noqa: E731
+            slack = float(self.lg) * (reach(X) + float(reach(self._train_x).max()))
+            bound = (bound + slack) * (1 + gamma(2))
+        if self._x_looks_scaled and self.lg_units == "auto":
+            warnings.warn("the training inputs look standardised (a scaler before this estimator?): lg would be "
+                          "taken in those units, not yours, so the bars are not certified; use "
+                          "input_scaling='standard' instead of the scaler, or lg_units='inputs' if lg is "
+                          "already in the scaled units", LipfitWarning, stacklevel=3)
+            certified = np.zeros_like(certified)
+        return self._shape(y), bound, certified
+
+    def _scaled(self, X: np.ndarray) -> np.ndarray:
+        if getattr(self, "scaling_", None) is None:
+            return X
+        centre, scale = self.scaling_
+        return (X - centre) / scale
+
+    def _scaled_domain(self):
+        """The box D in scaled coordinates, rounded outwards so it holds every scaled point of D
+        (None: the scaled data's bounding box)."""
+        from .api import _domain
+        from .domain import Box, load_domain
+
+        spec = _domain(self.domain)
+        if spec is None:
+            return None
+        box = (load_domain(spec) if isinstance(spec, str) else spec).box
+        centre, scale = self.scaling_
+        lo = np.nextafter((np.asarray(box.lower) - centre) / scale, -np.inf)
+        hi = np.nextafter((np.asarray(box.upper) - centre) / scale, np.inf)
+        return Box(tuple(lo), tuple(hi), tuple(box.names))
+
+    def _lipschitz_in_inputs(self, value: float | None) -> float | None:
+        """The fitted function's certificate in the units of X: f(x) = F((x - c) / s) has
+        constant at most L_F / min_j s_j."""
+        from .rigor import inflate
+
+        if value is None or getattr(self, "scaling_", None) is None:
+            return value
+        return inflate(float(value) / float(self.scaling_[1].min()), 1)
 
     def _shape(self, y: np.ndarray) -> np.ndarray:
         return y[:, 0] if self._y_1d else y

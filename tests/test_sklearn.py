@@ -101,3 +101,51 @@ def test_bad_option_is_the_cli_message():
 
     with pytest.raises(UsageError, match="does not apply to method 'midpoint'"):
         LipschitzRegressor("midpoint", layer="sandwich").fit(x, y)
+
+
+def _sine():
+    x = np.linspace(-10, 10, 41)[:, None]
+    q = np.linspace(-10, 10, 2001)[:, None]
+    return x, np.sin(x[:, 0]), q, np.sin(q[:, 0])
+
+
+def test_bars_behind_a_scaler_are_not_certified_in_the_wrong_units():
+    from lipfit.errors import LipfitWarning
+
+    x, y, q, truth = _sine()
+    pipe = make_pipeline(StandardScaler(), LipschitzRegressor("midpoint", lg=1.0, noise_bound=0.0)).fit(x, y)
+    with pytest.warns(LipfitWarning, match="look standardised"):
+        pred, bar, certified = pipe[-1].predict(pipe[0].transform(q), return_bound=True)
+    wrong = np.abs(pred - truth) > bar
+    assert wrong.sum() > 100  # lg = 1 taken in scaled units: the bars are too narrow ...
+    assert not certified.any()  # ... and no longer marked certified
+    # lg converted to the scaled units by the user and declared so: certified and right
+    sigma = float(pipe[0].scale_[0])
+    pipe[-1].set_params(lg=1.0 * sigma * (1 + 1e-12), lg_units="inputs")
+    pred, bar, certified = pipe[-1].predict(pipe[0].transform(q), return_bound=True)
+    assert certified.all() and np.all(np.abs(pred - truth) <= bar)
+
+
+@pytest.mark.parametrize("scaling", ["standard", "minmax"])
+def test_the_estimator_scales_inputs_itself_with_lg_in_the_users_units(scaling):
+    x, y, q, truth = _sine()
+    x2 = np.hstack([x, 1e3 * np.cos(x)])  # two inputs of very different units; y depends on the first
+    q2 = np.hstack([q, 1e3 * np.cos(q)])
+    for xs, qs in ((x, q), (x2, q2)):
+        est = LipschitzRegressor("midpoint", lg=1.0, noise_bound=0.0, input_scaling=scaling).fit(xs, y)
+        pred, bar, certified = est.predict(qs, return_bound=True)
+        assert np.all(np.abs(pred - truth) <= bar)  # 0 violations in 2,001 points
+        assert certified.sum() >= (2001 if xs is x else 1900)  # the rest lie outside D
+        np.testing.assert_allclose(est.predict(xs), y, atol=1e-12)
+        # the certificate is in the user's units: brute-force slopes of predictions stay below it
+        a, b = qs[:-1], qs[1:]
+        slopes = np.abs(est.predict(a) - est.predict(b)) / np.linalg.norm(a - b, axis=1)
+        assert slopes.max() <= est.certified_lipschitz_ * (1 + 1e-12)
+
+
+def test_input_scaling_and_lg_units_reject_unknown_names():
+    x, y, _, _ = _sine()
+    with pytest.raises(Exception, match="standard"):
+        LipschitzRegressor("midpoint", input_scaling="robust").fit(x, y)
+    with pytest.raises(Exception, match="inputs"):
+        LipschitzRegressor("midpoint", lg_units="meters").fit(x, y)
