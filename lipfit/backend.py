@@ -11,9 +11,11 @@ that a command uses is imported; a broken plugin warns and the others still work
 from __future__ import annotations
 
 import os
+import sys
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import lru_cache
 from importlib.metadata import EntryPoint, entry_points
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
@@ -105,25 +107,28 @@ def unregister_backend(name: str) -> None:
     _IN_PROCESS.pop(name, None)
 
 
-def _names(group: str, backend: str) -> tuple[str, ...]:
+def _names(eps, backend: str) -> tuple[str, ...]:
     prefix = backend + "."
-    return tuple(sorted({ep.name[len(prefix):] for ep in entry_points(group=group)
-                         if ep.name.startswith(prefix)}))
+    return tuple(sorted({ep.name[len(prefix):] for ep in eps if ep.name.startswith(prefix)}))
+
+
+@lru_cache(maxsize=8)
+def _installed(path: tuple[str, ...]) -> tuple[tuple[str, BackendInfo], ...]:
+    """The entry-point backends visible on this ``sys.path`` (scanning the installed metadata
+    takes about 0.1 s, so it is done once per path; a changed ``sys.path`` scans again)."""
+    methods, layers = entry_points(group="lipfit.methods"), entry_points(group="lipfit.layers")
+    found = []
+    for ep in entry_points(group="lipfit.backends"):
+        dist = getattr(ep, "dist", None)
+        found.append((ep.name, BackendInfo(ep.name, dist.name if dist is not None else "?",
+                                           dist.version if dist is not None else "?",
+                                           _names(methods, ep.name), _names(layers, ep.name), ep)))
+    return tuple(found)
 
 
 def discover() -> dict[str, BackendInfo]:
-    """All installed backends, from metadata only."""
-    found: dict[str, BackendInfo] = {}
-    for ep in entry_points(group="lipfit.backends"):
-        dist = getattr(ep, "dist", None)
-        found[ep.name] = BackendInfo(
-            ep.name,
-            dist.name if dist is not None else "?",
-            dist.version if dist is not None else "?",
-            _names("lipfit.methods", ep.name),
-            _names("lipfit.layers", ep.name),
-            ep,
-        )
+    """All installed backends, from metadata only (and those registered in this process)."""
+    found = dict(_installed(tuple(sys.path)))
     for name, (info, _) in _IN_PROCESS.items():
         found[name] = info
     return dict(sorted(found.items()))

@@ -8,6 +8,8 @@ and error curves are reported for all trajectories and censored to those still i
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 from typing import Any
 
@@ -101,12 +103,13 @@ def simulate(model_field, true_field, x0: np.ndarray, box: Box, t_final: float, 
     """Integrate both fields from ``x0`` (B, n); outputs on a common grid of ``n_out + 1`` times
     (default: every step of ``dt`` up to 1001 points).
 
-    Each field is integrated twice, the second time as a reference (rk4 at ``dt / 2``, dopri5 at
-    a tenth of ``rtol`` and ``atol``); ``integration`` reports the largest difference on the grid
-    (``error_estimate``, an estimate of the integration error, not a bound) and for dopri5 the
-    largest componentwise ratio of that difference to ``atol + rtol |x|`` (``tolerance_ratio``;
-    ``tolerance_met`` when it is at most 1).  The reference costs about 2x (rk4) or 1.6x (dopri5)
-    the main solve; ``error_estimate=False`` skips it (``integration`` then has the steps only)."""
+    Each field is integrated a second time for comparison (rk4 at ``2 dt``, its error then
+    estimated by Richardson extrapolation; dopri5 at a tenth of ``rtol`` and ``atol``), and
+    ``integration`` reports the largest estimated error on the grid (``error_estimate``: an
+    estimate of the integration error, not a bound) and for dopri5 the largest componentwise
+    ratio of that estimate to ``atol + rtol |x|`` (``tolerance_ratio``; ``tolerance_met`` when it
+    is at most 1).  The comparison costs about 0.5x (rk4) or 1.6x (dopri5) the main solve;
+    ``error_estimate=False`` skips it (``integration`` then has the steps only)."""
     if method not in SOLVERS:
         raise unknown_choice("integration method", method, SOLVERS)
     if not (t_final > 0 and dt > 0):
@@ -136,14 +139,20 @@ def simulate(model_field, true_field, x0: np.ndarray, box: Box, t_final: float, 
     learned, truth = runs["learned"][0], runs["true"][0]
     if (truth.reason == "blow-up").any():
         raise LipfitError("the true system blew up from some initial conditions; check the generator")
-    integration = _integration_report(method, dt, rtol, atol, runs)
+    integration = _integration_report(method, dt, rtol, atol, t_final, runs)
     return Simulation(t_out, x0, learned.x, truth.x, _exit_times(learned, box), _exit_times(truth, box),
                       learned.stopped_at, learned.reason, method, dt if method == "rk4" else None,
                       learned.n_evals, integration)
 
 
+def _coarse_rk4_step(t_final: float, dt: float) -> float:
+    """The step of the coarse rk4 solve: 2 dt, or the nearest step above dt that divides t_final."""
+    return t_final / math.ceil(round(t_final / dt) / 2)
+
+
 def _rk4(field, x0, t_final, t_out, dt, rtol, atol, h_min, blowup, stop, reference: bool) -> Solution:
-    return rk4(field, x0, t_final, dt / 2 if reference else dt, t_out, blowup, stop)
+    step = _coarse_rk4_step(t_final, dt) if reference else dt
+    return rk4(field, x0, t_final, step, t_out, blowup, stop)
 
 
 def _dopri5(field, x0, t_final, t_out, dt, rtol, atol, h_min, blowup, stop, reference: bool) -> Solution:
@@ -151,26 +160,44 @@ def _dopri5(field, x0, t_final, t_out, dt, rtol, atol, h_min, blowup, stop, refe
     return dopri5(field, x0, t_final, t_out, rtol * f, atol * f, None, h_min, blowup, stop)
 
 
-# method -> solve(field, x0, t_final, t_out, dt, rtol, atol, h_min, blowup, stop, reference); the
-# reference solve (half the step, or a tenth of the tolerances) is what the error is estimated from
+# method -> solve(field, x0, t_final, t_out, dt, rtol, atol, h_min, blowup, stop, reference).  rk4's
+# comparison solve is *coarser* (2 dt: half the cost) and the main solve's error is estimated by
+# Richardson extrapolation, ||x - x_coarse|| / (r^4 - 1), at the output times on the coarse grid
+# (elsewhere the coarse solution is interpolated, which adds its own error); dopri5's is finer (a
+# tenth of the tolerances, about 1.6x the cost: its global error is not proportional enough to the
+# tolerances for a coarse extrapolation) and the difference itself is the estimate.
 SOLVERS = {"rk4": _rk4, "dopri5": _dopri5}
-REFERENCES = {"rk4": "the same integration at dt/2", "dopri5": "the same integration at rtol/10 and atol/10"}
+REFERENCES = {"rk4": "Richardson extrapolation from the same integration at 2 dt (difference / 15, on the "
+                     "output times of both grids)",
+              "dopri5": "the same integration at rtol/10 and atol/10"}
 
 
-def _difference(main: Solution, ref: Solution, rtol: float, atol: float) -> tuple[float, float]:
-    """Largest ||x - x_ref|| over output times and trajectories finite in both, and the largest
-    componentwise |x - x_ref| / (atol + rtol |x_ref|)."""
-    d = main.x - ref.x
+def _richardson(method: str, t_final: float, dt: float, t_out: np.ndarray) -> tuple[float, np.ndarray]:
+    """(r^p - 1, the output times to compare at): how much larger the comparison solve's error is
+    than the main one's, less one (1 for a finer reference), and where both solves have a step."""
+    if method != "rk4":
+        return 1.0, np.ones(t_out.size, dtype=bool)
+    coarse = _coarse_rk4_step(t_final, dt)
+    k = t_out / coarse
+    on_grid = np.abs(k - np.round(k)) <= 1e-9 * np.maximum(1.0, k)
+    return (coarse / dt) ** 4 - 1, on_grid
+
+
+def _difference(main: Solution, ref: Solution, rtol: float, atol: float, factor: float,
+                times: np.ndarray) -> tuple[float, float]:
+    """Largest estimated error ||x - x_ref|| / factor over the output ``times`` and trajectories
+    finite in both, and the largest componentwise ratio of that estimate to atol + rtol |x|."""
+    d = (main.x[times] - ref.x[times]) / factor
     both = np.all(np.isfinite(d), axis=2)
     if not both.any():
         return float("nan"), float("nan")
-    d, r = d[both], ref.x[both]
+    d, r = d[both], main.x[times][both]
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.abs(d) / (atol + rtol * np.abs(r))
     return float(np.linalg.norm(d, axis=1).max()), float(np.nanmax(ratio))
 
 
-def _integration_report(method: str, dt: float, rtol: float, atol: float,
+def _integration_report(method: str, dt: float, rtol: float, atol: float, t_final: float,
                         runs: dict[str, tuple[Solution, Solution | None]]) -> dict[str, Any]:
     """What the integration asked for and what it reached.  ``error_estimate`` is an estimate,
     not a bound: the largest difference on the output grid from a reference solve."""
@@ -188,7 +215,7 @@ def _integration_report(method: str, dt: float, rtol: float, atol: float,
     rep["reference"] = REFERENCES[method]
     errors, ratios = [], []
     for name, (main, ref) in runs.items():
-        err, ratio = _difference(main, ref, rtol, atol)
+        err, ratio = _difference(main, ref, rtol, atol, *_richardson(method, t_final, dt, main.t))
         rep[f"error_estimate_{name}"] = err if np.isfinite(err) else None
         errors.append(err)
         ratios.append(ratio)

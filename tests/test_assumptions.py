@@ -90,8 +90,10 @@ def test_curves_are_never_below_the_error_of_simulated_learned_models():
         curves = b["simulation"]["curves"]
         rng = np.random.default_rng(1)
         x0 = s.domain.lo + (0.1 + 0.8 * rng.random((60, 3))) * s.domain.widths
-        t, xf = _trajectories(pred.predict, x0)
-        _, xg = _trajectories(lambda p: evaluate(s, p), x0)
+        # dt = 0.04: integration errors ~2e-7, far below the curves' margins, at a quarter of the
+        # Kirszbraun evaluations of dt = 0.01
+        t, xf = _trajectories(pred.predict, x0, dt=0.04)
+        _, xg = _trajectories(lambda p: evaluate(s, p), x0, dt=0.04)
         both_in = np.all(s.domain.contains(xf.reshape(-1, 3)).reshape(xf.shape[:2]), axis=0)
         both_in &= np.all(s.domain.contains(xg.reshape(-1, 3), atol=1e-9).reshape(xg.shape[:2]), axis=0)
         assert both_in.sum() >= 20

@@ -142,7 +142,7 @@ def test_user_generator_in_bound_and_certify(cli, tmp_path):
     data, model = tmp_path / "d.h5", tmp_path / "m.h5"
     assert cli("sample", "--domain", str(tmp_path / "box.yaml"), "--generator", gen, "--grid", "5", "--seed", "0",
                "-o", str(data)).exit_code == 0
-    assert cli("fit", str(data), "--method", "kirszbraun", "-o", str(model)).exit_code == 0
+    assert cli("fit", str(data), "--method", "midpoint", "-o", str(model)).exit_code == 0
     r = cli("bound", str(model), "--check", "--lg", "1", "--json")
     assert r.exit_code != 0 and "--generator" in r.output
     r = cli("bound", str(model), "--check", "--lg", "1", "--generator", gen, "--json")

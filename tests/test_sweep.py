@@ -102,6 +102,7 @@ def test_a_worker_killed_mid_task_still_completes(client, tmp_path):
     client.wait_for_workers(2, timeout=60)  # the nanny restarted it
 
 
+@pytest.mark.slow
 def test_cli_sweep_killed_and_run_again_finishes_what_is_missing(tmp_path):
     spec = _spec(tmp_path, steps=1500)
     out = tmp_path / "out"

@@ -129,16 +129,17 @@ def simulate(
     atol: Annotated[float, typer.Option(help="dopri5 absolute tolerance (each component, each step).")] = 1e-8,
     stop_at_boundary: Annotated[bool, typer.Option("--stop-at-boundary", help="Stop learned trajectories when they leave D.")] = False,
     error_estimate: Annotated[bool, typer.Option("--error-estimate/--no-error-estimate",
-                                                 help="Integrate again as a reference (rk4 at dt/2, dopri5 at tolerances/10) and report the difference.")] = True,
+                                                 help="Integrate again to estimate the integration error (rk4 at 2 dt, Richardson extrapolation; dopri5 at tolerances/10).")] = True,
     output: Out = None,
     plot: Annotated[Optional[str], typer.Option(help="Write PNG figures with this path prefix.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the JSON summary on stdout.")] = False,
 ) -> None:
     """Integrate the learned and the true vector field from the same initial conditions.
 
-    Each field is integrated a second time as a reference (rk4 at dt/2, dopri5 at a tenth of the
-    tolerances; --no-error-estimate skips it); the JSON's "integration" reports the difference (an
-    error estimate) and, for dopri5, whether the tolerances asked for were met."""
+    Each field is integrated a second time to estimate the integration error (rk4 at 2 dt, the
+    error then extrapolated à la Richardson, about half a solve more; dopri5 at a tenth of the
+    tolerances; --no-error-estimate skips it); the JSON's "integration" reports the estimate and,
+    for dopri5, whether the tolerances asked for were met."""
     import numpy as np
 
     from ..artifacts import read_dataset

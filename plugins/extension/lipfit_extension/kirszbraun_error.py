@@ -48,6 +48,8 @@ class ValueErrorBound:
         self.g = gamma(x.shape[1] + y.shape[1] + 8)
         self.kkt, self.scale = kkt_tolerance, scale
         self.spread = float(self.ny.max()) * 2
+        self.a = np.einsum("ij,ij->i", x, x) - np.einsum("ij,ij->i", y, y) / L**2  # c_i without the q term
+        self._max = (float(self.nx.max()), float(self.sq.max()), float(self.nz.max()), float(self.ny.max()))
 
     def _tau_c(self, rq: float) -> np.ndarray:
         """|c~_i - c_i|: the computed c_i against the exact ones, for ||q|| <= rq."""
@@ -57,7 +59,7 @@ class ValueErrorBound:
         """A proven bound on ||value - F(q)|| for the value anchor + lam . (y_S - anchor)."""
         L, g = self.L, self.g
         rq = float(np.linalg.norm(q)) * (1 + gamma(q.size + 2))
-        c = np.einsum("ij,ij->i", self.x, self.x) - np.einsum("ij,ij->i", self.y, self.y) / L**2 - 4.0 * (self.x @ q)
+        c = self.a - 4.0 * (self.x @ q)
         tau_c = self._tau_c(rq)
         k = support.size
         zs, abs_lam = self.z[support], np.abs(lam)
@@ -89,8 +91,8 @@ class ValueErrorBound:
 
     def budget(self, rq: float) -> float:
         """The a-priori bound every delivered value at a query with ||q|| <= rq must meet."""
-        scale = self.scale + 4 * float(self.nx.max()) * rq
-        gap = KKT_ALLOWANCE * self.kkt * scale + ROUNDING_ALLOWANCE * self.g * (
-            float(self.sq.max()) + 4 * float(self.nx.max()) * rq + 8 * float(self.nz.max()) ** 2)
-        form = ROUNDING_ALLOWANCE * gamma(64) * (float(self.ny.max()) + self.spread)
+        nx, sq, nz, ny = self._max
+        scale = self.scale + 4 * nx * rq
+        gap = KKT_ALLOWANCE * self.kkt * scale + ROUNDING_ALLOWANCE * self.g * (sq + 4 * nx * rq + 8 * nz**2)
+        form = ROUNDING_ALLOWANCE * gamma(64) * (ny + self.spread)
         return inflate(self.L * float(np.sqrt(gap)) + form, 3)
