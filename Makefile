@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 # torch is pinned to the CPU build that installs from a local wheel here; see README for CUDA.
 TORCH ?= torch==2.13.0
 
-.PHONY: install demo full test bench clean
+.PHONY: install demo full test test-slow bench clean
 
 $(STAMP): pyproject.toml plugins/extension/pyproject.toml plugins/lipnet/pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -23,9 +23,15 @@ full: $(STAMP)
 	PATH="$(CURDIR)/$(BIN):$$PATH" bash examples/paper/run.sh --full
 
 # one torch/OpenMP thread per process: the suite runs lipfit subprocesses beside pytest, and two
-# multi-threaded torch processes on 2 cores slow each other down (11.3 min instead of 8)
+# multi-threaded torch processes on 2 cores slow each other down. Two pytest-xdist workers (one
+# a core, work stealing: the long tests do not queue behind each other); the long end-to-end
+# tests are marked slow and run by `make test-slow` (CI runs both).
+PYTEST := OMP_NUM_THREADS=$${OMP_NUM_THREADS:-1} PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python -m pytest -q -n $${TEST_WORKERS:-2} --dist worksteal
 test: $(STAMP)
-	OMP_NUM_THREADS=$${OMP_NUM_THREADS:-1} PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python -m pytest -q
+	$(PYTEST) -m "not slow"
+
+test-slow: $(STAMP)
+	$(PYTEST) -m slow
 
 bench: $(STAMP)
 	PATH="$(CURDIR)/$(BIN):$$PATH" bash benchmarks/run_all.sh

@@ -23,6 +23,8 @@ def connect(scheduler: str | None, workers: int | None):
             raise LipfitError(f"cannot reach the Dask scheduler at '{scheduler}' ({type(exc).__name__}: "
                               f"{str(exc).splitlines()[0] if str(exc) else 'no answer'})") from None
     n = workers or os.cpu_count() or 1
+    # no dashboard; the scheduler's small HTTP server (health, metrics) on a free port, so two
+    # clusters on one machine do not both reach for 8787
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                           silence_logs=logging.ERROR)
+                           scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}, silence_logs=logging.ERROR)
     return Client(cluster), cluster

@@ -84,7 +84,8 @@ def dask_client():
     pytest.importorskip("distributed")
     from dask.distributed import Client, LocalCluster
 
-    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                           scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})  # a free port per xdist worker
     client = Client(cluster)
     yield client
     client.close()

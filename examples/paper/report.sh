@@ -44,17 +44,32 @@ names simulated simulated
 n_sim="${SIM_N:-500}"
 t_final="${T_FINAL:-10}"
 mkdir -p figs
+simulate_one() {  # simulate_one NAME: one simulation, its record and its figures
+  local m="$1" plot=()
+  [[ " ${plotted[*]} " == *" $m "* ]] && plot=(--plot "figs/$m")
+  lipfit simulate "$m.h5" --initial test.h5 --n "$n_sim" --t-final "$t_final" "${plot[@]}" \
+    -o "traj_$m.h5" --json > "sim_$m.json"
+  python "$here/make_results.py" record-simulation "sim_$m.json" > "$records/sim_$m.json.tmp"
+  mv "$records/sim_$m.json.tmp" "$records/sim_$m.json"
+  [ "${#plot[@]}" = 0 ] || cp "figs/$m"_*.png "$figs/"
+}
+# FULL_JOBS simulations at a time (one a core, one torch thread each, as the sweep's fits)
+jobs="${FULL_JOBS:-2}"
+running=0
 for m in "${simulated[@]}"; do
   if stale "$m.h5" "$records/sim_$m.json"; then
     echo "== simulate $m"
-    plot=()
-    [[ " ${plotted[*]} " == *" $m "* ]] && plot=(--plot "figs/$m")
-    lipfit simulate "$m.h5" --initial test.h5 --n "$n_sim" --t-final "$t_final" "${plot[@]}" \
-      -o "traj_$m.h5" --json > "sim_$m.json"
-    python "$here/make_results.py" record-simulation "sim_$m.json" > "$records/sim_$m.json.tmp"
-    mv "$records/sim_$m.json.tmp" "$records/sim_$m.json"
-    [ "${#plot[@]}" = 0 ] || cp "figs/$m"_*.png "$figs/"
+    if [ "$running" -ge "$jobs" ]; then
+      wait -n || { echo "== a simulation failed" >&2; exit 1; }
+      running=$((running - 1))
+    fi
+    simulate_one "$m" &
+    running=$((running + 1))
   fi
+done
+while [ "$running" -gt 0 ]; do
+  wait -n || { echo "== a simulation failed" >&2; exit 1; }
+  running=$((running - 1))
 done
 if stale p1_sandwich.h5 "$records/bound_p1_sandwich.json"; then
   echo "== bound p1_sandwich"
