@@ -1,5 +1,7 @@
 """certify of the 6x128 LipNet (10,000 test points) and MLP (with LipSDP); simulation of 500
-trajectories over 10 s (rk4 dt=0.01 and dopri5), without and with the integration error estimate.  Networks are briefly trained P3/MSE fits:
+trajectories over 10 s (rk4 dt=0.01 and dopri5), without and with the integration error estimate
+(model evaluations counted, wall time as the median of alternating runs).  Networks are briefly
+trained P3/MSE fits:
 the timings do not depend on how well they fit."""
 
 import time
@@ -26,11 +28,29 @@ for name, rec in (("LipNet 6x128 (sandwich)", lipnet), ("MLP 6x128 incl. LipSDP"
         print(f"    {b['method']}: {b['value']:.4f}")
 pred = load_predictor(lipnet)
 x0 = test.x[:500]
+
+
+def counted(f):
+    """The field, counting the points it is evaluated at."""
+    def g(p):
+        g.points += p.shape[0]
+        return f(p)
+    g.points = 0
+    return g
+
+
 for method in ("rk4", "dopri5"):
-    for estimate in (False, True):
-        t = time.perf_counter()
-        sim = simulate(pred.predict, paper_field, x0, ds.box, 10.0, 0.01, method, error_estimate=estimate)
-        label = "with the error estimate (reference solve)" if estimate else "without the error estimate"
-        print(f"simulate 500 trajectories x 10 s, LipNet 6x128, {method}, {label}: {time.perf_counter() - t:.1f} s "
-              f"({sim.n_evals:,} model evaluations in the main solve; estimate "
-              f"{sim.integration.get('error_estimate')})")
+    times: dict[bool, list[float]] = {False: [], True: []}
+    for rep in range(3):  # alternating, so both see the same machine load
+        for estimate in (False, True):
+            field = counted(pred.predict)
+            t = time.perf_counter()
+            sim = simulate(field, paper_field, x0, ds.box, 10.0, 0.01, method, error_estimate=estimate)
+            times[estimate].append(time.perf_counter() - t)
+            if rep == 0:
+                label = "with the error estimate" if estimate else "without the error estimate"
+                print(f"simulate 500 trajectories x 10 s, LipNet 6x128, {method}, {label}: {times[estimate][0]:.1f} s, "
+                      f"{field.points:,} model evaluations in all (estimate {sim.integration.get('error_estimate')})")
+    med = {k: sorted(v)[1] for k, v in times.items()}
+    print(f"  {method}: median of 3 alternating runs {med[False]:.1f} s without, {med[True]:.1f} s with the "
+          f"estimate: {med[True] / med[False]:.2f}x")

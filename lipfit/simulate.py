@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -151,8 +151,15 @@ def _coarse_rk4_step(t_final: float, dt: float) -> float:
 
 
 def _rk4(field, x0, t_final, t_out, dt, rtol, atol, h_min, blowup, stop, reference: bool) -> Solution:
-    step = _coarse_rk4_step(t_final, dt) if reference else dt
-    return rk4(field, x0, t_final, step, t_out, blowup, stop)
+    if not reference:
+        return rk4(field, x0, t_final, dt, t_out, blowup, stop)
+    # the coarse solve outputs only the times on its own grid (the only ones compared), so it
+    # interpolates nothing; the other rows stay NaN
+    _, on_grid = _richardson("rk4", t_final, dt, t_out)
+    sol = rk4(field, x0, t_final, _coarse_rk4_step(t_final, dt), t_out[on_grid], blowup, stop)
+    x = np.full((t_out.size, *sol.x.shape[1:]), np.nan)
+    x[on_grid] = sol.x
+    return replace(sol, t=t_out, x=x)
 
 
 def _dopri5(field, x0, t_final, t_out, dt, rtol, atol, h_min, blowup, stop, reference: bool) -> Solution:

@@ -352,3 +352,22 @@ def test_kirszbraun_sup_bounds_charge_their_evaluation_budget():
     ds = lipfit.from_arrays(x, np.stack([x[:, 0], np.sin(x[:, 1])], axis=1), noise_bound=0.0)
     b = bound_model(lipfit.fit(ds, method="kirszbraun").record, lg=2.0)
     assert b["certified"] and 0 < b["evaluation_error"] < 1e-3
+
+
+# --- certified searches stop on a work count, not the clock ------------------------------------
+def test_covering_and_tight_bound_do_not_depend_on_the_clock(monkeypatch):
+    import time as time_module
+
+    from lipfit.covering import covering_radius, weighted_covering
+    from lipfit.domain import Box
+
+    rng = np.random.default_rng(5)
+    x = rng.random((200, 3))
+    r = rng.uniform(0, 0.01, 200)
+    box = Box.from_arrays([0, 0, 0], [1, 1, 1])
+    calm = covering_radius(x, box, 1e-4), weighted_covering(x, box, 2.0, r, 1e-4)
+    clock = iter(range(0, 10**9, 1000))  # a machine so loaded that every reading is 1,000 s later
+    monkeypatch.setattr(time_module, "perf_counter", lambda: float(next(clock)))
+    loaded = covering_radius(x, box, 1e-4), weighted_covering(x, box, 2.0, r, 1e-4)
+    for a, b in zip(calm, loaded):
+        assert (a.lower, a.upper, a.cells) == (b.lower, b.upper, b.cells)

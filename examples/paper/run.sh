@@ -38,17 +38,17 @@ if [ "$quick" = 1 ]; then
   p1_args=("${tiny[@]}"); p3_args=("${tiny[@]}"); mlp_args=("${tiny[@]}")
 else
   p1_args=(--config "$here/short.yaml")
-  p3_args=(--steps 1500 --config "$here/short_mse.yaml")
-  mlp_args=(--steps 1500 --config "$here/short_mse.yaml")
+  p3_args=(--steps 500 --config "$here/short_mse.yaml")
+  mlp_args=(--steps 500 --config "$here/short_mse.yaml")
 fi
 echo "== fit (short settings): exact Kirszbraun extension, LipNet P1 (Sandwich), P3 rho=0.1, MLP"
 lipfit fit data.h5 --method kirszbraun -o kirszbraun.h5
 lipfit fit data.h5 --method p1 --layer sandwich --seed 0 "${p1_args[@]}" -o p1.h5
 lipfit fit data.h5 --method p3 --rho 0.1 --layer sandwich --seed 0 "${p3_args[@]}" -o p3.h5
 lipfit fit data.h5 --method mse --seed 0 "${mlp_args[@]}" -o mlp.h5
-echo "== certify (Table I, short)"
+echo "== certify (Table I, short; the quick search for the empirical constants)"
 # shellcheck disable=SC2086
-lipfit certify mlp.h5 p1.h5 p3.h5 kirszbraun.h5 --test test.h5 ${CERTIFY_EXTRA:-}
+lipfit certify mlp.h5 p1.h5 p3.h5 kirszbraun.h5 --test test.h5 ${CERTIFY_EXTRA:---effort quick}
 n_sim="${SIM_N:-100}"
 t_final="${T_FINAL:-10}"
 echo "== simulate $n_sim test initial conditions for $t_final s (Figs. 2-4)"

@@ -1,4 +1,6 @@
-# Short P1 settings for the README's demo (the defaults are warm_steps 2000, outer 15, polish 300).
-warm_steps: 1000
-outer: 6
-polish: 40
+# Short P1 settings for `make demo` (the defaults are warm_steps 2000, outer 15, polish 300): the
+# pipeline's stages and outputs in about a minute of fitting; the figures of a full fit are in
+# RESULTS.md.
+warm_steps: 400
+outer: 2
+polish: 15

@@ -1,2 +1,3 @@
-# Short P3 / MLP settings for the README's demo: a brief L-BFGS polish after the Adam steps.
-polish: 40
+# Short P3 / MLP settings for `make demo` (with --steps 500): a brief L-BFGS polish after the Adam
+# steps.
+polish: 15
