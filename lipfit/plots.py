@@ -28,9 +28,13 @@ def _pyplot():
 
 
 def _save(fig, path: Path) -> str:
+    """Write the figure atomically (a reader sees the old file or the whole new one)."""
+    from .atomic import atomic_path
+
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=130, format=path.suffix.lstrip(".") or "png")
     return str(path)
 
 

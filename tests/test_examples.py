@@ -46,6 +46,7 @@ def test_own_data_csv_is_what_its_script_makes(tmp_path):
         assert (tmp_path / name).read_bytes() == (src / name).read_bytes()
 
 
+@pytest.mark.slow  # a long end-to-end run: make test-slow
 def test_paper_pipeline_short(tmp_path):
     r = _run([str(ROOT / "examples/paper/run.sh"), "--quick"], tmp_path)
     assert "sup error bound" in r.stdout and "kirszbraun.h5" in r.stdout

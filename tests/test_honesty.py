@@ -371,3 +371,25 @@ def test_covering_and_tight_bound_do_not_depend_on_the_clock(monkeypatch):
     loaded = covering_radius(x, box, 1e-4), weighted_covering(x, box, 2.0, r, 1e-4)
     for a, b in zip(calm, loaded):
         assert (a.lower, a.upper, a.cells) == (b.lower, b.upper, b.cells)
+
+
+def test_figures_are_written_atomically(tmp_path, monkeypatch):
+    """A figure whose drawing fails leaves the previous file as it was and no temporary file."""
+    pytest.importorskip("matplotlib")
+    from lipfit import plots
+
+    path = tmp_path / "f.png"
+    t = np.linspace(0, 1, 5)
+    plots.error_over_time([("a", t, t + 1)], path, "first")
+    before = path.read_bytes()
+    import matplotlib.figure
+
+    def broken(self, fname, *a, **k):  # writes part of the file, then fails
+        with open(fname, "wb") as fh:
+            fh.write(b"\x89PNG partial")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", broken)
+    with pytest.raises(OSError):
+        plots.error_over_time([("a", t, t + 2)], path, "second")
+    assert path.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["f.png"]

@@ -72,6 +72,7 @@ def _fit_cmd(data: Path, out: Path, cfg: Path, *extra: str) -> list[str]:
             "--seed", "0", "--config", str(cfg), "-o", str(out), *extra]
 
 
+@pytest.mark.slow  # a long end-to-end run: make test-slow
 def test_sigint_saves_a_checkpoint_and_resume_matches_an_uninterrupted_fit(tmp_path, paper_data):
     cfg = tmp_path / "fit.yaml"
     cfg.write_text("polish: 0\n")

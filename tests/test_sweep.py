@@ -47,6 +47,7 @@ def client(dask_client):
     return dask_client
 
 
+@pytest.mark.slow  # a long end-to-end run: make test-slow
 def test_sweep_fits_certifies_and_resumes(client, tmp_path):
     plan = load_spec(_spec(tmp_path))
     assert [t.method for t in plan.tasks] == ["mcshane", "whitney", "midpoint", "kirszbraun", "p1"]
