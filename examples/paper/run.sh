@@ -38,8 +38,8 @@ if [ "$quick" = 1 ]; then
   p1_args=("${tiny[@]}"); p3_args=("${tiny[@]}"); mlp_args=("${tiny[@]}")
 else
   p1_args=(--config "$here/short.yaml")
-  p3_args=(--steps 500 --config "$here/short_mse.yaml")
-  mlp_args=(--steps 500 --config "$here/short_mse.yaml")
+  p3_args=(--steps 300 --config "$here/short_mse.yaml")
+  mlp_args=(--steps 300 --config "$here/short_mse.yaml")
 fi
 echo "== fit (short settings): exact Kirszbraun extension, LipNet P1 (Sandwich), P3 rho=0.1, MLP"
 lipfit fit data.h5 --method kirszbraun -o kirszbraun.h5

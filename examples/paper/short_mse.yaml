@@ -1,3 +1,3 @@
-# Short P3 / MLP settings for `make demo` (with --steps 500): a brief L-BFGS polish after the Adam
+# Short P3 / MLP settings for `make demo` (with --steps 300): a brief L-BFGS polish after the Adam
 # steps.
-polish: 15
+polish: 10
