@@ -49,7 +49,7 @@ lipfit fit data.h5 --method mse --seed 0 "${mlp_args[@]}" -o mlp.h5
 echo "== certify (Table I, short; the quick search for the empirical constants)"
 # shellcheck disable=SC2086
 lipfit certify mlp.h5 p1.h5 p3.h5 kirszbraun.h5 --test test.h5 ${CERTIFY_EXTRA:---effort quick}
-n_sim="${SIM_N:-100}"
+n_sim="${SIM_N:-50}"
 t_final="${T_FINAL:-10}"
 echo "== simulate $n_sim test initial conditions for $t_final s (Figs. 2-4)"
 lipfit simulate p1.h5 --initial test.h5 --n "$n_sim" --t-final "$t_final" --plot figs/p1 -o traj_p1.h5
