@@ -19,7 +19,8 @@ done
 out="${LIPFIT_OUT:-$root/out/$([ "$full" = 1 ] && echo full || echo paper)}"
 mkdir -p "$out"
 cd "$out"
-n_test=10000
+n_test=10000  # the paper's test set (full)
+[ "$full" = 1 ] || n_test=5000  # the short version tests on half as many points
 if [ "$quick" = 1 ]; then
   n_test=1000
   export FIT_EXTRA="--width 8 --depth 1 --steps 20 --config $here/quick.yaml"
