@@ -84,9 +84,12 @@ def _activation(st: _State, name: str) -> _State:
     return _State(_ACTIVATIONS[name](st.hc), inflate(st.err + local, 2), st.radius)
 
 
-def _sandwich(st: _State, op: Op) -> tuple[_State, _State]:
-    """(the activation's output z, the op's output z W_out^T)."""
-    z = _activation(_affine(st, op["weight_in"], op["bias"]), op["activation"])
+def _sandwich(st: _State, op: Op, pending: float) -> tuple[_State, _State]:
+    """(the activation's output z, the op's output z W_out^T); ``pending`` is a charge carried
+    into the pre-activation (a reassociated product of the op before)."""
+    pre = _affine(st, op["weight_in"], op["bias"])
+    pre.err = inflate(pre.err + pending, 1)
+    z = _activation(pre, op["activation"])
     return z, _affine(z, op["weight_out"], None)
 
 
@@ -101,19 +104,19 @@ def _sll(st: _State, op: Op) -> _State:
     return _State(hc, inflate(st.err + v.err + local, 3), inflate(st.radius + v.radius, 1))
 
 
-def _envelope(st: _State, op: Op, points_far: float) -> _State:
+def _envelope(st: _State, op: Op) -> _State:
     """u_k = min_i (U_ik + L_k ||h - x_i||) and l_k alike (and their mean): L_k-Lipschitz in h,
     each term within gamma_{n+6} (|U_ik| + L_k d_i) of its exact value."""
+    pts = np.asarray(op["points"], dtype=np.float64)
     consts = np.asarray(op["constants"], dtype=np.float64)
+    d = np.sqrt(((st.hc[:, None, :] - pts[None]) ** 2).sum(axis=2))  # (1, N): from the centre
+    far = inflate(inflate(float(d.max()) + st.radius, pts.shape[1] + 3) + st.err, 2)  # any x, any h~
     top = float(max(np.abs(op["upper"]).max(), np.abs(op["lower"]).max()))
-    n = op["points"].shape[1]
-    far = inflate(points_far + st.err, 2)
-    term = gamma(n + 8) * (top + consts * far)  # per output, covering the mean's extra rounding
+    term = gamma(pts.shape[1] + 8) * (top + consts * far)  # per output, covering the mean's extra rounding
     lip = float(np.sqrt((consts**2).sum()))
     local = inflate(float(np.sqrt((term**2).sum())), consts.size + 2)
-    d = np.sqrt(((st.hc[:, None, :] - op["points"][None]) ** 2).sum(axis=2))[:, :, None]
-    u = (op["upper"][None] + consts * d).min(axis=1)
-    lw = (op["lower"][None] - consts * d).max(axis=1)
+    u = (op["upper"][None] + consts * d[:, :, None]).min(axis=1)
+    lw = (op["lower"][None] - consts * d[:, :, None]).max(axis=1)
     hc = {"mcshane": u, "whitney": lw}.get(op["kind"], 0.5 * (u + lw))
     return _State(hc, inflate(lip * st.err + local, 3), inflate(lip * st.radius, 1))
 
@@ -137,36 +140,23 @@ def graph_evaluation_error(graph: Graph, lo: np.ndarray, hi: np.ndarray, reassoc
     extra = extra or {}
     pending = 0.0  # the charge of a reassociated product, applied to the next op's pre-activation
     for k, op in enumerate(graph.ops):
+        charge, pending = pending, 0.0
         if op.kind == "affine":
             st = _affine(st, op["weight"], op["bias"])
-            st.err = inflate(st.err + pending, 1)
+            st.err = inflate(st.err + charge, 1)
         elif op.kind == "activation":
             st = _activation(st, op["name"])
         elif op.kind == "sandwich":
-            if pending:
-                pre = _affine(st, op["weight_in"], op["bias"])
-                pre.err = inflate(pre.err + pending, 1)
-                z = _activation(pre, op["activation"])
-                out = _affine(z, op["weight_out"], None)
-            else:
-                z, out = _sandwich(st, op)
-            st = out
+            z, st = _sandwich(st, op, charge)
             nxt = graph.ops[k + 1] if k + 1 < len(graph.ops) else None
-            pending = 0.0
             if reassociated and nxt is not None and nxt.kind in ("sandwich", "affine"):
                 w_next = nxt["weight_in"] if nxt.kind == "sandwich" else nxt["weight"]
                 inner = op["weight_out"].shape[0]
                 pending = gamma(inner + 2) * _fro(op["weight_out"]) * _fro(w_next) * (z.size + z.err)
-            if k in extra:
-                st.err = inflate(st.err + extra[k], 1)
-            continue
         elif op.kind == "sll":
             st = _sll(st, op)
-        else:  # envelope
-            pts = np.asarray(op["points"], dtype=np.float64)
-            far = float(np.sqrt(((pts - st.hc) ** 2).sum(axis=1)).max()) + st.radius
-            st = _envelope(st, op, inflate(far, pts.shape[1] + 3))
-        pending = 0.0
+        else:
+            st = _envelope(st, op)
         if k in extra:
             st.err = inflate(st.err + extra[k], 1)
     return inflate(st.err, 1)
