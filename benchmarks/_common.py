@@ -10,7 +10,7 @@ THREADS = int(os.environ.get("LIPFIT_BENCH_THREADS", "2"))
 
 
 def cpu_description() -> str:
-    from lipfit.provenance import cpu_description as describe
+    from lipfit.files.provenance import cpu_description as describe
 
     return describe()
 
@@ -59,8 +59,8 @@ def time_step(net, x, y, reps: int = 30) -> float:
 def paper_data(n_uniform: int = 500, grid: int | None = 3, seed: int = 0):
     from pathlib import Path
 
+    from lipfit.data.sampling import plan_sample, sample
     from lipfit.domain import load_domain
-    from lipfit.sampling import plan_sample, sample
 
     spec = load_domain(Path(__file__).resolve().parents[1] / "examples" / "box.yaml")
     return sample(plan_sample(spec, None, False, grid, n_uniform, "uniform", None, seed))

@@ -16,11 +16,11 @@ import time
 
 from _common import set_threads
 
-from lipfit.bounds import bound_model
-from lipfit.fitting import fit
-from lipfit.model import read_model
-from lipfit.sampling import plan_sample, sample
-from lipfit.systems import registered_systems
+from lipfit.bounds.stage import bound_model
+from lipfit.data.sampling import plan_sample, sample
+from lipfit.fitting.record import read_model
+from lipfit.fitting.stage import fit
+from lipfit.systems.registry import registered_systems
 
 
 def row(label: str, rec) -> dict:

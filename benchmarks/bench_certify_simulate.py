@@ -6,13 +6,13 @@ the timings do not depend on how well they fit."""
 
 import time
 
-
 from _common import paper_data, set_threads
-from lipfit.backend import load_predictor
-from lipfit.certify import certify_record
-from lipfit.fitting import fit
-from lipfit.simulate import simulate
-from lipfit.system_library import paper_field
+
+from lipfit.certify.stage import certify_record
+from lipfit.dynamics.simulate import simulate
+from lipfit.fitting.backend import load_predictor
+from lipfit.fitting.stage import fit
+from lipfit.systems.library import paper_field
 
 set_threads()
 ds = paper_data()

@@ -4,9 +4,9 @@ import time
 
 import numpy as np
 
-from lipfit.cones import ConeEnvelope
-from lipfit.lipdata import lipschitz_data
-from lipfit.system_library import paper_field
+from lipfit.data.lipdata import lipschitz_data
+from lipfit.exact.cones import ConeEnvelope
+from lipfit.systems.library import paper_field
 from lipfit_extension.kirszbraun import Kirszbraun
 
 rng = np.random.default_rng(0)

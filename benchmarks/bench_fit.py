@@ -17,7 +17,6 @@ import json
 import time
 
 import numpy as np
-
 from _common import cpu_description, paper_data, set_threads
 
 GROUPS = {
@@ -33,8 +32,8 @@ def parse_row(row: str) -> tuple[str, str | None, float | None]:
 
 
 def run(method: str, layer: str | None, rho: float | None, seed: int, extra: dict, ds, test) -> dict:
-    from lipfit.backend import load_predictor
-    from lipfit.fitting import fit
+    from lipfit.fitting.backend import load_predictor
+    from lipfit.fitting.stage import fit
 
     opts = {"seed": seed, **extra}
     if layer is not None:

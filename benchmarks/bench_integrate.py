@@ -17,11 +17,11 @@ import argparse
 import time
 
 import numpy as np
+from _common import set_threads
 from scipy.integrate import solve_ivp
 
-from _common import set_threads
 from lipfit.domain import Box
-from lipfit.integrate import dopri5, rk4
+from lipfit.dynamics.integrators import dopri5, rk4
 
 BOX = Box((-2.0, -10.0, -2.0), (2.0, 10.0, 2.0))
 

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import h5py
 
-from lipfit.lipdata import lipschitz_data
+from lipfit.data.lipdata import lipschitz_data
 
 LIPFIT = [sys.executable, "-m", "lipfit"]
 

@@ -1,10 +1,10 @@
 """Exact L_data: branch-and-bound against the all-pairs reference (3-D inputs)."""
 
 import numpy as np
-
 from _common import timer
-from lipfit.lipdata import lipschitz_data, lipschitz_data_reference
-from lipfit.system_library import paper_field
+
+from lipfit.data.lipdata import lipschitz_data, lipschitz_data_reference
+from lipfit.systems.library import paper_field
 
 rng = np.random.default_rng(0)
 lo, hi = np.array([-2, -10, -2]), np.array([2, 10, 2])

@@ -15,15 +15,15 @@ import time
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
-
 from _common import cpu_description  # noqa: E402
-from lipfit.cluster import connect  # noqa: E402
-from lipfit.lipdata import lipschitz_data  # noqa: E402
-from lipfit.lipdata_dask import lipschitz_data_distributed  # noqa: E402
+
+from lipfit.data.lipdata import lipschitz_data  # noqa: E402
+from lipfit.data.lipdata_dask import lipschitz_data_distributed  # noqa: E402
+from lipfit.runtime.cluster import connect  # noqa: E402
 
 
 def data(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    from lipfit.system_library import paper_field as paper
+    from lipfit.systems.library import paper_field as paper
 
     rng = np.random.default_rng(seed)
     x = rng.uniform([-2, -10, -2], [2, 10, 2], (n, 3))

@@ -2,8 +2,8 @@
 
 import numpy as np
 import torch
-
 from _common import THREADS, set_threads, time_step
+
 from lipfit_lipnet.layers import LAYERS
 from lipfit_lipnet.network import LipNet, MLPNet, NetConfig
 

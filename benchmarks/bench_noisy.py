@@ -22,9 +22,9 @@ from pathlib import Path
 import numpy as np
 from _common import set_threads
 
-from lipfit.dataset import make_dataset
+from lipfit.data.dataset import make_dataset
 from lipfit.domain import Box
-from lipfit.fitting import fit
+from lipfit.fitting.stage import fit
 
 HERE = Path(__file__).resolve().parent
 
@@ -52,7 +52,7 @@ def pendulum():
 
 
 def lipfit_rows(xtr, xte, ytr, yte, noise, steps, lipnet):
-    from lipfit.backend import load_predictor
+    from lipfit.fitting.backend import load_predictor
 
     ds = make_dataset(xtr, ytr[:, None], Box.bounding(xtr), noise_bound=noise)
     runs = [("midpoint, eps = 0 (interpolant)", "midpoint", {}),

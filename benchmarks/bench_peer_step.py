@@ -9,8 +9,8 @@ same thread count.
 
 import numpy as np
 import torch
-
 from _common import THREADS, set_threads, time_step
+
 from lipfit_lipnet.network import LipNet, NetConfig
 
 set_threads()

@@ -14,7 +14,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-
 from _common import cpu_description
 
 ROOT = Path(__file__).resolve().parents[1]

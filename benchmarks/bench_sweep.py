@@ -14,10 +14,10 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import torch  # noqa: E402
-
 from _common import cpu_description  # noqa: E402
-from lipfit.sweep import _make_datasets, _payload, _data_paths, execute_task, run_sweep  # noqa: E402
-from lipfit.sweep_spec import load_spec  # noqa: E402
+
+from lipfit.sweep.run import _data_paths, _make_datasets, _payload, execute_task, run_sweep  # noqa: E402
+from lipfit.sweep.spec import load_spec  # noqa: E402
 
 BOX = Path(__file__).resolve().parents[1] / "examples" / "box.yaml"
 SPEC = f"""

@@ -1,7 +1,7 @@
 """lipfit: Lipschitz-minimal interpolation with certified Lipschitz constants and error bounds.
 
-Every CLI stage is a function here with the CLI's options as keywords (imported lazily, so
-``import lipfit`` stays cheap; torch loads only when a LipNet is used)::
+The object API (imported lazily, so ``import lipfit`` stays cheap; torch loads only when a
+LipNet is used)::
 
     import lipfit
     ds = lipfit.sample("examples/box.yaml", n=500, grid=3, seed=0)
@@ -11,46 +11,44 @@ Every CLI stage is a function here with the CLI's options as keywords (imported 
     model.save("model.h5"); lipfit.load("model.h5")
 
 Data from arrays: ``lipfit.from_arrays(x, y, domain=..., noise_bound=...)``; scikit-learn
-estimators: :mod:`lipfit.sklearn`.
+estimators: :mod:`lipfit.sklearn`; the record-level stage functions (what each command calls):
+:mod:`lipfit.stages`; what a backend plugin imports: :mod:`lipfit.plugin`.
 """
 
 from __future__ import annotations
 
 from importlib import import_module
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from ._version import __version__
+from lipfit import _compat
+from lipfit._version import __version__
 
-_EXPORTS = {
-    "Box": "domain", "load_domain": "domain", "parse_domain": "domain",
-    "System": "systems", "resolve_generator": "systems", "registered_systems": "systems",
-    "SampleRequest": "sampling", "plan_sample": "sampling", "sample": "api",
-    "from_arrays": "api", "load": "api", "Model": "fitted",
-    "import_dataset": "sampling",
-    "Dataset": "dataset", "make_dataset": "dataset",
-    "lipschitz_data": "lipdata", "lipschitz_data_reference": "lipdata",
-    "read_dataset": "artifacts", "write_dataset": "artifacts",
-    "ModelRecord": "model", "Certificate": "model", "read_model": "model", "write_model": "model",
-    "fit": "api",
-    "discover": "backend", "load_backend": "backend", "load_predictor": "backend",
-    "register_backend": "backend", "unregister_backend": "backend",
-    "certify_record": "certify",
-    "empirical_lipschitz": "empirical",
-    "simulate_dynamics": "simulate:simulate",
-    "covering_radius": "covering", "weighted_covering": "covering",
-    "bound_model": "bounds", "pointwise_bound": "bounds", "plan_samples": "bounds",
-    "probable_covering_radius": "bounds",
-    "predict_with_bound": "predict",
-    "LipfitError": "errors", "UsageError": "errors", "LipfitWarning": "errors",
+_compat.install()  # lipfit 0.2's module paths (lipfit.model, lipfit.rigor, ...) keep working
+
+if TYPE_CHECKING:  # the same names, statically, for type checkers and IDEs
+    from lipfit.api import fit, from_arrays, load, sample
+    from lipfit.data.dataset import Dataset
+    from lipfit.domain import Box
+    from lipfit.errors import LipfitError, LipfitWarning, UsageError
+    from lipfit.fitted import Model
+
+#: the object API: name -> module that defines it
+_API = {
+    "sample": "lipfit.api", "fit": "lipfit.api", "load": "lipfit.api", "from_arrays": "lipfit.api",
+    "Model": "lipfit.fitted", "Dataset": "lipfit.data.dataset", "Box": "lipfit.domain",
+    "LipfitError": "lipfit.errors", "UsageError": "lipfit.errors", "LipfitWarning": "lipfit.errors",
 }
 
-__all__ = ["__version__", *_EXPORTS]
+__all__ = ["__version__", "sample", "fit", "load", "from_arrays", "Model", "Dataset", "Box", "LipfitError",
+           "UsageError", "LipfitWarning"]
 
 
 def __getattr__(name: str) -> Any:
-    if name in _EXPORTS:
-        module, _, attr = _EXPORTS[name].partition(":")
-        return getattr(import_module(f".{module}", __name__), attr or name)
+    if name in _API:
+        return getattr(import_module(_API[name]), name)
+    stages = import_module("lipfit.stages")  # the record-level names lipfit 0.2 also served here
+    if name in stages.__all__:
+        return getattr(stages, name)
     raise AttributeError(f"module 'lipfit' has no attribute '{name}'")
 
 

@@ -1,3 +1,3 @@
-from .cli import main
+from lipfit.cli import main
 
 main()

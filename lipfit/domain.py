@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import LipfitError
+from lipfit.errors import LipfitError, UsageError
 
 
 @dataclass(frozen=True)
@@ -159,3 +159,17 @@ def load_domain(path: str | Path) -> DomainSpec:
         first = str(exc).splitlines()[0] if str(exc) else "syntax error"
         raise LipfitError(f"{p}: not valid YAML ({first})") from exc
     return parse_domain(data, str(p))
+
+
+def as_domain_spec(domain: Any) -> str | DomainSpec | None:
+    """A domain argument of the Python API: None, a YAML path (kept as a path), a
+    :class:`Box`, a :class:`DomainSpec` or a mapping like the YAML file (checked)."""
+    if domain is None or isinstance(domain, (str, DomainSpec)):
+        return domain
+    if isinstance(domain, Path):
+        return str(domain)
+    if isinstance(domain, Box):
+        return DomainSpec(domain)
+    if isinstance(domain, dict):
+        return parse_domain(domain, "domain")
+    raise UsageError(f"domain must be a YAML file path, a lipfit.Box or a mapping, not {type(domain).__name__}")

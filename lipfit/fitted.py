@@ -1,6 +1,6 @@
 """A fitted model as a Python object: what :func:`lipfit.fit` and :func:`lipfit.load` return.
 
-:class:`Model` wraps a :class:`~lipfit.model.ModelRecord` (exactly what a model file holds) and
+:class:`Model` wraps a :class:`~lipfit.fitting.record.ModelRecord` (exactly what a model file holds) and
 calls the same functions as the CLI's stages, so its numbers, checks and messages are theirs:
 ``predict`` is ``lipfit predict``, ``certify`` is one row of ``lipfit certify --json``, ``bound``
 is ``lipfit bound --json``, ``simulate`` is ``lipfit simulate``, ``save`` writes the model file
@@ -14,8 +14,16 @@ from typing import Any
 
 import numpy as np
 
-from .dataset import Dataset
-from .model import ModelRecord
+from lipfit.bounds.stage import bound_model
+from lipfit.certify.certificates import best_certificate
+from lipfit.certify.stage import certify_record
+from lipfit.data.dataset import Dataset
+from lipfit.dynamics.simulate import simulate_model
+from lipfit.errors import UsageError
+from lipfit.export.stage import export_model
+from lipfit.fitting.backend import load_predictor
+from lipfit.fitting.record import ModelRecord, write_model
+from lipfit.predict.stage import check_points, predict_with_bound
 
 
 class Model:
@@ -54,14 +62,12 @@ class Model:
     @cached_property
     def predictor(self):
         """The backend's predictor (loaded once; its certificate is re-derived from the weights)."""
-        from .backend import load_predictor
 
         return load_predictor(self.record)
 
     @cached_property
     def certified_lipschitz(self) -> float | None:
         """The least proven global Lipschitz bound (the one ``certify`` reports)."""
-        from .certify import best_certificate
 
         best = best_certificate(self.predictor)
         return None if best is None else float(best["value"])
@@ -78,13 +84,10 @@ class Model:
         With ``return_bound=True``: ``(y, bound, certified)``, the pointwise error bar of
         ``lipfit predict --with-bound`` and whether each row's bar is certified (it needs l_g:
         ``lg``, or a generator with a known constant; outside D only with ``lg_global``)."""
-        from .predict import check_points, predict_with_bound
 
         pts = check_points(x, self.dataset.n_in)
         if not return_bound:
             if lg is not None or lg_global:
-                from .errors import UsageError
-
                 raise UsageError("lg and lg_global apply to the error bars: pass return_bound=True")
             return self.predictor.predict(pts)
         res = predict_with_bound(self.record, pts, True, lg, lg_global)
@@ -94,7 +97,6 @@ class Model:
                 generator: str | None = None) -> dict[str, Any]:
         """The model's row of ``lipfit certify --json``: certified and empirical Lipschitz bounds,
         train (and ``test``) errors, and with ``generator`` the error against that truth."""
-        from .certify import certify_record
 
         return certify_record(self.record, test, seed, effort, generator=generator)
 
@@ -103,7 +105,6 @@ class Model:
               generator: str | None = None, target: float | None = None) -> dict[str, Any]:
         """The document of ``lipfit bound --json`` (``target``: also plan the uniform sample size
         that guarantees that sup error, as ``--plan --target``)."""
-        from .bounds import bound_model
 
         return bound_model(self.record, lg, delta, tolerance, check, gain, t_final, seed,
                            generator=generator, target=target)
@@ -113,15 +114,12 @@ class Model:
                  atol: float = 1e-8, stop_at_boundary: bool = False, seed: int = 0, error_estimate: bool = True):
         """Integrate the learned and the true field (``lipfit simulate``) from ``initial``
         ((B, n) points or a :class:`Dataset`, whose inputs are used), or from ``n`` uniform points
-        of D; returns the :class:`~lipfit.simulate.Simulation` (``summary()`` is the JSON; its
+        of D; returns the :class:`~lipfit.dynamics.simulate.Simulation` (``summary()`` is the JSON; its
         ``integration`` has the integration error estimate unless ``error_estimate=False``)."""
-        from .simulate import simulate_model
 
         if isinstance(initial, Dataset):
             initial = initial.x
         elif initial is not None:
-            from .predict import check_points
-
             initial = check_points(initial, self.dataset.n_in, "initial conditions")
         sim, _ = simulate_model(self.record, generator, initial, n, seed, t_final, dt, method, rtol, atol,
                                 stop_at_boundary, error_estimate)
@@ -129,14 +127,12 @@ class Model:
 
     def save(self, path: str) -> str:
         """Write the model file (atomically; the same file ``lipfit fit -o`` writes)."""
-        from .model import write_model
 
         return write_model(path, self.record, self.provenance)
 
     def export(self, path: str, format: str | None = None) -> dict[str, Any]:
         """``lipfit export``: a plain torch module or an ONNX graph with the certificate
         recomputed from the exported weights; returns the metadata stored with it."""
-        from .export import export_model
 
         return export_model(self.record, path, format)
 

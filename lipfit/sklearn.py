@@ -32,9 +32,16 @@ import numpy as np
 from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from lipfit.api import fit as lipfit_fit
+from lipfit.api import from_arrays
+from lipfit.domain import Box, as_domain_spec, load_domain
+from lipfit.errors import LipfitWarning, unknown_choice
+from lipfit.exact.rigor import gamma, inflate
+from lipfit.fitting.backend import backend_for_method, load_backend
+from lipfit.fitting.options import ESTIMATOR_OPTIONS
+
 #: constructor parameters passed to lipfit.fit as options (None: the method's default)
-_FIT_OPTIONS = ("lipschitz", "eps", "output_norm", "layer", "rho", "width", "depth", "activation", "steps",
-                "weight_decay", "seed", "device", "cv")
+_FIT_OPTIONS = ESTIMATOR_OPTIONS
 
 
 #: input_scaling -> (centre, scale) of each column of the training inputs
@@ -54,8 +61,6 @@ def _looks_standardised(x: np.ndarray) -> bool:
 
 
 def _takes_seed(method: str) -> bool:
-    from .backend import backend_for_method, load_backend
-
     return "seed" in load_backend(backend_for_method(method)).options
 
 
@@ -105,10 +110,6 @@ class LipschitzRegressor(RegressorMixin, BaseEstimator):
 
     def fit(self, X: Any, y: Any) -> "LipschitzRegressor":
         """Fit on (X, y); y may be (N,) or (N, m)."""
-        from .api import fit as lipfit_fit
-        from .api import from_arrays
-
-        from .errors import unknown_choice
 
         X, y = validate_data(self, X, y, multi_output=True, y_numeric=True, dtype=np.float64)
         self._y_1d = np.ndim(y) == 1
@@ -151,8 +152,6 @@ class LipschitzRegressor(RegressorMixin, BaseEstimator):
     def _predict_with_bound(self, X: np.ndarray):
         import warnings
 
-        from .errors import LipfitWarning
-        from .rigor import gamma, inflate
 
         z = self._scaled(X)
         if self.scaling_ is None:
@@ -183,10 +182,8 @@ class LipschitzRegressor(RegressorMixin, BaseEstimator):
     def _scaled_domain(self):
         """The box D in scaled coordinates, rounded outwards so it holds every scaled point of D
         (None: the scaled data's bounding box)."""
-        from .api import _domain
-        from .domain import Box, load_domain
 
-        spec = _domain(self.domain)
+        spec = as_domain_spec(self.domain)
         if spec is None:
             return None
         box = (load_domain(spec) if isinstance(spec, str) else spec).box
@@ -198,7 +195,6 @@ class LipschitzRegressor(RegressorMixin, BaseEstimator):
     def _lipschitz_in_inputs(self, value: float | None) -> float | None:
         """The fitted function's certificate in the units of X: f(x) = F((x - c) / s) has
         constant at most L_F / min_j s_j."""
-        from .rigor import inflate
 
         if value is None or getattr(self, "scaling_", None) is None:
             return value

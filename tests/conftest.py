@@ -1,10 +1,8 @@
 from __future__ import annotations
 
-import sys
-
-from pathlib import Path
-
 import os
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -41,9 +39,9 @@ def cli(runner):
 @pytest.fixture
 def paper_data(tmp_path) -> Path:
     """The paper's recipe at a small size (27 grid + 60 uniform), seed 0."""
-    from lipfit.artifacts import write_dataset
+    from lipfit.data.dataset import write_dataset
+    from lipfit.data.sampling import plan_sample, sample
     from lipfit.domain import load_domain
-    from lipfit.sampling import plan_sample, sample
 
     spec = load_domain(BOX)
     ds = sample(plan_sample(spec, None, False, 3, 60, "uniform", None, 0))

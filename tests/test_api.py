@@ -67,7 +67,7 @@ def test_third_party_system(tmp_path):
 
     env = {**os.environ, "PYTHONPATH": str(path)}
     out = tmp_path / "c.h5"
-    code = ("from lipfit.systems import registered_systems; import numpy as np; "
+    code = ("from lipfit.systems.registry import registered_systems; import numpy as np; "
             "s = registered_systems()['cubic']; print(s(np.array([[2.0]]))[0, 0])")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert r.returncode == 0 and r.stdout.strip() == "8.0", r.stderr

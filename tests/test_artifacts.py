@@ -2,9 +2,10 @@ import h5py
 import numpy as np
 import pytest
 
-from lipfit.artifacts import read_dataset, write_dataset, write_output
+from lipfit.data.dataset import read_dataset, write_dataset
 from lipfit.errors import LipfitError
-from lipfit.model import Certificate, ModelRecord, read_model, write_model
+from lipfit.files.hdf5 import write_output
+from lipfit.fitting.record import Certificate, ModelRecord, read_model, write_model
 
 from .conftest import sha
 
@@ -103,7 +104,7 @@ def test_atomic_write_leaves_nothing_on_failure(tmp_path):
 
 def test_provenance_is_complete(paper_data):
     ds, _ = read_dataset(str(paper_data))
-    from lipfit.provenance import make_provenance
+    from lipfit.files.provenance import make_provenance
 
     prov = make_provenance("sample", {"n": 3}, 11, {"box.yaml": "abc"})
     for key in ("lipfit_version", "argv", "options", "seed", "inputs", "libraries"):

@@ -5,14 +5,14 @@ import h5py
 import numpy as np
 import pytest
 
-from lipfit.bounds import bound_model
-from lipfit.dataset import make_dataset
+from lipfit.bounds.invariance import box_invariance
+from lipfit.bounds.stage import bound_model
+from lipfit.data.dataset import make_dataset
+from lipfit.data.sampling import plan_sample, sample
 from lipfit.domain import Box
-from lipfit.fitting import fit
-from lipfit.integrate import rk4
-from lipfit.invariance import box_invariance
-from lipfit.sampling import plan_sample, sample
-from lipfit.systems import evaluate, registered_systems
+from lipfit.dynamics.integrators import rk4
+from lipfit.fitting.stage import fit
+from lipfit.systems.registry import evaluate, registered_systems
 
 
 def _invariance(name):
@@ -77,8 +77,8 @@ def test_gronwall_curve_is_labelled_by_the_face_test():
 def test_curves_are_never_below_the_error_of_simulated_learned_models():
     """Groenwall and gain curves against trajectories of a learned model and of the truth, on the
     paper's system, for starts whose trajectories stay in D (the curves' assumptions)."""
-    from lipfit.backend import load_predictor
-    from lipfit.bounds import _contraction
+    from lipfit.bounds.stage import _contraction
+    from lipfit.fitting.backend import load_predictor
 
     s = registered_systems()["paper"]
     ds = sample(plan_sample(None, "paper", False, 3, 150, "uniform", None, 0))
@@ -105,8 +105,7 @@ def test_curves_are_never_below_the_error_of_simulated_learned_models():
 
 
 def test_noise_origin_is_recorded_and_read_back(tmp_path):
-    from lipfit.artifacts import read_dataset, write_dataset
-
+    from lipfit.data.dataset import read_dataset, write_dataset
     x = np.random.default_rng(0).random((20, 2))
     box = Box.from_arrays([0, 0], [1, 1])
     for ds, source in ((make_dataset(x, x[:, :1], box), "defaulted"), (make_dataset(x, x[:, :1], box, noise_bound=0.1), "given"),
@@ -151,9 +150,9 @@ def _tamper(path, key, fn):
 
 @pytest.mark.parametrize("method", ["midpoint", "kirszbraun"])
 def test_extension_certificate_is_rederived_and_inconsistent_files_refused(cli, paper_data, tmp_path, method):
-    from lipfit.artifacts import read_dataset
-    from lipfit.backend import load_predictor
-    from lipfit.model import read_model, write_model
+    from lipfit.data.dataset import read_dataset
+    from lipfit.fitting.backend import load_predictor
+    from lipfit.fitting.record import read_model, write_model
 
     ds, _ = read_dataset(str(paper_data))
     path = tmp_path / "m.h5"
@@ -172,8 +171,7 @@ def test_extension_certificate_is_rederived_and_inconsistent_files_refused(cli, 
 
 
 def test_kirszbraun_certificate_names_its_theorem_and_tolerance(paper_data):
-    from lipfit.artifacts import read_dataset
-
+    from lipfit.data.dataset import read_dataset
     ds, _ = read_dataset(str(paper_data))
     how = fit(ds, "kirszbraun").certificate.method
     assert "Azagra" in how and "tolerance 1e-12" in how

@@ -65,11 +65,11 @@ def _replace(name: str, value):
 @pytest.fixture(scope="module")
 def files(tmp_path_factory) -> dict[str, Path]:
     """Valid inputs (data.h5, model.h5, vec1d.h5 ...) and broken variants of them."""
-    from lipfit.artifacts import write_dataset
+    from lipfit.data.dataset import write_dataset
+    from lipfit.data.sampling import plan_sample, sample
     from lipfit.domain import load_domain
-    from lipfit.fitting import fit
-    from lipfit.model import write_model
-    from lipfit.sampling import plan_sample, sample
+    from lipfit.fitting.record import write_model
+    from lipfit.fitting.stage import fit
 
     d = tmp_path_factory.mktemp("inputs")
     ds = sample(plan_sample(load_domain(BOX), None, False, 3, 40, "uniform", None, 0))
@@ -125,8 +125,7 @@ def files(tmp_path_factory) -> dict[str, Path]:
 
 
 def read(path: Path):
-    from lipfit.artifacts import read_dataset
-
+    from lipfit.data.dataset import read_dataset
     return read_dataset(str(path))[0]
 
 

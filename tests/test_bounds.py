@@ -7,13 +7,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lipfit.bounds import bound_model, plan_samples, pointwise_bound, probable_covering_radius
-from lipfit.covering import covering_radius, voronoi_covering_radius, weighted_covering
-from lipfit.dataset import make_dataset
+from lipfit.bounds.covering import covering_radius, voronoi_covering_radius, weighted_covering
+from lipfit.bounds.stage import bound_model, plan_samples, pointwise_bound, probable_covering_radius
+from lipfit.data.dataset import make_dataset
+from lipfit.data.sampling import plan_sample, sample
 from lipfit.domain import Box
-from lipfit.fitting import fit
-from lipfit.sampling import plan_sample, sample
-from lipfit.systems import evaluate, registered_systems
+from lipfit.fitting.stage import fit
+from lipfit.systems.registry import evaluate, registered_systems
 
 
 @settings(max_examples=15, deadline=None)
@@ -68,7 +68,7 @@ def test_bound_is_never_below_the_observed_error(system, method, noise):
     assert b["check"]["observed_sup_error"] <= data["upper"] <= b["sup_error_bound_tight"] * (1 + 1e-12)
     json.dumps(b)
     # the pointwise bound holds at every test point
-    from lipfit.backend import load_predictor
+    from lipfit.fitting.backend import load_predictor
 
     pred = load_predictor(rec)
     rng = np.random.default_rng(2)
@@ -79,7 +79,7 @@ def test_bound_is_never_below_the_observed_error(system, method, noise):
     assert np.all(err <= bar)
     # the data-driven bar b(x) holds too, is never above Lemma 1's, and its maximum over these
     # points is below the certified maximum over D
-    from lipfit.data_bound import pointwise_data_bound
+    from lipfit.bounds.data_bound import pointwise_data_bound
 
     b_q = pointwise_data_bound(q, pred.predict(q), ds.x, ds.y, b["l_g"], ds.noise_bound)
     assert np.all(err <= b_q) and np.all(b_q <= bar * (1 + 1e-12))
@@ -136,8 +136,8 @@ def test_probability_and_plan():
 
 
 def test_bound_cli(cli, paper_data, tmp_path):
-    from lipfit.artifacts import read_dataset
-    from lipfit.model import write_model
+    from lipfit.data.dataset import read_dataset
+    from lipfit.fitting.record import write_model
 
     ds, _ = read_dataset(str(paper_data))
     m = tmp_path / "k.h5"
@@ -173,9 +173,9 @@ def test_bound_cli(cli, paper_data, tmp_path):
 
 
 def test_contraction_metric_is_verified_and_bounds_perturbed_trajectories():
-    from lipfit.contraction import contraction_metric
-    from lipfit.integrate import rk4
-    from lipfit.system_library import paper_field, paper_jacobian
+    from lipfit.bounds.contraction import contraction_metric
+    from lipfit.dynamics.integrators import rk4
+    from lipfit.systems.library import paper_field, paper_jacobian
 
     box = registered_systems()["paper"].domain
     c = contraction_metric(paper_jacobian, box)
@@ -206,8 +206,8 @@ def test_bounds_for_network_backends(method):
     # the MLP's bound uses its best verified constant (product / ECLipsE-Fast / LipSDP-Neuron)
     assert b["l_f"] is not None and b["certified"]
     if method == "mse":
-        from lipfit.backend import load_predictor
-        from lipfit.certify import certified_bounds
+        from lipfit.certify.certificates import certified_bounds
+        from lipfit.fitting.backend import load_predictor
 
         assert b["l_f"] == min(c["value"] for c in certified_bounds(load_predictor(fit(ds, method, options=opts))))
     obs = b["check"]["observed_sup_error"]

@@ -5,13 +5,12 @@ import json
 import numpy as np
 import pytest
 
-from lipfit.artifacts import read_dataset
-from lipfit.backend import discover, load_predictor
-from lipfit.certify import certify_record
-from lipfit.dataset import make_dataset
+from lipfit.certify.stage import certify_record
+from lipfit.data.dataset import make_dataset, read_dataset
 from lipfit.domain import Box
-from lipfit.fitting import fit
-from lipfit.model import write_model
+from lipfit.fitting.backend import discover, load_predictor
+from lipfit.fitting.record import write_model
+from lipfit.fitting.stage import fit
 
 from .conftest import random_data
 

@@ -28,8 +28,7 @@ def test_seed_is_drawn_and_recorded(cli, tmp_path):
     seed = json.loads(cli("info", str(out), "--json").stdout)["provenance"]["seed"]
     again = tmp_path / "e.h5"
     assert cli("sample", "--generator", "sine", "--n", "10", "--seed", str(seed), "-o", str(again)).exit_code == 0
-    from lipfit.artifacts import read_dataset
-
+    from lipfit.data.dataset import read_dataset
     assert (read_dataset(str(out))[0].x == read_dataset(str(again))[0].x).all()
 
 
@@ -75,8 +74,8 @@ def test_bad_yaml_leaves_input_untouched(cli, tmp_path):
 
 
 def test_refuses_to_write_hdf5_to_a_terminal(monkeypatch):
-    from lipfit.artifacts import refuse_terminal
     from lipfit.errors import UsageError
+    from lipfit.files.hdf5 import refuse_terminal
 
     monkeypatch.setattr(sys.stdout, "isatty", lambda: True)
     with pytest.raises(UsageError, match="terminal"):

@@ -32,7 +32,7 @@ def test_two_processes_read_one_input_and_write_two_outputs(tmp_path, paper_data
 
 READER = r"""
 import sys, time
-from lipfit.artifacts import read_dataset
+from lipfit.data.dataset import read_dataset
 sizes = {int(s) for s in sys.argv[2].split(",")}
 seen, t0 = set(), time.time()
 while time.time() - t0 < float(sys.argv[3]):

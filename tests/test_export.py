@@ -8,7 +8,7 @@ import pytest
 torch = pytest.importorskip("torch")
 
 import lipfit  # noqa: E402
-from lipfit.export import agreement  # noqa: E402
+from lipfit.export.stage import agreement  # noqa: E402
 
 from .conftest import sha  # noqa: E402
 
@@ -71,7 +71,7 @@ def test_certificate_is_recomputed_from_the_exported_weights(data):
     """Scaling the exported output weights scales the recomputed certificate: it is not copied."""
     from dataclasses import replace
 
-    from lipfit.graph import Graph, affine
+    from lipfit.exact.graph import Graph, affine
 
     model = lipfit.fit(data, method="p1", layer="sandwich", width=8, depth=2, steps=10, seed=0)
     graph = model.predictor.export_graph()

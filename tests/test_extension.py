@@ -7,18 +7,17 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lipfit.dataset import make_dataset
+from lipfit.data.dataset import make_dataset
+from lipfit.data.lipdata import lipschitz_data_reference
 from lipfit.domain import Box
 from lipfit.errors import UsageError
-from lipfit.fitting import fit
-from lipfit.lipdata import lipschitz_data_reference
+from lipfit.fitting.stage import fit
 
 from .conftest import random_data
 
 pytest.importorskip("lipfit_extension")
+from lipfit.exact.cones import ConeEnvelope, upper_bruteforce  # noqa: E402
 from lipfit_extension.kirszbraun import Kirszbraun  # noqa: E402
-
-from lipfit.cones import ConeEnvelope, upper_bruteforce  # noqa: E402
 
 
 def _dataset(x, y):
@@ -68,7 +67,7 @@ def test_kirszbraun_is_one_function_whatever_the_batch():
 
 
 def _load(rec):
-    from lipfit.backend import load_predictor
+    from lipfit.fitting.backend import load_predictor
 
     return load_predictor(rec)
 
@@ -174,10 +173,10 @@ def test_kirszbraun_evaluation_never_exceeds_its_certificate_near_data_points():
     """Regression: the computed map was locally constant within ~1e-10 of data points (a near-tied
     constraint left out of the support), so the pair ascent of `certify` found slopes 1.2e-8
     above L on the own-data example.  Near ties now join the support when the weights allow."""
-    from lipfit.backend import load_predictor
-    from lipfit.empirical import empirical_lipschitz
-    from lipfit.fitting import fit
-    from lipfit.sampling import import_dataset
+    from lipfit.certify.empirical import empirical_lipschitz
+    from lipfit.data.sampling import import_dataset
+    from lipfit.fitting.backend import load_predictor
+    from lipfit.fitting.stage import fit
 
     root = Path(__file__).resolve().parents[1] / "examples" / "own-data"
     ds, _ = import_dataset(str(root / "measurements.csv"), "theta,omega", "accel", str(root / "box.yaml"), None)

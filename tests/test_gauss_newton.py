@@ -7,10 +7,10 @@ import pytest
 torch = pytest.importorskip("torch")
 from torch.func import functional_call, jacrev  # noqa: E402
 
-from lipfit.dataset import make_dataset  # noqa: E402
+from lipfit.data.dataset import make_dataset  # noqa: E402
 from lipfit.domain import Box  # noqa: E402
 from lipfit.errors import UsageError  # noqa: E402
-from lipfit.fitting import fit  # noqa: E402
+from lipfit.fitting.stage import fit  # noqa: E402
 from lipfit_lipnet.gauss_newton import LevenbergMarquardt  # noqa: E402
 from lipfit_lipnet.network import LipNet, MLPNet, NetConfig  # noqa: E402
 from lipfit_lipnet.training import Settings, polish_solver  # noqa: E402
@@ -82,7 +82,7 @@ def test_the_mlp_polish_interpolates_where_lbfgs_does_not():
     lbfgs = fit(ds, "mse", options={**opts, "polish_method": "lbfgs"})
 
     def train_mse(rec):
-        from lipfit.backend import load_predictor
+        from lipfit.fitting.backend import load_predictor
 
         return float(np.mean(np.sum((load_predictor(rec).predict(ds.x) - ds.y) ** 2, axis=1)))
 

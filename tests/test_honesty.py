@@ -15,7 +15,7 @@ import lipfit
 
 torch = pytest.importorskip("torch")
 
-from lipfit.rigor import spectral_norm_upper  # noqa: E402
+from lipfit.exact.rigor import spectral_norm_upper  # noqa: E402
 
 
 # --- softplus: one formula on both sides of torch's threshold ---------------------------------
@@ -183,8 +183,8 @@ def test_info_labels_a_certificate_it_cannot_rederive_as_stored(tmp_path, cli):
 
 # --- the data's lower bound on l_g is certified only under a noise bound someone gave --------
 def _noise_only_data(noise_given: bool):
+    from lipfit.data.dataset import make_dataset
     from lipfit.domain import Box
-    from lipfit.dataset import make_dataset
 
     rng = np.random.default_rng(3)
     x = rng.random((120, 2))
@@ -193,8 +193,8 @@ def _noise_only_data(noise_given: bool):
 
 
 def test_lg_lower_bound_on_a_defaulted_noise_bound_is_not_certified():
-    from lipfit.bounds import bound_model
-    from lipfit.fitting import fit
+    from lipfit.bounds.stage import bound_model
+    from lipfit.fitting.stage import fit
 
     ds = _noise_only_data(noise_given=False)
     assert ds.noise_assumed
@@ -211,7 +211,7 @@ def test_lg_lower_bound_on_a_defaulted_noise_bound_is_not_certified():
 def test_lg_lower_bound_charges_the_rounding_before_the_cancellation():
     from fractions import Fraction
 
-    from lipfit.lg_estimate import certified_lower_bound
+    from lipfit.bounds.lg_estimate import certified_lower_bound
 
     # ||y_i - y_j|| lands within a few ulps of 2 eps: the exact slope is tiny or zero, and a
     # rounding of dy upwards must not survive the subtraction
@@ -237,7 +237,7 @@ def test_lg_lower_bound_charges_the_rounding_before_the_cancellation():
 def test_registered_constants_are_upper_bounds_of_the_exact_ones():
     from fractions import Fraction
 
-    from lipfit.system_library import BUILTIN_SYSTEMS
+    from lipfit.systems.library import BUILTIN_SYSTEMS
 
     # linear: ||A||_2^2 is the largest root of t^2 - 6.25 t + 4, exactly
     lin = BUILTIN_SYSTEMS["linear"]
@@ -254,7 +254,7 @@ def test_registered_constants_are_upper_bounds_of_the_exact_ones():
 
 # --- exports say what their certificate is about ----------------------------------------------
 def test_export_metadata_states_the_certificates_scope(tmp_path):
-    from lipfit.export import read_metadata
+    from lipfit.export.stage import read_metadata
 
     model = lipfit.load(str(_midpoint_file(tmp_path)))
     model.export(str(tmp_path / "m.pt2"))
@@ -266,7 +266,7 @@ def test_export_metadata_states_the_certificates_scope(tmp_path):
 def test_sup_bounds_hold_for_the_delivered_values_near_1e15():
     from fractions import Fraction
 
-    from lipfit.bounds import bound_model
+    from lipfit.bounds.stage import bound_model
 
     x = np.array([[0.0], [1.0]])
     ds = lipfit.from_arrays(x, np.full((2, 1), 1e15), noise_bound=0.0)
@@ -308,7 +308,7 @@ def _reference(graph, x):
     ("p1", {"layer": "sandwich"}), ("p1", {"layer": "orthogonal"}), ("p1", {"layer": "sll"}),
     ("p1", {"layer": "aol", "activation": "softplus"}), ("mse", {"activation": "tanh"})])
 def test_evaluation_error_bounds_the_float_error_of_predict(method, options):
-    from lipfit.backend import evaluation_error
+    from lipfit.fitting.backend import evaluation_error
 
     rng = np.random.default_rng(7)
     x = rng.uniform(-3, 3, (50, 2))
@@ -328,7 +328,7 @@ def test_kirszbraun_value_error_bound_covers_perturbed_weights():
     rng = np.random.default_rng(8)
     x = rng.uniform(-2, 2, (30, 3))
     y = np.stack([x[:, 0] * x[:, 1], np.sin(x[:, 2])], axis=1)
-    from lipfit.lipdata import lipschitz_data_reference
+    from lipfit.data.lipdata import lipschitz_data_reference
 
     k = Kirszbraun(x, y, lipschitz_data_reference(x, y).value * 1.1)
     for q in rng.uniform(-2.5, 2.5, (20, 3)):
@@ -345,7 +345,7 @@ def test_kirszbraun_value_error_bound_covers_perturbed_weights():
 
 
 def test_kirszbraun_sup_bounds_charge_their_evaluation_budget():
-    from lipfit.bounds import bound_model
+    from lipfit.bounds.stage import bound_model
 
     rng = np.random.default_rng(8)
     x = rng.uniform(-1, 1, (25, 2))
@@ -358,7 +358,7 @@ def test_kirszbraun_sup_bounds_charge_their_evaluation_budget():
 def test_covering_and_tight_bound_do_not_depend_on_the_clock(monkeypatch):
     import time as time_module
 
-    from lipfit.covering import covering_radius, weighted_covering
+    from lipfit.bounds.covering import covering_radius, weighted_covering
     from lipfit.domain import Box
 
     rng = np.random.default_rng(5)
@@ -376,8 +376,7 @@ def test_covering_and_tight_bound_do_not_depend_on_the_clock(monkeypatch):
 def test_figures_are_written_atomically(tmp_path, monkeypatch):
     """A figure whose drawing fails leaves the previous file as it was and no temporary file."""
     pytest.importorskip("matplotlib")
-    from lipfit import plots
-
+    from lipfit.render import plots
     path = tmp_path / "f.png"
     t = np.linspace(0, 1, 5)
     plots.error_over_time([("a", t, t + 1)], path, "first")

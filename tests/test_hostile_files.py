@@ -28,11 +28,11 @@ HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 def valid(tmp_path_factory) -> dict[str, Path]:
     """A dataset, an extension model, a LipNet model and a trajectories file."""
     pytest.importorskip("torch")
-    from lipfit.artifacts import write_dataset
+    from lipfit.data.dataset import write_dataset
+    from lipfit.data.sampling import plan_sample, sample
     from lipfit.domain import load_domain
-    from lipfit.fitting import fit
-    from lipfit.model import write_model
-    from lipfit.sampling import plan_sample, sample
+    from lipfit.fitting.record import write_model
+    from lipfit.fitting.stage import fit
 
     d = tmp_path_factory.mktemp("valid")
     ds = sample(plan_sample(load_domain(BOX), None, False, 2, 12, "uniform", None, 0))
@@ -54,10 +54,10 @@ def valid(tmp_path_factory) -> dict[str, Path]:
 
 def _read_everything(path: str) -> None:
     """Every reader a command uses on a file of unknown kind, down to the rebuilt predictor."""
-    from lipfit.artifacts import read_dataset
-    from lipfit.backend import load_predictor
-    from lipfit.describe import describe
-    from lipfit.model import read_model
+    from lipfit.data.dataset import read_dataset
+    from lipfit.fitting.backend import load_predictor
+    from lipfit.fitting.record import read_model
+    from lipfit.render.describe import describe
 
     describe(path)
     try:

@@ -6,7 +6,7 @@ import h5py
 import numpy as np
 import pytest
 
-from lipfit.artifacts import read_dataset
+from lipfit.data.dataset import read_dataset
 
 from .conftest import BOX, sha
 

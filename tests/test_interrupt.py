@@ -1,4 +1,4 @@
-"""lipfit.interrupt: the first Ctrl-C is deferred to the next poll, a second one interrupts at
+"""lipfit.runtime.interrupt: the first Ctrl-C is deferred to the next poll, a second one interrupts at
 once, and a request nobody polled is raised when the block ends (never lost)."""
 
 import os
@@ -6,7 +6,7 @@ import signal
 
 import pytest
 
-from lipfit.interrupt import check_interrupt, deferred_sigint, interrupt_requested
+from lipfit.runtime.interrupt import check_interrupt, deferred_sigint, interrupt_requested
 
 
 def test_first_sigint_waits_for_the_poll():

@@ -3,8 +3,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from lipfit.data.lipdata import lipschitz_data, lipschitz_data_reference, merge_duplicates
 from lipfit.errors import LipfitError
-from lipfit.lipdata import lipschitz_data, lipschitz_data_reference, merge_duplicates
 
 from .conftest import random_data
 

@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
-from lipfit.lipdata import lipschitz_data, lipschitz_data_reference
+from lipfit.data.lipdata import lipschitz_data, lipschitz_data_reference
 
 from .conftest import BOX, random_data
 
 pytest.importorskip("distributed")
 
-from lipfit.lipdata_dask import lipschitz_data_distributed  # noqa: E402
+from lipfit.data.lipdata_dask import lipschitz_data_distributed  # noqa: E402
 
 
 @pytest.mark.parametrize("n, dim, kind", [(6000, 3, "smooth"), (5000, 2, "noisy"), (4000, 4, "linear")])

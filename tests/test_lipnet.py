@@ -6,10 +6,10 @@ import pytest
 torch = pytest.importorskip("torch")
 from torch.func import jacrev, vmap  # noqa: E402
 
-from lipfit.dataset import make_dataset  # noqa: E402
+from lipfit.data.dataset import make_dataset  # noqa: E402
 from lipfit.domain import Box  # noqa: E402
 from lipfit.errors import UsageError  # noqa: E402
-from lipfit.fitting import fit  # noqa: E402
+from lipfit.fitting.stage import fit  # noqa: E402
 from lipfit_lipnet.activations import ACTIVATIONS, make_activation  # noqa: E402
 from lipfit_lipnet.layers import LAYERS, cayley  # noqa: E402
 from lipfit_lipnet.network import LipNet, NetConfig, certify_lipnet  # noqa: E402
@@ -133,7 +133,7 @@ TINY = {"width": 16, "depth": 2, "seed": 0, "polish": 3}
 def test_methods_run_and_certify(method, extra, layer):
     ds = _small_dataset()
     rec = fit(ds, method, options={**TINY, "layer": layer, **extra})
-    from lipfit.backend import load_predictor
+    from lipfit.fitting.backend import load_predictor
 
     pred = load_predictor(rec)
     eta = rec.config["eta"]
@@ -172,7 +172,7 @@ def test_mlp_has_no_certificate_but_bounds_by_method():
     ds = _small_dataset()
     rec = fit(ds, "mse", options={"width": 8, "depth": 2, "steps": 50, "polish": 5, "seed": 0, "weight_decay": 0.01})
     assert rec.certificate.upper is None and rec.layer is None
-    from lipfit.backend import load_predictor
+    from lipfit.fitting.backend import load_predictor
 
     pred = load_predictor(rec)
     bounds = {b["method"]: b["value"] for b in pred.certificates()}

@@ -5,13 +5,13 @@ import json
 import numpy as np
 import pytest
 
-from lipfit.bounds import bound_model
-from lipfit.dataset import make_dataset
+from lipfit.bounds.lg_estimate import certified_lower_bound, estimate
+from lipfit.bounds.stage import bound_model
+from lipfit.data.dataset import make_dataset
+from lipfit.data.sampling import plan_sample, sample
 from lipfit.domain import Box
-from lipfit.fitting import fit
-from lipfit.lg_estimate import certified_lower_bound, estimate
-from lipfit.sampling import plan_sample, sample
-from lipfit.systems import registered_systems
+from lipfit.fitting.stage import fit
+from lipfit.systems.registry import registered_systems
 
 
 @pytest.mark.parametrize("system,noise", [("sine", 0.1), ("sine", 0.03), ("linear", 0.05)])
@@ -41,7 +41,7 @@ def test_lipschitz_auto_fits_within_the_tolerance_its_constant_needs():
     auto = rec.config["auto"]
     assert auto["parameter"] == "lipschitz" and rec.certificate.upper == pytest.approx(auto["chosen"])
     assert rec.certificate.upper < ds.lipschitz_data  # noise inflates L_data; the choice does not
-    from lipfit.backend import load_predictor
+    from lipfit.fitting.backend import load_predictor
 
     r = np.abs(load_predictor(rec).predict(ds.x) - ds.y).max()
     assert r <= rec.config["eps"] * (1 + 1e-9)
@@ -79,7 +79,7 @@ def test_certified_lower_bound_never_exceeds_the_true_constant(name, noise):
     ds = sample(plan_sample(None, name, False, None, 400, "uniform", noise, 1))
     lower = certified_lower_bound(ds.x, ds.y, ds.noise_bound)
     if truth is None:  # friedman1: no closed form; the max Jacobian norm on dense points is below the truth
-        from lipfit.bounds import estimate_generator_constant
+        from lipfit.bounds.stage import estimate_generator_constant
 
         truth = estimate_generator_constant(s, s.domain)
         assert lower <= truth * 1.05
@@ -101,7 +101,7 @@ def test_bound_with_an_estimated_lg_says_so(cli, tmp_path):
     assert b["l_g_lower_certified"] <= 3.0  # the truth's constant
     b = bound_model(rec)
     assert b["l_g_source"] == "data" and "no --lg was given" in b["l_g_note"] and "--lg estimate" in b["l_g_note"]
-    from lipfit.model import write_model
+    from lipfit.fitting.record import write_model
 
     path = tmp_path / "m.h5"
     write_model(str(path), rec, {})

@@ -10,9 +10,9 @@ import pytest
 
 pytest.importorskip("torch")
 
-from lipfit.artifacts import read_dataset  # noqa: E402
-from lipfit.fitting import fit  # noqa: E402
-from lipfit.model import read_model, write_model  # noqa: E402
+from lipfit.data.dataset import read_dataset  # noqa: E402
+from lipfit.fitting.record import read_model, write_model  # noqa: E402
+from lipfit.fitting.stage import fit  # noqa: E402
 
 SMALL = {"width": 12, "depth": 2, "seed": 3}
 CASES = {

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from lipfit.rigor import eigenvalue_upper, positive_definite, product_error, spectral_norm_upper
+from lipfit.exact.rigor import eigenvalue_upper, positive_definite, product_error, spectral_norm_upper
 
 
 def _sylvester(a: list[list[Fraction]]) -> bool:
@@ -176,7 +176,7 @@ def test_lipsdp_does_not_depend_on_the_clock(monkeypatch):
 
 
 def test_contraction_verifier_rejects_a_metric_that_fails():
-    from lipfit.contraction import verified
+    from lipfit.bounds.contraction import verified
 
     j = np.array([[[-1.0, 0.0], [0.0, -1.0]]])
     p = np.eye(2)

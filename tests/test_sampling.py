@@ -1,10 +1,10 @@
 import numpy as np
 import pytest
 
+from lipfit.data.sampling import DESIGNS, grid_points, plan_sample, sample, sample_inputs
 from lipfit.domain import Box, load_domain
 from lipfit.errors import LipfitError, UsageError
-from lipfit.sampling import DESIGNS, grid_points, plan_sample, sample, sample_inputs
-from lipfit.systems import evaluate, registered_systems
+from lipfit.systems.registry import evaluate, registered_systems
 
 from .conftest import BOX
 
@@ -24,7 +24,7 @@ def test_paper_recipe():
 def test_schemes_stay_in_box_and_repeat_with_seed(scheme):
     box = Box((-1.0, 0.0), (1.0, 5.0))
     spec_kwargs = dict(n=64, scheme=scheme)
-    from lipfit.sampling import SampleRequest
+    from lipfit.data.sampling import SampleRequest
 
     s = registered_systems()["linear"]
     a = sample_inputs(SampleRequest(box, s, None, seed=7, **spec_kwargs))
@@ -38,7 +38,7 @@ def test_schemes_stay_in_box_and_repeat_with_seed(scheme):
 def test_maximin_shrinks_the_covering_radius():
     from scipy.spatial import cKDTree
 
-    from lipfit.sampling import SampleRequest
+    from lipfit.data.sampling import SampleRequest
 
     box = Box((0.0, 0.0), (1.0, 1.0))
     s = registered_systems()["linear"]

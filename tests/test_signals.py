@@ -132,8 +132,7 @@ def _kill_during(cmd: list[str], target: Path, delays: list[float], valid) -> li
 
 
 def test_sigkill_during_sample_leaves_no_partial_file(tmp_path):
-    from lipfit.artifacts import read_dataset
-
+    from lipfit.data.dataset import read_dataset
     out = tmp_path / "big.h5"
     cmd = [LIPFIT, "sample", "--domain", str(BOX), "--n", "150000", "--seed", "0", "-o", str(out)]
     seen = _kill_during(cmd, out, [0.5, 1.5], lambda p: read_dataset(str(p)))
@@ -147,7 +146,7 @@ def test_sigkill_during_sample_leaves_no_partial_file(tmp_path):
 
 
 def test_sigkill_during_fit_keeps_the_old_model(tmp_path, paper_data):
-    from lipfit.model import read_model
+    from lipfit.fitting.record import read_model
 
     cfg = tmp_path / "fit.yaml"
     cfg.write_text("polish: 0\n")

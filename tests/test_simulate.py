@@ -7,9 +7,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from lipfit.domain import Box
-from lipfit.integrate import dopri5, rk4
-from lipfit.simulate import simulate
-from lipfit.system_library import lorenz_field, paper_field, pendulum_field
+from lipfit.dynamics.integrators import dopri5, rk4
+from lipfit.dynamics.simulate import simulate
+from lipfit.systems.library import lorenz_field, paper_field, pendulum_field
 
 
 @pytest.mark.parametrize("field,x0,t", [(paper_field, [1.0, 5.0, -1.0], 5.0), (pendulum_field, [2.0, 0.0], 8.0),
@@ -59,9 +59,9 @@ def test_blow_up_is_flagged():
 
 
 def test_simulate_cli(cli, tmp_path, paper_data):
-    from lipfit.artifacts import read_dataset
-    from lipfit.fitting import fit
-    from lipfit.model import write_model
+    from lipfit.data.dataset import read_dataset
+    from lipfit.fitting.record import write_model
+    from lipfit.fitting.stage import fit
 
     ds, _ = read_dataset(str(paper_data))
     m = tmp_path / "k.h5"

@@ -1,9 +1,8 @@
 """predict streams query files in chunks: the same rows and values as the in-memory prediction."""
 
+import h5py
 import numpy as np
 import pytest
-
-import h5py
 
 import lipfit
 

@@ -15,8 +15,8 @@ import pytest
 pytest.importorskip("distributed")
 
 import lipfit  # noqa: E402
-from lipfit.sweep import read_records, run_sweep  # noqa: E402
-from lipfit.sweep_spec import load_spec  # noqa: E402
+from lipfit.sweep.run import read_records, run_sweep  # noqa: E402
+from lipfit.sweep.spec import load_spec  # noqa: E402
 
 from .conftest import BOX, lipfit_script  # noqa: E402
 
@@ -132,7 +132,7 @@ def test_cli_sweep_killed_and_run_again_finishes_what_is_missing(tmp_path):
 
 
 def test_a_run_can_name_its_dataset(tmp_path):
-    from lipfit.sweep_spec import parse_spec
+    from lipfit.sweep.spec import parse_spec
 
     sample = {"sample": {"domain": str(BOX), "n": 10}}
     spec = {"datasets": {"a": sample, "b": sample},

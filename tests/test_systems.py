@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from lipfit.errors import LipfitError
-from lipfit.systems import evaluate, registered_systems, resolve_generator
+from lipfit.systems.registry import evaluate, registered_systems, resolve_generator
 
 SYSTEMS = registered_systems()
 

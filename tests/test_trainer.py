@@ -10,12 +10,12 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from lipfit.backend import load_predictor  # noqa: E402
-from lipfit.dataset import make_dataset  # noqa: E402
-from lipfit.describe import history_summary  # noqa: E402
+from lipfit.data.dataset import make_dataset  # noqa: E402
 from lipfit.domain import Box  # noqa: E402
 from lipfit.errors import LipfitError, UsageError  # noqa: E402
-from lipfit.fitting import fit  # noqa: E402
+from lipfit.fitting.backend import load_predictor  # noqa: E402
+from lipfit.fitting.stage import fit  # noqa: E402
+from lipfit.render.describe import history_summary  # noqa: E402
 from lipfit_lipnet.layers import LAYERS  # noqa: E402
 from lipfit_lipnet.training import Settings  # noqa: E402
 
@@ -79,7 +79,7 @@ def test_time_limit_stops_with_a_complete_certified_model():
     steps = rec.config["trainer"]["step"]
     import tempfile
 
-    from lipfit.model import write_model
+    from lipfit.fitting.record import write_model
 
     with tempfile.TemporaryDirectory() as tmp:
         path = f"{tmp}/m.h5"
@@ -258,7 +258,7 @@ def test_lipnets_do_not_take_a_training_precision():
 def test_the_paper_mlp_preset_is_a_valid_fit_config():
     from pathlib import Path
 
-    from lipfit.fitting import load_fit_config, plan_fit
+    from lipfit.fitting.stage import load_fit_config, plan_fit
 
     path = Path(__file__).resolve().parents[1] / "examples" / "presets" / "mlp-paper.yaml"
     opts = load_fit_config(str(path))

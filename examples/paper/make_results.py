@@ -127,7 +127,7 @@ def record_bound(b: dict) -> dict:
 
 
 def _machine() -> str:
-    from lipfit.provenance import cpu_description
+    from lipfit.files.provenance import cpu_description
 
     return f"{platform.machine()}, {cpu_description()}, Python {platform.python_version()}"
 

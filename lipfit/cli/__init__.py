@@ -7,8 +7,8 @@ from typing import Annotated
 
 import typer
 
-from ._common import app, version_callback
-from . import commands_data, commands_model, commands_sweep  # noqa: F401  (register the commands)
+from lipfit.cli import commands_data, commands_model, commands_sweep  # noqa: F401  (register the commands)
+from lipfit.cli._common import app, version_callback
 
 
 @app.callback()

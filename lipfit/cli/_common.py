@@ -7,7 +7,6 @@ Heavy libraries (numpy, h5py, scipy, torch) are imported inside commands, never 
 from __future__ import annotations
 
 import functools
-import json
 import os
 import sys
 import warnings
@@ -17,8 +16,8 @@ from typing import Any
 import typer
 from rich.console import Console
 
-from .._version import __version__
-from ..errors import LipfitError
+from lipfit._version import __version__
+from lipfit.errors import LipfitError
 
 app = typer.Typer(
     name="lipfit",
@@ -106,18 +105,17 @@ def command(name: str | None = None, example: str = "", **kwargs: Any) -> Callab
 
 def print_json(obj: Any) -> None:
     """Exactly one JSON document on stdout."""
-    sys.stdout.write(json.dumps(obj, indent=2, allow_nan=False, default=_json_default) + "\n")
+    from lipfit.render.tabular import json_text
+
+    sys.stdout.write(json_text(obj))
     sys.stdout.flush()
 
 
-def _json_default(o: Any) -> Any:
-    import numpy as np
+def show_table(fmt: str, records: Any, view: Callable[[], Any]) -> None:
+    """Print ``records`` in the chosen format (:func:`lipfit.render.tabular.show`) on stdout."""
+    from lipfit.render.tabular import show
 
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(f"cannot serialise {type(o).__name__}")
+    show(fmt, records, view, stdout(), lambda text: typer.echo(text, nl=False))
 
 
 def version_callback(value: bool) -> None:

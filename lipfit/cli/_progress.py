@@ -8,7 +8,7 @@ from typing import Any
 
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-from ._common import stderr
+from lipfit.cli._common import stderr
 
 
 def _describe(info: dict[str, Any]) -> str:

@@ -6,7 +6,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from ._common import command, print_json, stderr, stdout
+from lipfit.cli._common import command, print_json, stderr, stdout
 
 Out = Annotated[Optional[str], typer.Option("-o", "--output", help="Output file (default: stdout, if not a terminal).")]
 
@@ -29,8 +29,9 @@ def sample(
     output: Out = None,
 ) -> None:
     """Sample a generator on a box (grid and/or a design), or import measurements, into a dataset."""
-    from ..artifacts import refuse_terminal, write_dataset
-    from ..sampling import sample_stage
+    from lipfit.data.dataset import write_dataset
+    from lipfit.data.sampling import sample_stage
+    from lipfit.files.hdf5 import refuse_terminal
 
     refuse_terminal(output)
     done = sample_stage(domain, generator, grid, n, scheme, noise, seed, from_file, inputs, outputs, time_limit,
@@ -52,8 +53,8 @@ def info(
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
     """Describe a lipfit dataset, model or trajectories file."""
-    from ..describe import describe
-    from ..report import render_info
+    from lipfit.render.describe import describe
+    from lipfit.render.report import render_info
 
     summary = describe(file)
     if as_json:
@@ -68,20 +69,10 @@ def backends(
     check: Annotated[bool, typer.Option("--check", help="Also import each backend and report failures.")] = False,
 ) -> None:
     """List installed backends (read from plugin metadata; nothing is imported without --check)."""
-    from ..backend import check_plugins, discover
+    from lipfit.cli._common import show_table
+    from lipfit.fitting.backend import backend_rows
+    from lipfit.render.tables import backends_view
+    from lipfit.render.tabular import choose_format
 
-    infos = discover()
-    broken = set(check_plugins()) if check else set()
-    if as_json:
-        print_json([dict(i.to_json(), **({"ok": i.name not in broken} if check else {}))
-                    for i in infos.values()])
-        return
-    from rich.table import Table
-
-    table = Table(title="lipfit backends")
-    for col in ("backend", "distribution", "version", "methods", "layers"):
-        table.add_column(col)
-    for i in infos.values():
-        table.add_row(i.name + (" (broken)" if i.name in broken else ""), i.distribution, i.version,
-                      ", ".join(i.methods), ", ".join(i.layers) or "-")
-    stdout().print(table)
+    rows = backend_rows(check)
+    show_table(choose_format(as_json), rows, lambda: backends_view(rows))

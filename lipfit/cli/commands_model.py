@@ -7,7 +7,8 @@ from typing import Annotated, Optional
 
 import typer
 
-from ._common import command, stderr
+from lipfit.cli._common import command, stderr
+from lipfit.fitting.options import CLI_OPTIONS, help_for
 
 Out = Annotated[Optional[str], typer.Option("-o", "--output", help="Output file (default: stdout, if not a terminal).")]
 
@@ -17,35 +18,33 @@ def fit(
     data: Annotated[Optional[str], typer.Argument(help="Dataset file (default: stdin).")] = None,
     method: Annotated[Optional[str], typer.Option(help="p1|p2|p3 (lipnet), mse (mlp), mcshane|whitney|midpoint|kirszbraun (extension).")] = None,
     backend: Annotated[Optional[str], typer.Option(help="Backend; implied by --method.")] = None,
-    layer: Annotated[Optional[str], typer.Option(help="LipNet layer: sandwich, orthogonal, spectral, sll, aol.")] = None,
-    rho: Annotated[Optional[float], typer.Option(help="P2/P3 slack as a fraction of L_data (0.1 = the paper's 0.1 L_data).")] = None,
-    eps: Annotated[Optional[str], typer.Option(help="Fit within tolerance: ||f(x_i) - y_i|| <= EPS; 'auto': by cross-validation.")] = None,
-    cv: Annotated[Optional[int], typer.Option(help="Folds of the cross-validation of --eps auto / --lipschitz auto (default 5).")] = None,
-    width: Annotated[Optional[int], typer.Option(help="Hidden width (default 128).")] = None,
-    depth: Annotated[Optional[int], typer.Option(help="Hidden layers (default 6).")] = None,
-    activation: Annotated[Optional[str], typer.Option(help="Activation (monotone, slope in [0,1]; default relu, mlp: tanh).")] = None,
-    steps: Annotated[Optional[int], typer.Option(help="Torch backends: at most this many optimiser steps in the whole fit (its phases share them).")] = None,
-    weight_decay: Annotated[Optional[float], typer.Option(help="MLP baseline: decoupled weight decay (AdamW); no polish unless asked for.")] = None,
-    lipschitz: Annotated[Optional[str], typer.Option(help="Extension: Lipschitz constant L (>= what --eps needs); 'auto': by cross-validation.")] = None,
-    output_norm: Annotated[Optional[str], typer.Option(help="Extension, componentwise methods: 2 or inf.")] = None,
-    seed: Annotated[Optional[int], typer.Option(help="Random seed (drawn and recorded if omitted).")] = None,
-    device: Annotated[Optional[str], typer.Option(help="auto, cpu or cuda (torch backends).")] = None,
-    resume: Annotated[Optional[str], typer.Option(help="Continue an interrupted or time-limited fit from its model file (same iterates).")] = None,
-    time_limit: Annotated[Optional[float], typer.Option(help="Torch backends: stop after this many seconds, at the end of a step; the model is complete, certified and marked time-limited.")] = None,
+    layer: Annotated[Optional[str], typer.Option(help=help_for("layer"))] = None,
+    rho: Annotated[Optional[float], typer.Option(help=help_for("rho"))] = None,
+    eps: Annotated[Optional[str], typer.Option(help=help_for("eps"))] = None,
+    cv: Annotated[Optional[int], typer.Option(help=help_for("cv"))] = None,
+    width: Annotated[Optional[int], typer.Option(help=help_for("width"))] = None,
+    depth: Annotated[Optional[int], typer.Option(help=help_for("depth"))] = None,
+    activation: Annotated[Optional[str], typer.Option(help=help_for("activation"))] = None,
+    steps: Annotated[Optional[int], typer.Option(help=help_for("steps"))] = None,
+    weight_decay: Annotated[Optional[float], typer.Option(help=help_for("weight_decay"))] = None,
+    lipschitz: Annotated[Optional[str], typer.Option(help=help_for("lipschitz"))] = None,
+    output_norm: Annotated[Optional[str], typer.Option(help=help_for("output_norm"))] = None,
+    seed: Annotated[Optional[int], typer.Option(help=help_for("seed"))] = None,
+    device: Annotated[Optional[str], typer.Option(help=help_for("device"))] = None,
+    resume: Annotated[Optional[str], typer.Option(help=help_for("resume"))] = None,
+    time_limit: Annotated[Optional[float], typer.Option(help=help_for("time_limit"))] = None,
     config: Annotated[Optional[str], typer.Option(help="YAML file of options; command-line options win.")] = None,
     output: Out = None,
 ) -> None:
     """Fit a Lipschitz-minimal model to a dataset."""
-    from ..artifacts import read_dataset, refuse_terminal
-    from ..fitting import fit_stage, plan_fit
-    from ..model import write_model
-    from ._progress import progress_bar
+    given = {name: value for name, value in locals().items() if name in CLI_OPTIONS}
+    from lipfit.cli._progress import progress_bar
+    from lipfit.data.dataset import read_dataset
+    from lipfit.files.hdf5 import refuse_terminal
+    from lipfit.fitting.record import write_model
+    from lipfit.fitting.stage import fit_stage, plan_fit
 
     refuse_terminal(output)
-    given = {"layer": layer, "rho": rho, "eps": eps, "width": width, "depth": depth,
-             "activation": activation, "steps": steps, "weight_decay": weight_decay,
-             "lipschitz": lipschitz, "output_norm": output_norm, "seed": seed, "device": device,
-             "resume": resume, "time_limit": time_limit, "cv": cv}
     plan = plan_fit(method, backend, given, config)
     ds, digest = read_dataset(data)
     with progress_bar(f"fit {plan.method}") as update:
@@ -74,45 +73,14 @@ def certify(
     generator: Annotated[Optional[str], typer.Option(help="The true function (NAME, module:function or file.py:function): adds the observed error against it.")] = None,
 ) -> None:
     """Certified upper and empirical lower Lipschitz bounds, and train/test errors, one row per model."""
-    from ..artifacts import read_dataset
-    from ..certify import caption, certify_record, rows_as_table, to_csv, to_markdown
-    from ..errors import UsageError
-    from ..model import read_model
-    from ._common import print_json, stdout
+    from lipfit.certify.stage import certify_files
+    from lipfit.cli._common import show_table
+    from lipfit.render.tables import certify_view
+    from lipfit.render.tabular import choose_format
 
-    if sum([as_json, markdown, csv]) > 1:
-        raise UsageError("choose one of --json, --markdown, --csv")
-    test_ds = read_dataset(test)[0] if test else None
-    rows = []
-    for path in models or [None]:
-        rec, _ = read_model(path)
-        rows.append(certify_record(rec, test_ds, seed, effort, generator))
-    if as_json:
-        print_json(rows[0] if len(rows) == 1 else rows)
-    elif markdown:
-        typer.echo(to_markdown(rows), nl=False)
-    elif csv:
-        typer.echo(to_csv(rows), nl=False)
-    else:
-        from rich.table import Table
-
-        header, body = rows_as_table(rows)
-        table = Table(title="lipfit certify", caption=caption(rows))
-        for h in header:
-            table.add_column(h, justify="left" if h in ("model", "setup", "layer") else "right")
-        for r in body:
-            table.add_row(*r)
-        console = stdout()
-        console.print(table)
-        for row in rows:  # a model with several certificates: show each method
-            if len(row["certified_bounds"]) > 1:
-                console.print(f"{row['model']}: certified bounds by method: " + "; ".join(
-                    f"{b['method']} {b['value']:.4f}" for b in row["certified_bounds"]), markup=False)
-            if "truth" in row:
-                t = row["truth"]
-                console.print(f"{row['model']}: largest error against '{t['generator']}' observed at "
-                              f"{t['n']} points and a local search: {t['observed_sup_error']:.4g} "
-                              "(not certified)", markup=False)
+    fmt = choose_format(as_json, markdown, csv)
+    rows = certify_files(models or [None], test, seed, effort, generator)
+    show_table(fmt, rows[0] if len(rows) == 1 else rows, lambda: certify_view(rows))
 
 
 @command(example="lipfit simulate p1.h5 --initial test.h5 --n 500 --t-final 10 --plot figs/p1 --json")
@@ -140,71 +108,22 @@ def simulate(
     error then extrapolated à la Richardson, about half a solve more; dopri5 at a tenth of the
     tolerances; --no-error-estimate skips it); the JSON's "integration" reports the estimate and,
     for dopri5, whether the tolerances asked for were met."""
-    import numpy as np
-
-    from ..artifacts import read_dataset
-    from ..backend import load_predictor
-    from ..model import read_model
-    from ..provenance import make_provenance
-    from ..simulate import simulate_model
-    from ..trajectories import write_trajectories
-    from ._common import print_json
+    from lipfit.cli._common import print_json
+    from lipfit.dynamics.stage import simulate_files
 
     if output is None and not as_json and plot is None:
-        from ..artifacts import refuse_terminal
+        from lipfit.files.hdf5 import refuse_terminal
 
         refuse_terminal(None)
-    rec, digest = read_model(model)
-    inputs = {model or "-": digest}
-    init = None
-    if initial:
-        test_ds, d2 = read_dataset(initial)
-        init, inputs[initial] = test_ds.x, d2
-    sim, system = simulate_model(rec, generator, init, n, seed, t_final, dt, method, rtol, atol, stop_at_boundary,
-                                 error_estimate)
-    x0 = sim.x0
-    summary = sim.summary()
-    prov = make_provenance("simulate", {"generator": system.name, "n": int(x0.shape[0]), "t_final": t_final,
-                                        "dt": dt, "method": method, "rtol": rtol, "atol": atol,
-                                        "stop_at_boundary": stop_at_boundary, "error_estimate": error_estimate},
-                           seed, inputs)
-    if output is not None or not (as_json or plot):
-        write_trajectories(output, sim, {"generator": system.name, "model_backend": rec.backend,
-                                         "model_method": rec.method}, prov, rec.dataset.input_names)
+    run = simulate_files(model, generator, initial, n, seed, t_final, dt, method, rtol, atol, stop_at_boundary,
+                         error_estimate, output, write=output is not None or not (as_json or plot))
     if plot:
-        from pathlib import Path
+        from lipfit.render.simulation_figures import simulation_figures
 
-        from .. import plots
-        from ..systems import evaluate
-
-        pred = load_predictor(rec)
-
-        def g(x):
-            return evaluate(system, x)
-
-        label = f"{rec.backend}/{rec.method}" + (f" ({rec.layer})" if rec.layer else "")
-        prefix = Path(plot)
-        e = sim.errors()
-        files = [plots.error_over_time([(label + ", all", sim.t, e["mse"]),
-                                        (label + ", inside D", sim.t, e["mse_inside"])],
-                                       prefix.with_name(prefix.name + "_error.png"),
-                                       f"simulation error over {x0.shape[0]} initial conditions")]
-        files.append(plots.trajectory(sim.t, sim.model[:, 0], sim.truth[:, 0], rec.dataset.input_names,
-                                      prefix.with_name(prefix.name + "_trajectory.png"),
-                                      f"trajectory from x0 = {np.array2string(x0[0], precision=2)}"))
-        box = rec.dataset.box
-        a, b = 0, box.dim - 1
-        others = [k for k in range(box.dim) if k not in (a, b)]
-        for tag_, pick in (("mid", lambda k: (box.lo[k] + box.hi[k]) / 2), ("high", lambda k: box.hi[k])):
-            fixed = {k: float(pick(k)) for k in others}
-            files.append(plots.field_slices(pred.predict, g, box.lo, box.hi, (a, b), fixed, box.names,
-                                            rec.dataset.output_names,
-                                            prefix.with_name(f"{prefix.name}_field_{tag_}.png"),
-                                            f"{label}: vector field"))
-            if not others:
-                break
-        stderr.print("wrote " + ", ".join(files), markup=False)
-    stderr.print(f"{x0.shape[0]} trajectories to t = {t_final}: final MSE {summary['mse'][-1]}, "
+        stderr.print("wrote " + ", ".join(simulation_figures(run.record, run.simulation, run.system, plot)),
+                     markup=False)
+    summary = run.summary
+    stderr.print(f"{run.simulation.x0.shape[0]} trajectories to t = {t_final}: final MSE {summary['mse'][-1]}, "
                  f"max {summary['max'][-1]}; {summary['left_domain']} left D", markup=False)
     if as_json:
         print_json(summary)
@@ -227,10 +146,10 @@ def bound(
 ) -> None:
     """Certified a-priori error bounds: covering radius, sup error on D, with high probability, and
     for simulations."""
-    from ..bounds import bound_model
-    from ..errors import UsageError
-    from ..model import read_model
-    from ._common import print_json, stdout
+    from lipfit.bounds.stage import bound_model
+    from lipfit.cli._common import print_json, stdout
+    from lipfit.errors import UsageError
+    from lipfit.fitting.record import read_model
 
     if plan and target is None:
         raise UsageError("--plan needs --target E (the sup error to guarantee)")
@@ -242,7 +161,7 @@ def bound(
     if as_json:
         print_json(out)
         return
-    from ..report import render_bound
+    from lipfit.render.report import render_bound
 
     render_bound(out, stdout())
 
@@ -260,10 +179,10 @@ def predict(
 ) -> None:
     """Evaluate a model at points, optionally with error bounds (a certified flag per row); files
     of any size stream through in chunks."""
-    from ..model import read_model
-    from ..predict import bound_note
-    from ..provenance import make_provenance, sha256_file
-    from ..stream import stream_predict
+    from lipfit.files.provenance import make_provenance, sha256_file
+    from lipfit.fitting.record import read_model
+    from lipfit.predict.stage import bound_note
+    from lipfit.predict.stream import stream_predict
 
     rec, digest = read_model(model)
 
@@ -286,8 +205,8 @@ def export_model(
 ) -> None:
     """Export a model as a plain float64 torch module or ONNX graph, with its certificate
     recomputed from the exported weights (Kirszbraun, a QP per query, cannot be exported)."""
-    from ..export import export_model as run_export
-    from ..model import read_model
+    from lipfit.export.stage import export_model as run_export
+    from lipfit.fitting.record import read_model
 
     rec, digest = read_model(model)
     meta = run_export(rec, output, format, {model: digest})

@@ -35,7 +35,7 @@ def render_reference() -> str:
     """Markdown for every command: summary, usage, arguments and options, example."""
     from typer.main import get_command
 
-    from . import app
+    from lipfit.cli import app
 
     group = get_command(app)
     lines = ["# Command reference", "",

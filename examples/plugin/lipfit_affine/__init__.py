@@ -11,10 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lipfit.forward_error import graph_evaluation_error
-from lipfit.graph import Graph, affine
-from lipfit.model import Certificate, ModelRecord
-from lipfit.rigor import spectral_norm_upper
+from lipfit.plugin import Certificate, Graph, ModelRecord, affine, graph_evaluation_error, spectral_norm_upper
 
 
 class AffinePredictor:

@@ -12,15 +12,22 @@ from typing import Any
 
 import numpy as np
 
-from lipfit.backend import Progress
-from lipfit.dataset import Dataset
-from lipfit.errors import LipfitError, UsageError, unknown_choice
-from lipfit.lipdata import lipschitz_data
-from lipfit.model import Certificate, ModelRecord
-from lipfit.rigor import inflate
+from lipfit.plugin import (
+    Certificate,
+    ConeEnvelope,
+    Dataset,
+    LipfitError,
+    ModelRecord,
+    Progress,
+    Tuning,
+    UsageError,
+    gamma,
+    inflate,
+    lipschitz_data,
+    unknown_choice,
+)
 
 from . import __version__
-from lipfit.cones import ConeEnvelope
 from .kirszbraun import KKT_TOLERANCE, Kirszbraun
 from .tolerance import envelope_gap_ratio, smooth_targets, tolerant_lower_bound
 
@@ -107,6 +114,7 @@ class ExtensionPredictor:
         _check_targets(rec)
         self._certified = _rederived_certificate(rec.name, self.method, x, p, constants)
         self._x, self._params, self._constants = x, p, constants
+        self._noisy = rec.dataset.noise_bound != 0 or bool(rec.config.get("eps", 0))
         if self.method == "kirszbraun":
             self._kirszbraun = Kirszbraun(x, np.asarray(p["targets"], dtype=np.float64), float(constants[0]))
         else:
@@ -137,7 +145,7 @@ class ExtensionPredictor:
     def export_graph(self):
         """The envelopes as one explicit graph operation over the stored data, for ``lipfit
         export``; the Kirszbraun extension has no fixed graph (each value solves a QP)."""
-        from lipfit.graph import Graph, Op
+        from lipfit.plugin import Graph, Op
 
         if self.method == "kirszbraun":
             raise LipfitError("kirszbraun cannot be exported: each of its values solves a quadratic program "
@@ -159,16 +167,35 @@ class ExtensionPredictor:
 
     def evaluation_error(self, lo: np.ndarray, hi: np.ndarray) -> float | None:
         """A proven bound on the float64 evaluation error of the envelopes over [lo, hi]
-        (:func:`lipfit.forward_error.graph_evaluation_error` of their graph),
+        (:func:`lipfit.exact.forward_error.graph_evaluation_error` of their graph),
         and for Kirszbraun the budget every delivered value is checked against (the QP's duality
         gap, :mod:`.kirszbraun_error`)."""
         if self.method == "kirszbraun":
             corners = np.stack([lo, hi])
             radius = float(np.sqrt((np.abs(corners).max(axis=0) ** 2).sum()))
             return self._kirszbraun.budget(inflate(radius, lo.size + 2))
-        from lipfit.forward_error import graph_evaluation_error
+        from lipfit.plugin import graph_evaluation_error
 
         return graph_evaluation_error(self.export_graph(), lo, hi)
+
+    def band_bound(self, x: np.ndarray, l_g: float) -> np.ndarray | None:
+        """A certified bound on ||f(x) - g(x)|| for every g with component constants at most
+        ``l_g`` that interpolates the data exactly (no noise, eps = 0), when ``l_g`` is at most
+        every component constant of the fit: such a g lies between the envelopes [l, u], so the
+        midpoint is within (u - l)/2 of it and McShane/Whitney within u - l.  Each delivered
+        value is within the evaluation error E of the exact one (three charges: u, l and f),
+        and the norm's rounding is charged by (1 + gamma_4).  None for Kirszbraun, with noise or
+        a tolerance, or when E is not known."""
+        if (self.method == "kirszbraun" or self._noisy or not self._constants.size
+                or l_g > self._constants.min()):
+            return None
+        x = np.ascontiguousarray(np.atleast_2d(x), dtype=np.float64)
+        lo, hi = np.minimum(x.min(axis=0), self._x.min(axis=0)), np.maximum(x.max(axis=0), self._x.max(axis=0))
+        e = self.evaluation_error(lo, hi)
+        if e is None or not np.isfinite(e):
+            return None
+        half = self.band(x)
+        return ((half if self.method == "midpoint" else 2 * half) + 3 * e) * (1 + gamma(4))
 
     def band(self, x: np.ndarray) -> np.ndarray | None:
         """Per point, the Euclidean norm over outputs of (u - l)/2: every function with the
@@ -185,6 +212,14 @@ class ExtensionBackend:
     methods = ("mcshane", "whitney", "midpoint", "kirszbraun")
     layers: tuple[str, ...] = ()
     options = frozenset({"lipschitz", "eps", "output_norm", "smoothing_steps"})
+    #: every method takes --eps auto and --lipschitz auto, scored by its own fits; a Kirszbraun
+    #: tolerance fit smooths its targets iteratively (about 1 s for 240 points in 3-D at 150
+    #: steps, within 1e-4 of the final fit's constant at 600), so it gets a coarser search, and
+    #: its least tolerance for a given L has no closed form, so L is searched through eps
+    tuning = {**{m: Tuning(m, lipschitz=True, fold_keeps=("output_norm",))
+                 for m in ("mcshane", "whitney", "midpoint")},
+              "kirszbraun": Tuning("kirszbraun", lipschitz=True, lipschitz_through_eps=True, grid=7, rounds=1,
+                                   per_round=3, fold_options={"smoothing_steps": 150}, fold_keeps=("output_norm",))}
     version = __version__
 
     def fit(self, ds: Dataset, method: str, options: dict[str, Any], progress: Progress) -> ModelRecord:

@@ -30,7 +30,6 @@ from scipy.spatial import cKDTree
 
 from .kirszbraun_error import ValueErrorBound
 
-
 #: KKT conditions (primal feasibility, complementarity) are accepted to this tolerance relative to
 #: the problem's scale; the label of a Kirszbraun model's certificate quotes it
 KKT_TOLERANCE = 1e-12

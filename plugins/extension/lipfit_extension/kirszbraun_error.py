@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lipfit.rigor import gamma, inflate
+from lipfit.plugin import gamma, inflate
 
 #: the budget's allowance for the QP's KKT residual, in units of its acceptance tolerance
 KKT_ALLOWANCE = 64

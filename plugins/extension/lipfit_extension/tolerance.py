@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lipfit.lipdata import lipschitz_data, tolerant_lower_bound
+from lipfit.plugin import lipschitz_data, tolerant_lower_bound
 
 __all__ = ["envelope_gap_ratio", "smooth_targets", "tolerant_lower_bound"]
 

@@ -5,12 +5,12 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from lipfit.export_torch import continuous_softplus
+from lipfit_lipnet.export_torch import continuous_softplus
 
 
 class Softplus(nn.Module):
     """softplus without torch's switch to the identity above 20 (see
-    :func:`lipfit.export_torch.continuous_softplus`): the same formula in training, predict and
+    :func:`lipfit_lipnet.export_torch.continuous_softplus`): the same formula in training, predict and
     both exports, so the certificate's slope-in-[0, 1] assumption holds for what is evaluated."""
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -28,7 +28,7 @@ ACTIVATIONS: dict[str, type[nn.Module]] = {
 
 
 def make_activation(name: str) -> nn.Module:
-    from lipfit.errors import unknown_choice
+    from lipfit.plugin import unknown_choice
 
     if name not in ACTIVATIONS:
         raise unknown_choice("activation", name, ACTIVATIONS)

@@ -10,20 +10,34 @@ from typing import Any
 import numpy as np
 import torch
 
-from lipfit.backend import Progress
-from lipfit.dataset import Dataset
-from lipfit.errors import LipfitError, UsageError, unknown_choice
-from lipfit.lipdata import tolerant_lower_bound
-from lipfit.model import Certificate, ModelRecord
+from lipfit.plugin import (
+    Certificate,
+    Dataset,
+    LipfitError,
+    ModelRecord,
+    Progress,
+    Tuning,
+    UsageError,
+    tolerant_lower_bound,
+    unknown_choice,
+)
 
 from . import __version__
 from .activations import ACTIVATIONS
 from .allocator import retain_freed_memory
+from .checkpoint import load_state, save_state
 from .layers import LAYERS
 from .network import LipNet, MLPNet, NetConfig, certify_lipnet
-from .checkpoint import load_state, save_state
-from .training import (Problem, Settings, State, TimeLimitReached, augmented_lagrangian, minimise_mse, polish,
-                       polish_solver)
+from .training import (
+    Problem,
+    Settings,
+    State,
+    TimeLimitReached,
+    augmented_lagrangian,
+    minimise_mse,
+    polish,
+    polish_solver,
+)
 
 _TRAINER = "_trainer."
 _SETTINGS = set(Settings.__dataclass_fields__)
@@ -67,7 +81,7 @@ def _net_config(options: dict[str, Any], ds: Dataset, learn_eta: bool, layer_def
 
 
 def _seed(options: dict[str, Any]) -> int:
-    from lipfit.sampling import draw_seed
+    from lipfit.plugin import draw_seed
 
     return draw_seed(options.get("seed"))
 
@@ -184,7 +198,7 @@ class TorchPredictor:
         return mlp_certificates(self.net.weights())
 
     def export_graph(self):
-        """The network as a plain graph (:mod:`lipfit.graph`) for ``lipfit export``."""
+        """The network as a plain graph (:mod:`lipfit.exact.graph`) for ``lipfit export``."""
         from .export import lipnet_graph, mlp_graph
 
         return mlp_graph(self.net) if isinstance(self.net, MLPNet) else lipnet_graph(self.net)
@@ -192,10 +206,10 @@ class TorchPredictor:
     def evaluation_error(self, lo: np.ndarray, hi: np.ndarray) -> float | None:
         """A proven bound on sup over [lo, hi] of ||predict(x) - f(x)||, f the exact-arithmetic
         network of the weights the certificate is about: the graph's running error bound
-        (:mod:`lipfit.forward_error`), with what this forward does differently charged — the
+        (:mod:`lipfit.exact.forward_error`), with what this forward does differently charged — the
         Sandwich chain's pre-multiplied matrices, and the shifts it adds in separate steps where
         the graph folds them into one bias."""
-        from lipfit.forward_error import graph_evaluation_error
+        from lipfit.plugin import graph_evaluation_error
 
         from .export import shift_charges
 
@@ -235,7 +249,7 @@ class _TorchBackend:
         path = options.get("resume")
         if path is None:
             return None
-        from lipfit.model import read_model
+        from lipfit.plugin import read_model
 
         rec, _ = read_model(path)
         if rec.backend != self.name or rec.method != method:
@@ -280,6 +294,20 @@ class LipNetBackend(_TorchBackend):
     layers = tuple(LAYERS)
     options = frozenset({"layer", "width", "depth", "activation", "rho", "eps", "steps", "seed",
                          "device", "resume", "time_limit"} | _SETTINGS - {"weight_decay", "history_every", "precision"})
+    #: --eps auto: a LipNet fit per candidate and fold would take minutes, so the midpoint
+    #: extension with the same tolerance scores each candidate (milliseconds a fit)
+    tuning = {m: Tuning(eps_scored_by="midpoint") for m in methods}
+
+    @staticmethod
+    def setup_label(rec: ModelRecord) -> str:
+        """The paper's "setup" column: P1, P2 rho=0.1, P3 eps=0.01, ..."""
+        c = rec.config
+        label = rec.method.upper()
+        if c.get("rho") is not None:
+            label += f" rho={c['rho']:g}"
+        if c.get("eps"):
+            label += f" eps={c['eps']:g}"
+        return label
 
     def fit(self, ds: Dataset, method: str, options: dict[str, Any], progress: Progress) -> ModelRecord:
         if method not in self.methods:
@@ -359,6 +387,11 @@ class MLPBackend(_TorchBackend):
     methods = ("mse",)
     options = frozenset({"width", "depth", "activation", "steps", "seed", "device", "resume",
                          "weight_decay", "time_limit"} | (_SETTINGS - {"bias_init"}))
+
+    @staticmethod
+    def setup_label(rec: ModelRecord) -> str:
+        """The paper's "setup" column: MLP wd=0.01."""
+        return f"MLP wd={rec.config.get('weight_decay', 0):g}"
 
     def fit(self, ds: Dataset, method: str, options: dict[str, Any], progress: Progress) -> ModelRecord:
         if method not in self.methods:

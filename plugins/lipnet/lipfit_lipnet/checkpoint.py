@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from lipfit.errors import LipfitError
+from lipfit.plugin import LipfitError
 
 from .training import State
 

@@ -1,4 +1,4 @@
-"""LipNets and MLPs as plain graphs (:mod:`lipfit.graph`), and their certificates recomputed from
+"""LipNets and MLPs as plain graphs (:mod:`lipfit.exact.graph`), and their certificates recomputed from
 the graph's own arrays.
 
 A LipNet becomes ``affine(sqrt(eta) I, -sqrt(eta) x_shift)`` (zero-padded to the width for SLL),
@@ -15,8 +15,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from lipfit.graph import Graph, Op, activation, affine
-from lipfit.rigor import gamma, spectral_norm_upper
+from lipfit.plugin import Graph, Op, activation, affine, gamma, spectral_norm_upper
 
 from .layers import SandwichLayer, SLLBlock, sandwich_lmi_factor, sll_factor
 from .network import LipNet, MLPNet

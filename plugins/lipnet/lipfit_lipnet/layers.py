@@ -4,7 +4,7 @@ Every layer maps (N, n_in) -> (N, n_out) and is 1-Lipschitz by construction for 
 values.  :meth:`certified_factor` returns a number proven >= the Lipschitz constant of the layer
 defined by its explicit float64 weights (the weights its forward pass uses), in exact arithmetic:
 spectral norms, eigenvalue bounds and LMIs are all proven by Cholesky factorisations whose
-rounding is charged to explicit margins (:mod:`lipfit.rigor`), so rounding in the construction
+rounding is charged to explicit margins (:mod:`lipfit.exact.rigor`), so rounding in the construction
 of a layer or in its certification can never make a certificate false.
 
 Explicit weights are cached only in eval mode and keyed on the parameters' version counters,
@@ -23,7 +23,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from lipfit.rigor import UNIT_ROUNDOFF, eigenvalue_upper, positive_definite, product_error, spectral_norm_upper
+from lipfit.plugin import UNIT_ROUNDOFF, eigenvalue_upper, positive_definite, product_error, spectral_norm_upper
 
 from .activations import make_activation
 
@@ -142,7 +142,7 @@ def sandwich_lmi_factor(w1: torch.Tensor, w2: torch.Tensor, psi: torch.Tensor) -
     LipSDP for one layer: Lip <= sqrt(rho) if, for a diagonal T >= 0,
     [[rho I, -W1^T T], [-T W1, 2T - W2^T W2]] is positive definite.  T = (1 + s) Psi^2 makes it
     so for rho slightly above 1 + s when the Sandwich identity holds; positive definiteness is
-    proven by :func:`lipfit.rigor.positive_definite`, with the rounding of forming the matrix
+    proven by :func:`lipfit.exact.rigor.positive_definite`, with the rounding of forming the matrix
     charged as uncertainty.  Falls back to ||W1|| ||W2|| (each proven) if no s passes.
     """
     w1n, w2n, psin = _np(w1), _np(w2), _np(psi)
@@ -325,7 +325,7 @@ def sll_factor(w: np.ndarray, t: np.ndarray) -> float:
     """A proven Lipschitz bound of h -> h - 2 W^T diag(t) sigma(W h + b), sigma slope in [0, 1].
 
     The Jacobian is I - 2 W^T T D W with D diagonal in [0, 1]; its norm is at most
-    max(1, 2 lambda_max(W^T T W) - 1), with lambda_max proven by :func:`lipfit.rigor.eigenvalue_upper`."""
+    max(1, 2 lambda_max(W^T T W) - 1), with lambda_max proven by :func:`lipfit.exact.rigor.eigenvalue_upper`."""
     tw = t[:, None] * w  # one rounding per entry: relative u, charged below
     err = product_error(w.T, tw) * (1 + 2 * UNIT_ROUNDOFF) + UNIT_ROUNDOFF * float(
         np.linalg.norm(np.abs(w.T) @ np.abs(tw)))

@@ -12,7 +12,7 @@ phi slope-restricted in [0, 1].
   steps, starting from the ECLipsE point, keeping only iterates whose H factorises.
 
 Every SDP-type bound is re-verified before it is returned: the full matrix P(rho (1 + 1e-6), T)
-must be proven positive definite by :func:`lipfit.rigor.positive_definite` (a float64 Cholesky
+must be proven positive definite by :func:`lipfit.exact.rigor.positive_definite` (a float64 Cholesky
 factorisation with the rounding of both the factorisation and the matrix's construction charged
 to an explicit margin).  A bound that fails is dropped (None), never reported as certified.
 
@@ -29,7 +29,7 @@ import time
 import numpy as np
 import torch
 
-from lipfit.rigor import UNIT_ROUNDOFF, positive_definite, product_error, spectral_norm_upper
+from lipfit.plugin import UNIT_ROUNDOFF, positive_definite, product_error, spectral_norm_upper
 
 Tensor = torch.Tensor
 
@@ -63,8 +63,8 @@ def verify(ws: list[Tensor], ts: list[Tensor], rho: float) -> bool:
     """True only when P(rho, T) for the exact weights and multipliers is proven positive definite.
 
     The matrix is formed in float64: its blocks -T W_i round once per entry and the last block
-    subtracts the Gram matrix W^T W, whose rounding :func:`lipfit.rigor.product_error` bounds;
-    both are passed to :func:`lipfit.rigor.positive_definite` as uncertainty."""
+    subtracts the Gram matrix W^T W, whose rounding :func:`lipfit.exact.rigor.product_error` bounds;
+    both are passed to :func:`lipfit.exact.rigor.positive_definite` as uncertainty."""
     p = lipsdp_matrix(ws, ts, rho).cpu().numpy()
     last = ws[-1].detach().double().cpu().numpy()
     unc = product_error(last.T, last) + 2 * UNIT_ROUNDOFF * float(np.linalg.norm(p))

@@ -27,8 +27,7 @@ from typing import Any
 
 import torch
 
-from lipfit.errors import LipfitError, UsageError
-from lipfit.interrupt import check_interrupt
+from lipfit.plugin import LipfitError, UsageError, check_interrupt
 
 from .layers import exact_spectral_norms
 

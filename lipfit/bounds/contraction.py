@@ -1,0 +1,118 @@
+"""A verified contraction metric for systems whose Jacobian is affine in the state on a box.
+
+If P > 0 and J(v)^T P + P J(v) + 2 c P <= 0 at every vertex v of the box, the same holds on the
+whole box (the expression is affine in x), so g is contracting on D with rate c in the metric P.
+Then for dx/dt = g(x) + u with both trajectories in D, ||x_a(t) - x_b(t)||_2 <=
+sqrt(kappa(P)) (1 - e^{-ct}) / c * sup ||u||_2, i.e. an incremental gain sqrt(kappa(P)) / c.
+
+For each rate c on a grid, P minimising kappa(P) is searched numerically (SLSQP on the
+eigenvalue constraints of this small LMI), then *verified*: P and -(J^T P + P J + 2 c P) at every
+vertex must be proven positive definite (float64 Cholesky factorisations with rounding margins,
+:mod:`lipfit.exact.rigor`).  Only a verified P gives a gain.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize
+
+from lipfit.domain import Box
+from lipfit.exact.rigor import UNIT_ROUNDOFF, eigenvalue_upper, gamma, positive_definite, product_error
+
+
+@dataclass(frozen=True)
+class Contraction:
+    rate: float
+    metric: np.ndarray
+    kappa: float
+
+    @property
+    def gain(self) -> float:
+        return float(np.sqrt(self.kappa) / self.rate)
+
+    def curve(self, t: np.ndarray) -> np.ndarray:
+        return np.sqrt(self.kappa) * -np.expm1(-self.rate * t) / self.rate
+
+
+#: relative error allowed in each Jacobian entry as the system's closed form evaluates it
+#: (a few rounded operations per entry for the registered systems)
+JACOBIAN_ROUNDING = 16 * UNIT_ROUNDOFF
+
+
+def verified(jacs: np.ndarray, p: np.ndarray, c: float) -> bool:
+    """True only when P > 0 and -(J^T P + P J + 2 c P) > 0 at every given Jacobian are proven
+    (:func:`lipfit.exact.rigor.positive_definite`), with the rounding of forming each matrix and a
+    relative error of :data:`JACOBIAN_ROUNDING` in every Jacobian entry charged as uncertainty."""
+    if not positive_definite(p):
+        return False
+    for j in jacs:
+        s = -(j.T @ p + p @ j + 2 * c * p)
+        jp = np.abs(j.T) @ np.abs(p)
+        unc = 2 * (product_error(j.T, p) + JACOBIAN_ROUNDING * float(np.linalg.norm(jp)) * (1 + gamma(j.shape[0])))
+        unc += gamma(4) * (float(np.linalg.norm(s)) + 2 * abs(c) * float(np.linalg.norm(p)))
+        if not positive_definite(s, unc):
+            return False
+    return True
+
+
+def proven_condition_number(p: np.ndarray) -> float:
+    """An upper bound on lambda_max(P) / lambda_min(P) for a P already proven positive definite:
+    a proven upper end over a proven lower end (:func:`lipfit.exact.rigor.eigenvalue_upper`)."""
+    top = eigenvalue_upper(p)
+    bottom = -eigenvalue_upper(-p)
+    if not bottom > 0:
+        return float("inf")
+    return float(top / bottom) * (1 + 2 * UNIT_ROUNDOFF)
+
+
+def _best_metric(jacs: np.ndarray, c: float) -> np.ndarray | None:
+    """min t s.t. I <= P <= t I and J_v^T P + P J_v + 2 c P <= 0 (SLSQP on the eigenvalues)."""
+    n = jacs.shape[1]
+    iu = np.triu_indices(n)
+
+    def mat(v):
+        p = np.zeros((n, n))
+        p[iu] = v[:-1]
+        return p + np.triu(p, 1).T
+
+    cons = [{"type": "ineq", "fun": lambda v: np.linalg.eigvalsh(mat(v))[0] - 1.0},
+            {"type": "ineq", "fun": lambda v: v[-1] - np.linalg.eigvalsh(mat(v))[-1]}]
+    for j in jacs:
+        cons.append({"type": "ineq", "fun": lambda v, j=j: -np.linalg.eigvalsh(
+            j.T @ mat(v) + mat(v) @ j + 2 * c * mat(v))[-1] - 1e-9 * v[-1]})
+    for scale in (1.0, 10.0, 100.0):  # restarts only when a start fails
+        v0 = np.append((scale * np.eye(n))[iu], 2 * scale)
+        res = minimize(lambda v: v[-1], v0, method="SLSQP", constraints=cons,
+                       options={"maxiter": 300, "ftol": 1e-10})
+        p = mat(res.x)
+        if verified(jacs, p, c):
+            return p
+    return None
+
+
+def contraction_metric(jacobian, box: Box, rates: np.ndarray | None = None) -> Contraction | None:
+    """The verified contraction (rate, metric) with the smallest gain sqrt(kappa)/c: a coarse
+    grid of rates, then a bounded scalar search around the best one."""
+    from scipy.optimize import minimize_scalar
+
+    jacs = jacobian(box.vertices())
+    found: dict[float, Contraction] = {}
+
+    def gain(c: float) -> float:
+        p = _best_metric(jacs, float(c))
+        if p is None:
+            return np.inf
+        found[float(c)] = Contraction(float(c), p, proven_condition_number(p))
+        return found[float(c)].gain
+
+    grid = np.geomspace(0.05, 2.0, 6) if rates is None else np.asarray(rates)
+    values = [gain(c) for c in grid]
+    k = int(np.argmin(values))
+    if not np.isfinite(values[k]):
+        return None
+    if rates is None:
+        lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
+        minimize_scalar(gain, bounds=(lo, hi), method="bounded", options={"xatol": 1e-3 * hi, "maxiter": 12})
+    return min(found.values(), key=lambda c: c.gain)

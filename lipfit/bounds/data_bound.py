@@ -1,0 +1,98 @@
+"""The data-driven error bound b(x) and its certified maximum over D (beyond the paper).
+
+For a model f, data y_i with ||y_i - g(x_i)|| <= eps-bar, and g l_g-Lipschitz on the box D,
+every training point gives ||f(x) - g(x)|| <= ||f(x) - y_i|| + eps-bar + l_g ||x - x_i||, so
+
+    b(x) = min_i (||f(x) - y_i|| + l_g ||x - x_i||) + eps-bar
+
+bounds the error at each x in D.  It uses f's value at x itself, not l_f: at a point where the
+model is evaluated (``predict --with-bound``) it bounds the error of the delivered value.  It is
+never above Lemma 1's min_i ((l_f + l_g) ||x - x_i|| + r_i) + eps-bar, since
+||f(x) - y_i|| <= r_i + l_f ||x - x_i||.
+
+b is (l_f + l_g)-Lipschitz, and on a cell C with centre c and half-diagonal rho,
+sup_C b <= min_i (||f(c) - y_i|| + l_f rho + l_g maxdist(C, x_i)) + eps-bar, which the branch and
+bound of :mod:`lipfit.exact.branch_bound` uses (also taking, site by site, the smaller of that and
+Lemma 1's (l_f + l_g) maxdist(C, x_i) + r_i).  The result is a certified upper bound of
+sup_D ||f - g|| for the model's function as its certificate l_f describes it (the network its
+weights define, the exact extension), every float64 step of the bound itself rounded upwards,
+and — with the backend's evaluation-error bound charged — of the values ``predict`` delivers.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from lipfit.bounds.covering import _maxdist
+from lipfit.domain import Box
+from lipfit.exact.branch_bound import Bracket, maximise
+from lipfit.exact.rigor import gamma
+
+
+def _step(width: int, budget: int = 2_000_000) -> int:
+    """Rows per chunk so that a (rows, width) block stays near ``budget`` entries."""
+    return max(1, budget // max(width, 1))
+
+
+def _margin(n_in: int, n_out: int) -> float:
+    # subtractions, squares, sums, roots, products and the final sums, each rounded once
+    return 1.0 + gamma(max(n_in, n_out) + 10)
+
+
+def pointwise_data_bound(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.ndarray, lg: float,
+                         noise: float) -> np.ndarray:
+    """b at the rows of q, given the model's values fq there (exact min over every i, rounded up)."""
+    out = np.empty(q.shape[0])
+    step = _step(x.shape[0])
+    for s in range(0, q.shape[0], step):
+        e = slice(s, s + step)
+        dy = np.linalg.norm(fq[e, None, :] - y[None, :, :], axis=2)
+        dx = np.linalg.norm(q[e, None, :] - x[None, :, :], axis=2)
+        out[e] = (dy + lg * dx).min(axis=1)
+    return (out + noise) * _margin(x.shape[1], y.shape[1])
+
+
+def certified_sup(predict, x: np.ndarray, y: np.ndarray, box: Box, l_f: float, lg: float, noise: float,
+                  residuals: np.ndarray, tolerance: float = 1e-2, max_cells: int = 300_000,
+                  evaluation: float = 0.0) -> Bracket:
+    """Certified bracket of sup_D b (see the module docstring); ``predict`` maps (K, n) -> (K, m).
+
+    ``residuals`` bound the certified function's residuals at the data and ``evaluation`` the
+    distance of ``predict``'s float values to that function on D (:mod:`lipfit.exact.forward_error`):
+    a cell's bound uses predict(c) + ``evaluation`` for f(c), and the upper end adds
+    ``evaluation`` once more, so it bounds the error of the values predict delivers.
+
+    The search stops at a relative gap ``tolerance`` or after ``max_cells`` cells (deterministic:
+    no clock); the upper end holds either way."""
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    y = np.ascontiguousarray(y, dtype=np.float64)
+    margin = _margin(x.shape[1], y.shape[1])
+    last: list[np.ndarray] = []  # (points, model values) of the latest evaluation
+
+    def values(p: np.ndarray) -> np.ndarray:
+        fp = np.asarray(predict(p), dtype=np.float64)
+        last[:] = [p, fp]
+        return pointwise_data_bound(p, fp, x, y, lg, noise) / margin  # the value, not rounded up
+
+    def cell_upper(lo, hi, centre, _values):
+        assert last[0] is centre  # maximise() evaluates the centres just before bounding the cells
+        fc = last[1]
+        rho = np.linalg.norm(hi - lo, axis=1) / 2
+        out = np.empty(centre.shape[0])
+        step = _step(x.shape[0])
+        for s in range(0, centre.shape[0], step):
+            e = slice(s, s + step)
+            far = _maxdist(lo[e], hi[e], x[None, :, :])
+            dy = np.linalg.norm(fc[e, None, :] - y[None, :, :], axis=2)
+            site = np.minimum(dy + evaluation + l_f * rho[e, None] + lg * far, (l_f + lg) * far + residuals[None, :])
+            out[e] = site.min(axis=1)
+        return (out + noise + evaluation) * margin
+
+    return maximise(box, values, cell_upper, tolerance, max_cells=max_cells, initial_cells=max(64, x.shape[0]))
+
+
+def data_bound_summary(br: Bracket) -> dict[str, Any]:
+    return {"lower": br.lower, "upper": br.upper, "argmax": list(br.argmax), "cells": br.cells,
+            "converged": br.converged}

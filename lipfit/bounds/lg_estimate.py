@@ -1,0 +1,95 @@
+"""The true function's Lipschitz constant l_g from data: a certified lower bound and an estimate.
+
+* **Certified lower bound.** With ||y_i - g(x_i)|| <= eps-bar for every i,
+  ||g(x_i) - g(x_j)|| >= ||y_i - y_j|| - 2 eps-bar, so max_{i<j} (||y_i - y_j|| - 2 eps-bar)_+ /
+  ||x_i - x_j|| <= l_g on any set holding the x_i (computed exactly over all pairs, then rounded
+  down by the float64 margin of its operations).  It is proven, but only a lower bound.
+* **Estimate** (statistical, not certified), after Wood & Zhang, "Estimation of the Lipschitz
+  constant of a function", J. Global Optimization 8 (1996): slopes of many short pairs are
+  grouped in batches, the batch maxima follow (asymptotically) a reverse Weibull law whose upper
+  endpoint is the constant, and a three-parameter fit (``scipy.stats.weibull_max``) estimates that
+  endpoint.  Here the pairs are each point with its k nearest neighbours (the data are fixed, not
+  drawn where one likes), slopes are taken noise-corrected as above, and the estimate is never
+  below the certified lower bound.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from lipfit.bounds.assumptions import labelled, noise_bound
+from lipfit.data.lipdata import noisy_slopes, tolerant_lower_bound
+
+ESTIMATOR = "reverse-Weibull fit to batch maxima of nearest-neighbour slopes (after Wood & Zhang 1996)"
+
+
+def certified_lower_bound(x: np.ndarray, y: np.ndarray, noise: float) -> float:
+    """max (||y_i - y_j|| - 2 eps-bar)_+ / ||x_i - x_j||, every pair's rounding charged before the
+    noise is taken off (:func:`lipfit.data.lipdata.noisy_slopes`): at most l_g *if* every
+    ||y_i - g(x_i)|| <= eps-bar; a lower bound on l_g only under that noise bound."""
+    if x.shape[0] < 2:
+        return 0.0
+    if x.shape[0] > 20_000:  # O(N^2) is too much: nearest-neighbour pairs, still a lower bound
+        _, nb = cKDTree(x).query(x, k=17)
+        i = np.repeat(np.arange(x.shape[0]), 16)
+        j = np.asarray(nb)[:, 1:].ravel()
+        d = np.linalg.norm(x[i] - x[j], axis=1)
+        ok = d > 0
+        dy = np.linalg.norm(y[i] - y[j], axis=1)[ok]
+        return float(noisy_slopes(dy, d[ok], noise, x.shape[1], y.shape[1], round_down=True).max(initial=0.0))
+    return tolerant_lower_bound(x, y, noise, round_down=True)
+
+
+def lower_bound_summary(ds) -> dict[str, Any]:
+    """The data's lower bound on l_g with what it assumes: ``certified`` only when the dataset's
+    noise bound holds (given or sampled by lipfit), never on a noise bound of 0 nobody gave."""
+
+    out = {"value": certified_lower_bound(ds.x, ds.y, ds.noise_bound)}
+    out.update(labelled([noise_bound(ds)]))
+    return out
+
+
+def estimate(x: np.ndarray, y: np.ndarray, noise: float, seed: int = 0, k: int = 8,
+             batches: int = 40) -> dict[str, Any]:
+    """{"value", "lower_certified", "estimator", "pairs", "batches", "fit"} (see the module docstring)."""
+    from scipy.stats import weibull_max
+
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    y = np.ascontiguousarray(y, dtype=np.float64)
+    lower = certified_lower_bound(x, y, noise)
+    n = x.shape[0]
+    kk = min(k + 1, n)
+    _, nb = cKDTree(x).query(x, k=kk)
+    i = np.repeat(np.arange(n), kk - 1)
+    j = np.asarray(nb)[:, 1:].ravel()
+    keep = i < j
+    i, j = i[keep], j[keep]
+    d = np.linalg.norm(x[i] - x[j], axis=1)
+    ok = d > 0
+    slopes = np.maximum(np.linalg.norm(y[i] - y[j], axis=1)[ok] - 2 * noise, 0.0) / d[ok]
+    out: dict[str, Any] = {"lower_certified": lower, "estimator": ESTIMATOR, "pairs": int(slopes.size),
+                           "batches": 0, "fit": None}
+    b = min(batches, slopes.size // 5)
+    if b < 8:
+        out["value"] = max(lower, float(slopes.max(initial=0.0)))
+        out["fit"] = "too few pairs for the extreme-value fit: the largest slope is used"
+        return out
+    rng = np.random.default_rng([seed, 11])
+    maxima = np.array([part.max() for part in np.array_split(rng.permutation(slopes), b)])
+    out["batches"] = b
+    try:
+        c, loc, scale = weibull_max.fit(maxima)
+        endpoint = float(loc)
+        fitted = np.isfinite(endpoint) and endpoint >= maxima.max() and endpoint <= 10 * maxima.max() + 1e-300
+    except (ValueError, RuntimeError, FloatingPointError):
+        fitted, endpoint, c, scale = False, float("nan"), float("nan"), float("nan")
+    if fitted:
+        out["fit"] = {"shape": float(c), "location": endpoint, "scale": float(scale)}
+        out["value"] = max(lower, endpoint)
+    else:
+        out["fit"] = "the extreme-value fit did not give an endpoint above the batch maxima: the largest slope is used"
+        out["value"] = max(lower, float(maxima.max()))
+    return out

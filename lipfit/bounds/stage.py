@@ -1,0 +1,393 @@
+"""A-priori error bounds from the paper's theorems, computed rigorously.
+
+For a model f with certified Lipschitz bound l_f, a generator g with Lipschitz constant l_g,
+training residuals r_i = ||f(x_i) - y_i|| (max eps) and noise bound eps-bar (||y_i - g(x_i)|| <= it):
+
+* Lemma 1, pointwise: ||g(x) - f(x)|| <= min_i [(l_f + l_g) ||x - x_i|| + r_i] + eps-bar;
+* Corollary 1 / Theorems 1-2, on D: sup_D ||g - f|| <= (l_f + l_g) h + eps-bar + eps, with h the
+  covering radius (its certified upper end), and the tighter global form, the sup over D of the
+  pointwise bound (same branch-and-bound with per-point offsets);
+* Theorem 3 style, for N i.i.d. uniform points in the box: an explicit h that holds with
+  probability >= 1 - delta (grid union bound, every constant explicit), and its inverse (plan N);
+* beyond the paper, the certified maximum over D of the data-driven bound
+  b(x) = min_i (||f(x) - y_i|| + l_g ||x - x_i||) + eps-bar (:mod:`lipfit.bounds.data_bound`);
+* simulation error (the paper's delta-BIBO proposition): Groenwall's bound, a user gain, and a
+  contraction-metric gain verified at the box vertices for systems with an affine Jacobian.
+
+Every bound lists its assumptions (:mod:`lipfit.bounds.assumptions`): l_f proven; l_g given by the user
+or known exactly; the noise bound given (not defaulted); for the simulation curves, trajectories
+that stay in D (certified face tests, :mod:`lipfit.bounds.invariance`).  A bound is ``certified`` only
+when all of them hold.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+
+from lipfit.bounds.assumptions import (
+    Assumption,
+    certified,
+    evaluation_accuracy,
+    labelled,
+    lipschitz_of_model,
+    lipschitz_of_truth,
+    noise_bound,
+    stays_in_domain,
+    union,
+)
+from lipfit.bounds.contraction import contraction_metric
+from lipfit.bounds.covering import covering_radius, weighted_covering
+from lipfit.bounds.data_bound import certified_sup, data_bound_summary
+from lipfit.bounds.invariance import box_invariance
+from lipfit.bounds.lg_estimate import ESTIMATOR, estimate, lower_bound_summary
+from lipfit.certify.certificates import best_certificate
+from lipfit.certify.truth import check_bound, true_function
+from lipfit.domain import Box
+from lipfit.errors import LipfitError, UsageError, number_or_keyword
+from lipfit.exact.cones import ConeEnvelope
+from lipfit.exact.rigor import gamma, inflate
+from lipfit.fitting.backend import evaluation_error, load_predictor
+from lipfit.systems.registry import evaluate, registered_systems, resolve_generator
+
+
+@dataclass(frozen=True)
+class GeneratorConstant:
+    value: float
+    source: str  # user | system | estimated | data
+    note: str = ""
+
+    @property
+    def proven(self) -> bool:
+        return self.source in ("user", "system")
+
+
+def parse_lg(value: Any) -> float | str | None:
+    """``--lg``: a number >= 0, ``estimate``, or None."""
+    return number_or_keyword("lg", value, "estimate")
+
+
+def generator_constant(lg: float | str | None, generator, box: Box, l_data: float,
+                       seed: int = 0, data=None) -> GeneratorConstant:
+    """l_g from the user, a proven system constant, an estimate (max Jacobian norm on D, or with
+    ``lg="estimate"`` the statistical estimate of :mod:`lipfit.bounds.lg_estimate` from ``data``), or
+    L_data (a lower bound on l_g only: the resulting bound is then not certified).  ``generator``
+    is a registered name, a resolved :class:`~lipfit.systems.registry.System`, or None."""
+    if lg == "estimate":
+        if data is None:
+            raise UsageError("--lg estimate needs the model's training data")
+        e = estimate(data.x, data.y, data.noise_bound, seed)
+        proof = (f"the data prove only l_g >= {e['lower_certified']:.6g}" if not data.noise_assumed else
+                 f"the data give l_g >= {e['lower_certified']:.6g} only if every ||y_i - g(x_i)|| <= "
+                 f"{data.noise_bound:g}, a noise bound nobody gave")
+        return GeneratorConstant(float(e["value"]), "estimated",
+                                 f"not certified: l_g estimated ({ESTIMATOR}); {proof}")
+    if lg is not None:
+        if not lg >= 0:
+            raise UsageError(f"--lg must be >= 0, got {lg}")
+        return GeneratorConstant(float(lg), "user", "given with --lg")
+    if generator is not None and not isinstance(generator, str):
+        system, generator = generator, generator.name
+    elif generator:
+        system = registered_systems().get(generator)
+    else:
+        system = None
+    if system is not None:
+        exact = system.known_lipschitz(box)
+        if exact is not None:
+            return GeneratorConstant(float(exact), "system", f"proven constant of '{generator}' on D (closed form, rounding charged)")
+        if system.jacobian is not None:
+            return GeneratorConstant(estimate_generator_constant(system, box, seed), "estimated",
+                                     f"max Jacobian norm of '{generator}' over dense points of D (an estimate)")
+    why = (f"the generator '{generator}' has no known constant or Jacobian" if generator
+           else "no --lg was given and the data name no known generator")
+    return GeneratorConstant(float(l_data), "data",
+                             f"{why}: used L_data = {l_data:.6g}, which only bounds l_g from below, so the "
+                             "bound is not certified (give --lg L, or --lg estimate)")
+
+
+def estimate_generator_constant(system, box: Box, seed: int = 0, n: int = 200_000) -> float:
+    rng = np.random.default_rng(seed)
+    pts = np.vstack([box.lo + rng.random((n, box.dim)) * box.widths, box.vertices()])
+    norms = np.linalg.norm(system.jacobian(pts), ord=2, axis=(1, 2))
+    return float(norms.max())
+
+
+def pointwise_bound(q: np.ndarray, x: np.ndarray, residuals: np.ndarray, c: float, noise: float) -> np.ndarray:
+    """min_i [c ||q - x_i|| + r_i] + eps-bar at each row of q (exact)."""
+
+    return ConeEnvelope(x, residuals, c).upper(q) + noise
+
+
+# --- Theorem 3: explicit high-probability covering radius -------------------------------------
+def _grid_bound(widths: np.ndarray, n: int, delta: float) -> tuple[float, list[int]]:
+    """Smallest cell diameter over congruent grids with M(1 - 1/M)^N <= delta."""
+    best, best_m = math.inf, [1] * widths.size
+    if n < 1:
+        return best, best_m
+    for s in np.geomspace(widths.max(), widths.max() * 1e-4, 2000):
+        m = np.maximum(1, np.floor(widths / s)).astype(int)
+        cells = float(np.prod(m.astype(float)))
+        if cells > 1 and cells * math.exp(n * math.log1p(-1.0 / cells)) > delta:
+            continue
+        diam = float(np.sqrt(((widths / m) ** 2).sum()))
+        if diam < best:
+            best, best_m = diam, m.tolist()
+    return best, best_m
+
+
+def probable_covering_radius(box: Box, n: int, delta: float) -> dict[str, Any]:
+    """h that holds with probability >= 1 - delta for n i.i.d. uniform points in the box: if every
+    one of M congruent cells holds a point, h <= the cell diameter, and
+    P[some cell empty] <= M (1 - 1/M)^n (union bound)."""
+    if not 0 < delta < 1:
+        raise UsageError(f"--delta must be in (0, 1), got {delta}")
+    h, m = _grid_bound(box.widths, n, delta)
+    return {"delta": delta, "n_uniform": n, "covering_radius": h, "grid": m}
+
+
+def plan_samples(box: Box, c: float, budget: float, delta: float) -> dict[str, Any]:
+    """Smallest N whose probable covering radius satisfies c * h <= budget."""
+    if budget <= 0:
+        raise LipfitError("the target is not above the noise and residual terms: no N can reach it")
+    lo, hi = 1, 1
+    while _grid_bound(box.widths, hi, delta)[0] * c > budget:
+        hi *= 2
+        if hi > 10**12:
+            raise LipfitError("the target needs more than 10^12 samples")
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if _grid_bound(box.widths, mid, delta)[0] * c <= budget:
+            hi = mid
+        else:
+            lo = mid + 1
+    h, m = _grid_bound(box.widths, lo, delta)
+    return {"n": lo, "covering_radius": h, "grid": m, "delta": delta}
+
+
+# --- simulation error --------------------------------------------------------------------------
+def simulation_bounds(delta_fit: float, l_f: float, t: np.ndarray, gain: float | None = None,
+                      contraction=None) -> dict[str, Any]:
+    """Curves bounding ||x_f(t) - x_g(t)|| given sup_D ||f - g|| <= delta_fit, each with the keys
+    of the assumptions it needs (see :func:`curve_assumptions`), every value rounded upwards.
+
+    * Groenwall: delta (e^{l_f t} - 1) / l_f, from ||d/dt (x_f - x_g)|| <= l_f ||x_f - x_g|| + delta,
+      which needs x_g(t) in D (there ||f - g|| <= delta) and l_f global.
+    * A user-supplied incremental gain K of the true system: K delta; the learned trajectory is the
+      true system driven by u = f(x_f) - g(x_f), with ||u|| <= delta only while x_f is in D.
+    * A contraction metric verified at the box vertices: sqrt(kappa) (1 - e^{-ct}) / c * delta,
+      the same argument, with both trajectories in the convex D where the metric is verified."""
+    with np.errstate(over="ignore"):
+        gron = delta_fit * np.expm1(l_f * t) / l_f if l_f > 0 else delta_fit * t
+    curves = {"gronwall": {"values": gron, "needs": ["true_in_D"]}}
+    if gain is not None:
+        curves["gain"] = {"values": np.full_like(t, gain * delta_fit), "needs": ["gain", "learned_in_D", "true_in_D"]}
+    if contraction is not None:
+        curves["contraction"] = {"values": delta_fit * contraction.curve(t),
+                                 "needs": ["contraction", "learned_in_D", "true_in_D"]}
+    for c in curves.values():  # a handful of rounded operations per value
+        c["values"] = np.asarray(c["values"], dtype=float) * (1 + gamma(8))
+    return {"t": t, "curves": curves}
+
+
+def _minimum(sim: dict[str, Any]) -> np.ndarray:
+    """The pointwise minimum of a :func:`simulation_bounds` result's curves."""
+    return np.minimum.reduce([c["values"] for c in sim["curves"].values()])
+
+
+def curve_assumptions(sim: dict[str, Any], base: list[Assumption], extra: dict[str, Assumption]) -> dict[str, Any]:
+    """The JSON ``simulation`` document: each curve labelled with all it assumes (the sup bound's
+    own assumptions ``base`` and its ``needs``), the minimum over all curves with the union, and
+    the minimum over the certified curves alone."""
+    out: dict[str, Any] = {"curves": {}}
+    every: list[list[Assumption]] = []
+    proven = []
+    for name, c in sim["curves"].items():
+        needs = union(base, [extra[k] for k in c["needs"]])
+        every.append(needs)
+        out["curves"][name] = {"values": _finite(c["values"]), **labelled(needs)}
+        if certified(needs):
+            proven.append(c["values"])
+    out["minimum"] = _finite(_minimum(sim))
+    out["minimum_labels"] = labelled(union(*every))
+    out["minimum_certified"] = _finite(np.minimum.reduce(proven)) if proven else None
+    return out
+
+
+def sup_error(x: np.ndarray, box: Box, residuals: np.ndarray, l_f: float, l_g: float, noise: float,
+              tolerance: float, evaluation: float = 0.0) -> dict[str, Any]:
+    """Corollary 1 and its tight form for the certified function (``residuals``: its residuals
+    at the data, bounded above), plus ``evaluation`` (the delivered values' distance to it), so
+    both bound the error of what ``predict`` returns."""
+    h = covering_radius(x, box, tolerance)
+    c = l_f + l_g
+    eps = float(residuals.max())
+    tight = weighted_covering(x, box, c, residuals, tolerance)
+    return {
+        "covering_radius": {"lower": h.lower, "upper": h.upper, "argmax": list(h.argmax)},
+        # (l_f + l_g) h + eps-bar + eps + evaluation: four rounded operations on non-negative terms
+        "sup_error_bound": inflate(c * h.upper + noise + eps + evaluation, 5),
+        "sup_error_bound_tight": inflate(tight.upper + noise + evaluation, 2),
+        "tight_bracket": {"lower": tight.lower + noise, "upper": inflate(tight.upper + noise + evaluation, 2)},
+    }
+
+
+@lru_cache(maxsize=32)
+def _contraction(generator: str, box: Box):
+    """The verified contraction metric of a registered system on a box (cached per process)."""
+
+    return contraction_metric(registered_systems()[generator].jacobian, box)
+
+
+def _finite(values: np.ndarray) -> list[float | None]:
+    """JSON-safe: an overflowing bound (inf) becomes null."""
+    return [float(v) if np.isfinite(v) else None for v in np.asarray(values, dtype=float)]
+
+
+def _uniform_count(rec_dataset) -> int | None:
+    """How many of the dataset's points were drawn i.i.d. uniformly (from its design record)."""
+    d = rec_dataset.design or {}
+    if d.get("scheme") == "uniform" and isinstance(d.get("n"), int) and d["n"] > 0:
+        return int(d["n"])
+    return None
+
+
+def _invariance_assumptions(ds, pred, l_f: float, gc: GeneratorConstant, system) -> dict[str, Assumption]:
+    """Whether the true field ``system`` (None: unknown) and the learned model keep trajectories
+    in D (certified face tests)."""
+
+    square = ds.n_in == ds.n_out
+    if not square:
+        why = "the model is not a vector field on D (inputs and outputs differ)"
+        return {"true_in_D": stays_in_domain("true_in_D", "true", None, why),
+                "learned_in_D": stays_in_domain("learned_in_D", "learned", None, why)}
+    if system is None:
+        true = stays_in_domain("true_in_D", "true", None, "no known generator to test")
+    else:
+        lg = gc.value if gc.proven else None
+        jac = system.jacobian if system.affine_jacobian else None
+        true = stays_in_domain("true_in_D", "true", box_invariance(
+            lambda p: evaluate(system, p), ds.box, lg, jacobian=jac, rational_field=system.func), "")
+    learned = stays_in_domain("learned_in_D", "learned", box_invariance(pred.predict, ds.box, l_f, max_cells=5000), "")
+    return {"true_in_D": true, "learned_in_D": learned}
+
+
+def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: float = 1e-3,
+                check: bool = False, gain: float | None = None, t_final: float = 10.0,
+                seed: int = 0, data_tolerance: float = 1e-2, data_cells: int = 300_000,
+                generator: str | None = None, target: float | None = None) -> dict[str, Any]:
+    """The `bound --json` document for a model record (keys as in the design contract).
+
+    Besides Corollary 1 (``sup_error_bound``) and its tighter global form
+    (``sup_error_bound_tight``), ``sup_error_bound_data`` is the certified maximum of the
+    data-driven bound b(x) (:mod:`lipfit.bounds.data_bound`) and ``sup_error_bound_best`` the least of
+    the three; every bound lists what it assumes (:mod:`lipfit.bounds.assumptions`).
+
+    ``generator`` names the true function (a registered name, ``module:function`` or
+    ``file.py:function``, imported because the caller named it); by default the dataset's
+    recorded generator, if registered.  ``target`` adds ``plan``: the uniform sample size that
+    guarantees that sup error (the `--plan --target` of the CLI)."""
+
+    if not 0 < tolerance < 1:
+        raise UsageError(f"--tolerance must be in (0, 1), got {tolerance}")
+    if not (t_final > 0 and np.isfinite(t_final)):
+        raise UsageError(f"--t-final must be a finite number > 0, got {t_final}")
+    if gain is not None and not gain >= 0:
+        raise UsageError(f"--gain must be >= 0, got {gain}")
+    pred = load_predictor(rec)
+    ds = rec.dataset
+    residuals = np.linalg.norm(pred.predict(ds.x) - ds.y, axis=1)
+    lg = parse_lg(lg)
+    if target is not None and not (target > 0 and np.isfinite(target)):
+        raise UsageError(f"--target must be a finite number > 0, got {target}")
+    system = true_function(generator, ds.generator)
+    gc = generator_constant(lg, system if system is not None else ds.generator, ds.box, ds.lipschitz_data,
+                            seed, data=ds)
+    cert = best_certificate(pred)
+    l_f = None if cert is None else cert["value"]
+    out: dict[str, Any] = {
+        "l_f": l_f, "l_f_method": None if cert is None else cert["method"],
+        "l_g": gc.value, "l_g_source": gc.source, "l_g_note": gc.note,
+        "noise": ds.noise_bound, "noise_source": ds.noise_source, "train_residual": float(residuals.max()),
+    }
+    if lg == "estimate":
+        low = lower_bound_summary(ds)
+        out["l_g_lower"] = low
+        out["l_g_lower_certified"] = low["value"] if low["certified"] else None
+    if l_f is None:
+        h = covering_radius(ds.x, ds.box, tolerance)
+        out.update({"covering_radius": {"lower": h.lower, "upper": h.upper, "argmax": list(h.argmax)},
+                    "certified": False, "sup_error_bound": None,
+                    "reason": "the model has no certified Lipschitz bound l_f, so no error bound follows",
+                    "probability": None, "check": None})
+        if target is not None:
+            raise UsageError("--plan needs a model with a certified l_f")
+        return out
+    lo, hi = np.minimum(ds.box.lo, ds.x.min(axis=0)), np.maximum(ds.box.hi, ds.x.max(axis=0))
+    e_eval = evaluation_error(pred, lo, hi)
+    base = [lipschitz_of_model(l_f), lipschitz_of_truth(gc.value, gc.source, gc.note), noise_bound(ds),
+            evaluation_accuracy(e_eval)]
+    charge = 0.0 if e_eval is None else e_eval
+    out["evaluation_error"] = e_eval
+    # the certified function's residuals: the float ones rounded up, plus the evaluation error
+    exact_res = residuals * (1 + gamma(ds.n_out + 3)) + charge
+    se = sup_error(ds.x, ds.box, exact_res, l_f, gc.value, ds.noise_bound, tolerance, charge)
+    out.update(se)
+    data = certified_sup(pred.predict, ds.x, ds.y, ds.box, l_f, gc.value, ds.noise_bound, exact_res,
+                         data_tolerance, data_cells, charge)
+    out["sup_error_bound_data"] = data_bound_summary(data)
+    out["sup_error_bound_best"] = min(out["sup_error_bound"], out["sup_error_bound_tight"], data.upper)
+    out.update(labelled(base))
+    if not out["certified"]:
+        out["reason"] = out["not_certified_because"]
+    n_uni = _uniform_count(ds)
+    if n_uni:
+        p = probable_covering_radius(ds.box, n_uni, delta)
+        p["sup_error_bound"] = inflate((l_f + gc.value) * p["covering_radius"] + ds.noise_bound
+                                       + float(exact_res.max()) + charge, 5)
+        p.update(labelled(base + [Assumption(
+            "uniform", f"the dataset's {n_uni} uniform points are i.i.d. uniform on D; the bound then holds "
+            f"with probability >= {1 - delta:g} over their draw", "given", "recorded by lipfit's sampler")]))
+        out["probability"] = p
+    else:
+        out["probability"] = None
+        out["probability_note"] = "the dataset's points are not (all known to be) i.i.d. uniform"
+    t = np.linspace(0, t_final, 11)
+    contraction = None
+    extra = _invariance_assumptions(ds, pred, l_f, gc, system)
+    if gain is not None:
+        extra["gain"] = Assumption("gain", f"K = {gain:g} is an incremental gain of the true system on D", "given",
+                                   "given with --gain")
+    if system is not None and ds.n_in == ds.n_out:
+        if system.affine_jacobian and system.jacobian is not None:
+            contraction = _contraction(system.name, ds.box)
+            if contraction is not None:
+                extra["contraction"] = Assumption(
+                    "contraction", f"g contracts on D in a verified metric (rate {contraction.rate:.3g}, "
+                    f"gain {contraction.gain:.3g})", "proven",
+                    f"LMIs proven at the box vertices; '{system.name}' is registered with an affine Jacobian")
+    delta_fit = out["sup_error_bound_best"]
+    sim = simulation_bounds(delta_fit, l_f, t, gain, contraction)
+    out["simulation"] = {"t": t.tolist(), "delta": delta_fit, **curve_assumptions(sim, base, extra)}
+    out["check"] = None
+    if check:
+        if system is None:
+            if ds.generator:  # user code: resolving it says to name it with --generator
+
+                resolve_generator(ds.generator, allow_import=False)
+            raise UsageError("--check needs a known generator; the model's dataset records none: "
+                             "give --generator NAME")
+        out["check"] = check_bound(pred, system, ds.box, seed)
+        out["check"]["within_best_bound"] = out["check"]["observed_sup_error"] <= out["sup_error_bound_best"]
+        sim_emp = simulation_bounds(out["check"]["observed_sup_error"], l_f, t, gain, contraction)
+        out["simulation"]["empirical_delta"] = {
+            "delta": out["check"]["observed_sup_error"], "label": "empirical (observed sup error), not certified",
+            "minimum": _finite(_minimum(sim_emp))}
+    if target is not None:
+        budget = target - out["noise"] - out["train_residual"]
+        out["plan"] = {"target": target, **plan_samples(ds.box, l_f + out["l_g"], budget, delta)}
+    return out

@@ -1,0 +1,310 @@
+"""L_data = max_{i<j} ||y_i - y_j|| / ||x_i - x_j||, computed exactly.
+
+Two exact algorithms that return the same value bit for bit (both evaluate a pair's ratio with
+:func:`pair_ratios`, from direct differences, never from ||a||^2 + ||b||^2 - 2 a.b, which cancels
+on the close pairs that decide L_data):
+
+* :func:`lipschitz_data_reference` — every pair, in memory-bounded chunks, O(N^2);
+* :func:`lipschitz_data` — an exact branch-and-bound over the leaves of a kd-partition of X: a
+  pair of leaves is skipped only when an upper bound on every ratio it holds,
+  maxdist(Ybox_A, Ybox_B) / mindist(Xbox_A, Xbox_B), is no larger than a ratio already found.
+  For n = 1 the maximum is attained by points adjacent in x, so sorting suffices.
+
+Inputs must be free of duplicate x (see :func:`merge_duplicates`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from lipfit.errors import LipfitError
+from lipfit.exact.partition import balanced_tree, depth_for, node_boxes, padded_leaves
+from lipfit.exact.rigor import gamma
+
+#: an upper bound of a block is inflated by this factor before it is compared with the best ratio
+#: found, so that rounding in the box distances can never prune a block that holds the maximum.
+_SAFETY = 1.0 + 1e-12
+
+
+@dataclass(frozen=True)
+class LDataResult:
+    """``lower <= L_data <= upper``; they are equal (``exact``) unless a time limit stopped the search.
+
+    ``pair`` are the indices (i, j) of a pair attaining ``lower``.
+    """
+
+    lower: float
+    upper: float
+    pair: tuple[int, int]
+    method: str
+
+    @property
+    def exact(self) -> bool:
+        return self.lower == self.upper
+
+    @property
+    def value(self) -> float:
+        return self.lower
+
+
+def pair_ratios(x: np.ndarray, y: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """||y_i - y_j|| / ||x_i - x_j|| for index arrays i, j (direct differences)."""
+    dy = y[i] - y[j]
+    dx = x[i] - x[j]
+    return np.sqrt(np.einsum("ij,ij->i", dy, dy)) / np.sqrt(np.einsum("ij,ij->i", dx, dx))
+
+
+def _check(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    y = np.ascontiguousarray(y, dtype=np.float64)
+    if x.ndim != 2 or y.ndim != 2 or x.shape[0] != y.shape[0]:
+        raise LipfitError(f"L_data needs x (N, n) and y (N, m) with equal N; got {x.shape}, {y.shape}")
+    if x.shape[0] < 2:
+        raise LipfitError(f"L_data needs at least 2 points, got {x.shape[0]}")
+    return x, y
+
+
+def lipschitz_data_reference(x: np.ndarray, y: np.ndarray, chunk_pairs: int = 2_000_000) -> LDataResult:
+    """Exact L_data over all pairs, chunked so memory stays bounded."""
+    x, y = _check(x, y)
+    n_pts = x.shape[0]
+    best, pair = -1.0, (0, 1)
+    rows = max(1, chunk_pairs // n_pts)
+    for start in range(0, n_pts - 1, rows):
+        stop = min(start + rows, n_pts - 1)
+        ii, jj = [], []
+        for i in range(start, stop):
+            jj.append(np.arange(i + 1, n_pts))
+            ii.append(np.full(n_pts - i - 1, i))
+        i_arr, j_arr = np.concatenate(ii), np.concatenate(jj)
+        r = pair_ratios(x, y, i_arr, j_arr)
+        k = int(np.argmax(r))
+        if r[k] > best:
+            best, pair = float(r[k]), (int(i_arr[k]), int(j_arr[k]))
+    return LDataResult(best, best, pair, "all pairs")
+
+
+def _sorted_1d(x: np.ndarray, y: np.ndarray) -> LDataResult:
+    order = np.argsort(x[:, 0], kind="stable")
+    r = pair_ratios(x, y, order[:-1], order[1:])
+    k = int(np.argmax(r))
+    i, j = sorted((int(order[k]), int(order[k + 1])))
+    return LDataResult(float(r[k]), float(r[k]), (i, j), "sorted (n = 1)")
+
+
+def _seed(x: np.ndarray, y: np.ndarray, k: int = 8, rows: int = 500_000) -> tuple[float, tuple[int, int]]:
+    """The best ratio over each point's k nearest neighbours (queried ``rows`` points at a time,
+    so memory stays bounded for large N)."""
+    from scipy.spatial import cKDTree
+
+    k = min(k + 1, x.shape[0])
+    tree = cKDTree(x)
+    best, pair = -1.0, (0, 1)
+    for s in range(0, x.shape[0], rows):
+        _, nbr = tree.query(x[s : s + rows], k=k)
+        i = np.repeat(np.arange(s, s + nbr.shape[0]), k - 1)
+        j = nbr[:, 1:].ravel()
+        keep = i != j
+        i, j = i[keep], j[keep]
+        r = pair_ratios(x, y, i, j)
+        m = int(np.argmax(r))
+        if r[m] > best:
+            best, pair = float(r[m]), tuple(sorted((int(i[m]), int(j[m]))))
+    return best, pair  # type: ignore[return-value]
+
+
+def _block_bounds(xlo, xhi, ylo, yhi, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    gap = np.maximum(0.0, np.maximum(xlo[b] - xhi[a], xlo[a] - xhi[b]))
+    mind = np.sqrt(np.einsum("ij,ij->i", gap, gap))
+    span = np.maximum(yhi[a] - ylo[b], yhi[b] - ylo[a])
+    maxd = np.sqrt(np.einsum("ij,ij->i", span, span))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ub = np.where(mind > 0, maxd / mind, np.inf)
+    return ub * _SAFETY
+
+
+def _best_in_blocks(x, y, idx, a, b) -> tuple[float, tuple[int, int]]:
+    """Largest ratio over all point pairs of the leaf pairs (a_k, b_k), vectorised."""
+    ia, ib = idx[a], idx[b]                      # (B, s)
+    dx = x[ia][:, :, None, :] - x[ib][:, None, :, :]
+    dx2 = np.einsum("bijk,bijk->bij", dx, dx)
+    dy = y[ia][:, :, None, :] - y[ib][:, None, :, :]
+    dy2 = np.einsum("bijk,bijk->bij", dy, dy)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r2 = np.where(dx2 > 0, dy2 / dx2, -1.0)
+    top = r2.max()
+    if top < 0:
+        return -1.0, (0, 0)
+    # re-evaluate the near-maximal pairs with the reference formula so the value is bit-identical
+    kb, ki, kj = np.nonzero(r2 >= top * (1 - 1e-9))
+    i_arr, j_arr = ia[kb, ki], ib[kb, kj]
+    lo, hi = np.minimum(i_arr, j_arr), np.maximum(i_arr, j_arr)
+    r = pair_ratios(x, y, lo, hi)
+    k = int(np.argmax(r))
+    return float(r[k]), (int(lo[k]), int(hi[k]))
+
+
+def _children(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Child node pairs (a' <= b') of node pairs (a <= b) one level down."""
+    same = a == b
+    ad, bd = a[~same], b[~same]
+    ca = np.concatenate([2 * ad, 2 * ad, 2 * ad + 1, 2 * ad + 1])
+    cb = np.concatenate([2 * bd, 2 * bd + 1, 2 * bd, 2 * bd + 1])
+    s = a[same]
+    ca = np.concatenate([ca, 2 * s, 2 * s, 2 * s + 1])
+    cb = np.concatenate([cb, 2 * s, 2 * s + 1, 2 * s + 1])
+    return ca, cb
+
+
+def level_boxes(xs: np.ndarray, ys: np.ndarray, starts: list[np.ndarray]) -> list[tuple[np.ndarray, ...]]:
+    """Per tree level, the nodes' (x lower, x upper, y lower, y upper) boxes."""
+    return [node_boxes(xs, e) + node_boxes(ys, e) for e in starts]
+
+
+def refine_pairs(xs: np.ndarray, ys: np.ndarray, starts: list[np.ndarray], depth: int, d: int,
+                 a: np.ndarray, b: np.ndarray, best: float, batch_pairs: int = 2_000_000,
+                 deadline: float | None = None, boxes: list | None = None
+                 ) -> tuple[float, tuple[int, int] | None, float | None]:
+    """The largest ratio above ``best`` among point pairs under the node pairs (a_k <= b_k) of
+    level ``d`` of the tree (``xs``, ``ys`` in tree order, ``starts`` its level edges, ``boxes``
+    its :func:`level_boxes`, computed here when not given).
+
+    Returns (the best ratio, the positions of a pair attaining it or None when nothing beats
+    ``best``, None) — or, when ``deadline`` (a ``time.perf_counter()`` reading) passes first,
+    (best so far, its positions or None, an upper bound on every ratio not yet examined)."""
+    positions = None
+    if boxes is None:
+        boxes = [None] * d + level_boxes(xs, ys, starts[d:])
+    while True:
+        ub = _block_bounds(*boxes[d], a, b)
+        live = ub > best
+        a, b, ub = a[live], b[live], ub[live]
+        if d == depth:
+            break
+        if deadline is not None and time.perf_counter() > deadline:
+            return best, positions, float(ub.max()) if ub.size else best
+        a, b = _children(a, b)
+        d += 1
+    order = np.argsort(-ub, kind="stable")
+    a, b, ub = a[order], b[order], ub[order]
+    idx = padded_leaves(starts[depth])
+    per_batch = max(1, batch_pairs // idx.shape[1] ** 2)
+    pos = 0
+    while pos < a.size and ub[pos] > best:
+        if deadline is not None and time.perf_counter() > deadline:
+            return best, positions, float(ub[pos])
+        stop = pos + int(np.searchsorted(-ub[pos : pos + per_batch], -best, side="left"))
+        r, p = _best_in_blocks(xs, ys, idx, a[pos:stop], b[pos:stop])
+        if r > best:
+            best, positions = r, p
+        pos = max(stop, pos + 1)
+    return best, positions, None
+
+
+def lipschitz_data(
+    x: np.ndarray,
+    y: np.ndarray,
+    leaf_size: int = 12,
+    batch_pairs: int = 2_000_000,
+    time_limit: float | None = None,
+) -> LDataResult:
+    """Exact L_data by dual-tree branch-and-bound; equal to :func:`lipschitz_data_reference`.
+
+    Node pairs of a balanced kd-tree are refined level by level; a pair is dropped when
+    maxdist(Ybox_A, Ybox_B) / mindist(Xbox_A, Xbox_B) (inflated by 1e-12 against rounding) does not
+    exceed the best ratio found, which starts from nearest-neighbour pairs.  The surviving leaf
+    pairs are evaluated exhaustively, largest bound first.
+
+    With ``time_limit`` (seconds) the search may stop early and return a certified bracket
+    ``lower <= L_data <= upper`` instead.
+    """
+    x, y = _check(x, y)
+    n_pts = x.shape[0]
+    if x.shape[1] == 1:
+        return _sorted_1d(x, y)
+    if n_pts <= 2000:
+        return lipschitz_data_reference(x, y)
+    t0 = time.perf_counter()
+    best, pair = _seed(x, y)
+    depth = max(1, depth_for(n_pts, leaf_size))
+    perm, starts = balanced_tree(x, depth)
+    xs, ys = x[perm], y[perm]
+    d = min(depth, 6)
+    a, b = np.triu_indices(2**d)
+    deadline = None if time_limit is None else t0 + time_limit
+    found, positions, upper = refine_pairs(xs, ys, starts, depth, d, a, b, best, batch_pairs, deadline)
+    if positions is not None:
+        best, pair = found, tuple(sorted((int(perm[positions[0]]), int(perm[positions[1]]))))  # type: ignore[assignment]
+    if upper is not None:
+        return LDataResult(best, max(upper, best), pair, "branch-and-bound (stopped at time limit)")
+    # recompute on the caller's arrays so the value matches the reference bit for bit
+    value = float(pair_ratios(x, y, np.array([pair[0]]), np.array([pair[1]]))[0])
+    return LDataResult(value, value, pair, "branch-and-bound")
+
+
+@dataclass(frozen=True)
+class MergeReport:
+    """Rows kept after merging identical duplicates, and how many were dropped."""
+
+    keep: np.ndarray
+    merged: int
+
+
+def merge_duplicates(x: np.ndarray, y: np.ndarray) -> MergeReport:
+    """Find repeated inputs.  Identical (x, y) repeats are merged; a repeated x with different y
+    makes L_data infinite and raises a :class:`LipfitError` naming the rows (0-based)."""
+    _, first, inverse, counts = np.unique(x, axis=0, return_index=True, return_inverse=True,
+                                          return_counts=True)
+    inverse = inverse.ravel()
+    if np.all(counts == 1):
+        return MergeReport(np.arange(x.shape[0]), 0)
+    for g in np.flatnonzero(counts > 1):
+        rows = np.flatnonzero(inverse == g)
+        ref = y[rows[0]]
+        diff = rows[np.any(y[rows] != ref, axis=1)]
+        if diff.size:
+            raise LipfitError(
+                f"rows {int(rows[0])} and {int(diff[0])} (0-based) have the same input but different "
+                "outputs, so L_data would be infinite; remove or average them"
+            )
+    keep = np.sort(first)
+    return MergeReport(keep, int(x.shape[0] - keep.size))
+
+
+def noisy_slopes(dy: np.ndarray, dx: np.ndarray, eps: float, n_in: int, n_out: int,
+                 round_down: bool = False) -> np.ndarray:
+    """(dy - 2 eps)_+ / dx per pair, from the float64 norms dy = ||y_i - y_j||, dx = ||x_i - x_j||.
+
+    With ``round_down`` each slope is at most the exact one: dy is lowered and dx raised by the
+    rounding of the norms that made them (gamma_{m+4}, gamma_{n+4}) *before* 2 eps is taken off,
+    so the cancellation of dy - 2 eps cannot lift the result, then the subtraction and the
+    division are charged (gamma_3)."""
+    if not round_down:
+        return np.maximum(dy - 2 * eps, 0.0) / dx
+    num = np.maximum(dy * (1 - gamma(n_out + 4)) - 2 * eps, 0.0)
+    return num / (dx * (1 + gamma(n_in + 4))) * (1 - gamma(3))
+
+
+def tolerant_lower_bound(x: np.ndarray, y: np.ndarray, eps: float, chunk_pairs: int = 4_000_000,
+                         round_down: bool = False) -> float:
+    """max_{i<j} (||y_i - y_j|| - 2 eps)_+ / ||x_i - x_j|| over all pairs (exact, O(N^2)).
+
+    With ||y_i - g(x_i)|| <= eps for every i, each term is at most ||g(x_i) - g(x_j)|| / ||x_i - x_j||,
+    so the value bounds the Lipschitz constant of g from below; with eps = 0 it is L_data.  With
+    ``round_down`` the float64 value is never above the exact one (:func:`noisy_slopes`)."""
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    y = np.ascontiguousarray(y, dtype=np.float64)
+    n = x.shape[0]
+    best = 0.0
+    rows = max(1, chunk_pairs // max(n, 1))
+    for s in range(0, n - 1, rows):
+        i = np.arange(s, min(s + rows, n - 1))
+        ii = np.repeat(i, n - 1 - i)
+        jj = np.concatenate([np.arange(k + 1, n) for k in i])
+        dy = np.sqrt(((y[ii] - y[jj]) ** 2).sum(axis=1))
+        dx = np.sqrt(((x[ii] - x[jj]) ** 2).sum(axis=1))
+        best = max(best, float(noisy_slopes(dy, dx, eps, x.shape[1], y.shape[1], round_down).max(initial=0.0)))
+    return best

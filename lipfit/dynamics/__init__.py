@@ -1,0 +1,1 @@
+"""Dynamics: integrators, the simulation of a learned and a true vector field, and trajectory files."""

@@ -1,0 +1,60 @@
+"""The fit options, declared once: their names, help and where each is offered.
+
+The CLI's ``lipfit fit`` flags take their help from here and pass exactly these names on, the
+Python API and the scikit-learn estimator accept the same names, and a backend's ``options``
+names which of them it takes, beside settings of its own (a LipNet's optimiser settings, given
+in a ``--config`` file).  Which options a *method* takes is the backend's to say.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class FitOption:
+    name: str
+    help: str
+    cli: bool = True
+    """A ``lipfit fit`` flag (``--name-with-dashes``)."""
+    estimator: bool = True
+    """A parameter of :class:`lipfit.sklearn.LipschitzRegressor`."""
+
+    @property
+    def flag(self) -> str:
+        return "--" + self.name.replace("_", "-")
+
+
+FIT_OPTIONS: dict[str, FitOption] = {o.name: o for o in (
+    FitOption("layer", "LipNet layer: sandwich, orthogonal, spectral, sll, aol."),
+    FitOption("rho", "P2/P3 slack as a fraction of L_data (0.1 = the paper's 0.1 L_data)."),
+    FitOption("eps", "Fit within tolerance: ||f(x_i) - y_i|| <= EPS; 'auto': by cross-validation."),
+    FitOption("cv", "Folds of the cross-validation of --eps auto / --lipschitz auto (default 5)."),
+    FitOption("width", "Hidden width (default 128)."),
+    FitOption("depth", "Hidden layers (default 6)."),
+    FitOption("activation", "Activation (monotone, slope in [0,1]; default relu, mlp: tanh)."),
+    FitOption("steps", "Torch backends: at most this many optimiser steps in the whole fit (its phases share them)."),
+    FitOption("weight_decay", "MLP baseline: decoupled weight decay (AdamW); no polish unless asked for."),
+    FitOption("lipschitz", "Extension: Lipschitz constant L (>= what --eps needs); 'auto': by cross-validation."),
+    FitOption("output_norm", "Extension, componentwise methods: 2 or inf."),
+    FitOption("seed", "Random seed (drawn and recorded if omitted)."),
+    FitOption("device", "auto, cpu or cuda (torch backends)."),
+    FitOption("resume", "Continue an interrupted or time-limited fit from its model file (same iterates).",
+              estimator=False),
+    FitOption("time_limit", "Torch backends: stop after this many seconds, at the end of a step; the model is "
+              "complete, certified and marked time-limited.", estimator=False),
+)}
+
+#: the options of the CLI's ``fit`` and of the estimator, in declaration order
+CLI_OPTIONS = tuple(name for name, o in FIT_OPTIONS.items() if o.cli)
+ESTIMATOR_OPTIONS = tuple(name for name, o in FIT_OPTIONS.items() if o.estimator)
+
+
+def help_for(name: str) -> str:
+    return FIT_OPTIONS[name].help
+
+
+def flag(name: str) -> str:
+    """``--name-with-dashes`` (for messages about any option name, declared or not)."""
+    return "--" + name.replace("_", "-")
+

@@ -1,0 +1,144 @@
+"""The `fit` stage: pick the backend that owns the method, check options, run it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from lipfit.data.dataset import Dataset
+from lipfit.errors import LipfitError, UsageError, unknown_choice
+from lipfit.files.provenance import make_provenance, sha256_file
+from lipfit.fitting import autotune
+from lipfit.fitting.backend import Progress, backend_for_method, discover, load_backend, tuning_of
+from lipfit.fitting.options import flag
+from lipfit.fitting.record import ModelRecord
+from lipfit.runtime.interrupt import deferred_sigint
+
+DEFAULT_METHOD = "p1"
+
+
+def load_fit_config(path: str) -> dict[str, Any]:
+    """Options from a YAML mapping (keys as the CLI's long options, '-' or '_')."""
+    import yaml
+
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except OSError as exc:
+        raise LipfitError(f"cannot read config '{path}': {exc.strerror or exc}") from exc
+    except yaml.YAMLError as exc:
+        raise LipfitError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from exc
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise LipfitError(f"{path}: expected a mapping of option: value")
+    return {str(k).replace("-", "_"): v for k, v in data.items()}
+
+
+def resolve(method: str | None, backend: str | None) -> tuple[str, str]:
+    """(method, backend): method names are unique, so either one determines the pair."""
+    if method is None:
+        if backend is None:
+            method = DEFAULT_METHOD
+        else:
+            infos = discover()
+            if backend not in infos:
+                raise unknown_choice("backend", backend, infos)
+            if not infos[backend].methods:
+                raise LipfitError(f"backend '{backend}' declares no methods")
+            method = infos[backend].methods[0]
+    owner = backend_for_method(method)
+    if backend is not None and backend != owner:
+        raise UsageError(f"method '{method}' belongs to backend '{owner}', not '{backend}'")
+    return method, owner
+
+
+def fit(
+    dataset: Dataset,
+    method: str | None = None,
+    backend: str | None = None,
+    options: dict[str, Any] | None = None,
+    progress: Progress | None = None,
+) -> ModelRecord:
+    """Fit ``dataset`` with ``method``; ``options`` are the backend's (e.g. layer, rho, eps).
+
+    Raises :class:`UsageError` for an option the backend does not take, naming those it does.
+    While the backend runs, Ctrl-C is deferred (:mod:`lipfit.runtime.interrupt`): a backend that polls
+    :func:`~lipfit.runtime.interrupt.check_interrupt` stops at a step boundary and returns its model so
+    far, marked ``interrupted``.
+    """
+    method, owner = resolve(method, backend)
+    impl = load_backend(owner)
+    opts = {k: v for k, v in (options or {}).items() if v is not None}
+    for name in ("eps", "lipschitz"):
+        if name in opts:
+            opts[name] = autotune.parse_auto(name, opts[name])
+    tuning = tuning_of(impl, method)
+    param, folds = autotune.check_request(method, opts, tuning)
+    opts.pop("cv", None)
+    search_seed = int(opts.get("seed", 0))
+    if param is not None and "seed" not in impl.options:
+        opts.pop("seed", None)  # the seed drew the folds; an extension itself takes none
+    unknown = sorted(set(opts) - set(impl.options))
+    if unknown:
+        takes = ", ".join(flag(o) for o in sorted(impl.options)) or "no options"
+        raise UsageError(
+            f"option {flag(unknown[0])} does not apply to method '{method}' "
+            f"(backend {owner}); it takes {takes}"
+        )
+    if "layer" in opts and opts["layer"] not in impl.layers:
+        raise unknown_choice("layer", str(opts["layer"]), impl.layers)
+    report = progress or (lambda info: None)
+    with deferred_sigint():
+        if param is None:
+            return impl.fit(dataset, method, opts, report)
+        assert tuning is not None
+        found = autotune.search(dataset, method, opts, param, folds, search_seed, _fit_fold, report, tuning)
+        rec = impl.fit(dataset, method, autotune.final_options(found, dataset, opts), report)
+        rec.config = {**rec.config, "auto": found.to_json()}
+        return rec
+
+
+def _fit_fold(ds: Dataset, method: str, options: dict[str, Any]):
+    """Fit one cross-validation fold; returns its predict function."""
+    impl = load_backend(backend_for_method(method))
+    return impl.load(impl.fit(ds, method, options, lambda info: None)).predict
+
+
+@dataclass(frozen=True)
+class FitPlan:
+    """A checked `fit` request: the method, the backend that owns it, the options (the YAML
+    config's, overridden by the given ones) and the sha256 of the config file, if any."""
+
+    method: str
+    backend: str
+    options: dict[str, Any]
+    inputs: dict[str, str]
+
+
+def plan_fit(method: str | None = None, backend: str | None = None, options: dict[str, Any] | None = None,
+             config: str | None = None) -> FitPlan:
+    """Merge the YAML ``config`` file's options with ``options`` (None values ignored; given
+    ones win) and resolve the method and backend, before any data is read."""
+
+    opts = load_fit_config(config) if config else {}
+    method = method or opts.pop("method", None)
+    backend = backend or opts.pop("backend", None)
+    opts.update({k: v for k, v in (options or {}).items() if v is not None})
+    method, owner = resolve(method, backend)
+    return FitPlan(method, owner, opts, {config: sha256_file(config)} if config else {})
+
+
+def fit_stage(dataset: Dataset, plan: FitPlan, inputs: dict[str, str] | None = None,
+              progress: Progress | None = None) -> tuple[ModelRecord, dict[str, Any]]:
+    """The whole `fit` command as a function (the CLI and :func:`lipfit.fit` both call it):
+    :func:`fit` with the plan, and the provenance its model file records (``inputs``: the
+    dataset's file and sha256)."""
+
+    rec = fit(dataset, plan.method, plan.backend, plan.options, progress)
+    used = dict(rec.config)
+    info = discover().get(plan.backend)
+    prov = make_provenance("fit", {"method": plan.method, "backend": plan.backend, **plan.options, **used},
+                           used.get("seed"), {**(inputs or {}), **plan.inputs},
+                           {plan.backend: info.version if info else "?"})
+    return rec, prov

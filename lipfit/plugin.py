@@ -1,0 +1,52 @@
+"""What a backend plugin imports: the one public module for writing a backend.
+
+A backend is an object with ``name``, ``version``, ``methods``, ``layers``, ``options`` (the
+fit options it takes: names from :data:`~lipfit.fitting.options.FIT_OPTIONS` or settings of its
+own), ``fit(dataset, method, options, progress) -> ModelRecord`` and
+``load(record) -> Predictor`` (:class:`Backend`).  Optionally it declares
+
+* ``tuning``: {method: :class:`Tuning`}, how ``fit --eps auto`` / ``--lipschitz auto`` search
+  that method (without it, neither applies to the method);
+* ``setup_label(record) -> str``: the "setup" column of ``certify`` (default: the method, and
+  the tolerance if any).
+
+A predictor has ``predict(x)`` and ``certified_lipschitz`` and optionally ``jacobian(x)``,
+``certificates()``, ``evaluation_error(lo, hi)`` and, for ``lipfit export``,
+``export_graph()`` and ``certify_graph(graph)`` (:class:`Predictor`).
+
+The proof helpers (:mod:`lipfit.exact.rigor`: unit round-off, gamma_k, proven norms and
+eigenvalue bounds, positive definiteness), the model graph and its proven evaluation error,
+the exact envelopes and L_data are re-exported here so a backend never imports lipfit's
+internal modules: those may move between releases, this module's names do not.
+"""
+
+from __future__ import annotations
+
+from lipfit.data.dataset import Dataset
+from lipfit.data.lipdata import lipschitz_data, tolerant_lower_bound
+from lipfit.data.sampling import draw_seed
+from lipfit.errors import LipfitError, LipfitWarning, UsageError, unknown_choice
+from lipfit.exact.cones import ConeEnvelope
+from lipfit.exact.forward_error import graph_evaluation_error
+from lipfit.exact.graph import Graph, Op, activation, affine
+from lipfit.exact.rigor import (
+                                UNIT_ROUNDOFF,
+                                eigenvalue_upper,
+                                gamma,
+                                inflate,
+                                positive_definite,
+                                product_error,
+                                spectral_norm_upper,
+)
+from lipfit.export.stage import METADATA as EXPORT_METADATA
+from lipfit.fitting.backend import Backend, Predictor, Progress, Tuning
+from lipfit.fitting.record import Certificate, ModelRecord, read_model
+from lipfit.runtime.interrupt import check_interrupt
+
+__all__ = [
+    "Backend", "Predictor", "Progress", "Tuning", "ModelRecord", "Certificate", "read_model", "Dataset",
+    "lipschitz_data", "tolerant_lower_bound", "draw_seed", "LipfitError", "LipfitWarning", "UsageError",
+    "unknown_choice", "ConeEnvelope", "graph_evaluation_error", "Graph", "Op", "activation", "affine",
+    "UNIT_ROUNDOFF", "eigenvalue_upper", "gamma", "inflate", "positive_definite", "product_error",
+    "spectral_norm_upper", "EXPORT_METADATA", "check_interrupt",
+]

@@ -1,0 +1,131 @@
+"""`predict`: model outputs at user points, optionally with certified pointwise error bars.
+
+The bar at x is the lesser of b(x) = min_i (||f(x) - y_i|| + l_g ||x - x_i||) + eps-bar (the
+data-driven bound of the delivered value; it is never above Lemma 1's
+min_i [(l_f + l_g) ||x - x_i|| + r_i] + eps-bar, so that one is not computed) and, for a
+componentwise exact extension whose constant is at least l_g on noise-free data, the envelope
+band: every such g lies between Whitney's l and McShane's u.  Each row says whether its bar is certified (outside D it is not,
+unless l_g is declared global).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from lipfit.bounds.assumptions import labelled, lipschitz_of_truth, noise_bound
+from lipfit.bounds.data_bound import pointwise_data_bound
+from lipfit.bounds.stage import generator_constant
+from lipfit.errors import LipfitError, UsageError
+from lipfit.fitting.backend import load_predictor
+
+FORMATS = (".csv", ".npy", ".h5")
+
+
+def check_points(x: Any, n_in: int, where: str = "points") -> np.ndarray:
+    """Points as a float64 (N, n_in) array: non-empty, finite, one column an input (a 1-D array
+    is N points of a 1-input model, or one point of an n-input one)."""
+    try:
+        x = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise LipfitError(f"{where}: not an array of numbers ({exc})") from None
+    if x.ndim == 1:
+        x = x[:, None] if n_in == 1 else x[None, :]
+    if x.ndim != 2:
+        raise LipfitError(f"{where}: expected an (N, {n_in}) array, got shape {x.shape}")
+    if x.shape[1] != n_in:
+        raise LipfitError(f"{where}: {x.shape[1]} columns, the model takes {n_in} inputs")
+    if x.shape[0] == 0 or not np.all(np.isfinite(x)):
+        raise LipfitError(f"{where}: points must be non-empty and finite")
+    return np.ascontiguousarray(x)
+
+
+@dataclass
+class PredictContext:
+    """What every chunk of a prediction shares: the loaded predictor and, with bars, l_g and the
+    labels of the bound's assumptions (computed once, not per chunk)."""
+
+    rec: Any
+    pred: Any
+    with_bound: bool
+    lg_global: bool = False
+    gc: Any = None
+    labels: dict[str, Any] | None = None
+
+
+def prepare_predictions(rec, with_bound: bool, lg: float | None = None, lg_global: bool = False,
+                        pred: Any = None) -> PredictContext:
+
+    if lg_global and lg is None:
+        raise UsageError("--lg-global declares a user's --lg valid outside D; give --lg L with it")
+    pred = pred if pred is not None else load_predictor(rec)
+    if not with_bound:
+        return PredictContext(rec, pred, False)
+    ds = rec.dataset
+    gc = generator_constant(lg, ds.generator, ds.box, ds.lipschitz_data)
+    labels = labelled([lipschitz_of_truth(gc.value, gc.source, gc.note), noise_bound(ds)])
+    return PredictContext(rec, pred, True, lg_global, gc, labels)
+
+
+def evaluate_points(ctx: PredictContext, x: np.ndarray) -> dict[str, Any]:
+    """Predictions (and bars, and per-row certified flags) at the rows of x."""
+
+    y = ctx.pred.predict(x)
+    out: dict[str, Any] = {"y": y, "bound": None, "certified_rows": None}
+    if not ctx.with_bound:
+        return out
+    rec, gc = ctx.rec, ctx.gc
+    ds = rec.dataset
+    bar = pointwise_data_bound(x, y, ds.x, ds.y, gc.value, ds.noise_bound)
+    band_bound = getattr(ctx.pred, "band_bound", None)  # a predictor's own, tighter certified bar
+    if callable(band_bound):
+        b = band_bound(x, gc.value)
+        if b is not None:
+            bar = np.minimum(bar, b)
+    inside = ds.box.contains(x)
+    rows = np.full(x.shape[0], ctx.labels["certified"]) & (inside | ctx.lg_global)
+    out.update(bound=bar, certified_rows=rows, l_g=gc.value, l_g_source=gc.source,
+               certified=ctx.labels["certified"], reason=ctx.labels["not_certified_because"],
+               outside=int((~inside).sum()), lg_global=ctx.lg_global)
+    return out
+
+
+def predict_with_bound(rec, x: np.ndarray, with_bound: bool, lg: float | None,
+                       lg_global: bool = False) -> dict[str, Any]:
+    """Predictions at the rows of x and, with ``with_bound``, an error bar per row and whether it
+    is certified.
+
+    The bar is the lesser of the data-driven b(x) (:mod:`lipfit.bounds.data_bound`, which bounds the
+    error of the delivered value, needs no l_f and is never above Lemma 1's bar) and the envelope
+    band of exact componentwise extensions.  A row's bar is certified when
+    the bound's assumptions hold (:mod:`lipfit.bounds.assumptions`: l_g proven or given, the noise bound
+    given) and the row lies in D, where l_g is known to hold, unless ``lg_global`` declares l_g
+    valid everywhere (only with a user-given ``lg``)."""
+    return evaluate_points(prepare_predictions(rec, with_bound, lg, lg_global), x)
+
+
+def bound_note(res: dict[str, Any]) -> str:
+    """The one-line stderr summary of ``predict --with-bound`` (``res``: the totals of
+    :func:`lipfit.predict.stream.stream_predict`)."""
+    n, k = res["rows"], res["certified"]
+    text = f"error bars with l_g = {res['l_g']:.6g} ({res['l_g_source']}): {k} of {n} certified"
+    if not res["certified_all"]:
+        text += f"; NOT certified: {res['reason']}"
+    elif res["outside"] and not res["lg_global"]:
+        text += f"; {res['outside']} point(s) outside D, where l_g is not known to hold (--lg L --lg-global declares it global)"
+    return text
+
+
+def table_header(in_names, out_names, with_bound: bool) -> list[str]:
+    return list(in_names) + list(out_names) + (["bound", "certified"] if with_bound else [])
+
+
+def table_rows(x: np.ndarray, y: np.ndarray, bound: np.ndarray | None, certified_rows: np.ndarray | None) -> list:
+    cols = [x, y] + ([bound[:, None]] if bound is not None else [])
+    rows = np.hstack(cols).tolist()
+    if bound is not None and certified_rows is not None:
+        for row, ok in zip(rows, certified_rows):
+            row.append(int(ok))
+    return rows

@@ -1,0 +1,1 @@
+"""Presentation: tables, `info` descriptions and figures."""

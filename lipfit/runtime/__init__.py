@@ -1,0 +1,1 @@
+"""Run-time plumbing: Ctrl-C deferred to step boundaries, and Dask clusters."""
