@@ -78,19 +78,21 @@ class Model:
 
     # --- the stages -------------------------------------------------------------------------
     def predict(self, x: Any, return_bound: bool = False, lg: float | None = None,
-                lg_global: bool = False):
+                lg_global: bool = False, hessian_bound: float | str | None = None):
         """Outputs at the rows of ``x`` ((N, n) or, for one point, (n,)), as an (N, m) array.
 
         With ``return_bound=True``: ``(y, bound, certified)``, the pointwise error bar of
         ``lipfit predict --with-bound`` and whether each row's bar is certified (it needs l_g:
-        ``lg``, or a generator with a known constant; outside D only with ``lg_global``)."""
+        ``lg``, or a generator with a known constant; outside D only with ``lg_global``).
+        ``hessian_bound`` (M, the Lipschitz constant of the truth's derivative, or
+        ``"estimate"``) adds the second-order bar where it is tighter."""
 
         pts = check_points(x, self.dataset.n_in)
         if not return_bound:
-            if lg is not None or lg_global:
-                raise UsageError("lg and lg_global apply to the error bars: pass return_bound=True")
+            if lg is not None or lg_global or hessian_bound is not None:
+                raise UsageError("lg, lg_global and hessian_bound apply to the error bars: pass return_bound=True")
             return self.predictor.predict(pts)
-        res = predict_with_bound(self.record, pts, True, lg, lg_global)
+        res = predict_with_bound(self.record, pts, True, lg, lg_global, hessian_bound)
         return res["y"], res["bound"], res["certified_rows"]
 
     def certify(self, test: Dataset | None = None, seed: int = 0, effort: str = "normal",

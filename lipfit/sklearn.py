@@ -73,7 +73,10 @@ class LipschitzRegressor(RegressorMixin, BaseEstimator):
     comparison).  The other parameters are ``lipfit fit``'s options; a parameter the method does
     not take raises the CLI's error naming those it does.  ``noise_bound`` is eps-bar of the
     targets, ``lg`` the true function's Lipschitz constant (for ``return_bound``), ``domain`` the
-    box D (a YAML path, a mapping like the YAML file, or a :class:`lipfit.Box`)."""
+    box D (a YAML path, a mapping like the YAML file, or a :class:`lipfit.Box`).
+    ``hessian_bound`` (M, the Lipschitz constant of the true function's derivative, or
+    ``"estimate"``) adds second-order bars where they are tighter (in the units of the inputs
+    the estimator receives; not with ``input_scaling``)."""
 
     def __init__(self, method: str = "midpoint", *, lipschitz: float | str | None = None,
                  eps: float | str | None = None, output_norm: str | None = None, layer: str | None = None,
@@ -81,7 +84,8 @@ class LipschitzRegressor(RegressorMixin, BaseEstimator):
                  activation: str | None = None, steps: int | None = None, weight_decay: float | None = None,
                  seed: int | None = 0, device: str | None = None, cv: int | None = None,
                  domain: Any = None, noise_bound: float | None = None, lg: float | None = None,
-                 input_scaling: str | None = None, lg_units: str = "auto"):
+                 input_scaling: str | None = None, lg_units: str = "auto",
+                 hessian_bound: float | str | None = None):
         self.method = method
         self.lipschitz = lipschitz
         self.eps = eps
@@ -101,6 +105,7 @@ class LipschitzRegressor(RegressorMixin, BaseEstimator):
         self.lg = lg
         self.input_scaling = input_scaling
         self.lg_units = lg_units
+        self.hessian_bound = hessian_bound
 
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()
@@ -155,7 +160,13 @@ class LipschitzRegressor(RegressorMixin, BaseEstimator):
 
         z = self._scaled(X)
         if self.scaling_ is None:
-            y, bound, certified = self.model_.predict(z, return_bound=True, lg=self.lg)
+            y, bound, certified = self.model_.predict(z, return_bound=True, lg=self.lg,
+                                                      hessian_bound=self.hessian_bound)
+        elif self.hessian_bound is not None:
+            # the rounding of the scaling moves every datum by up to delta, which the second-order
+            # bar would charge once per weight, not once: not offered
+            raise ValueError("hessian_bound works on unscaled inputs: leave input_scaling=None (M is then in "
+                             "the units of the inputs)")
         else:
             centre, scale = self.scaling_
             lg_z = inflate(float(self.lg) * float(scale.max()), 1)  # ||s (z - z')|| <= max s ||z - z'||

@@ -55,8 +55,6 @@ def lower_bound_summary(ds) -> dict[str, Any]:
 def estimate(x: np.ndarray, y: np.ndarray, noise: float, seed: int = 0, k: int = 8,
              batches: int = 40) -> dict[str, Any]:
     """{"value", "lower_certified", "estimator", "pairs", "batches", "fit"} (see the module docstring)."""
-    from scipy.stats import weibull_max
-
     x = np.ascontiguousarray(x, dtype=np.float64)
     y = np.ascontiguousarray(y, dtype=np.float64)
     lower = certified_lower_bound(x, y, noise)
@@ -70,15 +68,25 @@ def estimate(x: np.ndarray, y: np.ndarray, noise: float, seed: int = 0, k: int =
     d = np.linalg.norm(x[i] - x[j], axis=1)
     ok = d > 0
     slopes = np.maximum(np.linalg.norm(y[i] - y[j], axis=1)[ok] - 2 * noise, 0.0) / d[ok]
-    out: dict[str, Any] = {"lower_certified": lower, "estimator": ESTIMATOR, "pairs": int(slopes.size),
-                           "batches": 0, "fit": None}
-    b = min(batches, slopes.size // 5)
+    out: dict[str, Any] = {"lower_certified": lower, "estimator": ESTIMATOR, "pairs": int(slopes.size)}
+    out.update(endpoint_estimate(slopes, lower, seed, batches))
+    return out
+
+
+def endpoint_estimate(samples: np.ndarray, lower: float, seed: int = 0, batches: int = 40) -> dict[str, Any]:
+    """{"value", "batches", "fit"}: the upper endpoint of the law of ``samples`` (slopes, or
+    any quantity whose supremum is sought), estimated from batch maxima by a reverse-Weibull fit
+    (after Wood & Zhang 1996), never below ``lower``.  An estimate, not a bound."""
+    from scipy.stats import weibull_max
+
+    out: dict[str, Any] = {"batches": 0, "fit": None}
+    b = min(batches, samples.size // 5)
     if b < 8:
-        out["value"] = max(lower, float(slopes.max(initial=0.0)))
-        out["fit"] = "too few pairs for the extreme-value fit: the largest slope is used"
+        out["value"] = max(lower, float(samples.max(initial=0.0)))
+        out["fit"] = "too few samples for the extreme-value fit: the largest one is used"
         return out
     rng = np.random.default_rng([seed, 11])
-    maxima = np.array([part.max() for part in np.array_split(rng.permutation(slopes), b)])
+    maxima = np.array([part.max() for part in np.array_split(rng.permutation(samples), b)])
     out["batches"] = b
     try:
         c, loc, scale = weibull_max.fit(maxima)
@@ -90,6 +98,6 @@ def estimate(x: np.ndarray, y: np.ndarray, noise: float, seed: int = 0, k: int =
         out["fit"] = {"shape": float(c), "location": endpoint, "scale": float(scale)}
         out["value"] = max(lower, endpoint)
     else:
-        out["fit"] = "the extreme-value fit did not give an endpoint above the batch maxima: the largest slope is used"
+        out["fit"] = "the extreme-value fit did not give an endpoint above the batch maxima: the largest sample is used"
         out["value"] = max(lower, float(maxima.max()))
     return out

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from lipfit.bounds import second_order
 from lipfit.bounds.assumptions import (
     Assumption,
     certified,
@@ -45,6 +46,7 @@ from lipfit.bounds.covering import covering_radius, weighted_covering
 from lipfit.bounds.data_bound import certified_sup, data_bound_summary
 from lipfit.bounds.invariance import box_invariance
 from lipfit.bounds.lg_estimate import ESTIMATOR, estimate, lower_bound_summary
+from lipfit.bounds.second_order import parse_hessian_bound
 from lipfit.certify.certificates import best_certificate
 from lipfit.certify.truth import check_bound, true_function
 from lipfit.domain import Box
@@ -279,7 +281,8 @@ def _invariance_assumptions(ds, pred, l_f: float, gc: GeneratorConstant, system)
 def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: float = 1e-3,
                 check: bool = False, gain: float | None = None, t_final: float = 10.0,
                 seed: int = 0, data_tolerance: float = 1e-2, data_cells: int = 300_000,
-                generator: str | None = None, target: float | None = None) -> dict[str, Any]:
+                generator: str | None = None, target: float | None = None,
+                hessian_bound: float | str | None = None) -> dict[str, Any]:
     """The `bound --json` document for a model record (keys as in the design contract).
 
     Besides Corollary 1 (``sup_error_bound``) and its tighter global form
@@ -290,7 +293,9 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
     ``generator`` names the true function (a registered name, ``module:function`` or
     ``file.py:function``, imported because the caller named it); by default the dataset's
     recorded generator, if registered.  ``target`` adds ``plan``: the uniform sample size that
-    guarantees that sup error (the `--plan --target` of the CLI)."""
+    guarantees that sup error (the `--plan --target` of the CLI).  ``hessian_bound`` (M, or
+    ``"estimate"``) adds ``second_order``: M, the data's lower bound on it, and the pointwise
+    second-order bars at uniform points of D (:func:`lipfit.bounds.second_order.summary`)."""
 
     if not 0 < tolerance < 1:
         raise UsageError(f"--tolerance must be in (0, 1), got {tolerance}")
@@ -318,6 +323,12 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
         low = lower_bound_summary(ds)
         out["l_g_lower"] = low
         out["l_g_lower_certified"] = low["value"] if low["certified"] else None
+    m = parse_hessian_bound(hessian_bound)
+    if m is not None:
+        truth = (lambda q: evaluate(system, q)) if (check and system is not None) else None
+        out["second_order"] = second_order.summary(
+            pred.predict, ds, second_order.curvature(m, ds.x, ds.y, ds.noise_bound, gc.value, seed), gc.value,
+            [lipschitz_of_truth(gc.value, gc.source, gc.note), noise_bound(ds)], seed, truth=truth)
     if l_f is None:
         h = covering_radius(ds.x, ds.box, tolerance)
         out.update({"covering_radius": {"lower": h.lower, "upper": h.upper, "argmax": list(h.argmax)},

@@ -10,6 +10,9 @@ import typer
 from lipfit.cli._common import command, stderr
 from lipfit.fitting.options import CLI_OPTIONS, help_for
 
+HESSIAN_HELP = ("Lipschitz constant M of the true function's derivative (trusted): second-order bars where "
+                "tighter; 'estimate' (from the data; not certified).")
+
 Out = Annotated[Optional[str], typer.Option("-o", "--output", help="Output file (default: stdout, if not a terminal).")]
 
 
@@ -141,6 +144,7 @@ def bound(
     t_final: Annotated[float, typer.Option(help="Horizon of the simulation-error curves.")] = 10.0,
     plan: Annotated[bool, typer.Option("--plan", help="Plan the number of uniform samples for --target.")] = False,
     target: Annotated[Optional[float], typer.Option(help="With --plan: the sup error to guarantee.")] = None,
+    hessian_bound: Annotated[Optional[str], typer.Option(help=HESSIAN_HELP)] = None,
     seed: Annotated[int, typer.Option(help="Seed of the estimates and the check.")] = 0,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
@@ -157,7 +161,7 @@ def bound(
         raise UsageError(f"--target must be a finite number > 0, got {target}")
     rec, _ = read_model(model)
     out = bound_model(rec, lg, delta, tolerance, check, gain, t_final, seed, generator=generator,
-                      target=target if plan else None)
+                      target=target if plan else None, hessian_bound=hessian_bound)
     if as_json:
         print_json(out)
         return
@@ -173,12 +177,14 @@ def predict(
     with_bound: Annotated[bool, typer.Option("--with-bound", help="Add certified pointwise error bars.")] = False,
     lg: Annotated[Optional[float], typer.Option(help="Lipschitz constant l_g of the true function.")] = None,
     lg_global: Annotated[bool, typer.Option("--lg-global", help="Declare --lg valid outside D too (bars outside D are otherwise not certified).")] = False,
+    hessian_bound: Annotated[Optional[str], typer.Option(help=HESSIAN_HELP)] = None,
     output: Annotated[Optional[str], typer.Option("-o", "--output", help="Output: .csv, .npy or .h5; '-' or none: CSV on stdout.")] = None,
     chunk: Annotated[int, typer.Option(help="Rows read, predicted and written at a time (memory is bounded by it).")] = 100_000,
     scheduler: Annotated[Optional[str], typer.Option(help="Address of a Dask scheduler whose workers predict the chunks.")] = None,
 ) -> None:
     """Evaluate a model at points, optionally with error bounds (a certified flag per row); files
     of any size stream through in chunks."""
+    from lipfit.errors import UsageError
     from lipfit.files.provenance import make_provenance, sha256_file
     from lipfit.fitting.record import read_model
     from lipfit.predict.stage import bound_note
@@ -187,10 +193,14 @@ def predict(
     rec, digest = read_model(model)
 
     def prov() -> dict:
-        return make_provenance("predict", {"with_bound": with_bound, "lg": lg, "lg_global": lg_global}, None,
+        return make_provenance("predict", {"with_bound": with_bound, "lg": lg, "lg_global": lg_global,
+                                           "hessian_bound": hessian_bound}, None,
                                {model: digest, points: sha256_file(points)})
 
-    totals = stream_predict(rec, points, output, with_bound, lg, lg_global, prov, chunk, scheduler, (model, digest))
+    if hessian_bound is not None and not with_bound:
+        raise UsageError("--hessian-bound applies to the error bars: add --with-bound")
+    totals = stream_predict(rec, points, output, with_bound, lg, lg_global, prov, chunk, scheduler, (model, digest),
+                            hessian_bound)
     if with_bound:
         stderr.print(bound_note(totals), markup=False)
     if totals["files"]:

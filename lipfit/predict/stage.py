@@ -4,7 +4,9 @@ The bar at x is the lesser of b(x) = min_i (||f(x) - y_i|| + l_g ||x - x_i||) + 
 data-driven bound of the delivered value; it is never above Lemma 1's
 min_i [(l_f + l_g) ||x - x_i|| + r_i] + eps-bar, so that one is not computed) and, for a
 componentwise exact extension whose constant is at least l_g on noise-free data, the envelope
-band: every such g lies between Whitney's l and McShane's u.  Each row says whether its bar is certified (outside D it is not,
+band: every such g lies between Whitney's l and McShane's u.  With a bound M on the Lipschitz
+constant of g's derivative (``hessian_bound``) the second-order bar of
+:mod:`lipfit.bounds.second_order` is taken too, where it is smaller.  Each row says whether its bar is certified (outside D it is not,
 unless l_g is declared global).
 """
 
@@ -17,6 +19,7 @@ import numpy as np
 
 from lipfit.bounds.assumptions import labelled, lipschitz_of_truth, noise_bound
 from lipfit.bounds.data_bound import pointwise_data_bound
+from lipfit.bounds.second_order import Curvature, WeightFinder, curvature, parse_hessian_bound, second_order_bars
 from lipfit.bounds.stage import generator_constant
 from lipfit.errors import LipfitError, UsageError
 from lipfit.fitting.backend import load_predictor
@@ -53,10 +56,13 @@ class PredictContext:
     lg_global: bool = False
     gc: Any = None
     labels: dict[str, Any] | None = None
+    curvature: Curvature | None = None
+    """M of the second-order bars (None: first-order bars only)."""
+    finder: WeightFinder | None = None
 
 
 def prepare_predictions(rec, with_bound: bool, lg: float | None = None, lg_global: bool = False,
-                        pred: Any = None) -> PredictContext:
+                        pred: Any = None, hessian_bound: float | str | None = None) -> PredictContext:
 
     if lg_global and lg is None:
         raise UsageError("--lg-global declares a user's --lg valid outside D; give --lg L with it")
@@ -65,8 +71,13 @@ def prepare_predictions(rec, with_bound: bool, lg: float | None = None, lg_globa
         return PredictContext(rec, pred, False)
     ds = rec.dataset
     gc = generator_constant(lg, ds.generator, ds.box, ds.lipschitz_data)
-    labels = labelled([lipschitz_of_truth(gc.value, gc.source, gc.note), noise_bound(ds)])
-    return PredictContext(rec, pred, True, lg_global, gc, labels)
+    assumptions = [lipschitz_of_truth(gc.value, gc.source, gc.note), noise_bound(ds)]
+    m = parse_hessian_bound(hessian_bound)
+    if m is None:
+        return PredictContext(rec, pred, True, lg_global, gc, labelled(assumptions))
+    curv = curvature(m, ds.x, ds.y, ds.noise_bound, gc.value)
+    return PredictContext(rec, pred, True, lg_global, gc, labelled([*assumptions, curv.assumption()]), curv,
+                          WeightFinder(ds.x))
 
 
 def evaluate_points(ctx: PredictContext, x: np.ndarray) -> dict[str, Any]:
@@ -84,16 +95,24 @@ def evaluate_points(ctx: PredictContext, x: np.ndarray) -> dict[str, Any]:
         b = band_bound(x, gc.value)
         if b is not None:
             bar = np.minimum(bar, b)
+    second = 0
+    if ctx.curvature is not None and ctx.finder is not None:
+        m, noise = ctx.curvature.value, ds.noise_bound
+        weights = ctx.finder.weights(x, lambda r2: noise + 0.5 * m * r2)
+        b2 = second_order_bars(x, y, ds.x, ds.y, weights, m, noise, gc.value, bar)
+        second = int((b2 < bar).sum())
+        bar = np.minimum(bar, b2)
     inside = ds.box.contains(x)
     rows = np.full(x.shape[0], ctx.labels["certified"]) & (inside | ctx.lg_global)
     out.update(bound=bar, certified_rows=rows, l_g=gc.value, l_g_source=gc.source,
                certified=ctx.labels["certified"], reason=ctx.labels["not_certified_because"],
-               outside=int((~inside).sum()), lg_global=ctx.lg_global)
+               outside=int((~inside).sum()), lg_global=ctx.lg_global, second_order=second,
+               hessian=None if ctx.curvature is None else ctx.curvature.to_json())
     return out
 
 
 def predict_with_bound(rec, x: np.ndarray, with_bound: bool, lg: float | None,
-                       lg_global: bool = False) -> dict[str, Any]:
+                       lg_global: bool = False, hessian_bound: float | str | None = None) -> dict[str, Any]:
     """Predictions at the rows of x and, with ``with_bound``, an error bar per row and whether it
     is certified.
 
@@ -102,8 +121,9 @@ def predict_with_bound(rec, x: np.ndarray, with_bound: bool, lg: float | None,
     band of exact componentwise extensions.  A row's bar is certified when
     the bound's assumptions hold (:mod:`lipfit.bounds.assumptions`: l_g proven or given, the noise bound
     given) and the row lies in D, where l_g is known to hold, unless ``lg_global`` declares l_g
-    valid everywhere (only with a user-given ``lg``)."""
-    return evaluate_points(prepare_predictions(rec, with_bound, lg, lg_global), x)
+    valid everywhere (only with a user-given ``lg``).  ``hessian_bound`` (M, or ``"estimate"``)
+    adds the second-order bar where it is smaller, with its assumption in the labels."""
+    return evaluate_points(prepare_predictions(rec, with_bound, lg, lg_global, hessian_bound=hessian_bound), x)
 
 
 def bound_note(res: dict[str, Any]) -> str:
@@ -111,6 +131,10 @@ def bound_note(res: dict[str, Any]) -> str:
     :func:`lipfit.predict.stream.stream_predict`)."""
     n, k = res["rows"], res["certified"]
     text = f"error bars with l_g = {res['l_g']:.6g} ({res['l_g_source']}): {k} of {n} certified"
+    if res.get("hessian"):
+        h = res["hessian"]
+        text += (f"; second-order (M = {h['value']:.6g}, {h['source']}; the data imply M >= "
+                 f"{h['lower_from_data']['value']:.6g}) at {res['second_order']} row(s)")
     if not res["certified_all"]:
         text += f"; NOT certified: {res['reason']}"
     elif res["outside"] and not res["lg_global"]:

@@ -142,18 +142,19 @@ def _parse(block: list[list[str]], p: Path, cols: list[int], start: int, n_in: i
 _LOADED: dict[str, Any] = {}
 
 
-def _remote_chunk(model_path: str, digest: str, with_bound: bool, lg, lg_global: bool, x: np.ndarray) -> dict:
+def _remote_chunk(model_path: str, digest: str, with_bound: bool, lg, lg_global: bool, hessian_bound,
+                  x: np.ndarray) -> dict:
     """A chunk's predictions on a Dask worker: the model is read and prepared once per worker."""
-    key = f"{digest}:{with_bound}:{lg}:{lg_global}"
+    key = f"{digest}:{with_bound}:{lg}:{lg_global}:{hessian_bound}"
     if key not in _LOADED:
         rec, _ = read_model(model_path)
-        _LOADED[key] = prepare_predictions(rec, with_bound, lg, lg_global)
+        _LOADED[key] = prepare_predictions(rec, with_bound, lg, lg_global, hessian_bound=hessian_bound)
     res = evaluate_points(_LOADED[key], x)
-    return {k: v for k, v in res.items() if k in ("y", "bound", "certified_rows", "outside")}
+    return {k: v for k, v in res.items() if k in ("y", "bound", "certified_rows", "outside", "second_order")}
 
 
 def _results(ctx, blocks: Iterator[np.ndarray], client, model: tuple[str, str] | None,
-             lg, window: int) -> Iterator[tuple[np.ndarray, dict]]:
+             lg, hessian_bound, window: int) -> Iterator[tuple[np.ndarray, dict]]:
     if client is None:
         for x in blocks:
             yield x, evaluate_points(ctx, x)
@@ -162,7 +163,8 @@ def _results(ctx, blocks: Iterator[np.ndarray], client, model: tuple[str, str] |
 
     queue: deque = deque()
     for x in blocks:
-        queue.append((x, client.submit(_remote_chunk, *model, ctx.with_bound, lg, ctx.lg_global, x, pure=False)))
+        queue.append((x, client.submit(_remote_chunk, *model, ctx.with_bound, lg, ctx.lg_global, hessian_bound, x,
+                                        pure=False)))
         if len(queue) >= window:
             x0, fut = queue.popleft()
             yield x0, fut.result()
@@ -174,10 +176,12 @@ def _results(ctx, blocks: Iterator[np.ndarray], client, model: tuple[str, str] |
 # --- writing -----------------------------------------------------------------------------------
 def stream_predict(rec, points: str, output: str | None, with_bound: bool, lg: float | None = None,
                    lg_global: bool = False, prov=None, chunk: int = CHUNK,
-                   scheduler: str | None = None, model_file: tuple[str, str] | None = None) -> dict[str, Any]:
+                   scheduler: str | None = None, model_file: tuple[str, str] | None = None,
+                   hessian_bound: float | str | None = None) -> dict[str, Any]:
     """Predict every row of ``points`` into ``output`` (None or '-': CSV on stdout); returns the
-    files written and the totals for the bar note (rows, certified rows, outside D).  ``prov``
-    is a function giving the provenance of an output file (called once the points are open)."""
+    files written and the totals for the bar note (rows, certified rows, outside D, rows whose
+    bar is second-order).  ``prov`` is a function giving the provenance of an output file
+    (called once the points are open)."""
     if chunk < 1:
         raise UsageError(f"--chunk must be >= 1, got {chunk}")
     ds = rec.dataset
@@ -187,8 +191,8 @@ def stream_predict(rec, points: str, output: str | None, with_bound: bool, lg: f
         raise UsageError(f"'{output}': unknown output format '{target.suffix.lower()}'; valid: .csv, .npy, .h5")
     if scheduler is not None and model_file is None:
         raise UsageError("--scheduler needs the model as a file the workers can read")
-    ctx = prepare_predictions(rec, with_bound, lg, lg_global)
-    totals = {"rows": 0, "certified": 0, "outside": 0, "files": []}
+    ctx = prepare_predictions(rec, with_bound, lg, lg_global, hessian_bound=hessian_bound)
+    totals = {"rows": 0, "certified": 0, "outside": 0, "second_order": 0, "files": []}
     client = None
     with ExitStack() as stack:
         n_rows, blocks = stack.enter_context(point_chunks(points, ds.n_in, in_names, chunk))
@@ -198,7 +202,7 @@ def stream_predict(rec, points: str, output: str | None, with_bound: bool, lg: f
             window = 2 * max(1, len(client.scheduler_info().get("workers", {})))
         else:
             window = 1
-        results = _results(ctx, blocks, client, model_file, lg, window)
+        results = _results(ctx, blocks, client, model_file, lg, hessian_bound, window)
         sink = _Sink(stack, target, n_rows, in_names, out_names, with_bound,
                      prov() if (prov is not None and target is not None) else {})
         for x, res in results:
@@ -207,10 +211,12 @@ def stream_predict(rec, points: str, output: str | None, with_bound: bool, lg: f
             if with_bound:
                 totals["certified"] += int(res["certified_rows"].sum())
                 totals["outside"] += int(res["outside"])
+                totals["second_order"] += int(res.get("second_order", 0))
         totals["files"] = sink.finish()
     if with_bound:
         totals.update(l_g=ctx.gc.value, l_g_source=ctx.gc.source, certified_all=ctx.labels["certified"],
-                      reason=ctx.labels["not_certified_because"], lg_global=lg_global)
+                      reason=ctx.labels["not_certified_because"], lg_global=lg_global,
+                      hessian=None if ctx.curvature is None else ctx.curvature.to_json())
     return totals
 
 

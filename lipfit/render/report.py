@@ -153,6 +153,17 @@ def render_bound(b: dict[str, Any], console: Console) -> None:
         table.add_row("observed sup error", fmt(c["observed_sup_error"]),
                       f"{c['n']} dense points + local search (an observation); "
                       + ("below the best bound" if c.get("within_best_bound", True) else "ABOVE the best bound"))
+    so = b.get("second_order")
+    if so:
+        label = "certified" if so["certified"] else "NOT certified: " + (so["not_certified_because"] or "")
+        table.add_row("M (derivative's constant)", f"{fmt(so['value'])} ({so['source']})",
+                      f"the data imply M >= {fmt(so['lower_from_data']['value'])}"
+                      + ("; CONTRADICTED by the data" if so["contradicted"] else ""))
+        table.add_row("median pointwise bar", f"{fmt(so['median_bar_first_order'])} -> {fmt(so['median_bar_second_order'])}",
+                      f"first order -> with the second-order bar, at {so['points']} uniform points of D "
+                      f"(pointwise bars only; {label})")
+        if "check_violations" in so:
+            table.add_row("bars violated", str(so["check_violations"]), "against the true function at those points")
     if b.get("plan"):
         pl = b["plan"]
         table.add_row("plan: samples N", str(pl["n"]), f"for sup error <= {pl['target']:g} w.p. >= {1 - pl['delta']:g}")
