@@ -104,12 +104,14 @@ class Model:
 
     def bound(self, lg: float | str | None = None, delta: float = 0.05, tolerance: float = 1e-3,
               check: bool = False, gain: float | None = None, t_final: float = 10.0, seed: int = 0,
-              generator: str | None = None, target: float | None = None) -> dict[str, Any]:
+              generator: str | None = None, target: float | None = None,
+              hessian_bound: float | str | None = None) -> dict[str, Any]:
         """The document of ``lipfit bound --json`` (``target``: also plan the uniform sample size
-        that guarantees that sup error, as ``--plan --target``)."""
+        that guarantees that sup error, as ``--plan --target``; ``hessian_bound``: M, or
+        ``"estimate"``, for the ``second_order`` section)."""
 
         return bound_model(self.record, lg, delta, tolerance, check, gain, t_final, seed,
-                           generator=generator, target=target)
+                           generator=generator, target=target, hessian_bound=hessian_bound)
 
     def simulate(self, initial: Any = None, n: int | None = None, generator: str | None = None,
                  t_final: float = 10.0, dt: float = 0.01, method: str = "rk4", rtol: float = 1e-6,

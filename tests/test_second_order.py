@@ -204,3 +204,10 @@ def test_the_estimator_takes_hessian_bound():
     scaled = LipschitzRegressor(lg=lg, noise_bound=0.0, hessian_bound=m, input_scaling="standard").fit(x, g(x)[:, 0])
     with pytest.raises(ValueError, match="hessian_bound works on unscaled inputs"):
         scaled.predict(q, return_bound=True)
+
+
+def test_model_bound_reports_the_second_order_section(paper_model):
+    model, _ = paper_model
+    so = model.bound(hessian_bound="estimate")["second_order"]
+    assert so["source"] == "estimated" and not so["certified"] and "M estimated" in so["not_certified_because"]
+    assert so["value"] >= so["lower_from_data"]["value"] > 0
