@@ -213,3 +213,17 @@ def test_bounds_for_network_backends(method):
     obs = b["check"]["observed_sup_error"]
     assert obs <= b["sup_error_bound_data"]["upper"] and obs <= b["sup_error_bound_tight"]
     assert b["sup_error_bound_best"] <= b["sup_error_bound_tight"]
+
+
+@pytest.mark.parametrize("lg", [0.3, 4.0, 80.0])
+def test_the_pointwise_data_bound_with_a_kd_tree_equals_the_all_points_minimum(lg, monkeypatch):
+    from lipfit.bounds import data_bound
+
+    rng = np.random.default_rng(int(lg * 10))
+    x = rng.uniform(-1, 1, (3000, 3))
+    y = np.sin(2 * x[:, :2]) + rng.normal(scale=0.2, size=(3000, 2))
+    q = np.vstack([rng.uniform(-1.5, 1.5, (1500, 3)), x[:50]])
+    fq = np.sin(2 * q[:, :2]) + rng.normal(scale=0.3, size=(q.shape[0], 2))
+    tree = data_bound.pointwise_data_bound(q, fq, x, y, lg, 0.05)
+    monkeypatch.setattr(data_bound, "TREE_ABOVE", 10**9)
+    assert np.array_equal(tree, data_bound.pointwise_data_bound(q, fq, x, y, lg, 0.05))

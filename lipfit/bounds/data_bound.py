@@ -24,6 +24,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from lipfit.bounds.covering import _maxdist
 from lipfit.domain import Box
@@ -43,15 +44,42 @@ def _margin(n_in: int, n_out: int) -> float:
 
 def pointwise_data_bound(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.ndarray, lg: float,
                          noise: float) -> np.ndarray:
-    """b at the rows of q, given the model's values fq there (exact min over every i, rounded up)."""
-    out = np.empty(q.shape[0])
-    step = _step(x.shape[0])
-    for s in range(0, q.shape[0], step):
-        e = slice(s, s + step)
-        dy = np.linalg.norm(fq[e, None, :] - y[None, :, :], axis=2)
-        dx = np.linalg.norm(q[e, None, :] - x[None, :, :], axis=2)
-        out[e] = (dy + lg * dx).min(axis=1)
-    return (out + noise) * _margin(x.shape[1], y.shape[1])
+    """b at the rows of q, given the model's values fq there (exact min over every i, rounded up).
+
+    Above :data:`TREE_ABOVE` data points (and l_g > 0) the min is found with a kd-tree, still
+    exactly: the least cost c over the nearest points bounds the min, and only points within
+    c / l_g (widened by 1e-9, so no rounding of a distance can leave one out) can cost less."""
+    if x.shape[0] <= TREE_ABOVE or not lg > 0:
+        out = np.empty(q.shape[0])
+        step = _step(x.shape[0])
+        for s in range(0, q.shape[0], step):
+            e = slice(s, s + step)
+            dy = np.linalg.norm(fq[e, None, :] - y[None, :, :], axis=2)
+            dx = np.linalg.norm(q[e, None, :] - x[None, :, :], axis=2)
+            out[e] = (dy + lg * dx).min(axis=1)
+        return (out + noise) * _margin(x.shape[1], y.shape[1])
+    return (_tree_min(q, fq, x, y, lg) + noise) * _margin(x.shape[1], y.shape[1])
+
+
+TREE_ABOVE = 2048
+
+
+def _tree_min(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.ndarray, lg: float, k: int = 16) -> np.ndarray:
+    tree = cKDTree(x)
+    _, near = tree.query(q, k=min(k, x.shape[0]))
+    near = np.asarray(near).reshape(q.shape[0], -1)
+
+    def cost(rows: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        return np.linalg.norm(fq[rows, None, :] - y[idx], axis=2) + lg * np.linalg.norm(q[rows, None, :] - x[idx], axis=2)
+
+    best = cost(np.arange(q.shape[0]), near).min(axis=1)
+    balls = tree.query_ball_point(q, best / lg * (1 + 1e-9), return_sorted=False)
+    out = best.copy()
+    for r, ball in enumerate(balls):
+        if len(ball) > near.shape[1]:
+            idx = np.asarray(ball)
+            out[r] = min(best[r], float(cost(np.array([r]), idx[None, :]).min()))
+    return out
 
 
 def certified_sup(predict, x: np.ndarray, y: np.ndarray, box: Box, l_f: float, lg: float, noise: float,

@@ -44,7 +44,8 @@ import numpy as np
 from scipy.optimize import linprog
 from scipy.spatial import Delaunay, QhullError, cKDTree
 
-from lipfit.bounds.assumptions import Assumption
+from lipfit.bounds.assumptions import Assumption, labelled
+from lipfit.bounds.data_bound import pointwise_data_bound
 from lipfit.bounds.lg_estimate import endpoint_estimate
 from lipfit.errors import LipfitError, number_or_keyword
 from lipfit.exact.rigor import UNIT_ROUNDOFF, gamma
@@ -289,9 +290,6 @@ def summary(predict: Any, ds: Any, curv: Curvature, lg: float, base: list[Assump
     bar gains here; each bar is certified under the assumptions listed, the medians are a
     description of the sample).  No certified sup over D is claimed for the second-order bar.
     With ``truth`` (a callable), the bars are checked against it at those points."""
-    from lipfit.bounds.assumptions import labelled
-    from lipfit.bounds.data_bound import pointwise_data_bound
-
     rng = np.random.default_rng([seed, 17])
     q = ds.box.lo + rng.random((n, ds.n_in)) * ds.box.widths
     fq = predict(q)
