@@ -5,8 +5,10 @@ from __future__ import annotations
 import os
 import time
 from contextlib import contextmanager
+from pathlib import Path
 
 THREADS = int(os.environ.get("LIPFIT_BENCH_THREADS", "2"))
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def cpu_description() -> str:

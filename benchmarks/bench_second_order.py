@@ -18,13 +18,15 @@ import sys
 import time
 
 import numpy as np
-from _common import paper_data, set_threads
+from _common import ROOT, paper_data, set_threads
 
 from lipfit.fitting.stage import fit
 from lipfit.predict.stage import evaluate_points, prepare_predictions
 from lipfit.systems.registry import evaluate, registered_systems
 
 M_PAPER = (1 + 5 ** 0.5) / 2
+
+BOX = ROOT / "examples" / "box.yaml"
 
 
 def bars(label: str, rec, q: np.ndarray, truth: np.ndarray) -> None:
@@ -46,7 +48,7 @@ def speed() -> None:
     from lipfit.data.sampling import plan_sample, sample
     from lipfit.domain import load_domain
 
-    spec = load_domain("examples/box.yaml")
+    spec = load_domain(str(BOX))
     ds = sample(plan_sample(spec, "paper", False, None, 10_000, "uniform", None, 1))
     rec = fit(ds, "midpoint")
     q = ds.box.lo + np.random.default_rng(2).random((20_000, 3)) * ds.box.widths

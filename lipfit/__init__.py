@@ -26,7 +26,7 @@ from lipfit._version import __version__
 _compat.install()  # lipfit 0.2's module paths (lipfit.model, lipfit.rigor, ...) keep working
 
 if TYPE_CHECKING:  # the same names, statically, for type checkers and IDEs
-    from lipfit.api import fit, from_arrays, load, sample
+    from lipfit.api import fit, from_arrays, load, next_points, sample
     from lipfit.data.dataset import Dataset
     from lipfit.domain import Box
     from lipfit.errors import LipfitError, LipfitWarning, UsageError
@@ -35,11 +35,12 @@ if TYPE_CHECKING:  # the same names, statically, for type checkers and IDEs
 #: the object API: name -> module that defines it
 _API = {
     "sample": "lipfit.api", "fit": "lipfit.api", "load": "lipfit.api", "from_arrays": "lipfit.api",
+    "next_points": "lipfit.api",
     "Model": "lipfit.fitted", "Dataset": "lipfit.data.dataset", "Box": "lipfit.domain",
     "LipfitError": "lipfit.errors", "UsageError": "lipfit.errors", "LipfitWarning": "lipfit.errors",
 }
 
-__all__ = ["__version__", "sample", "fit", "load", "from_arrays", "Model", "Dataset", "Box", "LipfitError",
+__all__ = ["__version__", "sample", "fit", "load", "from_arrays", "next_points", "Model", "Dataset", "Box", "LipfitError",
            "UsageError", "LipfitWarning"]
 
 

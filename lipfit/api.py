@@ -19,6 +19,10 @@ from typing import Any
 from lipfit.data.dataset import Dataset, from_arrays, read_dataset, read_dataset_group, with_provenance
 from lipfit.data.sampling import SampleRequest, sample_stage
 from lipfit.data.sampling import sample as sample_request
+from lipfit.design.adaptive import DEFAULT_METHOD as DEFAULT_ADAPTIVE_METHOD
+from lipfit.design.adaptive import AdaptivePlan, adaptive_stage
+from lipfit.design.next import NextPoints, read_source
+from lipfit.design.next import next_points as choose_next
 from lipfit.domain import as_domain_spec
 from lipfit.errors import LipfitError, UsageError
 from lipfit.files.hdf5 import DATASET, MODEL, check_format, open_input, read_provenance
@@ -30,15 +34,31 @@ from lipfit.fitting.stage import fit_stage, plan_fit
 def sample(domain: Any = None, *, n: int = 0, grid: int | None = None, generator: str | None = None,
            scheme: str = "uniform", noise: float | None = None, seed: int | None = None,
            time_limit: float | None = None, from_file: str | None = None, inputs: str | None = None,
-           outputs: str | None = None, scheduler: str | None = None) -> Dataset:
+           outputs: str | None = None, scheduler: str | None = None, adaptive: bool = False,
+           target: float | None = None, lg: float | str | None = None, batch: int = 16,
+           method: str = DEFAULT_ADAPTIVE_METHOD, max_n: int = 10_000, progress=None) -> Dataset:
     """``lipfit sample`` as a function: a grid of ``grid`` points per axis and/or ``n`` points of
     ``scheme`` on the domain (a YAML path, a :class:`Box` or a mapping like the YAML file; by
     default the generator's own domain), or measurements imported with ``from_file``.
+
+    With ``adaptive=True`` (``sample --adaptive``): from that design (by default 2^(n_in + 1)
+    Sobol points), measure ``batch`` points at a time where the certified bound is largest,
+    refitting ``method``, until the certified sup error bound is at most ``target`` or
+    ``max_n`` points are used (:mod:`lipfit.design.adaptive`; ``ds.design["adaptive"]`` holds
+    the history); ``scheduler`` then evaluates the generator on that Dask cluster.
 
     A :class:`~lipfit.data.sampling.SampleRequest` (from :func:`lipfit.plan_sample`) is also accepted
     as the only argument.  The seed used (drawn when None) is in ``ds.provenance["seed"]``."""
     if isinstance(domain, SampleRequest):
         return sample_request(domain)
+    if adaptive or target is not None:
+        if not adaptive or target is None:
+            raise UsageError("adaptive sampling needs adaptive=True and target=E (the certified sup error bound)")
+        if from_file is not None or time_limit is not None:
+            raise UsageError("adaptive sampling samples a generator; it cannot be combined with from_file or time_limit")
+        spec = as_domain_spec(domain)
+        return adaptive_stage(spec, generator, AdaptivePlan(target, lg, batch, method, max_n, scheduler=scheduler),
+                              grid, n, scheme, noise, seed, progress)
 
     return sample_stage(as_domain_spec(domain), generator, grid, n, scheme, noise, seed, from_file, inputs, outputs,
                         time_limit, scheduler).dataset
@@ -66,6 +86,20 @@ def fit(data: Dataset | str, method: str | None = None, backend: str | None = No
     return Model(rec, prov)
 
 
+def next_points(source: Model | Dataset | str | Path, k: int = 10, lg: float | str | None = None,
+                seed: int = 0) -> NextPoints:
+    """``lipfit next`` as a function: ``k`` new inputs in D where the certified bound is largest
+    (a model's data-driven bound b, or a dataset's covering radius), with the certified sup
+    bound before and the predicted one after (:mod:`lipfit.design.next`)."""
+    if isinstance(source, (str, Path)):
+        return read_source(str(source), k, lg, seed).next
+    if isinstance(source, Model):
+        return choose_next(source.record, k, lg, seed)
+    if isinstance(source, Dataset):
+        return choose_next(source, k, lg, seed)
+    raise UsageError(f"next_points needs a lipfit.Model, a lipfit.Dataset or a file path, not {type(source).__name__}")
+
+
 def load(path: str | Path) -> Model | Dataset:
     """Read a lipfit file: a model file gives a :class:`Model`, a dataset file a
     :class:`Dataset`.  Nothing in the file is executed (HDF5 arrays and JSON attributes only)."""
@@ -80,4 +114,4 @@ def load(path: str | Path) -> Model | Dataset:
         return with_provenance(read_dataset_group(inp.file, inp.name), read_provenance(inp.file))
 
 
-__all__ = ["sample", "from_arrays", "fit", "load", "Model", "LipfitError", "UsageError"]
+__all__ = ["sample", "from_arrays", "fit", "load", "next_points", "Model", "LipfitError", "UsageError"]

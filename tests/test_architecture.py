@@ -31,7 +31,7 @@ LAYERS = [
     ["lipfit.certify"],
     ["lipfit.bounds"],
     ["lipfit.predict"],
-    ["lipfit.dynamics"],
+    ["lipfit.dynamics", "lipfit.design"],
     ["lipfit.export"],
     ["lipfit.render"],
     ["lipfit.fitted", "lipfit.api"],

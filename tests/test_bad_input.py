@@ -244,6 +244,14 @@ CASES = [
     (["predict", "{model.h5}", "{points.npy}", "--lg", "-1", "--with-bound"], 2, "--lg"),
     (["predict", "{model.h5}", "{points.npy}", "-o", "{OUT}.txt"], 2, ".csv"),
     (["predict", "{text.h5}", "{points.npy}"], 1, "not an HDF5 file"),
+    (["predict", "{model.h5}", "{points.npy}", "--hessian-bound", "1"], 2, "--with-bound"),
+    (["predict", "{model.h5}", "{points.npy}", "--with-bound", "--hessian-bound", "x"], 2, "--hessian-bound"),
+    # --- next
+    (["next", "{text.h5}", "--k", "3", "-o", "{OUT}.csv"], 1, "not an HDF5 file"),
+    (["next", "missing.h5", "--k", "3", "-o", "{OUT}.csv"], 1, "no such file"),
+    (["next", "{data.h5}", "--k", "0", "-o", "{OUT}.csv"], 2, "--k must be"),
+    (["next", "{data.h5}", "--k", "3", "-o", "{OUT}.txt"], 2, "unknown points format"),
+    (["next", "{data.h5}", "--lg", "2", "-o", "{OUT}.csv"], 2, "--lg applies to a model"),
     # --- info
     (["info", "{text.h5}"], 1, "not an HDF5 file"),
     (["info", "{truncated.h5}"], 1, "truncated.h5"),

@@ -278,6 +278,45 @@ def _invariance_assumptions(ds, pred, l_f: float, gc: GeneratorConstant, system)
     return {"true_in_D": true, "learned_in_D": learned}
 
 
+def _sup_bounds(pred, ds, residuals: np.ndarray, l_f: float, gc: GeneratorConstant, tolerance: float,
+                data_tolerance: float, data_cells: int) -> tuple[dict[str, Any], list[Assumption], np.ndarray, float]:
+    """Corollary 1, its tight form and the data-driven sup bound of a model with certified l_f,
+    the least of them, and what they assume (with the certified function's residuals and the
+    evaluation-error charge, for the bounds built on them)."""
+    lo, hi = np.minimum(ds.box.lo, ds.x.min(axis=0)), np.maximum(ds.box.hi, ds.x.max(axis=0))
+    e_eval = evaluation_error(pred, lo, hi)
+    base = [lipschitz_of_model(l_f), lipschitz_of_truth(gc.value, gc.source, gc.note), noise_bound(ds),
+            evaluation_accuracy(e_eval)]
+    charge = 0.0 if e_eval is None else e_eval
+    # the certified function's residuals: the float ones rounded up, plus the evaluation error
+    exact_res = residuals * (1 + gamma(ds.n_out + 3)) + charge
+    out: dict[str, Any] = {"evaluation_error": e_eval}
+    out.update(sup_error(ds.x, ds.box, exact_res, l_f, gc.value, ds.noise_bound, tolerance, charge))
+    data = certified_sup(pred.predict, ds.x, ds.y, ds.box, l_f, gc.value, ds.noise_bound, exact_res,
+                         data_tolerance, data_cells, charge)
+    out["sup_error_bound_data"] = data_bound_summary(data)
+    out["sup_error_bound_best"] = min(out["sup_error_bound"], out["sup_error_bound_tight"], data.upper)
+    out.update(labelled(base))
+    return out, base, exact_res, charge
+
+
+def certified_sup_bound(rec, lg: float | str | None = None, seed: int = 0, tolerance: float = 1e-3,
+                        data_tolerance: float = 1e-2, data_cells: int = 300_000, data=None) -> dict[str, Any]:
+    """The least certified bound on sup_D ||f - g|| of a model (``sup_error_bound_best`` of
+    ``bound``, with the bounds it is the least of and what they assume), without the rest of
+    ``bound``'s document; ``data`` replaces the model's training data as the sites of the bound
+    (the model is the same).  Raises :class:`LipfitError` for a model with no certified l_f."""
+    pred = load_predictor(rec)
+    ds = rec.dataset if data is None else data
+    cert = best_certificate(pred)
+    if cert is None:
+        raise LipfitError(f"model '{rec.name}' has no certified Lipschitz bound l_f, so no sup error bound follows")
+    gc = generator_constant(parse_lg(lg), ds.generator, ds.box, ds.lipschitz_data, seed, data=ds)
+    residuals = np.linalg.norm(pred.predict(ds.x) - ds.y, axis=1)
+    out, _, _, _ = _sup_bounds(pred, ds, residuals, cert["value"], gc, tolerance, data_tolerance, data_cells)
+    return {"l_f": cert["value"], "l_g": gc.value, "l_g_source": gc.source, **out}
+
+
 def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: float = 1e-3,
                 check: bool = False, gain: float | None = None, t_final: float = 10.0,
                 seed: int = 0, data_tolerance: float = 1e-2, data_cells: int = 300_000,
@@ -338,21 +377,8 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
         if target is not None:
             raise UsageError("--plan needs a model with a certified l_f")
         return out
-    lo, hi = np.minimum(ds.box.lo, ds.x.min(axis=0)), np.maximum(ds.box.hi, ds.x.max(axis=0))
-    e_eval = evaluation_error(pred, lo, hi)
-    base = [lipschitz_of_model(l_f), lipschitz_of_truth(gc.value, gc.source, gc.note), noise_bound(ds),
-            evaluation_accuracy(e_eval)]
-    charge = 0.0 if e_eval is None else e_eval
-    out["evaluation_error"] = e_eval
-    # the certified function's residuals: the float ones rounded up, plus the evaluation error
-    exact_res = residuals * (1 + gamma(ds.n_out + 3)) + charge
-    se = sup_error(ds.x, ds.box, exact_res, l_f, gc.value, ds.noise_bound, tolerance, charge)
-    out.update(se)
-    data = certified_sup(pred.predict, ds.x, ds.y, ds.box, l_f, gc.value, ds.noise_bound, exact_res,
-                         data_tolerance, data_cells, charge)
-    out["sup_error_bound_data"] = data_bound_summary(data)
-    out["sup_error_bound_best"] = min(out["sup_error_bound"], out["sup_error_bound_tight"], data.upper)
-    out.update(labelled(base))
+    sups, base, exact_res, charge = _sup_bounds(pred, ds, residuals, l_f, gc, tolerance, data_tolerance, data_cells)
+    out.update(sups)
     if not out["certified"]:
         out["reason"] = out["not_certified_because"]
     n_uni = _uniform_count(ds)

@@ -25,15 +25,32 @@ def sample(
     outputs: Annotated[Optional[str], typer.Option(help="With --from: output columns.")] = None,
     time_limit: Annotated[Optional[float], typer.Option(
         help="Seconds for the exact L_data search; past it a certified bracket [lower, upper] is stored.")] = None,
-    scheduler: Annotated[Optional[str], typer.Option(help="Address of a Dask scheduler whose workers compute L_data (tile-pair tasks).")] = None,
+    scheduler: Annotated[Optional[str], typer.Option(help="Address of a Dask scheduler whose workers compute L_data (tile-pair tasks); with --adaptive, they evaluate the generator.")] = None,
+    adaptive: Annotated[bool, typer.Option("--adaptive", help="Measure where the certified bound is largest until it is <= --target (--n/--grid/--scheme: the starting design, default 2^(n+1) Sobol points).")] = False,
+    target: Annotated[Optional[float], typer.Option(help="With --adaptive: the certified sup error bound to reach.")] = None,
+    lg: Annotated[Optional[str], typer.Option(help="With --adaptive: Lipschitz constant l_g of the true function (default: the generator's known one).")] = None,
+    batch: Annotated[int, typer.Option(help="With --adaptive: points measured per round.")] = 16,
+    method: Annotated[str, typer.Option(help="With --adaptive: the method refitted each round.")] = "midpoint",
+    max_n: Annotated[int, typer.Option(help="With --adaptive: stop at this many points.")] = 10_000,
+    as_json: Annotated[bool, typer.Option("--json", help="With --adaptive: print the history (N, certified bound) as JSON.")] = False,
     output: Out = None,
 ) -> None:
-    """Sample a generator on a box (grid and/or a design), or import measurements, into a dataset."""
+    """Sample a generator on a box (grid and/or a design), or import measurements, into a dataset;
+    or sample adaptively until a certified error bound is reached."""
     from lipfit.data.dataset import write_dataset
     from lipfit.data.sampling import sample_stage
+    from lipfit.errors import UsageError
     from lipfit.files.hdf5 import refuse_terminal
 
     refuse_terminal(output)
+    if adaptive or target is not None:
+        if not adaptive or target is None:
+            raise UsageError("--adaptive needs --target E (the certified sup error bound to reach), and --target --adaptive")
+        if from_file is not None or time_limit is not None:
+            raise UsageError("--adaptive samples a generator; it cannot be combined with --from or --time-limit")
+        _adaptive(domain, generator, grid, n, scheme, noise, seed, scheduler, target, lg, batch, method, max_n,
+                  as_json, output)
+        return
     done = sample_stage(domain, generator, grid, n, scheme, noise, seed, from_file, inputs, outputs, time_limit,
                         scheduler)
     ds = done.dataset
@@ -45,6 +62,57 @@ def sample(
     else:
         stderr.print(f"L_data in [{ds.lipschitz_data:.6g}, {ds.lipschitz_data_upper:.6g}] (certified bracket: "
                      f"the exact search passed --time-limit); wrote {where}", markup=False)
+
+
+def _adaptive(domain, generator, grid, n, scheme, noise, seed, scheduler, target, lg, batch, method, max_n,
+              as_json: bool, output) -> None:
+    from lipfit.cli._progress import progress_bar
+    from lipfit.data.dataset import write_dataset
+    from lipfit.design.adaptive import AdaptivePlan, AdaptiveStopped, adaptive_stage
+
+    plan = AdaptivePlan(target, lg, batch, method, max_n, scheduler=scheduler)
+    try:
+        with progress_bar("adaptive sampling") as update:
+            ds = adaptive_stage(domain, generator, plan, grid, n, scheme, noise, seed, update)
+    except AdaptiveStopped as exc:
+        where = write_dataset(output, exc.dataset, exc.dataset.provenance)
+        stderr.print(f"wrote the {exc.dataset.n_points} points measured before the failure to {where}", markup=False)
+        raise
+    where = write_dataset(output, ds, ds.provenance)
+    info = ds.design["adaptive"]
+    last = info["history"][-1]
+    stderr.print(f"{ds.n_points} points, certified sup error bound {last['bound']:.6g} "
+                 + ("<=" if info["target_reached"] else "> (target NOT reached at --max-n)")
+                 + f" {target:g} after {len(info['history'])} fits; wrote {where}", markup=False)
+    if as_json:
+        print_json(info)
+
+
+@command(name="next", example="lipfit next model.h5 --k 20 -o next.csv")
+def next_command(
+    source: Annotated[Optional[str], typer.Argument(help="A model file (the data-driven bound) or a dataset file (the covering radius); default: stdin.")] = None,
+    k: Annotated[int, typer.Option("--k", help="How many new inputs.")] = 10,
+    lg: Annotated[Optional[str], typer.Option(help="With a model: Lipschitz constant l_g of the true function (default: the generator's known one).")] = None,
+    seed: Annotated[int, typer.Option(help="Seed of the candidate points.")] = 0,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the points and the certified sup bound before and the predicted one after as JSON.")] = False,
+    output: Annotated[Optional[str], typer.Option("-o", "--output", help="The points: .csv, .npy or .h5 (default: CSV on stdout unless --json).")] = None,
+) -> None:
+    """Where to measure next: K inputs in D chosen greedily where the certified bound is largest."""
+    from lipfit.design.next import read_source, write_points
+
+    result = read_source(source, k, lg, seed)
+    if output is not None or not as_json:
+        where = write_points(output, result.points_table())
+        if where != "-":
+            stderr.print(f"wrote {result.next.points.shape[0]} points to {where}", markup=False)
+    before, after = result.next.sup_before, result.next.sup_after
+    key = "sup_error_bound" if "sup_error_bound" in before else "covering_radius"
+    value = (lambda d: d[key] if key == "sup_error_bound" else d[key]["upper"])
+    stderr.print(f"{result.next.kind}: certified sup {value(before):.6g} now, {value(after):.6g} "
+                 + ("predicted " if "predicted" in after else "") + f"with the {result.next.points.shape[0]} points",
+                 markup=False)
+    if as_json:
+        print_json(result.next.to_json())
 
 
 @command(example="lipfit info data.h5 --json")

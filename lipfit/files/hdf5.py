@@ -31,7 +31,8 @@ DATASET = "lipfit.dataset"
 MODEL = "lipfit.model"
 TRAJECTORIES = "lipfit.trajectories"
 PREDICTIONS = "lipfit.predictions"
-KNOWN_FORMATS = (DATASET, MODEL, TRAJECTORIES, PREDICTIONS)
+POINTS = "lipfit.points"
+KNOWN_FORMATS = (DATASET, MODEL, TRAJECTORIES, PREDICTIONS, POINTS)
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 _COMPRESS_ABOVE = 200_000  # elements; gzip makes small arrays bigger
 

@@ -1,0 +1,1 @@
+"""Experiment design: where to measure next, and sampling that stops at a certified target."""
