@@ -40,8 +40,8 @@ _API = {
     "LipfitError": "lipfit.errors", "UsageError": "lipfit.errors", "LipfitWarning": "lipfit.errors",
 }
 
-__all__ = ["__version__", "sample", "fit", "load", "from_arrays", "next_points", "Model", "Dataset", "Box", "LipfitError",
-           "UsageError", "LipfitWarning"]
+__all__ = ["__version__", "sample", "fit", "load", "from_arrays", "next_points", "Model", "Dataset", "Box",
+           "LipfitError", "UsageError", "LipfitWarning"]
 
 
 def __getattr__(name: str) -> Any:
