@@ -81,7 +81,9 @@ def _adaptive(domain, generator, grid, n, scheme, noise, seed, scheduler, target
     where = write_dataset(output, ds, ds.provenance)
     info = ds.design["adaptive"]
     last = info["history"][-1]
-    stderr.print(f"{ds.n_points} points, certified sup error bound {last['bound']:.6g} "
+    label = ("certified sup error bound" if last["certified"]
+             else f"sup error bound (NOT certified: {last.get('not_certified_because')})")
+    stderr.print(f"{ds.n_points} points, {label} {last['bound']:.6g} "
                  + ("<=" if info["target_reached"] else "> (target NOT reached at --max-n)")
                  + f" {target:g} after {len(info['history'])} fits; wrote {where}", markup=False)
     if as_json:

@@ -105,7 +105,8 @@ def adaptive_sample(req: SampleRequest, plan: AdaptivePlan,
             ds = _dataset(req, x, y, history, plan, None, names)
             rec = fit(ds, plan.method, None, {**plan.options})
             b = certified_sup_bound(rec, plan.lg, req.seed)
-            history.append({"n": ds.n_points, "bound": b["sup_error_bound_best"], "certified": b["certified"]})
+            history.append({"n": ds.n_points, "bound": b["sup_error_bound_best"], "certified": b["certified"],
+                            **({} if b["certified"] else {"not_certified_because": b["not_certified_because"]})})
             report({"step": ds.n_points, "total": plan.max_n, "n": ds.n_points, "bound": b["sup_error_bound_best"]})
             if b["sup_error_bound_best"] <= plan.target or ds.n_points >= plan.max_n:
                 done = _dataset(req, ds.x, ds.y, history, plan, b["sup_error_bound_best"] <= plan.target, names)
