@@ -124,3 +124,15 @@ def test_adaptive_sampling_on_a_dask_cluster_measures_the_same(dask_client):
     there = lipfit.sample(generator="sine", adaptive=True, target=0.05, batch=8, max_n=120, seed=2, scheduler=address)
     assert np.array_equal(here.x, there.x) and np.array_equal(here.y, there.y)
     assert here.design["adaptive"]["history"] == there.design["adaptive"]["history"]
+
+
+def test_info_describes_points_and_predictions_files(small, cli, tmp_path):
+    _, _, d = small
+    pts, pred = tmp_path / "p.h5", tmp_path / "y.h5"
+    assert cli("next", str(d / "data.h5"), "--k", "4", "-o", str(pts)).exit_code == 0
+    info = json.loads(cli("info", str(pts), "--json").stdout)
+    assert info["format"] == "lipfit.points" and info["points"]["datasets"] == {"x": [4, 3], "removes": [4]}
+    assert info["provenance"]["command"] == "next" and str(d / "data.h5") in info["provenance"]["inputs"]
+    assert cli("predict", str(d / "mid.h5"), str(pts), "--with-bound", "-o", str(pred)).exit_code == 0
+    info = json.loads(cli("info", str(pred), "--json").stdout)
+    assert info["format"] == "lipfit.predictions" and info["predictions"]["datasets"]["bound"] == [4]

@@ -101,10 +101,12 @@ def next_command(
 ) -> None:
     """Where to measure next: K inputs in D chosen greedily where the certified bound is largest."""
     from lipfit.design.next import read_source, write_points
+    from lipfit.files.provenance import make_provenance
 
     result = read_source(source, k, lg, seed)
     if output is not None or not as_json:
-        where = write_points(output, result.points_table())
+        prov = make_provenance("next", {"k": k, "lg": lg, "seed": seed}, seed, result.source)
+        where = write_points(output, result.points_table(), prov)
         if where != "-":
             stderr.print(f"wrote {result.next.points.shape[0]} points to {where}", markup=False)
     before, after = result.next.sup_before, result.next.sup_after

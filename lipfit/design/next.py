@@ -35,7 +35,17 @@ from lipfit.data.dataset import Dataset, make_dataset, read_dataset_group
 from lipfit.domain import Box
 from lipfit.errors import UsageError
 from lipfit.files.atomic import atomic_path
-from lipfit.files.hdf5 import DATASET, MODEL, POINTS, check_format, open_input, put_array, tag, write_output
+from lipfit.files.hdf5 import (
+    DATASET,
+    MODEL,
+    POINTS,
+    check_format,
+    open_input,
+    put_array,
+    tag,
+    write_output,
+    write_provenance,
+)
 from lipfit.fitting.backend import load_predictor
 from lipfit.fitting.record import ModelRecord, model_from_file
 
@@ -164,10 +174,10 @@ def read_source(path: str | None, k: int, lg: float | str | None = None, seed: i
     return NextRun(next_points(source, k, lg, seed), tuple(ds.input_names), digest)
 
 
-def write_points(target: str | None, table: tuple[list[str], np.ndarray]) -> str:
+def write_points(target: str | None, table: tuple[list[str], np.ndarray], prov: dict[str, Any] | None = None) -> str:
     """The points as CSV (None or '-': stdout), ``.npy`` (an (K, n + 1) array: the inputs, then
-    the bound each removes) or ``.h5`` (``x`` and ``removes``, readable by ``lipfit predict``),
-    written atomically."""
+    the bound each removes) or ``.h5`` (``x`` and ``removes``, readable by ``lipfit predict``,
+    with ``prov`` as its provenance), written atomically."""
     header, rows = table
     suffix = "" if target in (None, "-") else Path(target).suffix.lower()
     if suffix not in ("", ".csv", ".npy", ".h5", ".hdf5"):
@@ -183,6 +193,7 @@ def write_points(target: str | None, table: tuple[list[str], np.ndarray]) -> str
             put_array(f, "x", rows[:, :-1])
             put_array(f, "removes", rows[:, -1])
             f.attrs["input_names"] = list(header[:-1])
+            write_provenance(f, prov or {})
 
         return write_output(target, build)
     with atomic_path(target) as tmp:

@@ -10,7 +10,17 @@ import numpy as np
 from lipfit.data.dataset import Dataset, read_dataset_group
 from lipfit.errors import LipfitError
 from lipfit.export.stage import read_metadata
-from lipfit.files.hdf5 import DATASET, MODEL, TRAJECTORIES, check_format, get_attr, open_input, read_provenance
+from lipfit.files.hdf5 import (
+    DATASET,
+    MODEL,
+    POINTS,
+    PREDICTIONS,
+    TRAJECTORIES,
+    check_format,
+    get_attr,
+    open_input,
+    read_provenance,
+)
 from lipfit.files.provenance import sha256_file
 from lipfit.fitting.backend import load_predictor
 from lipfit.fitting.record import model_from_file
@@ -108,7 +118,7 @@ def describe(path: str | None) -> dict[str, Any]:
             return exported
     with open_input(path) as inp:
         f, where = inp.file, inp.name
-        fmt = check_format(f, (DATASET, MODEL, TRAJECTORIES), where)
+        fmt = check_format(f, (DATASET, MODEL, TRAJECTORIES, PREDICTIONS, POINTS), where)
         out: dict[str, Any] = {
             "file": where,
             "format": fmt,
@@ -131,17 +141,17 @@ def describe(path: str | None) -> dict[str, Any]:
                 "history": history_summary(rec.history),
             }
             out["dataset"] = dataset_summary(rec.dataset)
-        else:
-            out["trajectories"] = {
-                k: (f.attrs[k].item() if hasattr(f.attrs[k], "item") else f.attrs[k])
-                for k in f.attrs
-                if k not in ("format", "format_version") and np.ndim(f.attrs[k]) == 0
-            }
-            out["trajectories"]["datasets"] = {
-                k: list(v.shape) for k, v in f.items() if isinstance(v, h5py.Dataset)
-            }
+        else:  # trajectories, predictions, points: what the file holds, from its attributes and shapes
+            out[fmt.split(".", 1)[1]] = _contents(f)
         out["provenance"] = read_provenance(f)
         return out
+
+
+def _contents(f: h5py.File) -> dict[str, Any]:
+    out = {k: (f.attrs[k].item() if hasattr(f.attrs[k], "item") else f.attrs[k])
+           for k in f.attrs if k not in ("format", "format_version") and np.ndim(f.attrs[k]) == 0}
+    out["datasets"] = {k: list(v.shape) for k, v in f.items() if isinstance(v, h5py.Dataset)}
+    return out
 
 
 def _export_summary(path: str) -> dict[str, Any] | None:

@@ -94,9 +94,8 @@ def render_info(summary: dict[str, Any], console: Console) -> None:
         table.add_row("L_data", f"{fmt(ds['lipschitz_data'], 6)} ({exact}; pair {ds['lipschitz_data_pair']})")
         table.add_row("noise bound", f"{fmt(ds['noise_bound'])} ({ds['noise_source']})")
         table.add_row("generator", ds["generator"] or "-")
-    traj = summary.get("trajectories")
-    if traj:
-        for k, v in traj.items():
+    for kind in ("trajectories", "predictions", "points"):
+        for k, v in (summary.get(kind) or {}).items():
             table.add_row(k, str(v))
     prov = summary.get("provenance") or {}
     if prov:
