@@ -48,7 +48,7 @@ from lipfit.bounds.assumptions import Assumption, labelled
 from lipfit.bounds.data_bound import pointwise_data_bound
 from lipfit.bounds.lg_estimate import endpoint_estimate
 from lipfit.errors import LipfitError, number_or_keyword
-from lipfit.exact.rigor import UNIT_ROUNDOFF, gamma
+from lipfit.exact.rigor import UNIT_ROUNDOFF, deflate_array, gamma, inflate_array
 
 #: above this many inputs the weights come from a linear program per point
 DELAUNAY_MAX_INPUTS = 4
@@ -59,15 +59,6 @@ LOWER_BOUND_POINTS = 2000
 def parse_hessian_bound(value: Any) -> float | str | None:
     """A number >= 0, ``"estimate"``, or None."""
     return number_or_keyword("hessian-bound", value, "estimate")
-
-
-def _up(value: np.ndarray | float, operations: int) -> np.ndarray:
-    """Non-negative float64 results of at most ``operations`` roundings raised to upper bounds."""
-    return np.nextafter(np.asarray(value, dtype=np.float64) * (1.0 + gamma(operations + 1)), np.inf)
-
-
-def _down(value: np.ndarray, operations: int) -> np.ndarray:
-    return np.nextafter(np.asarray(value, dtype=np.float64) * (1.0 - gamma(operations + 1)), -np.inf)
 
 
 @dataclass(frozen=True)
@@ -159,11 +150,11 @@ def _residual_terms(w: np.ndarray, xi: np.ndarray, q: np.ndarray) -> tuple[np.nd
     k, dim = w.shape[1], q.shape[1]
     aw = np.abs(w)
     s = w.sum(axis=1)
-    one_minus = _up(np.abs(1.0 - s), 1) + _up(gamma(k) * aw.sum(axis=1), k + 2)
+    one_minus = inflate_array(np.abs(1.0 - s), 1) + inflate_array(gamma(k) * aw.sum(axis=1), k + 2)
     diff = xi - q[:, None, :]
     d = np.einsum("qk,qkj->qj", w, diff)
-    d_err = _up(gamma(k + 2) * np.einsum("qk,qkj->qj", aw, np.abs(diff)), k + 4)
-    d_norm = _up(np.sqrt(((np.abs(d) + d_err) ** 2).sum(axis=1)), dim + 2)
+    d_err = inflate_array(gamma(k + 2) * np.einsum("qk,qkj->qj", aw, np.abs(diff)), k + 4)
+    d_norm = inflate_array(np.sqrt(((np.abs(d) + d_err) ** 2).sum(axis=1)), dim + 2)
     return one_minus, d_norm
 
 
@@ -177,15 +168,15 @@ def second_order_bars(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.ndarra
     xi, yi = x[idx], y[idx]
     aw = np.abs(w)
     yw = np.einsum("qk,qkm->qm", w, yi)
-    yw_err = _up(gamma(k) * np.einsum("qk,qkm->qm", aw, np.abs(yi)), k + 2)
-    gap = _up(np.sqrt(((np.abs(fq - yw) + yw_err) ** 2).sum(axis=1)), out + 3)
+    yw_err = inflate_array(gamma(k) * np.einsum("qk,qkm->qm", aw, np.abs(yi)), k + 2)
+    gap = inflate_array(np.sqrt(((np.abs(fq - yw) + yw_err) ** 2).sum(axis=1)), out + 3)
     r2 = ((xi - q[:, None, :]) ** 2).sum(axis=2)
-    taylor = _up((aw * (noise + 0.5 * m * r2)).sum(axis=1), dim + k + 6)
+    taylor = inflate_array((aw * (noise + 0.5 * m * r2)).sum(axis=1), dim + k + 6)
     one_minus, d_norm = _residual_terms(w, xi, q)
-    g_bound = _up(np.sqrt((fq ** 2).sum(axis=1)), out + 2) + first_order
-    charge = _up(one_minus * g_bound + lg * d_norm, 3)
+    g_bound = inflate_array(np.sqrt((fq ** 2).sum(axis=1)), out + 2) + first_order
+    charge = inflate_array(one_minus * g_bound + lg * d_norm, 3)
     with np.errstate(invalid="ignore", over="ignore"):
-        bar = _up(gap + taylor + charge, 3)
+        bar = inflate_array(gap + taylor + charge, 3)
     return np.where(weights.ok & np.isfinite(first_order) & np.isfinite(bar), bar, np.inf)
 
 
@@ -221,17 +212,17 @@ def lower_bound(x: np.ndarray, y: np.ndarray, noise: float, lg: float, seed: int
             continue
         one_minus, d_norm = _residual_terms(w[None], pts[None], x[j][None])
         yw = w @ y[idx]
-        yw_err = _up(gamma(len(idx)) * (np.abs(w) @ np.abs(y[idx])), len(idx) + 2)
+        yw_err = inflate_array(gamma(len(idx)) * (np.abs(w) @ np.abs(y[idx])), len(idx) + 2)
         # a lower bound on ||y_j - sum w y|| (the rounding of the sum and the norm taken off)
         gap = np.sqrt((np.maximum(np.abs(y[j] - yw) * (1 - UNIT_ROUNDOFF) - yw_err, 0.0) ** 2).sum())
-        gap = float(_down(gap, y.shape[1] + 3))
+        gap = float(deflate_array(gap, y.shape[1] + 3))
         aw = np.abs(w)
-        g_j = float(_up(np.sqrt((y[j] ** 2).sum()), y.shape[1] + 2)) + noise
-        minus = float(_up(noise * (1 + aw.sum()) + one_minus[0] * g_j + lg * d_norm[0], len(idx) + 6))
-        denom = float(_up((aw * ((pts - x[j]) ** 2).sum(axis=1)).sum(), dim + len(idx) + 4))
+        g_j = float(inflate_array(np.sqrt((y[j] ** 2).sum()), y.shape[1] + 2)) + noise
+        minus = float(inflate_array(noise * (1 + aw.sum()) + one_minus[0] * g_j + lg * d_norm[0], len(idx) + 6))
+        denom = float(inflate_array((aw * ((pts - x[j]) ** 2).sum(axis=1)).sum(), dim + len(idx) + 4))
         if denom <= 0:
             continue
-        ratio = float(_down(2 * (gap - minus) / denom, 3)) if gap > minus else 0.0
+        ratio = float(deflate_array(2 * (gap - minus) / denom, 3)) if gap > minus else 0.0
         ratios.append(max(2 * (np.linalg.norm(y[j] - yw) - noise * (1 + aw.sum())) / denom, 0.0))
         if ratio > best:
             best, where = ratio, int(j)

@@ -301,12 +301,14 @@ def _sup_bounds(pred, ds, residuals: np.ndarray, l_f: float, gc: GeneratorConsta
 
 
 def certified_sup_bound(rec, lg: float | str | None = None, seed: int = 0, tolerance: float = 1e-3,
-                        data_tolerance: float = 1e-2, data_cells: int = 300_000, data=None) -> dict[str, Any]:
+                        data_tolerance: float = 1e-2, data_cells: int = 300_000, data=None,
+                        pred=None) -> dict[str, Any]:
     """The least certified bound on sup_D ||f - g|| of a model (``sup_error_bound_best`` of
     ``bound``, with the bounds it is the least of and what they assume), without the rest of
     ``bound``'s document; ``data`` replaces the model's training data as the sites of the bound
-    (the model is the same).  Raises :class:`LipfitError` for a model with no certified l_f."""
-    pred = load_predictor(rec)
+    (the model is the same); ``pred``: the record's predictor, if the caller has loaded it.
+    Raises :class:`LipfitError` for a model with no certified l_f."""
+    pred = load_predictor(rec) if pred is None else pred
     ds = rec.dataset if data is None else data
     cert = best_certificate(pred)
     if cert is None:

@@ -109,12 +109,10 @@ def next_command(
         where = write_points(output, result.points_table(), prov)
         if where != "-":
             stderr.print(f"wrote {result.next.points.shape[0]} points to {where}", markup=False)
-    before, after = result.next.sup_before, result.next.sup_after
-    key = "sup_error_bound" if "sup_error_bound" in before else "covering_radius"
-    value = (lambda d: d[key] if key == "sup_error_bound" else d[key]["upper"])
-    stderr.print(f"{result.next.kind}: certified sup {value(before):.6g} now, {value(after):.6g} "
-                 + ("predicted " if "predicted" in after else "") + f"with the {result.next.points.shape[0]} points",
-                 markup=False)
+    before, after = result.next.sup_values()
+    stderr.print(f"{result.next.kind}: certified sup {before:.6g} now, {after:.6g} "
+                 + ("predicted " if "predicted" in result.next.sup_after else "")
+                 + f"with the {result.next.points.shape[0]} points", markup=False)
     if as_json:
         print_json(result.next.to_json())
 

@@ -26,6 +26,7 @@ from lipfit.design.next import next_points
 from lipfit.domain import DomainSpec, load_domain
 from lipfit.errors import LipfitError, UsageError
 from lipfit.files.provenance import make_provenance
+from lipfit.fitting.backend import load_predictor
 from lipfit.fitting.stage import fit
 from lipfit.runtime.cluster import connect
 from lipfit.systems.system import evaluate
@@ -103,8 +104,9 @@ def adaptive_sample(req: SampleRequest, plan: AdaptivePlan,
             client, _ = connect(plan.scheduler, None)
         while True:
             ds = _dataset(req, x, y, history, plan, None, names)
-            rec = fit(ds, plan.method, None, {**plan.options})
-            b = certified_sup_bound(rec, plan.lg, req.seed)
+            rec = fit(ds, plan.method, None, plan.options)
+            pred = load_predictor(rec)
+            b = certified_sup_bound(rec, plan.lg, req.seed, pred=pred)
             history.append({"n": ds.n_points, "bound": b["sup_error_bound_best"], "certified": b["certified"],
                             **({} if b["certified"] else {"not_certified_because": b["not_certified_because"]})})
             report({"step": ds.n_points, "total": plan.max_n, "n": ds.n_points, "bound": b["sup_error_bound_best"]})
@@ -113,7 +115,7 @@ def adaptive_sample(req: SampleRequest, plan: AdaptivePlan,
                 return with_provenance(done, make_provenance("sample", _options(req, plan), req.seed, {}))
             k = min(plan.batch, plan.max_n - ds.n_points)
             argmax = b["sup_error_bound_data"].get("argmax")
-            new = next_points(rec, k, plan.lg, req.seed + len(history), sups=False, include=argmax).points
+            new = next_points(rec, k, plan.lg, req.seed + len(history), sups=False, include=argmax, pred=pred).points
             try:
                 y_new = _measure(req, new, rng, client)
             except LipfitError as exc:

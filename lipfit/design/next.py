@@ -63,6 +63,13 @@ class NextPoints:
     kind: str
     """``data-driven bound b(x)`` (a model) or ``covering radius`` (a dataset)."""
 
+    def sup_values(self) -> tuple[float, float]:
+        """The certified sup before and the one after (predicted, with a model), as numbers."""
+        def value(d: dict[str, Any]) -> float:
+            return d["sup_error_bound"] if "sup_error_bound" in d else d["covering_radius"]["upper"]
+
+        return value(self.sup_before), value(self.sup_after)
+
     def to_json(self) -> dict[str, Any]:
         return {"k": int(self.points.shape[0]), "bound": self.kind, "points": self.points.tolist(),
                 "removes": self.removes.tolist(), "sup_before": self.sup_before, "sup_after": self.sup_after}
@@ -84,14 +91,15 @@ def _covering_json(x: np.ndarray, box: Box) -> dict[str, Any]:
 
 
 def next_points(source: ModelRecord | Dataset, k: int, lg: float | str | None = None, seed: int = 0,
-                sups: bool = True, include: Any = None) -> NextPoints:
+                sups: bool = True, include: Any = None, pred: Any = None) -> NextPoints:
     """K new inputs in D where the certified bound is largest (see the module docstring).
     ``sups=False`` skips the certified sups before and after (a caller that has them: the
-    adaptive loop); ``include`` is one more candidate point (its maximiser of the bound)."""
+    adaptive loop); ``include`` is one more candidate point (its maximiser of the bound);
+    ``pred`` is the model's predictor, if the caller has loaded it."""
     if not (isinstance(k, (int, np.integer)) and k >= 1):
         raise UsageError(f"--k must be an integer >= 1, got {k}")
     if isinstance(source, ModelRecord):
-        return _with_model(source, int(k), lg, seed, sups, include)
+        return _with_model(source, int(k), lg, seed, sups, include, pred)
     if lg is not None:
         raise UsageError("--lg applies to a model's bound; a dataset's points are chosen by the covering radius")
     return _with_dataset(source, int(k), seed)
@@ -118,17 +126,18 @@ def _with_dataset(ds: Dataset, k: int, seed: int) -> NextPoints:
     return NextPoints(pts, removes, before, after, "covering radius")
 
 
-def _sup_json(rec: ModelRecord, lg, seed: int, data: Dataset | None = None) -> dict[str, Any]:
-    b = certified_sup_bound(rec, lg, seed, data=data)
+def _sup_json(rec: ModelRecord, pred: Any, lg, seed: int, data: Dataset | None = None) -> dict[str, Any]:
+    b = certified_sup_bound(rec, lg, seed, data=data, pred=pred)
     return {"sup_error_bound": b["sup_error_bound_best"], "certified": b["certified"],
             "not_certified_because": b["not_certified_because"], "l_g": b["l_g"],
             "argmax": b["sup_error_bound_data"].get("argmax")}
 
 
-def _with_model(rec: ModelRecord, k: int, lg, seed: int, sups: bool = True, include: Any = None) -> NextPoints:
+def _with_model(rec: ModelRecord, k: int, lg, seed: int, sups: bool = True, include: Any = None,
+                pred: Any = None) -> NextPoints:
     ds = rec.dataset
-    pred = load_predictor(rec)
-    before = _sup_json(rec, lg, seed) if sups else {}
+    pred = load_predictor(rec) if pred is None else pred
+    before = _sup_json(rec, pred, lg, seed) if sups else {}
     gc = generator_constant(parse_lg(lg), ds.generator, ds.box, ds.lipschitz_data, seed, data=ds)
     cand = candidates(ds.box, k, seed)
     for extra in (before.get("argmax"), include):
@@ -145,7 +154,7 @@ def _with_model(rec: ModelRecord, k: int, lg, seed: int, sups: bool = True, incl
         return NextPoints(pts, removes, {}, {}, "data-driven bound b(x)")
     virtual = make_dataset(np.vstack([ds.x, pts]), np.vstack([ds.y, pred.predict(pts)]), ds.box, ds.output_names,
                            ds.noise_bound, ds.generator, ds.domain_source, noise_source=ds.noise_source)
-    after = _sup_json(rec, lg, seed, virtual)
+    after = _sup_json(rec, pred, lg, seed, virtual)
     after["predicted"] = "assuming each new measurement equals the model's value there"
     return NextPoints(pts, removes, before, after, "data-driven bound b(x)")
 

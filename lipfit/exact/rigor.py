@@ -20,6 +20,7 @@ factorisation proves the *exact* matrix positive definite.  :func:`spectral_norm
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -38,7 +39,17 @@ def gamma(k: int) -> float:
 def inflate(value: float, operations: int) -> float:
     """``value`` (>= 0, the float64 result of at most ``operations`` rounded operations on exact
     non-negative terms) raised to an upper bound of the exact result."""
-    return float(np.nextafter(value * (1.0 + gamma(operations + 1)), np.inf))
+    return float(inflate_array(value, operations))
+
+
+def inflate_array(values: Any, operations: int) -> np.ndarray:
+    """:func:`inflate` elementwise, for arrays of such results."""
+    return np.nextafter(np.asarray(values, dtype=np.float64) * (1.0 + gamma(operations + 1)), np.inf)
+
+
+def deflate_array(values: Any, operations: int) -> np.ndarray:
+    """Non-negative results of at most ``operations`` roundings lowered to lower bounds of the exact ones."""
+    return np.nextafter(np.asarray(values, dtype=np.float64) * (1.0 - gamma(operations + 1)), -np.inf)
 
 
 def product_error(a: np.ndarray, b: np.ndarray) -> float:

@@ -86,8 +86,7 @@ def check_request(method: str, options: dict[str, Any], tuning: Tuning | None) -
         if cv is not None:
             raise UsageError("--cv applies only with --eps auto or --lipschitz auto")
         return None, DEFAULT_FOLDS
-    applies = tuning is not None and (tuning.eps_scored_by is not None if param == "eps" else tuning.lipschitz)
-    if not applies:
+    if not _searchable(tuning, param):
         valid = [m for info in discover().values() for m in info.methods
                  if _searchable(tuning_of(_quiet_load(load_backend, info.name), m), param)]
         raise UsageError(f"--{param} auto needs a method with a {'tolerance' if param == 'eps' else 'Lipschitz constant'} "
@@ -99,6 +98,7 @@ def check_request(method: str, options: dict[str, Any], tuning: Tuning | None) -
 
 
 def _searchable(tuning: Tuning | None, param: str) -> bool:
+    """Whether the method's declaration lets ``--param auto`` search it."""
     return tuning is not None and (tuning.eps_scored_by is not None if param == "eps" else tuning.lipschitz)
 
 
