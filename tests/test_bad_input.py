@@ -45,6 +45,11 @@ CSV = {
     "empty.csv": "x1,x2,x3,y\n",
     "ragged.csv": "x1,x2,x3,y\n0,0,0,1\n1,1\n",
     "text.csv": "x1,x2,x3,y\n0,0,zero,1\n1,1,1,0\n",
+    "traj_ok.csv": "id,t,x1,x2\n0,0,1,0\n0,0.1,0.99,-0.1\n0,0.2,0.98,-0.2\n1,0,0,1\n1,0.1,0.1,0.99\n",
+    "traj3.csv": "t,x1,x2,x3\n0,1,0,0\n0.1,0.99,-0.1,0\n0.2,0.98,-0.2,0.1\n",
+    "traj_single.csv": "id,t,x1,x2\n0,0,1,0\n0,0.1,0.99,-0.1\n1,0,0,1\n",
+    "traj_backwards.csv": "id,t,x1,x2\n0,0,1,0\n0,0.1,0.99,-0.1\n0,0.1,0.98,-0.2\n",
+    "traj_nan.csv": "id,t,x1,x2\n0,0,1,0\n0,0.1,nan,-0.1\n0,0.2,0.98,-0.2\n",
 }
 
 
@@ -164,6 +169,24 @@ CASES = [
     (S + ["--from", "{conflict.csv}", "--inputs", "x9"], 2, "x9"),
     (S + ["--from", "missing.csv"], 1, "no such file"),
     (S + ["--from", "{nan.csv}", "--n", "4"], 2, "--from"),
+    # --- sample --from-trajectories
+    (S + ["--from-trajectories", "{traj_single.csv}", "--trajectory", "id", "--noise", "0", "--lg", "1"], 1,
+     "at least 2"),
+    (S + ["--from-trajectories", "{traj_backwards.csv}", "--trajectory", "id", "--noise", "0", "--lg", "1"], 1,
+     "do not increase"),
+    (S + ["--from-trajectories", "{traj_nan.csv}", "--trajectory", "id", "--noise", "0", "--lg", "1"], 1, "NaN"),
+    (S + ["--from-trajectories", "{traj_ok.csv}", "--trajectory", "id", "--lg", "1"], 2, "--noise"),
+    (S + ["--from-trajectories", "{traj_ok.csv}", "--trajectory", "id", "--noise", "0"], 2, "--lg"),
+    (S + ["--from-trajectories", "{traj_ok.csv}", "--noise", "0", "--lg", "lots"], 2, "--lg"),
+    (S + ["--from-trajectories", "{traj_ok.csv}", "--noise", "0", "--lg", "1", "--stride", "0"], 2, "--stride"),
+    (S + ["--from-trajectories", "{traj_ok.csv}", "--noise", "0", "--lg", "1", "--trajectory", "run"], 2, "run"),
+    (S + ["--from-trajectories", "{traj_ok.csv}", "--noise", "0", "--lg", "1", "--n", "5"], 2, "--n"),
+    (S + ["--from-trajectories", "{traj_ok.csv}", "--trajectory", "id", "--noise", "0", "--lg", "1e6"], 1,
+     "phi >= 1"),
+    (S + ["--domain", str(BOX), "--n", "5", "--stride", "3"], 2, "--from-trajectories"),
+    (["simulate", "{model.h5}", "--against", "{traj3.csv}", "--n", "3"], 2, "--n"),
+    (["simulate", "{model.h5}", "--against", "{traj_ok.csv}", "--trajectory", "id"], 1, "the model 3"),
+    (["simulate", "{model.h5}", "--n", "3", "--noise", "0.1"], 2, "--against"),
     # --- fit: bad data files, names, numbers, configs
     (["fit", "{text.h5}"], 1, "not an HDF5 file"),
     (["fit", "{empty.h5}"], 1, "not an HDF5 file"),

@@ -64,10 +64,19 @@ def lipschitz_of_truth(value: float, source: str, note: str) -> Assumption:
 
 
 def noise_bound(ds) -> Assumption:
-    text = f"every ||y_i - g(x_i)|| <= {ds.noise_bound:g}"
+    """The dataset's noise bound (per-sample eps_i where it has them, eps-bar their maximum)."""
+    text = (f"every ||y_i - g(x_i)|| <= {ds.noise_bound:g}" if ds.noise_bounds is None
+            else f"every ||y_i - g(x_i)|| <= eps_i (per-sample bounds, largest {ds.noise_bound:g})")
     if ds.noise_assumed:
         return Assumption("noise", text, "assumed",
                           "assuming noise 0: the data came with no noise bound (give --noise when importing)")
+    if ds.noise_source == "trajectories":
+        how = ds.design.get("trajectories", {})
+        derived = (f"derivative bounds proven from trajectories with sensor noise {how.get('noise', 0):g} "
+                   f"and l_g = {how.get('lg', float('nan')):.6g}")
+        if how.get("lg_source") != "given":
+            return Assumption("noise", text, "unknown", f"{derived}, but l_g was estimated, not given")
+        return Assumption("noise", text, "given", f"{derived} (given with sample --from-trajectories)")
     detail = {"sampled": "noise drawn by lipfit inside that bound", "given": "noise bound given with the data",
               "unrecorded": "noise bound stored in the file (its origin was not recorded)"}[ds.noise_source]
     return Assumption("noise", text, "given", detail)

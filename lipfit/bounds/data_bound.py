@@ -1,9 +1,10 @@
 """The data-driven error bound b(x) and its certified maximum over D (beyond the paper).
 
-For a model f, data y_i with ||y_i - g(x_i)|| <= eps-bar, and g l_g-Lipschitz on the box D,
-every training point gives ||f(x) - g(x)|| <= ||f(x) - y_i|| + eps-bar + l_g ||x - x_i||, so
+For a model f, data y_i with ||y_i - g(x_i)|| <= eps_i (eps_i = eps-bar for every i unless the
+dataset carries per-sample bounds), and g l_g-Lipschitz on the box D, every training point gives
+||f(x) - g(x)|| <= ||f(x) - y_i|| + eps_i + l_g ||x - x_i||, so
 
-    b(x) = min_i (||f(x) - y_i|| + l_g ||x - x_i||) + eps-bar
+    b(x) = min_i (||f(x) - y_i|| + eps_i + l_g ||x - x_i||)
 
 bounds the error at each x in D.  It uses f's value at x itself, not l_f: at a point where the
 model is evaluated (``predict --with-bound``) it bounds the error of the delivered value.  It is
@@ -11,9 +12,9 @@ never above Lemma 1's min_i ((l_f + l_g) ||x - x_i|| + r_i) + eps-bar, since
 ||f(x) - y_i|| <= r_i + l_f ||x - x_i||.
 
 b is (l_f + l_g)-Lipschitz, and on a cell C with centre c and half-diagonal rho,
-sup_C b <= min_i (||f(c) - y_i|| + l_f rho + l_g maxdist(C, x_i)) + eps-bar, which the branch and
+sup_C b <= min_i (||f(c) - y_i|| + eps_i + l_f rho + l_g maxdist(C, x_i)), which the branch and
 bound of :mod:`lipfit.exact.branch_bound` uses (also taking, site by site, the smaller of that and
-Lemma 1's (l_f + l_g) maxdist(C, x_i) + r_i).  The result is a certified upper bound of
+Lemma 1's (l_f + l_g) maxdist(C, x_i) + r_i + eps_i).  The result is a certified upper bound of
 sup_D ||f - g|| for the model's function as its certificate l_f describes it (the network its
 weights define, the exact extension), every float64 step of the bound itself rounded upwards,
 and — with the backend's evaluation-error bound charged — of the values ``predict`` delivers.
@@ -42,13 +43,21 @@ def _margin(n_in: int, n_out: int) -> float:
     return 1.0 + gamma(max(n_in, n_out) + 10)
 
 
+def _sites(noise: np.ndarray | float, n: int) -> np.ndarray:
+    """The noise bound of each of the n data points: per-sample bounds, or eps-bar for all."""
+    return np.broadcast_to(np.asarray(noise, dtype=np.float64), (n,))
+
+
 def pointwise_data_bound(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.ndarray, lg: float,
-                         noise: float) -> np.ndarray:
-    """b at the rows of q, given the model's values fq there (exact min over every i, rounded up).
+                         noise: np.ndarray | float) -> np.ndarray:
+    """b at the rows of q, given the model's values fq there (exact min over every i, rounded up);
+    ``noise``: eps-bar, or the (N,) per-sample bounds eps_i.
 
     Above :data:`TREE_ABOVE` data points (and l_g > 0) the min is found with a kd-tree, still
     exactly: the least cost c over the nearest points bounds the min, and only points within
-    c / l_g (widened by 1e-9, so no rounding of a distance can leave one out) can cost less."""
+    c / l_g (widened by 1e-9, so no rounding of a distance can leave one out) can cost less, since
+    every eps_i >= 0."""
+    eps = _sites(noise, x.shape[0])
     if x.shape[0] <= TREE_ABOVE or not lg > 0:
         out = np.empty(q.shape[0])
         step = _step(x.shape[0])
@@ -56,21 +65,23 @@ def pointwise_data_bound(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.nda
             e = slice(s, s + step)
             dy = np.linalg.norm(fq[e, None, :] - y[None, :, :], axis=2)
             dx = np.linalg.norm(q[e, None, :] - x[None, :, :], axis=2)
-            out[e] = (dy + lg * dx).min(axis=1)
-        return (out + noise) * _margin(x.shape[1], y.shape[1])
-    return (_tree_min(q, fq, x, y, lg) + noise) * _margin(x.shape[1], y.shape[1])
+            out[e] = (dy + lg * dx + eps[None, :]).min(axis=1)
+        return out * _margin(x.shape[1], y.shape[1])
+    return _tree_min(q, fq, x, y, lg, eps) * _margin(x.shape[1], y.shape[1])
 
 
 TREE_ABOVE = 2048
 
 
-def _tree_min(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.ndarray, lg: float, k: int = 16) -> np.ndarray:
+def _tree_min(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.ndarray, lg: float, eps: np.ndarray,
+              k: int = 16) -> np.ndarray:
     tree = cKDTree(x)
     _, near = tree.query(q, k=min(k, x.shape[0]))
     near = np.asarray(near).reshape(q.shape[0], -1)
 
     def cost(rows: np.ndarray, idx: np.ndarray) -> np.ndarray:
-        return np.linalg.norm(fq[rows, None, :] - y[idx], axis=2) + lg * np.linalg.norm(q[rows, None, :] - x[idx], axis=2)
+        return (np.linalg.norm(fq[rows, None, :] - y[idx], axis=2)
+                + lg * np.linalg.norm(q[rows, None, :] - x[idx], axis=2) + eps[idx])
 
     best = cost(np.arange(q.shape[0]), near).min(axis=1)
     balls = tree.query_ball_point(q, best / lg * (1 + 1e-9), return_sorted=False)
@@ -82,10 +93,11 @@ def _tree_min(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.ndarray, lg: f
     return out
 
 
-def certified_sup(predict, x: np.ndarray, y: np.ndarray, box: Box, l_f: float, lg: float, noise: float,
+def certified_sup(predict, x: np.ndarray, y: np.ndarray, box: Box, l_f: float, lg: float, noise: np.ndarray | float,
                   residuals: np.ndarray, tolerance: float = 1e-2, max_cells: int = 300_000,
                   evaluation: float = 0.0) -> Bracket:
-    """Certified bracket of sup_D b (see the module docstring); ``predict`` maps (K, n) -> (K, m).
+    """Certified bracket of sup_D b (see the module docstring); ``predict`` maps (K, n) -> (K, m);
+    ``noise``: eps-bar or the per-sample bounds eps_i.
 
     ``residuals`` bound the certified function's residuals at the data and ``evaluation`` the
     distance of ``predict``'s float values to that function on D (:mod:`lipfit.exact.forward_error`):
@@ -97,6 +109,7 @@ def certified_sup(predict, x: np.ndarray, y: np.ndarray, box: Box, l_f: float, l
     x = np.ascontiguousarray(x, dtype=np.float64)
     y = np.ascontiguousarray(y, dtype=np.float64)
     margin = _margin(x.shape[1], y.shape[1])
+    eps = _sites(noise, x.shape[0])
     last: list[np.ndarray] = []  # (points, model values) of the latest evaluation
 
     def values(p: np.ndarray) -> np.ndarray:
@@ -115,8 +128,8 @@ def certified_sup(predict, x: np.ndarray, y: np.ndarray, box: Box, l_f: float, l
             far = _maxdist(lo[e], hi[e], x[None, :, :])
             dy = np.linalg.norm(fc[e, None, :] - y[None, :, :], axis=2)
             site = np.minimum(dy + evaluation + l_f * rho[e, None] + lg * far, (l_f + lg) * far + residuals[None, :])
-            out[e] = site.min(axis=1)
-        return (out + noise + evaluation) * margin
+            out[e] = (site + eps[None, :]).min(axis=1)
+        return (out + evaluation) * margin
 
     return maximise(box, values, cell_upper, tolerance, max_cells=max_cells, initial_cells=max(64, x.shape[0]))
 

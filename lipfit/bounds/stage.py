@@ -77,7 +77,8 @@ def generator_constant(lg: float | str | None, generator, box: Box, l_data: floa
                        seed: int = 0, data=None) -> GeneratorConstant:
     """l_g from the user, a proven system constant, an estimate (max Jacobian norm on D, or with
     ``lg="estimate"`` the statistical estimate of :mod:`lipfit.bounds.lg_estimate` from ``data``), or
-    L_data (a lower bound on l_g only: the resulting bound is then not certified).  ``generator``
+    L_data (a lower bound on l_g only: the resulting bound is then not certified); for a dataset made
+    from trajectories, the l_g its derivative bounds were proven with.  ``generator``
     is a registered name, a resolved :class:`~lipfit.systems.registry.System`, or None."""
     if lg == "estimate":
         if data is None:
@@ -92,6 +93,9 @@ def generator_constant(lg: float | str | None, generator, box: Box, l_data: floa
         if not lg >= 0:
             raise UsageError(f"--lg must be >= 0, got {lg}")
         return GeneratorConstant(float(lg), "user", "given with --lg")
+    traj = (data.design or {}).get("trajectories") if data is not None else None
+    if traj and traj.get("lg_source") == "given":
+        return GeneratorConstant(float(traj["lg"]), "user", "given with sample --from-trajectories --lg")
     if generator is not None and not isinstance(generator, str):
         system, generator = generator, generator.name
     elif generator:
@@ -292,7 +296,7 @@ def _sup_bounds(pred, ds, residuals: np.ndarray, l_f: float, gc: GeneratorConsta
     exact_res = residuals * (1 + gamma(ds.n_out + 3)) + charge
     out: dict[str, Any] = {"evaluation_error": e_eval}
     out.update(sup_error(ds.x, ds.box, exact_res, l_f, gc.value, ds.noise_bound, tolerance, charge))
-    data = certified_sup(pred.predict, ds.x, ds.y, ds.box, l_f, gc.value, ds.noise_bound, exact_res,
+    data = certified_sup(pred.predict, ds.x, ds.y, ds.box, l_f, gc.value, ds.site_noise, exact_res,
                          data_tolerance, data_cells, charge)
     out["sup_error_bound_data"] = data_bound_summary(data)
     out["sup_error_bound_best"] = min(out["sup_error_bound"], out["sup_error_bound_tight"], data.upper)

@@ -28,11 +28,16 @@ def sample(
     scheduler: Annotated[Optional[str], typer.Option(help="Address of a Dask scheduler whose workers compute L_data (tile-pair tasks); with --adaptive, they evaluate the generator.")] = None,
     adaptive: Annotated[bool, typer.Option("--adaptive", help="Measure where the certified bound is largest until it is <= --target (--n/--grid/--scheme: the starting design, default 2^(n+1) Sobol points).")] = False,
     target: Annotated[Optional[float], typer.Option(help="With --adaptive: the certified sup error bound to reach.")] = None,
-    lg: Annotated[Optional[str], typer.Option(help="With --adaptive: Lipschitz constant l_g of the true function (default: the generator's known one).")] = None,
+    lg: Annotated[Optional[str], typer.Option(help="With --adaptive: Lipschitz constant l_g of the true function (default: the generator's known one); with --from-trajectories: a bound on it, or 'estimate' (not certified).")] = None,
     batch: Annotated[int, typer.Option(help="With --adaptive: points measured per round.")] = 16,
     method: Annotated[str, typer.Option(help="With --adaptive: the method refitted each round.")] = "midpoint",
     max_n: Annotated[int, typer.Option(help="With --adaptive: stop at this many points.")] = 10_000,
     as_json: Annotated[bool, typer.Option("--json", help="With --adaptive: print the history (N, certified bound) as JSON.")] = False,
+    from_trajectories: Annotated[Optional[str], typer.Option("--from-trajectories", help="Measured trajectories (long format: time, states, optional id; .csv, .npy, .npz or .h5) into derivative samples with proven bounds; needs --noise (sensor bound) and --lg.")] = None,
+    time: Annotated[Optional[str], typer.Option(help="With --from-trajectories: the time column (default: 't' or 'time', else the first).")] = None,
+    states: Annotated[Optional[str], typer.Option(help="With --from-trajectories: the state columns (default: all others).")] = None,
+    trajectory: Annotated[Optional[str], typer.Option(help="With --from-trajectories: the trajectory id column (default: one trajectory).")] = None,
+    stride: Annotated[str, typer.Option(help="With --from-trajectories: chord half-width in samples, or 'auto' (per sample, the least bound).")] = "auto",
     output: Out = None,
 ) -> None:
     """Sample a generator on a box (grid and/or a design), or import measurements, into a dataset;
@@ -43,6 +48,14 @@ def sample(
     from lipfit.files.hdf5 import refuse_terminal
 
     refuse_terminal(output)
+    if from_trajectories is not None:
+        _from_trajectories(from_trajectories, time, states, trajectory, noise, lg, stride, domain, time_limit, seed,
+                           (generator, grid, n or None, from_file, inputs, outputs, adaptive or None, target), output)
+        return
+    for flag, value in (("--time", time), ("--states", states), ("--trajectory", trajectory),
+                        ("--stride", None if stride == "auto" else stride)):
+        if value is not None:
+            raise UsageError(f"{flag} applies only with --from-trajectories")
     if adaptive or target is not None:
         if not adaptive or target is None:
             raise UsageError("--adaptive needs --target E (the certified sup error bound to reach), and --target --adaptive")
@@ -62,6 +75,22 @@ def sample(
     else:
         stderr.print(f"L_data in [{ds.lipschitz_data:.6g}, {ds.lipschitz_data_upper:.6g}] (certified bracket: "
                      f"the exact search passed --time-limit); wrote {where}", markup=False)
+
+
+def _from_trajectories(path, time, states, trajectory, noise, lg, stride, domain, time_limit, seed, others,
+                       output) -> None:
+    from lipfit.data.dataset import write_dataset
+    from lipfit.dynamics.measured import trajectories_stage
+    from lipfit.errors import UsageError
+
+    if any(v is not None and v is not False for v in others):
+        raise UsageError("--from-trajectories takes --time, --states, --trajectory, --noise, --lg, --stride, --domain "
+                         "and --time-limit; not --generator, --grid, --n, --from, --inputs, --outputs or --adaptive")
+    done = trajectories_stage(path, time, states, trajectory, noise, lg, stride, domain, time_limit,
+                              0 if seed is None else seed)
+    stderr.print(done.note, markup=False)
+    where = write_dataset(output, done.dataset, done.dataset.provenance)
+    stderr.print(f"wrote {where}", markup=False)
 
 
 def _adaptive(domain, generator, grid, n, scheme, noise, seed, scheduler, target, lg, batch, method, max_n,

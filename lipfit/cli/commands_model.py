@@ -104,8 +104,15 @@ def simulate(
     output: Out = None,
     plot: Annotated[Optional[str], typer.Option(help="Write PNG figures with this path prefix.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the JSON summary on stdout.")] = False,
+    against: Annotated[Optional[str], typer.Option(help="Measured trajectories (as sample --from-trajectories reads them): run the learned model from each one's first state and compare, beside the certified bound.")] = None,
+    time: Annotated[Optional[str], typer.Option(help="With --against: the time column.")] = None,
+    states: Annotated[Optional[str], typer.Option(help="With --against: the state columns.")] = None,
+    trajectory: Annotated[Optional[str], typer.Option(help="With --against: the trajectory id column.")] = None,
+    noise: Annotated[Optional[float], typer.Option(help="With --against: the sensor's noise bound (default: the training trajectories').")] = None,
+    lg: Annotated[Optional[str], typer.Option(help="With --against: l_g for the certified bound (default: as bound chooses it).")] = None,
 ) -> None:
-    """Integrate the learned and the true vector field from the same initial conditions.
+    """Integrate the learned and the true vector field from the same initial conditions; or, with
+    --against, the learned field from measured trajectories' first states, compared with them.
 
     Each field is integrated a second time to estimate the integration error (rk4 at 2 dt, the
     error then extrapolated à la Richardson, about half a solve more; dopri5 at a tenth of the
@@ -114,6 +121,16 @@ def simulate(
     from lipfit.cli._common import print_json
     from lipfit.dynamics.stage import simulate_files
 
+    if against is not None:
+        _against(model, against, time, states, trajectory, noise, lg, method, dt, rtol, atol, seed, plot, as_json,
+                 {"--generator": generator, "--initial": initial, "--n": n, "-o": output})
+        return
+    for flag, value in (("--time", time), ("--states", states), ("--trajectory", trajectory), ("--noise", noise),
+                        ("--lg", lg)):
+        if value is not None:
+            from lipfit.errors import UsageError
+
+            raise UsageError(f"{flag} applies only with --against")
     if output is None and not as_json and plot is None:
         from lipfit.files.hdf5 import refuse_terminal
 
@@ -130,6 +147,40 @@ def simulate(
                  f"max {summary['max'][-1]}; {summary['left_domain']} left D", markup=False)
     if as_json:
         print_json(summary)
+
+
+def _against(model, path, time, states, trajectory, noise, lg, method, dt, rtol, atol, seed, plot, as_json,
+             others) -> None:
+    from lipfit.cli._common import print_json, show_table
+    from lipfit.data.trajectories import read_trajectories
+    from lipfit.dynamics.against import check_dimensions, compare
+    from lipfit.errors import UsageError
+    from lipfit.fitting.record import read_model
+    from lipfit.render.tables import against_view
+    from lipfit.render.tabular import choose_format
+
+    measured = read_trajectories(path, time, states, trajectory)
+    rec, _ = read_model(model)
+    check_dimensions(rec, measured)
+    given = [k for k, v in others.items() if v is not None]
+    if given:
+        raise UsageError(f"--against compares with measurements; it cannot be combined with {', '.join(given)} "
+                         "(its output is the table, --json and --plot)")
+    cmp = compare(rec, measured, noise, lg, method, dt, rtol, atol, seed)
+    summary = cmp.summary()
+    if plot:
+        from lipfit.render.simulation_figures import against_figure
+
+        stderr.print("wrote " + against_figure(cmp, f"{rec.backend}/{rec.method}", plot), markup=False)
+    label = summary["bound"]
+    stderr.print(f"{summary['n_trajectories']} measured trajectories: MSE {summary['mse']:.4g}, max error "
+                 f"{summary['max_error']:.4g}; bound "
+                 + ("certified" if label["certified"] else f"NOT certified ({label['not_certified_because']})"),
+                 markup=False)
+    if as_json:
+        print_json(summary)
+    else:
+        show_table(choose_format(False), summary["trajectories"], lambda: against_view(summary))
 
 
 @command(example="lipfit bound p1.h5 --check --json")

@@ -64,11 +64,20 @@ class Dataset:
     design: dict[str, Any] = field(default_factory=dict)
     """How the inputs were chosen, e.g. {"grid": 3, "n": 500, "scheme": "uniform"} or {"imported": path}."""
     provenance: dict[str, Any] = field(default_factory=dict, compare=False)
+    noise_bounds: np.ndarray | None = field(default=None, compare=False)
+    """Per-sample noise bounds eps_i (||y_i - g(x_i)|| <= eps_i, their maximum is ``noise_bound``),
+    or None when one bound holds for every sample (e.g. derivatives from trajectories carry their
+    own, :mod:`lipfit.data.chords`)."""
 
     @property
     def noise_assumed(self) -> bool:
         """True when eps-bar rests on nobody's word: defaulted, or unrecorded and 0."""
         return self.noise_source == "defaulted" or (self.noise_source == "unrecorded" and self.noise_bound == 0)
+
+    @property
+    def site_noise(self) -> np.ndarray | float:
+        """The noise bound of each sample: the (N,) per-sample bounds, or eps-bar for all."""
+        return self.noise_bound if self.noise_bounds is None else self.noise_bounds
 
     @property
     def n_points(self) -> int:
@@ -146,14 +155,19 @@ def make_dataset(
     design: dict[str, Any] | None = None,
     noise_source: str | None = None,
     scheduler: str | None = None,
+    noise_bounds: np.ndarray | None = None,
 ) -> Dataset:
     """Validate, merge identical duplicates (with a warning) and compute L_data exactly.
 
     ``noise_bound=None`` means none was given: it is 0 with ``noise_source`` "defaulted", and
     bounds that rest on it say so; a number is "given" unless ``noise_source`` says otherwise.
     With ``scheduler`` (a Dask scheduler address) L_data is computed by its workers
-    (:mod:`lipfit.data.lipdata_dask`; the same value, or bracket with ``time_limit``)."""
+    (:mod:`lipfit.data.lipdata_dask`; the same value, or bracket with ``time_limit``).
+    ``noise_bounds``: per-sample bounds eps_i (then eps-bar is their maximum)."""
     x, y = validate_arrays(x, y, box)
+    if noise_bounds is not None:
+        noise_bounds = check_noise_bounds(noise_bounds, x.shape[0], "noise_bounds")
+        noise_bound = float(noise_bounds.max())
     if noise_source is None:
         noise_source = "defaulted" if noise_bound is None else "given"
     if noise_bound is None:
@@ -161,9 +175,12 @@ def make_dataset(
     if not noise_bound >= 0 or not np.isfinite(noise_bound):
         raise LipfitError(f"noise bound must be a finite number >= 0, got {noise_bound}")
     merged = merge_duplicates(x, y)
+    x_all = x
     if merged.merged:
         warnings.warn(f"merged {merged.merged} identical duplicate point(s)", LipfitWarning, stacklevel=2)
         x, y = x[merged.keep], y[merged.keep]
+        if noise_bounds is not None:
+            noise_bounds = _least_per_input(x_all, noise_bounds, merged.keep)
     names = tuple(output_names) or tuple(f"y{k + 1}" for k in range(y.shape[1]))
     if len(names) != y.shape[1]:
         raise LipfitError(f"{len(names)} output names for {y.shape[1]} output columns")
@@ -174,8 +191,30 @@ def make_dataset(
     else:
         lo = hi = 0.0
         pair, method = (0, 0), "single point"
+    if noise_bounds is not None:
+        noise_bound = float(noise_bounds.max())
     return Dataset(x, y, box, names, float(noise_bound), generator, domain_source, noise_source, lo, hi,
-                   pair, method, dict(design or {}))
+                   pair, method, dict(design or {}), noise_bounds=noise_bounds)
+
+
+def check_noise_bounds(values: Any, n: int, where: str) -> np.ndarray:
+    """Per-sample noise bounds as a (n,) float64 array of finite numbers >= 0 (one-line errors)."""
+    eps = np.asarray(values, dtype=np.float64).ravel()
+    if eps.size != n:
+        raise LipfitError(f"{where}: {eps.size} per-sample noise bounds for {n} samples")
+    if not (np.all(np.isfinite(eps)) and np.all(eps >= 0)):
+        raise LipfitError(f"{where}: per-sample noise bounds must be finite numbers >= 0")
+    return np.ascontiguousarray(eps)
+
+
+def _least_per_input(x: np.ndarray, eps: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """The kept rows' noise bounds after identical (x, y) repeats were merged: each repeat's bound
+    holds for the same pair, so the least of them."""
+    _, group = np.unique(x, axis=0, return_inverse=True)
+    group = group.ravel()
+    least = np.full(int(group.max()) + 1, np.inf)
+    np.minimum.at(least, group, eps)
+    return least[group[keep]]
 
 
 def _distributed_lipschitz_data(x: np.ndarray, y: np.ndarray, scheduler: str, time_limit: float | None) -> LDataResult:
@@ -231,6 +270,8 @@ def write_dataset_group(g: h5py.Group, ds: Dataset) -> None:
     g.attrs["lipschitz_data_method"] = ds.lipschitz_method
     g.attrs["noise_bound"] = float(ds.noise_bound)
     g.attrs["noise_source"] = ds.noise_source
+    if ds.noise_bounds is not None:
+        put_array(g, "noise_bounds", ds.noise_bounds)
     g.attrs["generator"] = ds.generator or ""
     g.attrs["domain_source"] = ds.domain_source
     set_json(g, "design", ds.design)
@@ -240,7 +281,7 @@ def write_dataset_group(g: h5py.Group, ds: Dataset) -> None:
     d.attrs["upper"] = np.asarray(ds.box.upper)
 
 
-NOISE_SOURCES = ("sampled", "given", "defaulted", "unrecorded")
+NOISE_SOURCES = ("sampled", "given", "defaulted", "unrecorded", "trajectories")
 
 
 def _noise_source(g: h5py.Group, where: str) -> str:
@@ -278,6 +319,13 @@ def read_dataset_group(g: h5py.Group, where: str) -> Dataset:
         raise LipfitError(f"{where}: {outside.size} point(s) lie outside the file's own domain, "
                           f"first at row {int(outside[0])}")
     pair = np.asarray(g.attrs.get("lipschitz_data_pair", [0, 0])).ravel()
+    noise = get_attr(g, "noise_bound", float, where)
+    per_sample = None
+    if "noise_bounds" in g:
+        per_sample = check_noise_bounds(get_array(g, "noise_bounds", where, ndim=1), x.shape[0], where)
+        if float(per_sample.max()) != noise:
+            raise LipfitError(f"{where}: attribute 'noise_bound' {noise:g} is not the largest per-sample "
+                              f"bound {float(per_sample.max()):g} (the file is inconsistent)")
     ld = get_attr(g, "lipschitz_data", float, where)
     if not ld >= 0:
         raise LipfitError(f"{where}: attribute 'lipschitz_data' must be a number >= 0, got {ld}")
@@ -286,7 +334,7 @@ def read_dataset_group(g: h5py.Group, where: str) -> Dataset:
         y=y,
         box=box,
         output_names=get_names(g, "output_names", where, y.shape[1]),
-        noise_bound=get_attr(g, "noise_bound", float, where),
+        noise_bound=noise,
         generator=get_attr(g, "generator", str, where, default="") or None,
         domain_source=get_attr(g, "domain_source", str, where, default="given"),
         noise_source=_noise_source(g, where),
@@ -296,6 +344,7 @@ def read_dataset_group(g: h5py.Group, where: str) -> Dataset:
         lipschitz_method=get_attr(g, "lipschitz_data_method", str, where, default=""),
         design=_design(g, where),
         provenance=read_provenance(g),
+        noise_bounds=per_sample,
     )
 
 

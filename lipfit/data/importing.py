@@ -104,7 +104,7 @@ def read_table(path: str) -> Table | tuple[np.ndarray, np.ndarray]:
     raise UsageError(f"'{path}': unknown file type '{suffix}'; valid types: .csv, .npy, .npz, .h5")
 
 
-def _select(spec: str, columns: tuple[str, ...], option: str) -> list[int]:
+def select_columns(spec: str, columns: tuple[str, ...], option: str) -> list[int]:
     picked = []
     for token in (t.strip() for t in spec.split(",")):
         if token in columns:
@@ -142,8 +142,8 @@ def import_measurements(path: str, inputs: str | None, outputs: str | None) -> I
     cols = table.columns
     if len(cols) < 2:
         raise LipfitError(f"'{path}': needs at least two columns (inputs and outputs), has {len(cols)}")
-    out_idx = _select(outputs, cols, "--outputs") if outputs else None
-    in_idx = _select(inputs, cols, "--inputs") if inputs else None
+    out_idx = select_columns(outputs, cols, "--outputs") if outputs else None
+    in_idx = select_columns(inputs, cols, "--inputs") if inputs else None
     if out_idx is None and in_idx is None:
         out_idx = [len(cols) - 1]
     if out_idx is None:

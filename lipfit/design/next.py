@@ -144,7 +144,7 @@ def _with_model(rec: ModelRecord, k: int, lg, seed: int, sups: bool = True, incl
         if extra:
             cand = np.vstack([cand, np.clip(np.array(extra, dtype=np.float64), ds.box.lo, ds.box.hi)[None, :]])
     fc = pred.predict(cand)
-    bound = pointwise_data_bound(cand, fc, ds.x, ds.y, gc.value, ds.noise_bound)
+    bound = pointwise_data_bound(cand, fc, ds.x, ds.y, gc.value, ds.site_noise)
 
     def update(j: int) -> np.ndarray:  # a site at cand[j] measured as the model's value there
         return pointwise_data_bound(cand, fc, cand[j][None, :], fc[j][None, :], gc.value, ds.noise_bound)
@@ -152,8 +152,10 @@ def _with_model(rec: ModelRecord, k: int, lg, seed: int, sups: bool = True, incl
     pts, removes = _greedy(bound, cand, k, update)
     if not sups:
         return NextPoints(pts, removes, {}, {}, "data-driven bound b(x)")
+    per_sample = None if ds.noise_bounds is None else np.concatenate([ds.noise_bounds, np.full(len(pts), ds.noise_bound)])
     virtual = make_dataset(np.vstack([ds.x, pts]), np.vstack([ds.y, pred.predict(pts)]), ds.box, ds.output_names,
-                           ds.noise_bound, ds.generator, ds.domain_source, noise_source=ds.noise_source)
+                           ds.noise_bound, ds.generator, ds.domain_source, noise_source=ds.noise_source,
+                           noise_bounds=per_sample)
     after = _sup_json(rec, pred, lg, seed, virtual)
     after["predicted"] = "assuming each new measurement equals the model's value there"
     return NextPoints(pts, removes, before, after, "data-driven bound b(x)")

@@ -139,7 +139,8 @@ def _tolerance_for(x: np.ndarray, y: np.ndarray, lipschitz: float, given: float)
 
 def _subset(ds: Dataset, idx: np.ndarray) -> Dataset:
     return make_dataset(ds.x[idx], ds.y[idx], ds.box, ds.output_names, ds.noise_bound, ds.generator,
-                        ds.domain_source, noise_source=ds.noise_source)
+                        ds.domain_source, noise_source=ds.noise_source,
+                        noise_bounds=None if ds.noise_bounds is None else ds.noise_bounds[idx])
 
 
 def _candidates(param: str, ds: Dataset, size: int) -> list[float]:

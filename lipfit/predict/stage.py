@@ -70,7 +70,7 @@ def prepare_predictions(rec, with_bound: bool, lg: float | None = None, lg_globa
     if not with_bound:
         return PredictContext(rec, pred, False)
     ds = rec.dataset
-    gc = generator_constant(lg, ds.generator, ds.box, ds.lipschitz_data)
+    gc = generator_constant(lg, ds.generator, ds.box, ds.lipschitz_data, data=ds)
     assumptions = [lipschitz_of_truth(gc.value, gc.source, gc.note), noise_bound(ds)]
     m = parse_hessian_bound(hessian_bound)
     if m is None:
@@ -89,7 +89,7 @@ def evaluate_points(ctx: PredictContext, x: np.ndarray) -> dict[str, Any]:
         return out
     rec, gc = ctx.rec, ctx.gc
     ds = rec.dataset
-    bar = pointwise_data_bound(x, y, ds.x, ds.y, gc.value, ds.noise_bound)
+    bar = pointwise_data_bound(x, y, ds.x, ds.y, gc.value, ds.site_noise)
     band_bound = getattr(ctx.pred, "band_bound", None)  # a predictor's own, tighter certified bar
     if callable(band_bound):
         b = band_bound(x, gc.value)

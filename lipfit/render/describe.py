@@ -42,9 +42,16 @@ def dataset_summary(ds: Dataset) -> dict[str, Any]:
         "lipschitz_data_method": ds.lipschitz_method,
         "noise_bound": ds.noise_bound,
         "noise_source": ds.noise_source,
+        "noise_bounds": None if ds.noise_bounds is None else noise_distribution(ds.noise_bounds),
         "generator": ds.generator,
         "design": ds.design,
     }
+
+
+def noise_distribution(eps: np.ndarray) -> dict[str, float]:
+    """Quantiles of per-sample noise bounds (what ``info`` shows of them)."""
+    q = np.quantile(eps, [0.0, 0.1, 0.5, 0.9, 1.0])
+    return {"min": float(q[0]), "p10": float(q[1]), "median": float(q[2]), "p90": float(q[3]), "max": float(q[4])}
 
 
 # the per-step quantities a trainer records; a history key is ``<phase>_<metric>`` or a bare

@@ -1,6 +1,7 @@
 """Report figures (matplotlib, an optional extra: ``pip install 'lipfit[plot]'``).
 
 * error over time of one or more simulations (the paper's Fig. 2);
+* the learned model's error against measured trajectories, with the certified bound;
 * one trajectory, model versus truth, per coordinate (Fig. 3);
 * slices of the learned versus the true vector field over two coordinates, the others fixed
   (Fig. 4).
@@ -49,6 +50,36 @@ def error_over_time(curves: Sequence[tuple[str, np.ndarray, np.ndarray]], path: 
     ax.set_title(title)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
+    out = _save(fig, path)
+    plt.close(fig)
+    return out
+
+
+#: bound values above this are left out of a log-scale figure (they would overflow its transform)
+PLOT_CEILING = 1e30
+
+
+def measured_errors(t: Sequence[np.ndarray], errors: Sequence[np.ndarray], bounds: Sequence[np.ndarray] | None,
+                    delta: float | None, certified: bool, path: Path, title: str) -> str:
+    """Each trajectory's error against its measurements over time (log scale), the sensor noise
+    delta as a line, and the bound per trajectory (dashed) where there is one, up to
+    :data:`PLOT_CEILING`."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    for j, (tj, err) in enumerate(zip(t, errors)):
+        ax.semilogy(tj, np.where(err > 0, err, np.nan), color="tab:blue", alpha=0.5, lw=1,
+                    label="learned vs measured" if j == 0 else None)
+        if bounds is not None:
+            shown = np.where(np.asarray(bounds[j]) <= PLOT_CEILING, bounds[j], np.nan)
+            ax.semilogy(tj, shown, "--", color="tab:red", alpha=0.6, lw=1,
+                        label=("certified bound" if certified else "bound (NOT certified)") if j == 0 else None)
+    if delta:
+        ax.axhline(delta, color="black", lw=1, label=f"sensor noise delta = {delta:g}")
+    ax.set_xlabel("time since the first sample [s]")
+    ax.set_ylabel(r"$\|x_f(t_k) - \tilde x_k\|$")
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
     out = _save(fig, path)
     plt.close(fig)
     return out

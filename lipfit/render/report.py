@@ -93,6 +93,15 @@ def render_info(summary: dict[str, Any], console: Console) -> None:
         exact = "exact" if ds["lipschitz_data_exact"] else f"bracket up to {fmt(ds['lipschitz_data_upper'])}"
         table.add_row("L_data", f"{fmt(ds['lipschitz_data'], 6)} ({exact}; pair {ds['lipschitz_data_pair']})")
         table.add_row("noise bound", f"{fmt(ds['noise_bound'])} ({ds['noise_source']})")
+        per = ds.get("noise_bounds")
+        if per:
+            table.add_row("per-sample eps_i", ", ".join(f"{k} {fmt(v)}" for k, v in per.items()))
+        traj = (ds.get("design") or {}).get("trajectories")
+        if traj:
+            dropped = ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in traj["dropped"].items() if v) or "none"
+            table.add_row("from trajectories", f"{traj['n_trajectories']} trajectories, {traj['n_measured']} states; "
+                          f"sensor noise {fmt(traj['noise'])}, l_g {fmt(traj['lg'])} ({traj['lg_source']}); "
+                          f"stride {traj['stride']}; dropped: {dropped}")
         table.add_row("generator", ds["generator"] or "-")
     for kind in ("trajectories", "predictions", "points"):
         for k, v in (summary.get(kind) or {}).items():

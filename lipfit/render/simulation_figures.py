@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lipfit.dynamics.against import Comparison
 from lipfit.dynamics.simulate import Simulation
 from lipfit.fitting.backend import load_predictor
 from lipfit.fitting.record import ModelRecord
@@ -42,3 +43,11 @@ def simulation_figures(rec: ModelRecord, sim: Simulation, system: System, prefix
         if not others:
             break
     return files
+
+
+def against_figure(cmp: Comparison, label: str, prefix: str) -> str:
+    """``simulate --against --plot``: ``prefix``_against.png (:func:`lipfit.render.plots.measured_errors`)."""
+    base = Path(prefix)
+    return plots.measured_errors(cmp.t, cmp.errors(), cmp.bound, cmp.delta, bool(cmp.labels["certified"]),
+                                 base.with_name(base.name + "_against.png"),
+                                 f"{label}: {len(cmp.ids)} measured trajectories")

@@ -87,3 +87,29 @@ def backends_view(rows: list[dict[str, Any]]) -> TableView:
     shown = [[r["name"] + (" (broken)" if r.get("ok") is False else ""), r["distribution"], r["version"],
               ", ".join(r["methods"]), ", ".join(r["layers"]) or "-"] for r in rows]
     return TableView("lipfit backends", BACKEND_COLUMNS, shown, BACKEND_COLUMNS, shown, left=tuple(BACKEND_COLUMNS))
+
+
+# --- simulate --against ----------------------------------------------------------------------------
+AGAINST_HEADER = ["trajectory", "samples", "span", "RMSE", "max error", "final error", "certified bound (final)",
+                  "holds"]
+
+
+def against_view(summary: dict[str, Any]) -> TableView:
+    """One row a measured trajectory: learned versus measured, and the certified bound."""
+    rows, csv_rows = [], []
+    for r in summary["trajectories"]:
+        b = r.get("bound_final")
+        rows.append([r["id"], str(r["n"]), fmt(r["t_span"]), fmt(r["rmse"]), fmt(r["max_error"]),
+                     fmt(r["final_error"]) if r["final_error"] is not None else "blew up",
+                     fmt(b) if b is not None else "-",
+                     "-" if "bound_holds" not in r else ("yes" if r["bound_holds"] else "NO")])
+        csv_rows.append([r["id"], r["n"], r["t_span"], r["rmse"], r["max_error"], r["final_error"], b,
+                         r.get("bound_holds")])
+    label = summary["bound"]
+    note = ("bound certified" if label["certified"]
+            else f"bound NOT certified: {label['not_certified_because']}")
+    return TableView("simulate --against: learned model versus measurements", AGAINST_HEADER, rows,
+                     ["trajectory", "n", "t_span", "rmse", "max_error", "final_error", "bound_final", "bound_holds"],
+                     csv_rows, left=("trajectory", "holds"),
+                     caption=f"sensor noise {fmt(summary['noise']) if summary['noise'] is not None else 'not given'}",
+                     notes=[note])

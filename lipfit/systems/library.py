@@ -107,6 +107,31 @@ def pendulum_lipschitz(box: Box) -> float:
     return proven_norm(_pendulum_j(list(_cos_range_wide(box.lower[0], box.upper[0]))))
 
 
+# --- oscillator with saturating (Coulomb-like) friction ------------------------------------------
+_FRICTION, _SHARPNESS = 2.0, 5.0
+
+
+def friction_field(x):
+    return np.stack([x[:, 1], -x[:, 0] - _FRICTION * np.tanh(_SHARPNESS * x[:, 1])], axis=1)
+
+
+def _friction_j(c):
+    c = np.atleast_1d(np.asarray(c, dtype=np.float64))
+    j = np.zeros((c.shape[0], 2, 2))
+    j[:, 0, 1], j[:, 1, 0], j[:, 1, 1] = 1.0, -1.0, -_FRICTION * _SHARPNESS * c
+    return j
+
+
+def friction_jacobian(x):
+    return _friction_j(1.0 / np.cosh(_SHARPNESS * x[:, 1]) ** 2)
+
+
+def friction_lipschitz(box: Box) -> float:
+    # J is affine in c = sech^2(5 x2), which lies in [0, 1] everywhere: the norm is convex in c,
+    # so its max is at c = 0 or c = 1 (a bound on all of R^2, so on any box)
+    return proven_norm(_friction_j([0.0, 1.0]))
+
+
 # --- Van der Pol (mu = 1) ----------------------------------------------------------------------
 def vanderpol_field(x):
     return np.stack([x[:, 1], (1.0 - x[:, 0] ** 2) * x[:, 1] - x[:, 0]], axis=1)
@@ -187,6 +212,9 @@ BUILTIN_SYSTEMS: dict[str, System] = {
                "Lorenz system (sigma=10, rho=28, beta=8/3)", affine_jacobian=True),
         System("pendulum", pendulum_field, 2, 2, _box((-math.pi, math.pi), (-4, 4)),
                pendulum_lipschitz, pendulum_jacobian, "damped pendulum, damping 0.5"),
+        System("friction", friction_field, 2, 2, _box((-2, 2), (-2, 2)),
+               friction_lipschitz, friction_jacobian,
+               "oscillator with saturating friction: x1' = x2, x2' = -x1 - 2 tanh(5 x2)"),
         System("vanderpol", vanderpol_field, 2, 2, _box((-3, 3), (-3, 3)),
                None, vanderpol_jacobian, "Van der Pol oscillator (mu=1)"),
         System("linear", linear_map, 2, 2, _box((-1, 1), (-1, 1)),

@@ -1,0 +1,141 @@
+"""Derivatives from measured trajectories with a proven error: chords and their bounds eps_k.
+
+For dx/dt = g(x) with g l_g-Lipschitz on a convex set holding the trajectories and the
+measurements, states measured as x~_k with ||x~_k - x(t_k)|| <= delta, and the chord of a stencil
+(k - a, k + b) (a, b >= 0, a + b >= 1)
+
+    d_k = (x~_{k+b} - x~_{k-a}) / H,   H = t_{k+b} - t_{k-a},  h- = t_k - t_{k-a},  h+ = t_{k+b} - t_k,
+
+Groenwall's inequality along the exact path gives ||x(s) - x(t_k)|| <= v (e^{l_g |s - t_k|} - 1) / l_g
+with v = ||g(x(t_k))||, and with psi(h) = (e^{l_g h} - 1) / l_g - h,
+
+    ||d_k - g(x~_k)|| <= v phi + 2 delta / H + l_g delta,   phi = (psi(h-) + psi(h+)) / H,
+
+where v <= (||d_k|| + 2 delta / H) / (1 - phi) when phi < 1 (the derivation is in
+docs/algorithms.md).  That is eps_k, the proven noise bound of the sample (x~_k, d_k): O(h) from
+the dynamics and O(delta / h) from the sensor.  A wider stencil trades one for the other, so each
+sample takes the stride s (a = b = s, cut at the ends of its trajectory) whose eps_k is least;
+each candidate's bound holds, so their minimum does.  Samples with phi >= 1 for every stride have
+no bound and are dropped.
+
+Every float64 step is charged: the time differences are widened outward, psi is evaluated by
+its series (l_g h < 1/2, truncation bounded) or through expm1, the chord's own rounding
+(||fl(d) - d|| <= gamma_6 ||fl(d)||) is added, and eps_k is rounded upwards.  The time stamps are
+taken as exact (timing jitter is not modelled).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from lipfit.errors import UsageError
+from lipfit.exact.rigor import deflate_array, gamma, inflate_array
+
+#: terms of psi's series below l_g h = 1/2 (the next term is below 2^-53 of the first)
+_SERIES_TERMS = 18
+
+
+def psi_upper(h: np.ndarray, lg: float) -> np.ndarray:
+    """An upper bound of psi(h) = (e^{l_g h} - 1) / l_g - h = sum_{j >= 2} l_g^{j-1} h^j / j!
+    for h >= 0 (0 when l_g = 0; inf where it overflows)."""
+    h = np.asarray(h, dtype=np.float64)
+    if lg == 0:
+        return np.zeros_like(h)
+    z = inflate_array(lg * h, 1)  # psi grows with z: rounding z up keeps the bound
+    out = np.empty_like(h)
+    small = z < 0.5
+    zs = z[small]
+    # h * sum_{j>=1} z^j / (j+1)!, Horner from the last term; remainder <= z^{J+1}/(J+2)! / (1 - z)
+    acc = np.zeros_like(zs)
+    for j in range(_SERIES_TERMS, 0, -1):
+        acc = (acc + 1.0 / math.factorial(j + 1)) * zs
+    remainder = h[small] * zs ** (_SERIES_TERMS + 1) / math.factorial(_SERIES_TERMS + 2) / (1 - zs)
+    out[small] = inflate_array(h[small] * acc, 3 * _SERIES_TERMS + 4) + inflate_array(remainder, 8)
+    big = ~small
+    with np.errstate(over="ignore"):
+        # expm1(z) - z >= z^2 / 2 here, so the subtraction amplifies expm1's error at most 8x
+        out[big] = inflate_array((np.expm1(z[big]) - z[big]) / lg, 64)
+    return out
+
+
+@dataclass(frozen=True)
+class Chords:
+    """Chord samples of a set of trajectories: state x~_k, chord d_k, proven bound eps_k, and
+    where each came from (trajectory index, time, stencil (a, b), phi)."""
+
+    x: np.ndarray
+    d: np.ndarray
+    eps: np.ndarray
+    trajectory: np.ndarray
+    time: np.ndarray
+    stencil: np.ndarray
+    phi: np.ndarray
+    dropped_phi: int
+    """Samples with phi >= 1 at every stride tried (no bound: dropped)."""
+
+
+def stride_candidates(longest: int, stride: int | str) -> list[int]:
+    """The strides tried: the given one, or for ``auto`` 1, 2, 3, ... growing by about 25 % a step
+    up to the longest trajectory."""
+    if stride != "auto":
+        s = int(stride)
+        if s < 1:
+            raise UsageError(f"--stride must be 'auto' or an integer >= 1, got {stride}")
+        return [s]
+    out, s = [], 1.0
+    while int(s) < longest:
+        if not out or int(s) != out[-1]:
+            out.append(int(s))
+        s = max(s * 1.25, s + 1)
+    return out or [1]
+
+
+def chord_samples(times: list[np.ndarray], states: list[np.ndarray], delta: float, lg: float,
+                  stride: int | str = "auto") -> Chords:
+    """Every measured state of every trajectory with its chord and proven bound (module docstring).
+    ``times[j]`` (K_j,) strictly increasing, ``states[j]`` (K_j, n), K_j >= 2."""
+    if not (delta >= 0 and np.isfinite(delta)):
+        raise UsageError(f"--noise must be a finite number >= 0, got {delta}")
+    if not (lg >= 0 and np.isfinite(lg)):
+        raise UsageError(f"--lg must be a finite number >= 0, got {lg}")
+    t = np.concatenate([np.asarray(a, dtype=np.float64) for a in times])
+    x = np.concatenate([np.asarray(a, dtype=np.float64) for a in states])
+    lengths = np.array([len(a) for a in times])
+    traj = np.repeat(np.arange(lengths.size), lengths)
+    first = np.repeat(np.cumsum(lengths) - lengths, lengths)
+    last = first + np.repeat(lengths, lengths) - 1
+    k = np.arange(t.size)
+    n = x.shape[1]
+    best_eps = np.full(t.size, np.inf)
+    best = {"d": np.zeros_like(x), "a": np.zeros(t.size, dtype=np.int64), "b": np.zeros(t.size, dtype=np.int64),
+            "phi": np.full(t.size, np.inf)}
+    two_delta = 2.0 * delta
+    l_delta = float(inflate_array(lg * delta, 1))
+    for s in stride_candidates(int(lengths.max()), stride):
+        a = np.minimum(s, k - first)
+        b = np.minimum(s, last - k)
+        lo, hi = k - a, k + b
+        span = t[hi] - t[lo]
+        h_low = deflate_array(span, 1)                    # H, rounded down
+        h_minus = np.where(a > 0, inflate_array(t[k] - t[lo], 1), 0.0)
+        h_plus = np.where(b > 0, inflate_array(t[hi] - t[k], 1), 0.0)
+        phi = inflate_array((psi_upper(h_minus, lg) + psi_upper(h_plus, lg)) / h_low, 2)
+        sensor = inflate_array(two_delta / h_low, 1)
+        d = (x[hi] - x[lo]) / span[:, None]
+        d_norm = inflate_array(np.sqrt((d * d).sum(axis=1)), n + 2)
+        d_norm = d_norm + inflate_array(gamma(6) * d_norm, 2)   # ||d|| <= ||fl(d)|| + its rounding
+        rounding = inflate_array(gamma(6) * d_norm, 2)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            v = inflate_array((d_norm + sensor) / deflate_array(1.0 - phi, 1), 2)
+            eps = np.where(phi < 1, inflate_array(v * phi + sensor + l_delta + rounding, 4), np.inf)
+        better = eps < best_eps
+        best_eps = np.where(better, eps, best_eps)
+        best["d"][better] = d[better]
+        for key, val in (("a", a), ("b", b), ("phi", phi)):
+            best[key][better] = val[better]
+    ok = np.isfinite(best_eps)
+    return Chords(x[ok], best["d"][ok], best_eps[ok], traj[ok], t[ok],
+                  np.stack([best["a"][ok], best["b"][ok]], axis=1), best["phi"][ok], int((~ok).sum()))

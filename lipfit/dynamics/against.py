@@ -1,0 +1,200 @@
+"""`simulate MODEL --against FILE`: the learned field run from each measured trajectory's first
+state over its time span, compared with the measurements, beside a certified bound.
+
+For a measured trajectory (sensor noise delta: ||x~_k - x(t_k)|| <= delta) and the learned
+trajectory x_f from x~_0, with Delta a certified bound on sup_D ||f - g|| and l_f the model's
+global certificate, e = x_f - x obeys ||e'|| <= l_f ||e|| + Delta while the true x stays in D, and
+||e(0)|| <= delta, so by Groenwall
+
+    ||x_f(t_k) - x~_k|| <= delta e^{l_f tau} + Delta (e^{l_f tau} - 1) / l_f + delta,   tau = t_k - t_0.
+
+That the true trajectory stays in D between the samples is proven from the same chords as in
+:mod:`lipfit.data.chords`: ||g(x(t_k))|| <= ||d_k|| + eps_k + l_g delta = v_k, so on [t_k, t_{k+1}]
+the true state lies within delta + v_k (e^{l_g h} - 1) / l_g of x~_k; when that ball is inside the
+box D at every sample, the path is in D (each segment's ball is).  The bound is for the exact
+learned trajectory: the integrator's error is estimated (``integration``), not charged.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from lipfit.bounds.assumptions import Assumption, labelled, union
+from lipfit.bounds.stage import certified_sup_bound
+from lipfit.data.chords import chord_samples
+from lipfit.data.trajectories import Measured
+from lipfit.domain import Box
+from lipfit.dynamics.solvers import SOLVERS
+from lipfit.errors import LipfitError, UsageError, unknown_choice
+from lipfit.exact.rigor import inflate_array
+from lipfit.fitting.backend import load_predictor
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Learned versus measured, per trajectory (relative times from its first sample)."""
+
+    ids: list[str]
+    t: list[np.ndarray]
+    measured: list[np.ndarray]
+    learned: list[np.ndarray]
+    bound: list[np.ndarray] | None
+    delta: float | None
+    labels: dict[str, Any]
+    delta_fit: float | None
+    l_f: float | None
+    state_names: tuple[str, ...]
+
+    def errors(self) -> list[np.ndarray]:
+        """||x_f(t_k) - x~_k|| per trajectory (NaN after a learned trajectory blew up)."""
+        return [np.linalg.norm(f - m, axis=1) for f, m in zip(self.learned, self.measured)]
+
+    def rows(self) -> list[dict[str, Any]]:
+        """One record a trajectory: span, errors and, where certified, the bound and whether it held."""
+        out = []
+        for j, err in enumerate(self.errors()):
+            finite = np.isfinite(err)
+            row: dict[str, Any] = {
+                "id": self.ids[j], "n": int(err.size), "t_span": float(self.t[j][-1]),
+                "rmse": float(np.sqrt(np.mean(err[finite] ** 2))) if finite.any() else None,
+                "max_error": float(err[finite].max()) if finite.any() else None,
+                "final_error": float(err[-1]) if finite[-1] else None,
+                "blew_up": bool(not finite.all()),
+            }
+            if self.bound is not None:
+                b = self.bound[j]
+                row["bound_final"] = float(b[-1]) if np.isfinite(b[-1]) else None
+                row["bound_holds"] = bool(np.all(err[finite] <= b[finite]))
+            out.append(row)
+        return out
+
+    def summary(self) -> dict[str, Any]:
+        every = np.concatenate(self.errors())
+        ok = np.isfinite(every)
+        return {
+            "n_trajectories": len(self.ids), "n_measurements": int(every.size),
+            "mse": float(np.mean(every[ok] ** 2)) if ok.any() else None,
+            "max_error": float(every[ok].max()) if ok.any() else None,
+            "noise": self.delta, "sup_error_bound": self.delta_fit, "l_f": self.l_f,
+            "bound": labelled_bound(self.labels),
+            "trajectories": self.rows(),
+            "curves": [{"id": i, "t": t.tolist(), "error": [None if not np.isfinite(v) else float(v) for v in e],
+                        "bound": None if self.bound is None else [None if not np.isfinite(v) else float(v)
+                                                                  for v in self.bound[j]]}
+                       for j, (i, t, e) in enumerate(zip(self.ids, self.t, self.errors()))],
+        }
+
+
+def labelled_bound(labels: dict[str, Any]) -> dict[str, Any]:
+    return {"formula": "delta e^{l_f tau} + Delta (e^{l_f tau} - 1) / l_f + delta", **labels}
+
+
+def integrate_from_first_states(predict, measured: Measured, method: str = "rk4", dt: float = 0.01,
+                                rtol: float = 1e-6, atol: float = 1e-8, batch: int = 64) -> list[np.ndarray]:
+    """The learned trajectories from each trajectory's first state at its measurement times.
+    Trajectories are integrated ``batch`` at a time, longest spans first, on the union of their
+    relative times (rk4: the step that divides the batch's span, at most ``dt``); each then reads
+    its own times."""
+    if method not in SOLVERS:
+        raise unknown_choice("integration method", method, SOLVERS)
+    if not (dt > 0 and rtol > 0 and atol >= 0):
+        raise UsageError("--dt and --rtol must be > 0 and --atol >= 0")
+    rel = [t - t[0] for t in measured.times]
+    order = sorted(range(len(rel)), key=lambda j: -rel[j][-1])
+    out: list[np.ndarray] = [np.empty(0)] * len(rel)
+    for s in range(0, len(order), batch):
+        members = order[s:s + batch]
+        grid = np.unique(np.concatenate([rel[j] for j in members]))
+        span = float(grid[-1])
+        step = span / max(1, int(np.ceil(span / dt)))
+        solver = SOLVERS[method].from_options(step, rtol, atol, 1e-12, 1e6)
+        sol = solver.solve(predict, np.stack([measured.states[j][0] for j in members]), span, grid, None)
+        for b, j in enumerate(members):
+            out[j] = sol.x[np.searchsorted(grid, rel[j]), b, :]
+    return out
+
+
+def true_path_in_domain(measured: Measured, delta: float, lg: float, box: Box) -> Assumption:
+    """Proven when, at every sample, the ball that holds the true path until the next sample
+    (module docstring) lies inside ``box``."""
+    text = "the true trajectories stay in D over the measured spans"
+    ch = chord_samples(measured.times, measured.states, delta, lg, "auto")
+    if ch.dropped_phi:
+        return Assumption("true_in_D", text, "unknown",
+                          f"{ch.dropped_phi} sample(s) have no derivative bound (steps too long for l_g)")
+    speed = inflate_array(np.linalg.norm(ch.d, axis=1) + ch.eps + lg * delta, 3)
+    nxt = np.empty_like(ch.time)
+    nxt[:-1] = ch.time[1:] - ch.time[:-1]
+    nxt[-1] = 0.0
+    last = np.append(ch.trajectory[1:] != ch.trajectory[:-1], True)
+    gap = np.where(last, 0.0, inflate_array(nxt, 1))
+    with np.errstate(over="ignore"):
+        reach = np.expm1(lg * gap) / lg if lg > 0 else gap
+    radius = inflate_array(delta + speed * inflate_array(reach, 8), 3)
+    room = np.minimum(ch.x - box.lo, box.hi - ch.x).min(axis=1)
+    bad = np.flatnonzero(~(radius <= room))
+    if bad.size:
+        k = int(bad[0])
+        return Assumption("true_in_D", text, "unknown",
+                          f"{bad.size} sample(s) are too near the boundary of D to prove it, first of trajectory "
+                          f"{measured.ids[int(ch.trajectory[k])]} at t = {ch.time[k]:.4g}")
+    return Assumption("true_in_D", text, "proven",
+                      "every sample's reach until the next one (sensor noise, speed bound, Groenwall) lies in D")
+
+
+def check_dimensions(rec, measured: Measured) -> None:
+    """The model must be a vector field with as many states as the trajectories."""
+    ds = rec.dataset
+    if ds.n_in != ds.n_out:
+        raise LipfitError(f"simulate needs a vector field (n inputs = n outputs); the model is {ds.n_in} -> {ds.n_out}")
+    if len(measured.state_names) != ds.n_in:
+        raise LipfitError(f"the trajectories have {len(measured.state_names)} states, the model {ds.n_in}")
+
+
+#: branch-and-bound cells of the data-driven sup bound behind the curve (its upper end holds at any budget)
+DATA_CELLS = 20_000
+
+
+def compare(rec, measured: Measured, delta: float | None = None, lg: float | str | None = None,
+            method: str = "rk4", dt: float = 0.01, rtol: float = 1e-6, atol: float = 1e-8,
+            seed: int = 0) -> Comparison:
+    """The learned model of ``rec`` against the measured trajectories (module docstring).
+    ``delta``: the sensor's bound (default: that of the model's training trajectories, if any);
+    ``lg``: l_g (default: as ``bound`` chooses it)."""
+    ds = rec.dataset
+    check_dimensions(rec, measured)
+    pred = load_predictor(rec)
+    learned = integrate_from_first_states(pred.predict, measured, method, dt, rtol, atol)
+    trained_on = (ds.design or {}).get("trajectories") or {}
+    if delta is None and "noise" in trained_on:
+        delta = float(trained_on["noise"])
+    rel = [t - t[0] for t in measured.times]
+    if delta is None:
+        labels = labelled([Assumption("sensor", "every ||x~_k - x(t_k)|| <= delta", "unknown",
+                                      "no sensor noise bound: give --noise")])
+        return Comparison(measured.ids, rel, measured.states, learned, None, None, labels, None, None,
+                          measured.state_names)
+    if not (delta >= 0 and np.isfinite(delta)):
+        raise UsageError(f"--noise must be a finite number >= 0, got {delta}")
+    try:
+        sup = certified_sup_bound(rec, lg, seed, data_cells=DATA_CELLS, pred=pred)
+    except LipfitError as exc:  # no certified l_f
+        labels = labelled([Assumption("l_f", "the model has a certified Lipschitz bound", "unknown", str(exc))])
+        return Comparison(measured.ids, rel, measured.states, learned, None, delta, labels, None, None,
+                          measured.state_names)
+    l_f, big_delta = float(sup["l_f"]), float(sup["sup_error_bound_best"])
+    sensor = Assumption("sensor", f"every ||x~_k - x(t_k)|| <= {delta:g}", "given", "the sensor's noise bound")
+    inside = true_path_in_domain(measured, delta, float(sup["l_g"]), ds.box)
+    labels = labelled(union([Assumption(**a) for a in sup["assumptions"]], [sensor, inside]))
+    bounds = []
+    for tau in rel:
+        arg = inflate_array(l_f * tau, 1)  # both terms grow with it: rounded up, they stay bounds
+        with np.errstate(over="ignore"):
+            grow = np.exp(arg)
+            gron = np.expm1(arg) / l_f if l_f > 0 else tau
+        bounds.append(inflate_array(delta * grow + big_delta * inflate_array(gron, 4) + delta, 6))
+    return Comparison(measured.ids, rel, measured.states, learned, bounds, delta, labels, big_delta, l_f,
+                      measured.state_names)
