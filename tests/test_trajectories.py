@@ -264,7 +264,7 @@ def test_simulate_against_measurements_with_a_certified_bound(cli, tmp_path):
     box = Box((-6.0, -6.0), (6.0, 6.0), ("x1", "x2"))
     ds, _ = chord_dataset(measured, 1e-4, _lg(s), "auto", box, "given", "domain file")
     model = tmp_path / "m.h5"
-    write_model(str(model), fit(ds, "midpoint"), {"command": "test"})
+    write_model(str(model), fit(ds, "midpoint", options={"eps": "data"}), {"command": "test"})
     held_t, held_x, _ = measure("pendulum", 3, 150, 1e-4, seed=22, t_final=2.0)
     csv = tmp_path / "held.csv"
     write_csv(csv, held_t, held_x)
@@ -277,7 +277,7 @@ def test_simulate_against_measurements_with_a_certified_bound(cli, tmp_path):
     assert all(row["bound_holds"] for row in out["trajectories"]) and len(out["trajectories"]) == 3
     for curve in out["curves"]:
         assert curve["bound"][0] >= curve["error"][0] and curve["bound"][0] <= 3e-4 * 1.01
-        assert all(b is None or e <= b for e, b in zip(curve["error"], curve["bound"]))  # None: overflowed
+        assert all(e <= b for e, b in zip(curve["error"], curve["bound"]))
     assert (tmp_path / "fig_against.png").stat().st_size > 0
     table = cli("simulate", str(model), "--against", str(csv), "--trajectory", "run")
     assert table.exit_code == 0 and "bound certified" in table.stdout
@@ -294,3 +294,64 @@ def test_simulate_against_near_the_boundary_is_not_certified(tmp_path):
     cmp = compare(fit(ds, "midpoint"), measured)
     assert not cmp.labels["certified"]
     assert "true trajectories stay in D" in cmp.labels["not_certified_because"]
+
+
+@pytest.mark.parametrize("method", ["midpoint", "mcshane", "kirszbraun"])
+def test_fit_within_each_samples_own_bound(tmp_path, pendulum_runs, method):
+    """--eps data:F: every sample's residual is within F eps_i (componentwise for the envelope
+    methods, Euclidean for Kirszbraun), the constant drops towards l_g, and the model file's
+    targets are re-derived from the dataset's eps_i on load."""
+    import h5py
+
+    from lipfit.data.trajectories import chord_dataset
+    from lipfit.errors import LipfitError
+    from lipfit.fitting.record import read_model, write_model
+    from lipfit.fitting.stage import fit
+
+    times, states, s = pendulum_runs
+    measured = Measured([t[:120] for t in times], [x[:120] for x in states], [str(k) for k in range(len(times))],
+                        ("x1", "x2"), "t")
+    ds, _ = chord_dataset(measured, 1e-3, _lg(s), "auto", None, "given", "test")
+    interp = fit(ds, method)
+    for factor, spec in ((1.0, "data"), (0.5, "data:0.5")):
+        rec = fit(ds, method, options={"eps": spec, "smoothing_steps": 100} if method == "kirszbraun"
+                  else {"eps": spec})
+        from lipfit.fitting.backend import load_predictor
+
+        res = load_predictor(rec).predict(ds.x) - ds.y
+        tol = factor * ds.noise_bounds
+        if method == "kirszbraun":
+            assert np.all(np.linalg.norm(res, axis=1) <= tol * (1 + 1e-9) + 1e-12)
+        else:
+            assert np.all(np.abs(res) <= tol[:, None] * (1 + 1e-12) + 1e-12)
+        assert rec.certificate.upper < interp.certificate.upper
+        assert rec.config["eps"] == float(tol.max()) and rec.config["eps_data"] == factor
+    path = tmp_path / "m.h5"
+    write_model(str(path), rec, {"command": "test"})
+    read_model(str(path))
+    with h5py.File(path, "r+") as f:  # a changed per-sample bound no longer matches the targets
+        nb = f["dataset/noise_bounds"][()] * 0.5
+        del f["dataset/noise_bounds"]
+        f["dataset/noise_bounds"] = nb
+        f["dataset"].attrs["noise_bound"] = float(nb.max())
+    with pytest.raises(LipfitError, match="inconsistent"):
+        from lipfit.fitting.backend import load_predictor
+
+        load_predictor(read_model(str(path))[0])
+
+
+def test_eps_data_is_refused_where_a_method_has_no_per_sample_tolerance(cli, tmp_path, pendulum_runs):
+    from lipfit.data.trajectories import chord_dataset
+    from lipfit.errors import UsageError
+    from lipfit.fitting.stage import fit
+
+    times, states, s = pendulum_runs
+    measured = Measured([t[:50] for t in times], [x[:50] for x in states], [str(k) for k in range(len(times))],
+                        ("x1", "x2"), "t")
+    ds, _ = chord_dataset(measured, 1e-3, _lg(s), "auto", None, "given", "test")
+    with pytest.raises(UsageError, match="does not apply to method 'p1'"):
+        fit(ds, "p1", options={"eps": "data"})
+    with pytest.raises(UsageError, match="data:F"):
+        fit(ds, "midpoint", options={"eps": "data:-1"})
+    with pytest.raises(UsageError, match="'data"):
+        fit(ds, "midpoint", options={"eps": "lots"})

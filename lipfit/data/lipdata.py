@@ -274,7 +274,7 @@ def merge_duplicates(x: np.ndarray, y: np.ndarray) -> MergeReport:
     return MergeReport(keep, int(x.shape[0] - keep.size))
 
 
-def noisy_slopes(dy: np.ndarray, dx: np.ndarray, eps: float, n_in: int, n_out: int,
+def noisy_slopes(dy: np.ndarray, dx: np.ndarray, eps: float | np.ndarray, n_in: int, n_out: int,
                  round_down: bool = False) -> np.ndarray:
     """(dy - 2 eps)_+ / dx per pair, from the float64 norms dy = ||y_i - y_j||, dx = ||x_i - x_j||.
 
@@ -288,13 +288,16 @@ def noisy_slopes(dy: np.ndarray, dx: np.ndarray, eps: float, n_in: int, n_out: i
     return num / (dx * (1 + gamma(n_in + 4))) * (1 - gamma(3))
 
 
-def tolerant_lower_bound(x: np.ndarray, y: np.ndarray, eps: float, chunk_pairs: int = 4_000_000,
+def tolerant_lower_bound(x: np.ndarray, y: np.ndarray, eps: float | np.ndarray, chunk_pairs: int = 4_000_000,
                          round_down: bool = False) -> float:
-    """max_{i<j} (||y_i - y_j|| - 2 eps)_+ / ||x_i - x_j|| over all pairs (exact, O(N^2)).
+    """max_{i<j} (||y_i - y_j|| - 2 eps)_+ / ||x_i - x_j|| over all pairs (exact, O(N^2)); with
+    per-sample tolerances ``eps`` (N,), eps_i + eps_j in place of 2 eps.
 
-    With ||y_i - g(x_i)|| <= eps for every i, each term is at most ||g(x_i) - g(x_j)|| / ||x_i - x_j||,
+    With ||y_i - g(x_i)|| <= eps_i for every i, each term is at most ||g(x_i) - g(x_j)|| / ||x_i - x_j||,
     so the value bounds the Lipschitz constant of g from below; with eps = 0 it is L_data.  With
-    ``round_down`` the float64 value is never above the exact one (:func:`noisy_slopes`)."""
+    ``round_down`` the float64 value is never above the exact one (:func:`noisy_slopes`; the half
+    sums (eps_i + eps_j) / 2 are rounded up)."""
+    per_sample = np.ndim(eps) > 0
     x = np.ascontiguousarray(x, dtype=np.float64)
     y = np.ascontiguousarray(y, dtype=np.float64)
     n = x.shape[0]
@@ -306,5 +309,6 @@ def tolerant_lower_bound(x: np.ndarray, y: np.ndarray, eps: float, chunk_pairs: 
         jj = np.concatenate([np.arange(k + 1, n) for k in i])
         dy = np.sqrt(((y[ii] - y[jj]) ** 2).sum(axis=1))
         dx = np.sqrt(((x[ii] - x[jj]) ** 2).sum(axis=1))
-        best = max(best, float(noisy_slopes(dy, dx, eps, x.shape[1], y.shape[1], round_down).max(initial=0.0)))
+        e = np.nextafter((eps[ii] + eps[jj]) / 2, np.inf) if per_sample else eps  # type: ignore[index]
+        best = max(best, float(noisy_slopes(dy, dx, e, x.shape[1], y.shape[1], round_down).max(initial=0.0)))
     return best

@@ -9,6 +9,38 @@ in a ``--config`` file).  Which options a *method* takes is the backend's to say
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
+
+from lipfit.errors import UsageError, number_or_keyword
+
+#: ``--eps data[:F]``: per-sample tolerances, F times each sample's own noise bound eps_i
+EPS_DATA = "data"
+
+
+def parse_eps(value: Any) -> float | str | None:
+    """``--eps``: a number >= 0, ``auto``, or ``data`` / ``data:F`` (F >= 0), returned as
+    ``"data:F"``; anything else is a usage error naming the choices."""
+    if isinstance(value, str) and value.split(":")[0] == EPS_DATA:
+        _, _, factor = value.partition(":")
+        try:
+            f = float(factor) if factor else 1.0
+        except ValueError:
+            f = float("nan")
+        if not (f >= 0 and f != float("inf")):
+            raise UsageError(f"--eps data:F needs a finite factor F >= 0, got '{value}'")
+        return f"{EPS_DATA}:{f!r}"
+    try:
+        return number_or_keyword("eps", value, "auto")
+    except UsageError:
+        raise UsageError(f"--eps must be a number >= 0, 'auto' or 'data[:F]' (F times each sample's noise "
+                         f"bound), got '{value}'") from None
+
+
+def data_factor(value: Any) -> float | None:
+    """F of an ``--eps`` parsed by :func:`parse_eps` as ``data:F``, else None."""
+    if isinstance(value, str) and value.startswith(EPS_DATA + ":"):
+        return float(value.split(":", 1)[1])
+    return None
 
 
 @dataclass(frozen=True)
@@ -28,7 +60,7 @@ class FitOption:
 FIT_OPTIONS: dict[str, FitOption] = {o.name: o for o in (
     FitOption("layer", "LipNet layer: sandwich, orthogonal, spectral, sll, aol."),
     FitOption("rho", "P2/P3 slack as a fraction of L_data (0.1 = the paper's 0.1 L_data)."),
-    FitOption("eps", "Fit within tolerance: ||f(x_i) - y_i|| <= EPS; 'auto': by cross-validation."),
+    FitOption("eps", "Fit within tolerance: ||f(x_i) - y_i|| <= EPS; 'auto': by cross-validation; 'data[:F]': F times each sample's own noise bound (extensions)."),
     FitOption("cv", "Folds of the cross-validation of --eps auto / --lipschitz auto (default 5)."),
     FitOption("width", "Hidden width (default 128)."),
     FitOption("depth", "Hidden layers (default 6)."),

@@ -11,7 +11,7 @@ from lipfit.errors import LipfitError, UsageError, unknown_choice
 from lipfit.files.provenance import make_provenance, sha256_file
 from lipfit.fitting import autotune
 from lipfit.fitting.backend import Progress, backend_for_method, discover, load_backend, tuning_of
-from lipfit.fitting.options import flag
+from lipfit.fitting.options import data_factor, flag, parse_eps
 from lipfit.fitting.record import ModelRecord
 from lipfit.runtime.interrupt import deferred_sigint
 
@@ -70,9 +70,15 @@ def fit(
     method, owner = resolve(method, backend)
     impl = load_backend(owner)
     opts = {k: v for k, v in (options or {}).items() if v is not None}
-    for name in ("eps", "lipschitz"):
-        if name in opts:
-            opts[name] = autotune.parse_auto(name, opts[name])
+    if "eps" in opts:
+        opts["eps"] = parse_eps(opts["eps"])
+        if data_factor(opts["eps"]) is not None and not getattr(impl, "per_sample_eps", False):
+            raise UsageError(f"--eps data (per-sample tolerances) does not apply to method '{method}'; give a number "
+                             "or 'auto'")
+    if "lipschitz" in opts:
+        opts["lipschitz"] = autotune.parse_auto("lipschitz", opts["lipschitz"])
+        if opts["lipschitz"] == "auto" and data_factor(opts.get("eps")) is not None:
+            raise UsageError("--lipschitz auto chooses the tolerance itself; it cannot be combined with --eps data")
     tuning = tuning_of(impl, method)
     param, folds = autotune.check_request(method, opts, tuning)
     opts.pop("cv", None)

@@ -21,6 +21,7 @@ from lipfit.plugin import (
     Progress,
     Tuning,
     UsageError,
+    data_factor,
     gamma,
     inflate,
     lipschitz_data,
@@ -81,18 +82,34 @@ def _check_targets(rec: ModelRecord) -> None:
     eps = float(rec.config.get("eps", 0.0))
     if not (np.isfinite(eps) and eps >= 0):
         raise LipfitError(f"{rec.name}: the recorded eps {eps!r} is not a number >= 0 (the file is inconsistent)")
+    factor = rec.config.get("eps_data")
+    if factor is not None:  # per-sample tolerances: the factor times the dataset's eps_i
+        if not (isinstance(factor, (int, float)) and np.isfinite(factor) and factor >= 0):
+            raise LipfitError(f"{rec.name}: the recorded eps_data {factor!r} is not a number >= 0 (the file is inconsistent)")
+        tol = per_sample_tolerance(rec.dataset, float(factor))
+        if float(tol.max()) != eps:
+            raise LipfitError(f"{rec.name}: the recorded eps {eps:g} is not the largest per-sample tolerance "
+                              "(the file is inconsistent)")
+    else:
+        tol = np.full(y.shape[0], eps)
     p = rec.parameters
     if rec.method == "kirszbraun":
         off = np.linalg.norm(np.asarray(p["targets"], dtype=np.float64) - y, axis=1)
-        if not np.all(off <= eps * (1 + 1e-12)):
+        if not np.all(off <= tol * (1 + 1e-12)):
             raise LipfitError(f"{rec.name}: the stored targets lie up to {off.max():.6g} from the embedded "
                               f"dataset's y, beyond the recorded eps {eps:g} (the file is inconsistent)")
         return
-    for key, want in (("upper_targets", y + eps), ("lower_targets", y - eps)):
+    for key, want in (("upper_targets", y + tol[:, None]), ("lower_targets", y - tol[:, None])):
         if not np.array_equal(np.asarray(p[key], dtype=np.float64), want):
             raise LipfitError(f"{rec.name}: the stored {key} are not the embedded dataset's y "
                               + (f"shifted by the recorded eps {eps:g}" if eps else "")
                               + " (the file is inconsistent)")
+
+
+def per_sample_tolerance(ds: Dataset, factor: float) -> np.ndarray:
+    """``--eps data:F``: F times each sample's noise bound eps_i (eps-bar where the dataset has
+    no per-sample bounds), the same float64 numbers at the fit and on every load."""
+    return factor * np.broadcast_to(np.asarray(ds.site_noise, dtype=np.float64), (ds.n_points,))
 
 
 class ExtensionPredictor:
@@ -212,6 +229,8 @@ class ExtensionBackend:
     methods = ("mcshane", "whitney", "midpoint", "kirszbraun")
     layers: tuple[str, ...] = ()
     options = frozenset({"lipschitz", "eps", "output_norm", "smoothing_steps"})
+    #: ``--eps data[:F]``: each sample's tolerance is F eps_i (its own noise bound)
+    per_sample_eps = True
     #: every method takes --eps auto and --lipschitz auto, scored by its own fits; a Kirszbraun
     #: tolerance fit smooths its targets iteratively (about 1 s for 240 points in 3-D at 150
     #: steps, within 1e-4 of the final fit's constant at 600), so it gets a coarser search, and
@@ -225,9 +244,15 @@ class ExtensionBackend:
     def fit(self, ds: Dataset, method: str, options: dict[str, Any], progress: Progress) -> ModelRecord:
         if method not in self.methods:
             raise unknown_choice("method", method, self.methods)
-        eps = float(options.get("eps", 0.0))
-        if not eps >= 0:
-            raise UsageError(f"--eps must be >= 0, got {eps}")
+        factor = data_factor(options.get("eps"))
+        if factor is not None:
+            tol = per_sample_tolerance(ds, factor)
+            eps = float(tol.max())
+        else:
+            eps = float(options.get("eps", 0.0))
+            if not eps >= 0:
+                raise UsageError(f"--eps must be >= 0, got {eps}")
+            tol = eps
         norm = str(options.get("output_norm", "2"))
         if norm not in OUTPUT_NORMS:
             raise unknown_choice("output norm", norm, OUTPUT_NORMS)
@@ -237,6 +262,8 @@ class ExtensionBackend:
         user_l = options.get("lipschitz")
         x, y = ds.x, ds.y
         config: dict[str, Any] = {"eps": eps, "output_norm": norm}
+        if factor is not None:
+            config["eps_data"] = factor
         if method == "kirszbraun":
             if norm != "2":
                 raise UsageError("--output-norm inf applies to the componentwise methods; kirszbraun is Euclidean")
@@ -245,7 +272,7 @@ class ExtensionBackend:
                 steps = int(options.get("smoothing_steps", 600))
                 if steps < 1:
                     raise UsageError(f"smoothing_steps must be >= 1, got {steps}")
-                sm = smooth_targets(x, y, eps, steps=steps)
+                sm = smooth_targets(x, y, tol, steps=steps)
                 z, needed = sm.z, sm.lipschitz
                 config.update(lipschitz_reached=sm.lipschitz, lipschitz_lower_bound=sm.lower)
             else:
@@ -255,8 +282,9 @@ class ExtensionBackend:
             cert = Certificate(L, KIRSZBRAUN_LABEL)
         else:
             if eps > 0:  # shifted data: the envelopes stay within eps of every y_i
-                lks = np.array([tolerant_lower_bound(x, y[:, [k]], eps) for k in range(y.shape[1])])
-                upper_t, lower_t = y + eps, y - eps
+                lks = np.array([tolerant_lower_bound(x, y[:, [k]], tol) for k in range(y.shape[1])])
+                shift = np.broadcast_to(np.asarray(tol, dtype=np.float64), (y.shape[0],))[:, None]
+                upper_t, lower_t = y + shift, y - shift
             else:
                 lks = _component_constants(x, y) if y.shape[1] > 1 else np.array([ds.lipschitz_data_upper])
                 upper_t = lower_t = y

@@ -48,11 +48,14 @@ class Smoothed:
     lower: float
 
 
-def smooth_targets(x: np.ndarray, y: np.ndarray, eps: float, steps: int = 600, seed: int = 0) -> Smoothed:
-    """Vector case: move each y_i within its eps-ball to reduce the largest pair ratio."""
+def smooth_targets(x: np.ndarray, y: np.ndarray, eps: float | np.ndarray, steps: int = 600,
+                   seed: int = 0) -> Smoothed:
+    """Vector case: move each y_i within its eps-ball (eps_i: per-sample tolerances) to reduce the
+    largest pair ratio."""
     n = x.shape[0]
     lower = tolerant_lower_bound(x, y, eps)
-    if eps == 0 or n < 2:
+    radius = np.broadcast_to(np.asarray(eps, dtype=np.float64), (n,))[:, None]
+    if not np.any(radius > 0) or n < 2:
         return Smoothed(y.copy(), lipschitz_data(x, y).value if n >= 2 else 0.0, lower)
     i, j = np.triu_indices(n, k=1)
     if i.size > 3_000_000:  # large N: the pairs of a k-nearest-neighbour graph plus the worst pairs
@@ -64,7 +67,7 @@ def smooth_targets(x: np.ndarray, y: np.ndarray, eps: float, steps: int = 600, s
     dx = np.sqrt(((x[i] - x[j]) ** 2).sum(axis=1))
     z = y.copy()
     best_z, best_l = z.copy(), lipschitz_data(x, z).value
-    lr = eps / 10
+    lr = float(radius.max()) / 10
     m1 = np.zeros_like(z)
     for t in range(steps):
         diff = z[i] - z[j]
@@ -82,7 +85,7 @@ def smooth_targets(x: np.ndarray, y: np.ndarray, eps: float, steps: int = 600, s
         z = z - lr * (1 - t / steps) * m1
         off = z - y
         norm = np.sqrt((off**2).sum(axis=1, keepdims=True))
-        z = y + off * np.minimum(1.0, eps * (1 - 1e-12) / np.maximum(norm, 1e-300))
+        z = y + off * np.minimum(1.0, radius * (1 - 1e-12) / np.maximum(norm, 1e-300))
         if t % 50 == 49 or t == steps - 1:
             l_now = lipschitz_data(x, z).value
             if l_now < best_l:
