@@ -10,7 +10,7 @@ TORCH ?= torch==2.13.0
 
 $(STAMP): pyproject.toml plugins/extension/pyproject.toml plugins/lipnet/pyproject.toml
 	$(PY) -m venv $(VENV)
-	$(BIN)/pip install -q "$(TORCH)" -e ".[test,plot,sklearn,xarray,onnx,dask]" -e plugins/extension -e plugins/lipnet \
+	$(BIN)/pip install -q "$(TORCH)" -e ".[test,plot,sklearn,xarray,onnx,dask,sindy]" -e plugins/extension -e plugins/lipnet \
 	  -e examples/plugin
 	touch $(STAMP)
 

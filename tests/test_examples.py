@@ -261,3 +261,25 @@ def test_paper_pipeline_full_keeps_recorded_fits(tmp_path):
             (committed / f"{name}.json").read_bytes()
     text = (doc / "RESULTS.md").read_text()
     assert "All 60 models were fitted." in text and "| not run |" not in text
+
+
+def test_trajectories_example_certifies_against_held_out_measurements(tmp_path):
+    r = _run([str(ROOT / "examples/trajectories/run.sh")], tmp_path)
+    assert "l_g = 1.2808 given" in r.stderr and "midpoint eps=data" in r.stdout
+    import json
+
+    against = json.loads((tmp_path / "against.json").read_text())
+    assert against["bound"]["certified"], against["bound"]["not_certified_because"]
+    assert len(against["trajectories"]) == 4 and all(t["bound_holds"] for t in against["trajectories"])
+    assert against["max_error"] < 0.5  # the learned field tracks the held-out pendulum over 10 s
+    bound = json.loads((tmp_path / "bound.json").read_text())
+    assert bound["certified"] and bound["l_g_source"] == "user"
+    assert (tmp_path / "against_against.png").stat().st_size > 0
+
+
+def test_trajectories_csvs_are_what_their_script_makes(tmp_path):
+    src = ROOT / "examples/trajectories"
+    shutil.copy(src / "make_trajectories.py", tmp_path)
+    subprocess.run([sys.executable, str(tmp_path / "make_trajectories.py")], check=True, capture_output=True)
+    for name in ("lab.csv", "held_out.csv"):
+        assert (tmp_path / name).read_bytes() == (src / name).read_bytes()

@@ -203,7 +203,9 @@ def setup_label(impl: Any, rec: "ModelRecord") -> str:
     label = getattr(impl, "setup_label", None)
     if callable(label):
         return str(label(rec))
-    eps = rec.config.get("eps")
+    eps, factor = rec.config.get("eps"), rec.config.get("eps_data")
+    if factor is not None:  # per-sample tolerances (fit --eps data:F)
+        return rec.method + (" eps=data" if factor == 1 else f" eps=data:{factor:g}")
     return rec.method + (f" eps={eps:g}" if eps else "")
 
 
