@@ -1,15 +1,15 @@
 """Measured trajectories: lipfit's proven chords against pysindy's differentiation, and the
 held-out simulation error of lipfit's models against SINDy's.
 
-For each system (the paper's quadratic field, the damped pendulum, the saturating-friction
-oscillator), 12 training and 4 held-out trajectories of 10 s, measured at irregular times (gaps
+For each case (the paper's quadratic field; the damped pendulum at small amplitudes and over
+most of its box, where it swings over the top; the saturating-friction oscillator), 12 training and 4 held-out trajectories of 10 s, measured at irregular times (gaps
 uniform in [0.02, 0.06] s) with sensor noise uniform in the ball of radius 0.002.  Printed:
 
 * derivative error ||d_k - g(x~_k)|| (RMS and max) of lipfit's chords (stride auto, and the
   largest proven bound eps_k: every sample must be within its bound) and of pysindy's
   FiniteDifference (SINDy's default) and SmoothedFiniteDifference;
 * held-out simulation MSE over 10 s against the measured states, from each held-out trajectory's
-  first measured state: lipfit midpoint (--eps data), LipNet P3, SINDy with its default
+  first measured state: lipfit midpoint (--eps data), LipNet P3 (eps the median eps_k), SINDy with its default
   polynomial library (degree 2) and with a Fourier library;
 * how many certified bars of the lipfit midpoint model fail at 2,000 points near the data (0 expected);
 * the time of `sample --from-trajectories` (the library function, NPY input) for 1,000
@@ -28,14 +28,15 @@ from _common import set_threads
 from scipy.integrate import solve_ivp
 
 NOISE = 0.002
-SYSTEMS = ("paper", "pendulum", "friction")
+#: (system, spread): initial states uniform in the middle ``spread`` of each side of the system's box
+CASES = (("paper", 0.4), ("pendulum", 0.4), ("pendulum", 0.8), ("friction", 0.4))
 
 
-def trajectories(system, n: int, rng: np.random.Generator, t_final: float = 10.0):
+def trajectories(system, n: int, rng: np.random.Generator, spread: float, t_final: float = 10.0):
     times, true, measured = [], [], []
     box = system.domain
     for _ in range(n):
-        x0 = box.lo + (0.3 + 0.4 * rng.random(box.dim)) * box.widths
+        x0 = box.lo + (0.5 - spread / 2 + spread * rng.random(box.dim)) * box.widths
         t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.02, 0.06, int(t_final / 0.02) + 10))])
         t = t[t <= t_final]
         x = solve_ivp(lambda _t, s: system.func(s[None, :])[0], (0, t[-1]), x0, t_eval=t, method="DOP853",
@@ -92,7 +93,7 @@ def held_out_mse(paths: list[np.ndarray], measured: list[np.ndarray]) -> float:
     return float(np.mean(err)) if np.all(np.isfinite(err)) else float("inf")
 
 
-def run_system(name: str, rng: np.random.Generator) -> None:
+def run_system(name: str, spread: float, rng: np.random.Generator) -> None:
     from lipfit.data.trajectories import Measured, chord_dataset
     from lipfit.dynamics.against import integrate_from_first_states
     from lipfit.fitting.backend import load_predictor
@@ -102,15 +103,15 @@ def run_system(name: str, rng: np.random.Generator) -> None:
 
     system = registered_systems()[name]
     lg = float(system.known_lipschitz(system.domain))
-    times, _, measured = trajectories(system, 12, rng)
-    h_times, _, h_measured = trajectories(system, 4, rng)
+    times, _, measured = trajectories(system, 12, rng, spread)
+    h_times, _, h_measured = trajectories(system, 4, rng, spread)
     m = Measured(times, measured, [str(k) for k in range(12)], system.domain.names, "t")
     held = Measured(h_times, h_measured, [str(k) for k in range(4)], system.domain.names, "t")
     box = system.domain
     wide = type(box).from_arrays(box.lo - 0.5 * box.widths, box.hi + 0.5 * box.widths, box.names)
     ds, dropped = chord_dataset(m, NOISE, lg, "auto", wide, "given", "benchmark")
     err = np.linalg.norm(ds.y - system.func(ds.x), axis=1)
-    print(f"\n## {name}: {ds.n_points} samples from 12 trajectories (dropped {dropped}); l_g = {lg:.4g}")
+    print(f"\n## {name}, initial states in the middle {spread:.0%} of its box: {ds.n_points} samples from 12 trajectories (dropped {dropped}); l_g = {lg:.4g}")
     print(f"| derivative | RMS error | max error |\n|---|---|---|")
     print(f"| lipfit chords (stride auto) | {np.sqrt(np.mean(err**2)):.4g} | {err.max():.4g} |")
     for k, (rms, mx) in sindy_derivative_errors(system, times, measured).items():
@@ -123,8 +124,10 @@ def run_system(name: str, rng: np.random.Generator) -> None:
     rows.append(("lipfit midpoint --eps data", time.perf_counter() - t0,
                  integrate_from_first_states(load_predictor(mid).predict, held)))
     t0 = time.perf_counter()
-    p3 = fit(ds, "p3", options={"steps": 1500, "seed": 0})
-    rows.append(("lipfit LipNet P3 (1,500 steps)", time.perf_counter() - t0,
+    # P3 within the median proven bound (its reference constant is then the tolerant one, not the
+    # noise-inflated L_data), 1,500 steps of which 60 polish
+    p3 = fit(ds, "p3", options={"steps": 1500, "polish": 60, "seed": 0, "eps": float(np.median(ds.noise_bounds))})
+    rows.append(("lipfit LipNet P3 (eps = median eps_k, 1,500 steps)", time.perf_counter() - t0,
                  integrate_from_first_states(load_predictor(p3).predict, held)))
     for label, model in sindy_models(times, measured).items():
         t0 = time.perf_counter()
@@ -158,11 +161,27 @@ def speed() -> None:
     t_chords = time.perf_counter() - t0
     print(f"\n## speed: {n_traj} trajectories x {n_samp} samples ({ch.x.shape[0]:,} chords): "
           f"chords and proven bounds {t_chords:.2f} s")
+    import tempfile
+    from pathlib import Path
+
+    from lipfit.dynamics.measured import trajectories_stage
+
+    with tempfile.TemporaryDirectory() as d:
+        path = str(Path(d) / "lab.npy")
+        np.save(path, np.vstack([np.column_stack([np.full(len(t), j), t, x])
+                                 for j, (t, x) in enumerate(zip(times, states))]))
+        for limit in (None, 5.0):
+            t0 = time.perf_counter()
+            done = trajectories_stage(path, time="1", trajectory="0", noise=2e-3, lg=1.0, time_limit=limit)
+            ds = done.dataset
+            exact = "exact" if ds.lipschitz_data == ds.lipschitz_data_upper else "bracket"
+            print(f"sample --from-trajectories (NPY, whole stage, --time-limit {limit}): "
+                  f"{time.perf_counter() - t0:.2f} s, {ds.n_points:,} samples, L_data {exact}")
 
 
 if __name__ == "__main__":
     set_threads()
     rng = np.random.default_rng(2026)
-    for name in SYSTEMS:
-        run_system(name, rng)
+    for name, spread in CASES:
+        run_system(name, spread, rng)
     speed()

@@ -24,6 +24,7 @@ from lipfit.design.adaptive import AdaptivePlan, adaptive_stage
 from lipfit.design.next import NextPoints, read_source
 from lipfit.design.next import next_points as choose_next
 from lipfit.domain import as_domain_spec
+from lipfit.dynamics.measured import trajectories_stage
 from lipfit.errors import LipfitError, UsageError
 from lipfit.files.hdf5 import DATASET, MODEL, check_format, open_input, read_provenance
 from lipfit.fitted import Model
@@ -36,7 +37,9 @@ def sample(domain: Any = None, *, n: int = 0, grid: int | None = None, generator
            time_limit: float | None = None, from_file: str | None = None, inputs: str | None = None,
            outputs: str | None = None, scheduler: str | None = None, adaptive: bool = False,
            target: float | None = None, lg: float | str | None = None, batch: int = 16,
-           method: str = DEFAULT_ADAPTIVE_METHOD, max_n: int = 10_000, progress=None) -> Dataset:
+           method: str = DEFAULT_ADAPTIVE_METHOD, max_n: int = 10_000, progress=None,
+           from_trajectories: str | None = None, time: str | None = None, states: str | None = None,
+           trajectory: str | None = None, stride: int | str = "auto") -> Dataset:
     """``lipfit sample`` as a function: a grid of ``grid`` points per axis and/or ``n`` points of
     ``scheme`` on the domain (a YAML path, a :class:`Box` or a mapping like the YAML file; by
     default the generator's own domain), or measurements imported with ``from_file``.
@@ -47,10 +50,18 @@ def sample(domain: Any = None, *, n: int = 0, grid: int | None = None, generator
     ``max_n`` points are used (:mod:`lipfit.design.adaptive`; ``ds.design["adaptive"]`` holds
     the history); ``scheduler`` then evaluates the generator on that Dask cluster.
 
+    With ``from_trajectories`` (``sample --from-trajectories``): measured trajectories (columns
+    ``time``, ``states``, ``trajectory``) into states and chords with proven per-sample derivative
+    bounds (:mod:`lipfit.data.chords`) for sensor noise ``noise`` and ``lg`` (a number, or
+    ``"estimate"``: not certified); ``domain`` a YAML path or None (the states' bounding box).
+
     A :class:`~lipfit.data.sampling.SampleRequest` (from :func:`lipfit.plan_sample`) is also accepted
     as the only argument.  The seed used (drawn when None) is in ``ds.provenance["seed"]``."""
     if isinstance(domain, SampleRequest):
         return sample_request(domain)
+    if from_trajectories is not None:
+        return trajectories_stage(from_trajectories, time, states, trajectory, noise, lg, stride,
+                                  as_domain_spec(domain), time_limit, 0 if seed is None else seed).dataset
     if adaptive or target is not None:
         if not adaptive or target is None:
             raise UsageError("adaptive sampling needs adaptive=True and target=E (the certified sup error bound)")

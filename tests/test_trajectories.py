@@ -55,7 +55,7 @@ def test_psi_upper_bounds_the_exact_value():
         for hi, u in zip(h, up):
             exact = mpmath.expm1(mpmath.mpf(lg) * mpmath.mpf(hi)) / mpmath.mpf(lg) - mpmath.mpf(hi)
             assert mpmath.mpf(u) >= exact
-            assert u <= exact * (1 + 1e-12) + 1e-300 or (u == np.inf and exact > 1e300)
+            assert u <= exact * (1 + 1e-10) + 1e-300 or (u == np.inf and exact > 1e300)
     assert np.all(psi_upper(np.array([0.0, 1.0]), 0.0) == 0)
 
 
@@ -355,3 +355,15 @@ def test_eps_data_is_refused_where_a_method_has_no_per_sample_tolerance(cli, tmp
         fit(ds, "midpoint", options={"eps": "data:-1"})
     with pytest.raises(UsageError, match="'data"):
         fit(ds, "midpoint", options={"eps": "lots"})
+
+
+def test_the_python_api_reads_trajectories_like_the_cli(tmp_path, pendulum_runs):
+    import lipfit
+
+    times, states, s = pendulum_runs
+    csv = tmp_path / "lab.csv"
+    write_csv(csv, times, states)
+    ds = lipfit.sample(from_trajectories=str(csv), trajectory="run", noise=1e-3, lg=_lg(s))
+    assert ds.noise_source == "trajectories" and ds.n_points == sum(len(t) for t in times)
+    model = lipfit.fit(ds, method="midpoint", eps="data")
+    assert model.certified_lipschitz < 3 * _lg(s)

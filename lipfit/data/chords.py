@@ -15,7 +15,8 @@ where v <= (||d_k|| + 2 delta / H) / (1 - phi) when phi < 1 (the derivation is i
 docs/algorithms.md).  That is eps_k, the proven noise bound of the sample (x~_k, d_k): O(h) from
 the dynamics and O(delta / h) from the sensor.  A wider stencil trades one for the other, so each
 sample takes the stride s (a = b = s, cut at the ends of its trajectory) whose eps_k is least;
-each candidate's bound holds, so their minimum does.  Samples with phi >= 1 for every stride have
+each candidate's bound holds, so their minimum does (the search stops after two strides in a
+row that improve no sample).  Samples with phi >= 1 for every stride have
 no bound and are dropped.
 
 Every float64 step is charged: the time differences are widened outward, psi is evaluated by
@@ -34,8 +35,9 @@ import numpy as np
 from lipfit.errors import UsageError
 from lipfit.exact.rigor import deflate_array, gamma, inflate_array
 
-#: terms of psi's series below l_g h = 1/2 (the next term is below 2^-53 of the first)
-_SERIES_TERMS = 18
+#: terms of psi's series below l_g h = 1/2; the truncation is bounded and added, so fewer terms
+#: only loosen the bound (by at most 1e-11 of it at l_g h = 1/2, far less below)
+_SERIES_TERMS = 10
 
 
 def psi_upper(h: np.ndarray, lg: float) -> np.ndarray:
@@ -112,7 +114,7 @@ def chord_samples(times: list[np.ndarray], states: list[np.ndarray], delta: floa
     best_eps = np.full(t.size, np.inf)
     best = {"d": np.zeros_like(x), "a": np.zeros(t.size, dtype=np.int64), "b": np.zeros(t.size, dtype=np.int64),
             "phi": np.full(t.size, np.inf)}
-    two_delta = 2.0 * delta
+    two_delta, stale = 2.0 * delta, 0
     l_delta = float(inflate_array(lg * delta, 1))
     for s in stride_candidates(int(lengths.max()), stride):
         a = np.minimum(s, k - first)
@@ -132,6 +134,9 @@ def chord_samples(times: list[np.ndarray], states: list[np.ndarray], delta: floa
             v = inflate_array((d_norm + sensor) / deflate_array(1.0 - phi, 1), 2)
             eps = np.where(phi < 1, inflate_array(v * phi + sensor + l_delta + rounding, 4), np.inf)
         better = eps < best_eps
+        stale = 0 if better.any() else stale + 1
+        if stale == 2:  # two strides in a row improved no sample: wider ones only add dynamics' error
+            break
         best_eps = np.where(better, eps, best_eps)
         best["d"][better] = d[better]
         for key, val in (("a", a), ("b", b), ("phi", phi)):

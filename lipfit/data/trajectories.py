@@ -75,11 +75,11 @@ def read_trajectories(path: str, time: str | None = None, states: str | None = N
     if bad.size:
         raise LipfitError(f"'{path}': NaN or inf in {bad.size} row(s), first at data row {int(bad[0])} (0-based)")
     ids = values[:, id_col] if id_col is not None else np.zeros(values.shape[0])
-    uniq, first = np.unique(ids, return_index=True)
-    order = uniq[np.argsort(first)]  # trajectories in the order they first appear
+    uniq, first, inverse = np.unique(ids, return_index=True, return_inverse=True)
+    key = np.argsort(np.argsort(first))[inverse.ravel()]  # trajectories in the order they first appear
+    grouped = np.split(np.argsort(key, kind="stable"), np.cumsum(np.bincount(key))[:-1])
     times, stat, names = [], [], []
-    for v in order:
-        rows = np.flatnonzero(ids == v)
+    for v, rows in zip(uniq[np.argsort(first)], grouped):
         label = f"{v:g}" if id_col is not None else "0"
         if rows.size < 2:
             raise LipfitError(f"'{path}': trajectory {label} has {rows.size} point; each trajectory needs at least 2")
