@@ -37,9 +37,8 @@ def estimate_lg(measured: Measured, delta: float, seed: int = 0) -> dict[str, An
     """An estimate (not a bound) of g's Lipschitz constant from the trajectories: the chords of
     strides up to :data:`ESTIMATE_STRIDES` with l_g = 0 (their sensor bound only), then the
     extreme-value estimator of :mod:`lipfit.bounds.lg_estimate` on those samples."""
-    pass_one = [s for s in range(1, ESTIMATE_STRIDES + 1)]
     best = None
-    for s in pass_one:
+    for s in range(1, ESTIMATE_STRIDES + 1):
         ch = chord_samples(measured.times, measured.states, delta, 0.0, s)
         if best is None or np.median(ch.eps) < np.median(best.eps):
             best = ch
