@@ -73,7 +73,8 @@ def noise_bound(ds) -> Assumption:
     if ds.noise_source == "trajectories":
         how = ds.design.get("trajectories", {})
         derived = (f"derivative bounds proven from trajectories with sensor noise {how.get('noise', 0):g} "
-                   f"and l_g = {how.get('lg', float('nan')):.6g}")
+                   f"and l_g = {how.get('lg', float('nan')):.6g} (g that Lipschitz on a convex set holding the "
+                   "paths and the measurements)")
         if how.get("lg_source") != "given":
             return Assumption("noise", text, "unknown", f"{derived}, but l_g was estimated, not given")
         return Assumption("noise", text, "given", f"{derived} (given with sample --from-trajectories)")
