@@ -8,7 +8,7 @@ uniform in [0.02, 0.06] s) with sensor noise uniform in the ball of radius 0.002
 * derivative error ||d_k - g(x~_k)|| (RMS and max) of lipfit's chords (stride auto, and the
   largest proven bound eps_k: every sample must be within its bound) and of pysindy's
   FiniteDifference (SINDy's default) and SmoothedFiniteDifference;
-* held-out simulation MSE over 10 s against the measured states, from each held-out trajectory's
+* held-out simulation MSE against the measured states over time (0-1 s, 1-5 s, 5-10 s, all 10 s), from each held-out trajectory's
   first measured state: lipfit midpoint (--eps data), LipNet P3 (eps the median eps_k), SINDy with its default
   polynomial library (degree 2) and with a Fourier library;
 * how many certified bars of the lipfit midpoint model fail at 2,000 points near the data (0 expected);
@@ -88,9 +88,19 @@ def sindy_simulate(model, x0, t) -> np.ndarray:
     return x
 
 
-def held_out_mse(paths: list[np.ndarray], measured: list[np.ndarray]) -> float:
+WINDOWS = ((0.0, 1.0), (1.0, 5.0), (5.0, 10.0), (0.0, 10.0))
+
+
+def held_out_mse(paths: list[np.ndarray], measured: list[np.ndarray], times: list[np.ndarray]) -> list[float]:
+    """MSE against the measured states over each window of :data:`WINDOWS` (time since the first sample)."""
     err = np.concatenate([np.sum((p - m) ** 2, axis=1) for p, m in zip(paths, measured)])
-    return float(np.mean(err)) if np.all(np.isfinite(err)) else float("inf")
+    tau = np.concatenate([t - t[0] for t in times])
+    out = []
+    for lo, hi in WINDOWS:
+        inside = (tau >= lo) & (tau <= hi)
+        e = err[inside]
+        out.append(float(np.mean(e)) if np.all(np.isfinite(e)) else float("inf"))
+    return out
 
 
 def run_system(name: str, spread: float, rng: np.random.Generator) -> None:
@@ -133,9 +143,11 @@ def run_system(name: str, spread: float, rng: np.random.Generator) -> None:
         t0 = time.perf_counter()
         paths = [sindy_simulate(model, x[0], t - t[0]) for t, x in zip(h_times, h_measured)]
         rows.append((label, time.perf_counter() - t0, paths))
-    print("| model | held-out simulation MSE over 10 s | seconds (fit or simulate) |\n|---|---|---|")
+    head = " | ".join(f"MSE {lo:g}-{hi:g} s" for lo, hi in WINDOWS)
+    print(f"| model | {head} | seconds (fit or simulate) |\n|---|{'---|' * len(WINDOWS)}---|")
     for label, secs, paths in rows:
-        print(f"| {label} | {held_out_mse(paths, h_measured):.4g} | {secs:.2f} |")
+        cells = " | ".join(f"{v:.4g}" for v in held_out_mse(paths, h_measured, h_times))
+        print(f"| {label} | {cells} | {secs:.2f} |")
     pick = rng.choice(ds.n_points, 2000)
     q = np.clip(ds.x[pick] + rng.normal(scale=0.05, size=(2000, box.dim)), wide.lo, wide.hi)
     res = predict_with_bound(mid, q, True, None)
