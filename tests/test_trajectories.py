@@ -367,3 +367,26 @@ def test_the_python_api_reads_trajectories_like_the_cli(tmp_path, pendulum_runs)
     assert ds.noise_source == "trajectories" and ds.n_points == sum(len(t) for t in times)
     model = lipfit.fit(ds, method="midpoint", eps="data")
     assert model.certified_lipschitz < 3 * _lg(s)
+
+
+def test_the_datas_lower_bound_on_lg_uses_each_samples_bound(pendulum_runs):
+    """With per-sample eps_i the certified lower bound on l_g is at least the one with eps-bar for
+    every pair, and still below the true constant (the bounds hold)."""
+    from lipfit.bounds.lg_estimate import certified_lower_bound, lower_bound_summary
+    from lipfit.data.trajectories import chord_dataset
+
+    times, states, s = pendulum_runs
+    measured = Measured([t[:150] for t in times], [x[:150] for x in states], [str(k) for k in range(len(times))],
+                        ("x1", "x2"), "t")
+    ds, _ = chord_dataset(measured, 1e-3, _lg(s), "auto", None, "given", "test")
+    per_sample = lower_bound_summary(ds)["value"]
+    assert per_sample >= certified_lower_bound(ds.x, ds.y, ds.noise_bound)
+    assert 0 < per_sample <= _lg(s)
+    # above 20,000 points (nearest-neighbour pairs) too: g = sin per coordinate is 1-Lipschitz
+    rng = np.random.default_rng(3)
+    x = rng.uniform(-2, 2, (25_000, 2))
+    eps = rng.uniform(0, 0.05, 25_000)
+    direction = rng.normal(size=x.shape)
+    y = np.sin(x) + direction / np.linalg.norm(direction, axis=1, keepdims=True) * eps[:, None]
+    low = certified_lower_bound(x, y, eps)
+    assert 0.5 < low <= 1.0 and low >= certified_lower_bound(x, y, float(eps.max()))

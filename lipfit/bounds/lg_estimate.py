@@ -26,10 +26,11 @@ from lipfit.data.lipdata import noisy_slopes, tolerant_lower_bound
 ESTIMATOR = "reverse-Weibull fit to batch maxima of nearest-neighbour slopes (after Wood & Zhang 1996)"
 
 
-def certified_lower_bound(x: np.ndarray, y: np.ndarray, noise: float) -> float:
-    """max (||y_i - y_j|| - 2 eps-bar)_+ / ||x_i - x_j||, every pair's rounding charged before the
-    noise is taken off (:func:`lipfit.data.lipdata.noisy_slopes`): at most l_g *if* every
-    ||y_i - g(x_i)|| <= eps-bar; a lower bound on l_g only under that noise bound."""
+def certified_lower_bound(x: np.ndarray, y: np.ndarray, noise: float | np.ndarray) -> float:
+    """max (||y_i - y_j|| - 2 eps-bar)_+ / ||x_i - x_j|| (with per-sample bounds ``noise`` (N,),
+    eps_i + eps_j in place of 2 eps-bar), every pair's rounding charged before the noise is taken
+    off (:func:`lipfit.data.lipdata.noisy_slopes`): at most l_g *if* every ||y_i - g(x_i)|| <= eps_i;
+    a lower bound on l_g only under that noise bound."""
     if x.shape[0] < 2:
         return 0.0
     if x.shape[0] > 20_000:  # O(N^2) is too much: nearest-neighbour pairs, still a lower bound
@@ -39,7 +40,8 @@ def certified_lower_bound(x: np.ndarray, y: np.ndarray, noise: float) -> float:
         d = np.linalg.norm(x[i] - x[j], axis=1)
         ok = d > 0
         dy = np.linalg.norm(y[i] - y[j], axis=1)[ok]
-        return float(noisy_slopes(dy, d[ok], noise, x.shape[1], y.shape[1], round_down=True).max(initial=0.0))
+        e = noise if np.ndim(noise) == 0 else np.nextafter((noise[i] + noise[j])[ok] / 2, np.inf)  # type: ignore[index]
+        return float(noisy_slopes(dy, d[ok], e, x.shape[1], y.shape[1], round_down=True).max(initial=0.0))
     return tolerant_lower_bound(x, y, noise, round_down=True)
 
 
@@ -47,7 +49,7 @@ def lower_bound_summary(ds) -> dict[str, Any]:
     """The data's lower bound on l_g with what it assumes: ``certified`` only when the dataset's
     noise bound holds (given or sampled by lipfit), never on a noise bound of 0 nobody gave."""
 
-    out = {"value": certified_lower_bound(ds.x, ds.y, ds.noise_bound)}
+    out = {"value": certified_lower_bound(ds.x, ds.y, ds.site_noise)}
     out.update(labelled([noise_bound(ds)]))
     return out
 
