@@ -305,6 +305,7 @@ def test_fit_within_each_samples_own_bound(tmp_path, pendulum_runs, method):
 
     from lipfit.data.trajectories import chord_dataset
     from lipfit.errors import LipfitError
+    from lipfit.fitting.backend import load_predictor
     from lipfit.fitting.record import read_model, write_model
     from lipfit.fitting.stage import fit
 
@@ -316,8 +317,6 @@ def test_fit_within_each_samples_own_bound(tmp_path, pendulum_runs, method):
     for factor, spec in ((1.0, "data"), (0.5, "data:0.5")):
         rec = fit(ds, method, options={"eps": spec, "smoothing_steps": 100} if method == "kirszbraun"
                   else {"eps": spec})
-        from lipfit.fitting.backend import load_predictor
-
         res = load_predictor(rec).predict(ds.x) - ds.y
         tol = factor * ds.noise_bounds
         if method == "kirszbraun":
@@ -335,8 +334,6 @@ def test_fit_within_each_samples_own_bound(tmp_path, pendulum_runs, method):
         f["dataset/noise_bounds"] = nb
         f["dataset"].attrs["noise_bound"] = float(nb.max())
     with pytest.raises(LipfitError, match="inconsistent"):
-        from lipfit.fitting.backend import load_predictor
-
         load_predictor(read_model(str(path))[0])
 
 

@@ -17,7 +17,7 @@ import typer
 from rich.console import Console
 
 from lipfit._version import __version__
-from lipfit.errors import LipfitError
+from lipfit.errors import LipfitError, UsageError
 
 app = typer.Typer(
     name="lipfit",
@@ -101,6 +101,14 @@ def command(name: str | None = None, example: str = "", **kwargs: Any) -> Callab
         return fn
 
     return decorate
+
+
+def only_with(owner: str, given: dict[str, Any]) -> None:
+    """Refuse, naming the first, any option in ``given`` (flag -> value) that is set (not None)
+    although it applies only with ``owner``."""
+    for flag, value in given.items():
+        if value is not None:
+            raise UsageError(f"{flag} applies only with {owner}")
 
 
 def print_json(obj: Any) -> None:

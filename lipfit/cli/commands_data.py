@@ -6,7 +6,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from lipfit.cli._common import command, print_json, stderr, stdout
+from lipfit.cli._common import command, only_with, print_json, stderr, stdout
 
 Out = Annotated[Optional[str], typer.Option("-o", "--output", help="Output file (default: stdout, if not a terminal).")]
 
@@ -52,10 +52,8 @@ def sample(
         _from_trajectories(from_trajectories, time, states, trajectory, noise, lg, stride, domain, time_limit, seed,
                            (generator, grid, n or None, from_file, inputs, outputs, adaptive or None, target), output)
         return
-    for flag, value in (("--time", time), ("--states", states), ("--trajectory", trajectory),
-                        ("--stride", None if stride == "auto" else stride)):
-        if value is not None:
-            raise UsageError(f"{flag} applies only with --from-trajectories")
+    only_with("--from-trajectories", {"--time": time, "--states": states, "--trajectory": trajectory,
+                                       "--stride": None if stride == "auto" else stride})
     if adaptive or target is not None:
         if not adaptive or target is None:
             raise UsageError("--adaptive needs --target E (the certified sup error bound to reach), and --target --adaptive")

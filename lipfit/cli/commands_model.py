@@ -7,7 +7,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from lipfit.cli._common import command, stderr
+from lipfit.cli._common import command, only_with, stderr
 from lipfit.fitting.options import CLI_OPTIONS, help_for
 
 HESSIAN_HELP = ("Lipschitz constant M of the true function's derivative (trusted): second-order bars where "
@@ -125,12 +125,8 @@ def simulate(
         _against(model, against, time, states, trajectory, noise, lg, method, dt, rtol, atol, seed, plot, as_json,
                  {"--generator": generator, "--initial": initial, "--n": n, "-o": output})
         return
-    for flag, value in (("--time", time), ("--states", states), ("--trajectory", trajectory), ("--noise", noise),
-                        ("--lg", lg)):
-        if value is not None:
-            from lipfit.errors import UsageError
-
-            raise UsageError(f"{flag} applies only with --against")
+    only_with("--against", {"--time": time, "--states": states, "--trajectory": trajectory, "--noise": noise,
+                            "--lg": lg})
     if output is None and not as_json and plot is None:
         from lipfit.files.hdf5 import refuse_terminal
 

@@ -52,10 +52,11 @@ class Comparison:
         """||x_f(t_k) - x~_k|| per trajectory (NaN after a learned trajectory blew up)."""
         return [np.linalg.norm(f - m, axis=1) for f, m in zip(self.learned, self.measured)]
 
-    def rows(self) -> list[dict[str, Any]]:
-        """One record a trajectory: span, errors and, where certified, the bound and whether it held."""
+    def rows(self, errors: list[np.ndarray] | None = None) -> list[dict[str, Any]]:
+        """One record a trajectory: span, errors and, where certified, the bound and whether it
+        held (``errors``: :meth:`errors`, if the caller has them)."""
         out = []
-        for j, err in enumerate(self.errors()):
+        for j, err in enumerate(self.errors() if errors is None else errors):
             finite = np.isfinite(err)
             row: dict[str, Any] = {
                 "id": self.ids[j], "n": int(err.size), "t_span": float(self.t[j][-1]),
@@ -72,7 +73,8 @@ class Comparison:
         return out
 
     def summary(self) -> dict[str, Any]:
-        every = np.concatenate(self.errors())
+        errors = self.errors()
+        every = np.concatenate(errors)
         ok = np.isfinite(every)
         return {
             "n_trajectories": len(self.ids), "n_measurements": int(every.size),
@@ -80,11 +82,11 @@ class Comparison:
             "max_error": float(every[ok].max()) if ok.any() else None,
             "noise": self.delta, "sup_error_bound": self.delta_fit, "l_f": self.l_f,
             "bound": labelled_bound(self.labels),
-            "trajectories": self.rows(),
+            "trajectories": self.rows(errors),
             "curves": [{"id": i, "t": t.tolist(), "error": [None if not np.isfinite(v) else float(v) for v in e],
                         "bound": None if self.bound is None else [None if not np.isfinite(v) else float(v)
                                                                   for v in self.bound[j]]}
-                       for j, (i, t, e) in enumerate(zip(self.ids, self.t, self.errors()))],
+                       for j, (i, t, e) in enumerate(zip(self.ids, self.t, errors))],
         }
 
 
