@@ -3,9 +3,10 @@
 Data: scikit-learn's diabetes set (442 points, 10 inputs standardised on the training part,
 75/25 split with random_state 0) and examples/own-data's noisy pendulum measurements (300 points,
 noise bound 0.02 from its domain file, the same split).  lipfit: the exact midpoint interpolant
-(eps = 0), then midpoint, McShane and Whitney with ``--eps auto`` and midpoint with
-``--lipschitz auto`` (5-fold CV, seed 0), and a P3 LipNet with ``--eps auto`` (its eps scored by
-the midpoint extension; ``--steps`` as given, default 3000).  Baselines (scikit-learn extra):
+(eps = 0), then midpoint, McShane and Whitney with ``--eps auto``, midpoint with
+``--lipschitz auto`` and with ``--input-weights auto`` (weighted l2 and l1; 5-fold CV, seed 0),
+and a P3 LipNet with ``--eps auto``, in the plain and in a learned metric (its eps scored by the
+midpoint extension; ``--steps`` as given, default 3000).  Baselines (scikit-learn extra):
 ridge with a CV-chosen penalty, 10-nearest-neighbours, a Gaussian process (anisotropic RBF plus
 white noise, hyperparameters by marginal likelihood).  Prints test MSE and fit time per row.
 
@@ -59,10 +60,15 @@ def lipfit_rows(xtr, xte, ytr, yte, noise, steps, lipnet):
             ("midpoint, --eps auto", "midpoint", {"eps": "auto", "seed": 0}),
             ("McShane, --eps auto", "mcshane", {"eps": "auto", "seed": 0}),
             ("Whitney, --eps auto", "whitney", {"eps": "auto", "seed": 0}),
-            ("midpoint, --lipschitz auto", "midpoint", {"lipschitz": "auto", "seed": 0})]
+            ("midpoint, --lipschitz auto", "midpoint", {"lipschitz": "auto", "seed": 0}),
+            ("midpoint, --input-weights auto", "midpoint", {"input_weights": "auto", "seed": 0}),
+            ("midpoint, --metric l1 --input-weights auto", "midpoint",
+             {"metric": "l1", "input_weights": "auto", "seed": 0})]
     if lipnet:
         runs.append((f"LipNet P3 rho 0.1, --eps auto, {steps} steps", "p3",
                      {"eps": "auto", "rho": 0.1, "steps": steps, "seed": 0}))
+        runs.append((f"LipNet P3 rho 0.1, --eps auto --input-weights auto, {steps} steps", "p3",
+                     {"eps": "auto", "rho": 0.1, "steps": steps, "seed": 0, "input_weights": "auto"}))
     for label, method, opts in runs:
         t0 = time.perf_counter()
         rec = fit(ds, method, options=opts)
@@ -70,6 +76,11 @@ def lipfit_rows(xtr, xte, ytr, yte, noise, steps, lipnet):
         mse = float(((load_predictor(rec).predict(xte)[:, 0] - yte) ** 2).mean())
         auto = rec.config.get("auto")
         note = (f"{auto['parameter']} = {auto['chosen']:.4g} (CV MSE {auto['cv_mse']:.4g})" if auto else "")
+        weights = rec.config.get("input_weights_auto")
+        if weights:
+            w = np.asarray(weights["chosen"])
+            note += (" " if note else "") + (f"weights (CV MSE {weights['cv_mse']:.4g}) relative: "
+                                             + ", ".join(f"{v:.2g}" for v in w / w.max()))
         yield label, mse, dt, note
 
 

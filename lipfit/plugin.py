@@ -42,11 +42,12 @@ from lipfit.export.stage import METADATA as EXPORT_METADATA
 from lipfit.fitting.backend import Backend, Predictor, Progress, Tuning
 from lipfit.fitting.options import data_factor
 from lipfit.fitting.record import Certificate, ModelRecord, read_model
+from lipfit.metric import EUCLIDEAN, Metric
 from lipfit.runtime.interrupt import check_interrupt
 
 __all__ = [
     "Backend", "Predictor", "Progress", "Tuning", "data_factor", "ModelRecord", "Certificate", "read_model", "Dataset",
-    "lipschitz_data", "tolerant_lower_bound", "draw_seed", "LipfitError", "LipfitWarning", "UsageError",
+    "EUCLIDEAN", "Metric", "lipschitz_data", "tolerant_lower_bound", "draw_seed", "LipfitError", "LipfitWarning", "UsageError",
     "unknown_choice", "ConeEnvelope", "graph_evaluation_error", "Graph", "Op", "activation", "affine",
     "UNIT_ROUNDOFF", "eigenvalue_upper", "gamma", "inflate", "positive_definite", "product_error",
     "spectral_norm_upper", "EXPORT_METADATA", "check_interrupt",

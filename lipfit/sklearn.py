@@ -16,9 +16,16 @@ cannot know your units: with ``lg_units="auto"`` (the default) training inputs t
 standardised (every column mean 0 and standard deviation 1) make the bars *not certified*, with
 a warning; ``lg_units="inputs"`` declares that ``lg`` is already in the scaled units.
 
+**Metrics.** ``metric`` (``"l2"``, ``"l1"``, ``"linf"``) and ``input_weights`` (``"none"``,
+``"std"``, ``"auto"`` or one weight per input) choose the norm ||diag(w) x||_p that every constant
+is in, as ``lipfit fit --metric --input-weights``; ``GridSearchCV`` can search them.  ``lg`` is
+a constant in that metric, or a vector of per-input constants l_j (|g(x) - g(x')| <=
+sum_j l_j |x_j - x'_j| in the units of X), converted exactly to the metric.
+
 After ``fit``: ``model_`` (a :class:`lipfit.Model`, in the scaled coordinates when the estimator
 scales), ``certified_lipschitz_`` (a proven global Lipschitz bound of the fitted function of
-``X``), ``lipschitz_data_`` (the training data's exact L_data, in the fit's coordinates) and
+``X``), ``metric_`` (the :class:`~lipfit.metric.Metric` every constant is in),
+``lipschitz_data_`` (the training data's exact L_data, in the fit's coordinates and metric) and
 ``domain_`` (the box D in the fit's coordinates: ``domain`` if given, else the training inputs'
 bounding box).  ``predict(X, return_bound=True)`` returns ``(y, bound, certified)``, the
 certified pointwise error bars of ``lipfit predict --with-bound``.
@@ -83,7 +90,8 @@ class LipschitzRegressor(RegressorMixin, BaseEstimator):
                  rho: float | None = None, width: int | None = None, depth: int | None = None,
                  activation: str | None = None, steps: int | None = None, weight_decay: float | None = None,
                  seed: int | None = 0, device: str | None = None, cv: int | None = None,
-                 domain: Any = None, noise_bound: float | None = None, lg: float | None = None,
+                 metric: str | None = None, input_weights: Any = None,
+                 domain: Any = None, noise_bound: float | None = None, lg: Any = None,
                  input_scaling: str | None = None, lg_units: str = "auto",
                  hessian_bound: float | str | None = None):
         self.method = method
@@ -100,6 +108,8 @@ class LipschitzRegressor(RegressorMixin, BaseEstimator):
         self.seed = seed
         self.device = device
         self.cv = cv
+        self.metric = metric
+        self.input_weights = input_weights
         self.domain = domain
         self.noise_bound = noise_bound
         self.lg = lg
@@ -132,11 +142,15 @@ class LipschitzRegressor(RegressorMixin, BaseEstimator):
             ds = from_arrays(self._scaled(X), y, self._scaled_domain(), self.noise_bound)
         self._x_looks_scaled = self.input_scaling is None and _looks_standardised(X)
         options = {k: getattr(self, k) for k in _FIT_OPTIONS if getattr(self, k) is not None}
-        if "auto" not in (options.get("eps"), options.get("lipschitz")) and not _takes_seed(self.method):
+        if isinstance(options.get("input_weights"), (list, tuple, np.ndarray)):
+            options["input_weights"] = ",".join(repr(float(v)) for v in np.ravel(options["input_weights"]))
+        if ("auto" not in (options.get("eps"), options.get("lipschitz"), options.get("input_weights"))
+                and not _takes_seed(self.method)):
             options.pop("seed", None)  # the exact extensions draw nothing at random
         self.model_ = lipfit_fit(ds, self.method, **options)
         self.certified_lipschitz_ = self._lipschitz_in_inputs(self.model_.certified_lipschitz)
-        self.lipschitz_data_ = float(ds.lipschitz_data)
+        self.lipschitz_data_ = float(self.model_.record.dataset.lipschitz_data)  # in the fit's metric
+        self.metric_ = self.model_.record.dataset.metric
         self.domain_ = ds.box
         self.n_outputs_ = ds.n_out
         return self
@@ -169,12 +183,22 @@ class LipschitzRegressor(RegressorMixin, BaseEstimator):
                              "the units of the inputs)")
         else:
             centre, scale = self.scaling_
-            lg_z = inflate(float(self.lg) * float(scale.max()), 1)  # ||s (z - z')|| <= max s ||z - z'||
+            per_input = np.ndim(self.lg) > 0
+            if per_input:  # sum_j l_j |x_j - x'_j| = sum_j (l_j s_j) |z_j - z'_j|
+                lg_z: Any = tuple(np.nextafter(np.asarray(self.lg, dtype=float) * scale * (1 + gamma(1)), np.inf))
+                lg_euclid = inflate(float(np.linalg.norm(np.asarray(self.lg, dtype=float))), len(scale) + 2)
+            else:
+                if not self.model_.record.dataset.metric.euclidean:
+                    raise ValueError("with input_scaling and a metric other than plain l2, give lg per input "
+                                     "(a vector in the units of X)")
+                lg_z = inflate(float(self.lg) * float(scale.max()), 1)  # ||s (z - z')|| <= max s ||z - z'||
+                lg_euclid = float(self.lg)
             y, bound, certified = self.model_.predict(z, return_bound=True, lg=lg_z)
             # z = fl((x - c) / s) maps back to c + s z within delta of x (and likewise at the data):
-            # g there differs from g(x) by at most lg * delta at the query and at a datum
+            # g there differs from g(x) by at most lg * delta at the query and at a datum (a per-input
+            # l bounds it by ||l||_2 ||delta||_2)
             reach = lambda a: gamma(4) * np.sqrt(((np.abs(a) + np.abs(centre)) ** 2).sum(axis=1))  # noqa: E731
-            slack = float(self.lg) * (reach(X) + float(reach(self._train_x).max()))
+            slack = lg_euclid * (reach(X) + float(reach(self._train_x).max()))
             bound = (bound + slack) * (1 + gamma(2))
         if self._x_looks_scaled and self.lg_units == "auto":
             warnings.warn("the training inputs look standardised (a scaler before this estimator?): lg would be "

@@ -81,7 +81,9 @@ def files(tmp_path_factory) -> dict[str, Path]:
     p = {"data.h5": d / "data.h5"}
     write_dataset(str(p["data.h5"]), ds, {"command": "test"})
     write_model(str(d / "model.h5"), fit(ds, "mcshane"), {"command": "test"})
+    write_model(str(d / "l1model.h5"), fit(ds, "mcshane", options={"metric": "l1"}), {"command": "test"})
     p["model.h5"] = d / "model.h5"
+    p["l1model.h5"] = d / "l1model.h5"
     for name, domain, system in (("scalar.h5", load_domain(BOX), "norm"), ("vec1d.h5", None, "sine")):
         other = sample(plan_sample(domain, system, False, None, 30, "uniform", None, 0))
         write_dataset(str(d / name), other, {"command": "test"})
@@ -204,6 +206,13 @@ CASES = [
     (["fit", "{data.h5}", "--method", "p3", "--resume", "{data.h5}"], 1, "lipfit.dataset"),
     (["fit", "missing.h5"], 1, "no such file"),
     (["fit", "{data.h5}", "--method", "nope"], 2, "kirszbraun"),
+    # --- fit: metrics and input weights
+    (["fit", "{data.h5}", "--method", "midpoint", "--metric", "l3"], 2, "linf"),
+    (["fit", "{data.h5}", "--method", "midpoint", "--input-weights", "1,-2"], 2, "std"),
+    (["fit", "{data.h5}", "--method", "midpoint", "--input-weights", "heavy"], 2, "auto"),
+    (["fit", "{data.h5}", "--method", "midpoint", "--input-weights", "1,2,3,4,5,6,7"], 2, "one per input"),
+    (["fit", "{data.h5}", "--method", "kirszbraun", "--metric", "l1"], 2, "Hilbert"),
+    (["fit", "{data.h5}", "--method", "midpoint", "--input-weights", "auto", "--cv", "1"], 2, "--cv"),
     (["fit", "{data.h5}", "--backend", "nope"], 2, "lipnet"),
     (["fit", "{data.h5}", "--method", "p1", "--backend", "extension"], 2, "belongs to backend"),
     (["fit", "{data.h5}", "--method", "p1", "--layer", "dense"], 2, "sandwich"),
@@ -251,6 +260,9 @@ CASES = [
     (["simulate", "{data.h5}"], 1, "lipfit.dataset"),
     # --- bound
     (["bound", "{model.h5}", "--delta", "0"], 2, "--delta"),
+    (["bound", "{model.h5}", "--lg", "1,2,3,4,5,6,7"], 2, "per-input"),
+    (["bound", "{model.h5}", "--lg", "1,-2"], 2, "per-input"),
+    (["bound", "{l1model.h5}", "--hessian-bound", "1"], 2, "Euclidean norm of the raw inputs"),
     (["bound", "{model.h5}", "--delta", "1.5"], 2, "--delta"),
     (["bound", "{model.h5}", "--tolerance", "0"], 2, "--tolerance"),
     (["bound", "{model.h5}", "--t-final", "0"], 2, "--t-final"),

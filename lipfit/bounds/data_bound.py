@@ -18,6 +18,10 @@ Lemma 1's (l_f + l_g) maxdist(C, x_i) + r_i + eps_i).  The result is a certified
 sup_D ||f - g|| for the model's function as its certificate l_f describes it (the network its
 weights define, the exact extension), every float64 step of the bound itself rounded upwards,
 and — with the backend's evaluation-error bound charged — of the values ``predict`` delivers.
+
+||x - x_i|| is the model's :class:`~lipfit.metric.Metric` on the inputs (Euclidean by default) and
+l_g, l_f are constants in it; outputs are Euclidean.  A cell's half-diagonal rho is then the
+metric's norm of its half-widths.
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ from lipfit.bounds.covering import _maxdist
 from lipfit.domain import Box
 from lipfit.exact.branch_bound import Bracket, maximise
 from lipfit.exact.rigor import gamma
+from lipfit.metric import EUCLIDEAN, Metric
 
 
 def _step(width: int, budget: int = 2_000_000) -> int:
@@ -49,7 +54,7 @@ def _sites(noise: np.ndarray | float, n: int) -> np.ndarray:
 
 
 def pointwise_data_bound(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.ndarray, lg: float,
-                         noise: np.ndarray | float) -> np.ndarray:
+                         noise: np.ndarray | float, metric: Metric = EUCLIDEAN) -> np.ndarray:
     """b at the rows of q, given the model's values fq there (exact min over every i, rounded up);
     ``noise``: eps-bar, or the (N,) per-sample bounds eps_i.
 
@@ -64,27 +69,36 @@ def pointwise_data_bound(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.nda
         for s in range(0, q.shape[0], step):
             e = slice(s, s + step)
             dy = np.linalg.norm(fq[e, None, :] - y[None, :, :], axis=2)
-            dx = np.linalg.norm(q[e, None, :] - x[None, :, :], axis=2)
+            dx = _dist(metric, q[e, None, :], x[None, :, :])
             out[e] = (dy + lg * dx + eps[None, :]).min(axis=1)
         return out * _margin(x.shape[1], y.shape[1])
-    return _tree_min(q, fq, x, y, lg, eps) * _margin(x.shape[1], y.shape[1])
+    return _tree_min(q, fq, x, y, lg, eps, metric=metric) * _margin(x.shape[1], y.shape[1])
+
+
+def _dist(metric: Metric, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(a - b, axis=-1) if metric.euclidean else metric.dist(a, b)
 
 
 TREE_ABOVE = 2048
 
 
 def _tree_min(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.ndarray, lg: float, eps: np.ndarray,
-              k: int = 16) -> np.ndarray:
-    tree = cKDTree(x)
-    _, near = tree.query(q, k=min(k, x.shape[0]))
+              k: int = 16, metric: Metric = EUCLIDEAN) -> np.ndarray:
+    tree = cKDTree(metric.scaled(x))
+    zq = metric.scaled(q)
+    _, near = tree.query(zq, k=min(k, x.shape[0]), p=metric.kdtree_p)
     near = np.asarray(near).reshape(q.shape[0], -1)
 
     def cost(rows: np.ndarray, idx: np.ndarray) -> np.ndarray:
         return (np.linalg.norm(fq[rows, None, :] - y[idx], axis=2)
-                + lg * np.linalg.norm(q[rows, None, :] - x[idx], axis=2) + eps[idx])
+                + lg * _dist(metric, q[rows, None, :], x[idx]) + eps[idx])
 
     best = cost(np.arange(q.shape[0]), near).min(axis=1)
-    balls = tree.query_ball_point(q, best / lg * (1 + 1e-9), return_sorted=False)
+    # the radius is widened by 1e-9 relative and, in weighted coordinates, by their rounding
+    # (one product per coordinate, at most u |w_j x_j| each): no point within it is left out
+    slack = 0.0 if metric.weights is None else 8 * x.shape[1] * gamma(2) * max(float(np.abs(zq).max()),
+                                                                              float(np.abs(tree.data).max()))
+    balls = tree.query_ball_point(zq, best / lg * (1 + 1e-9) + slack, p=metric.kdtree_p, return_sorted=False)
     out = best.copy()
     for r, ball in enumerate(balls):
         if len(ball) > near.shape[1]:
@@ -95,9 +109,9 @@ def _tree_min(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.ndarray, lg: f
 
 def certified_sup(predict, x: np.ndarray, y: np.ndarray, box: Box, l_f: float, lg: float, noise: np.ndarray | float,
                   residuals: np.ndarray, tolerance: float = 1e-2, max_cells: int = 300_000,
-                  evaluation: float = 0.0) -> Bracket:
+                  evaluation: float = 0.0, metric: Metric = EUCLIDEAN) -> Bracket:
     """Certified bracket of sup_D b (see the module docstring); ``predict`` maps (K, n) -> (K, m);
-    ``noise``: eps-bar or the per-sample bounds eps_i.
+    ``noise``: eps-bar or the per-sample bounds eps_i; distances, l_f and l_g in ``metric``.
 
     ``residuals`` bound the certified function's residuals at the data and ``evaluation`` the
     distance of ``predict``'s float values to that function on D (:mod:`lipfit.exact.forward_error`):
@@ -115,23 +129,24 @@ def certified_sup(predict, x: np.ndarray, y: np.ndarray, box: Box, l_f: float, l
     def values(p: np.ndarray) -> np.ndarray:
         fp = np.asarray(predict(p), dtype=np.float64)
         last[:] = [p, fp]
-        return pointwise_data_bound(p, fp, x, y, lg, noise) / margin  # the value, not rounded up
+        return pointwise_data_bound(p, fp, x, y, lg, noise, metric) / margin  # the value, not rounded up
 
     def cell_upper(lo, hi, centre, _values):
         assert last[0] is centre  # maximise() evaluates the centres just before bounding the cells
         fc = last[1]
-        rho = np.linalg.norm(hi - lo, axis=1) / 2
+        rho = np.linalg.norm(hi - lo, axis=1) / 2 if metric.euclidean else metric.norm((hi - lo) / 2)
         out = np.empty(centre.shape[0])
         step = _step(x.shape[0])
         for s in range(0, centre.shape[0], step):
             e = slice(s, s + step)
-            far = _maxdist(lo[e], hi[e], x[None, :, :])
+            far = _maxdist(lo[e], hi[e], x[None, :, :], metric)
             dy = np.linalg.norm(fc[e, None, :] - y[None, :, :], axis=2)
             site = np.minimum(dy + evaluation + l_f * rho[e, None] + lg * far, (l_f + lg) * far + residuals[None, :])
             out[e] = (site + eps[None, :]).min(axis=1)
         return (out + evaluation) * margin
 
-    return maximise(box, values, cell_upper, tolerance, max_cells=max_cells, initial_cells=max(64, x.shape[0]))
+    return maximise(box, values, cell_upper, tolerance, max_cells=max_cells, initial_cells=max(64, x.shape[0]),
+                    scale=None if metric.weights is None else metric.w(box.dim))
 
 
 def data_bound_summary(br: Bracket) -> dict[str, Any]:

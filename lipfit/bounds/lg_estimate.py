@@ -22,52 +22,60 @@ from scipy.spatial import cKDTree
 
 from lipfit.bounds.assumptions import labelled, noise_bound
 from lipfit.data.lipdata import noisy_slopes, tolerant_lower_bound
+from lipfit.metric import EUCLIDEAN, Metric
 
 ESTIMATOR = "reverse-Weibull fit to batch maxima of nearest-neighbour slopes (after Wood & Zhang 1996)"
 
 
-def certified_lower_bound(x: np.ndarray, y: np.ndarray, noise: float | np.ndarray) -> float:
+def certified_lower_bound(x: np.ndarray, y: np.ndarray, noise: float | np.ndarray,
+                          metric: Metric = EUCLIDEAN) -> float:
     """max (||y_i - y_j|| - 2 eps-bar)_+ / ||x_i - x_j|| (with per-sample bounds ``noise`` (N,),
     eps_i + eps_j in place of 2 eps-bar), every pair's rounding charged before the noise is taken
     off (:func:`lipfit.data.lipdata.noisy_slopes`): at most l_g *if* every ||y_i - g(x_i)|| <= eps_i;
-    a lower bound on l_g only under that noise bound."""
+    a lower bound on l_g only under that noise bound.  Distances in ``metric``."""
     if x.shape[0] < 2:
         return 0.0
     if x.shape[0] > 20_000:  # O(N^2) is too much: nearest-neighbour pairs, still a lower bound
-        _, nb = cKDTree(x).query(x, k=17)
-        i = np.repeat(np.arange(x.shape[0]), 16)
-        j = np.asarray(nb)[:, 1:].ravel()
-        d = np.linalg.norm(x[i] - x[j], axis=1)
+        i, j = _neighbour_pairs(x, 16, metric)
+        d = _dist(metric, x[i], x[j])
         ok = d > 0
         dy = np.linalg.norm(y[i] - y[j], axis=1)[ok]
         e = noise if np.ndim(noise) == 0 else np.nextafter((noise[i] + noise[j])[ok] / 2, np.inf)  # type: ignore[index]
         return float(noisy_slopes(dy, d[ok], e, x.shape[1], y.shape[1], round_down=True).max(initial=0.0))
-    return tolerant_lower_bound(x, y, noise, round_down=True)
+    return tolerant_lower_bound(x, y, noise, round_down=True, metric=metric)
+
+
+def _dist(metric: Metric, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(a - b, axis=1) if metric.euclidean else metric.dist(a, b)
+
+
+def _neighbour_pairs(x: np.ndarray, k: int, metric: Metric) -> tuple[np.ndarray, np.ndarray]:
+    """(i, j): each point and its k nearest neighbours in ``metric``."""
+    k = min(k + 1, x.shape[0])
+    _, nb = cKDTree(metric.scaled(x)).query(metric.scaled(x), k=k, p=metric.kdtree_p)
+    return np.repeat(np.arange(x.shape[0]), k - 1), np.asarray(nb)[:, 1:].ravel()
 
 
 def lower_bound_summary(ds) -> dict[str, Any]:
     """The data's lower bound on l_g with what it assumes: ``certified`` only when the dataset's
     noise bound holds (given or sampled by lipfit), never on a noise bound of 0 nobody gave."""
 
-    out = {"value": certified_lower_bound(ds.x, ds.y, ds.site_noise)}
+    out = {"value": certified_lower_bound(ds.x, ds.y, ds.site_noise, ds.metric), "metric": ds.metric.label}
     out.update(labelled([noise_bound(ds)]))
     return out
 
 
 def estimate(x: np.ndarray, y: np.ndarray, noise: float, seed: int = 0, k: int = 8,
-             batches: int = 40) -> dict[str, Any]:
-    """{"value", "lower_certified", "estimator", "pairs", "batches", "fit"} (see the module docstring)."""
+             batches: int = 40, metric: Metric = EUCLIDEAN) -> dict[str, Any]:
+    """{"value", "lower_certified", "estimator", "pairs", "batches", "fit"} (see the module
+    docstring), slopes in ``metric``."""
     x = np.ascontiguousarray(x, dtype=np.float64)
     y = np.ascontiguousarray(y, dtype=np.float64)
-    lower = certified_lower_bound(x, y, noise)
-    n = x.shape[0]
-    kk = min(k + 1, n)
-    _, nb = cKDTree(x).query(x, k=kk)
-    i = np.repeat(np.arange(n), kk - 1)
-    j = np.asarray(nb)[:, 1:].ravel()
+    lower = certified_lower_bound(x, y, noise, metric)
+    i, j = _neighbour_pairs(x, k, metric)
     keep = i < j
     i, j = i[keep], j[keep]
-    d = np.linalg.norm(x[i] - x[j], axis=1)
+    d = _dist(metric, x[i], x[j])
     ok = d > 0
     slopes = np.maximum(np.linalg.norm(y[i] - y[j], axis=1)[ok] - 2 * noise, 0.0) / d[ok]
     out: dict[str, Any] = {"lower_certified": lower, "estimator": ESTIMATOR, "pairs": int(slopes.size)}

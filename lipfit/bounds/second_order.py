@@ -47,13 +47,22 @@ from scipy.spatial import Delaunay, QhullError, cKDTree
 from lipfit.bounds.assumptions import Assumption, labelled
 from lipfit.bounds.data_bound import pointwise_data_bound
 from lipfit.bounds.lg_estimate import endpoint_estimate
-from lipfit.errors import LipfitError, number_or_keyword
+from lipfit.errors import LipfitError, UsageError, number_or_keyword
 from lipfit.exact.rigor import UNIT_ROUNDOFF, deflate_array, gamma, inflate_array
 
 #: above this many inputs the weights come from a linear program per point
 DELAUNAY_MAX_INPUTS = 4
 #: points of the leave-one-out lower bound on M (a seeded subset above it)
 LOWER_BOUND_POINTS = 2000
+
+
+def check_metric(metric) -> None:
+    """Second-order bars are derived in the plain Euclidean norm of the raw inputs (M and l_g in
+    it); refuse a model whose constants are in another metric."""
+    if not metric.euclidean:
+        raise UsageError(f"--hessian-bound is defined in the Euclidean norm of the raw inputs; this model's "
+                         f"constants are in the {metric.label} metric (fit with --metric l2 and no input weights "
+                         "for second-order bars)")
 
 
 def parse_hessian_bound(value: Any) -> float | str | None:

@@ -54,6 +54,7 @@ from lipfit.errors import LipfitError, UsageError, number_or_keyword
 from lipfit.exact.cones import ConeEnvelope
 from lipfit.exact.rigor import gamma, inflate
 from lipfit.fitting.backend import evaluation_error, load_predictor
+from lipfit.metric import EUCLIDEAN, Metric, parse_lg_vector
 from lipfit.systems.registry import evaluate, registered_systems, resolve_generator
 
 
@@ -68,22 +69,40 @@ class GeneratorConstant:
         return self.source in ("user", "system")
 
 
-def parse_lg(value: Any) -> float | str | None:
-    """``--lg``: a number >= 0, ``estimate``, or None."""
+def parse_lg(value: Any) -> float | str | tuple[float, ...] | None:
+    """``--lg``: a number >= 0 (in the model's metric), ``estimate``, per-input constants
+    l_1,...,l_n (|g(x) - g(x')| <= sum_j l_j |x_j - x'_j|, in the user's units), or None."""
+    vector = parse_lg_vector(value)
+    if vector is not None:
+        return vector
     return number_or_keyword("lg", value, "estimate")
 
 
-def generator_constant(lg: float | str | None, generator, box: Box, l_data: float,
+def generator_constant(lg: float | str | tuple[float, ...] | None, generator, box: Box, l_data: float,
                        seed: int = 0, data=None) -> GeneratorConstant:
     """l_g from the user, a proven system constant, an estimate (max Jacobian norm on D, or with
     ``lg="estimate"`` the statistical estimate of :mod:`lipfit.bounds.lg_estimate` from ``data``), or
     L_data (a lower bound on l_g only: the resulting bound is then not certified); for a dataset made
     from trajectories, the l_g its derivative bounds were proven with.  ``generator``
-    is a registered name, a resolved :class:`~lipfit.systems.registry.System`, or None."""
+    is a registered name, a resolved :class:`~lipfit.systems.registry.System`, or None.
+
+    Every value is a constant in the metric of ``data`` (the model's): a per-input vector and the
+    Euclidean constants of systems and trajectories are converted exactly
+    (:meth:`~lipfit.metric.Metric.lipschitz_of_per_input`, :meth:`~lipfit.metric.Metric.to_l2`)."""
+    metric = data.metric if data is not None else EUCLIDEAN
+    n = box.dim
+    suffix = "" if metric.euclidean else f" (in the {metric.label} metric)"
+    if isinstance(lg, tuple):
+        if len(lg) != n:
+            raise UsageError(f"--lg has {len(lg)} per-input constants; the model takes {n} inputs")
+        how = {"l1": "max_j l_j / w_j", "l2": "(sum_j (l_j / w_j)^2)^(1/2)", "linf": "sum_j l_j / w_j"}[metric.name]
+        return GeneratorConstant(metric.lipschitz_of_per_input(lg), "user",
+                                 f"per-input constants ({', '.join(f'{v:g}' for v in lg)}) given with --lg, "
+                                 f"converted exactly to the {metric.label} metric: {how}")
     if lg == "estimate":
         if data is None:
             raise UsageError("--lg estimate needs the model's training data")
-        e = estimate(data.x, data.y, data.noise_bound, seed)
+        e = estimate(data.x, data.y, data.noise_bound, seed, metric=metric)
         proof = (f"the data prove only l_g >= {e['lower_certified']:.6g}" if not data.noise_assumed else
                  f"the data give l_g >= {e['lower_certified']:.6g} only if every ||y_i - g(x_i)|| <= "
                  f"{data.noise_bound:g}, a noise bound nobody gave")
@@ -92,10 +111,11 @@ def generator_constant(lg: float | str | None, generator, box: Box, l_data: floa
     if lg is not None:
         if not lg >= 0:
             raise UsageError(f"--lg must be >= 0, got {lg}")
-        return GeneratorConstant(float(lg), "user", "given with --lg")
+        return GeneratorConstant(float(lg), "user", "given with --lg" + suffix)
     traj = (data.design or {}).get("trajectories") if data is not None else None
     if traj and traj.get("lg_source") == "given":
-        return GeneratorConstant(float(traj["lg"]), "user", "given with sample --from-trajectories --lg")
+        return GeneratorConstant(_from_euclidean(float(traj["lg"]), metric, n), "user",
+                                 "given with sample --from-trajectories --lg" + suffix)
     if generator is not None and not isinstance(generator, str):
         system, generator = generator, generator.name
     elif generator:
@@ -105,10 +125,12 @@ def generator_constant(lg: float | str | None, generator, box: Box, l_data: floa
     if system is not None:
         exact = system.known_lipschitz(box)
         if exact is not None:
-            return GeneratorConstant(float(exact), "system", f"proven constant of '{generator}' on D (closed form, rounding charged)")
+            return GeneratorConstant(_from_euclidean(float(exact), metric, n), "system",
+                                     f"proven constant of '{generator}' on D (closed form, rounding charged)" + suffix)
         if system.jacobian is not None:
-            return GeneratorConstant(estimate_generator_constant(system, box, seed), "estimated",
-                                     f"max Jacobian norm of '{generator}' over dense points of D (an estimate)")
+            return GeneratorConstant(estimate_generator_constant(system, box, seed, metric=metric), "estimated",
+                                     f"max Jacobian norm of '{generator}' over dense points of D (an estimate)"
+                                     + suffix)
     why = (f"the generator '{generator}' has no known constant or Jacobian" if generator
            else "no --lg was given and the data name no known generator")
     return GeneratorConstant(float(l_data), "data",
@@ -116,79 +138,97 @@ def generator_constant(lg: float | str | None, generator, box: Box, l_data: floa
                              "bound is not certified (give --lg L, or --lg estimate)")
 
 
-def estimate_generator_constant(system, box: Box, seed: int = 0, n: int = 200_000) -> float:
+def euclidean_constant(value: float, metric: Metric, n: int) -> float:
+    """A constant in ``metric`` as a Euclidean one: ||a - b|| <= from_l2 ||a - b||_2 (rounded up)."""
+    return value if metric.euclidean else inflate(value * metric.from_l2(n), 1)
+
+
+def _from_euclidean(value: float, metric: Metric, n: int) -> float:
+    """A Euclidean constant as one in ``metric``: ||a - b||_2 <= to_l2 ||a - b|| (rounded up)."""
+    return value if metric.euclidean else inflate(value * metric.to_l2(n), 1)
+
+
+def estimate_generator_constant(system, box: Box, seed: int = 0, n: int = 200_000,
+                                metric: Metric = EUCLIDEAN) -> float:
     rng = np.random.default_rng(seed)
     pts = np.vstack([box.lo + rng.random((n, box.dim)) * box.widths, box.vertices()])
-    norms = np.linalg.norm(system.jacobian(pts), ord=2, axis=(1, 2))
+    jac = system.jacobian(pts)
+    norms = np.linalg.norm(jac, ord=2, axis=(1, 2)) if metric.euclidean else metric.operator_norms(jac)
     return float(norms.max())
 
 
-def pointwise_bound(q: np.ndarray, x: np.ndarray, residuals: np.ndarray, c: float, noise: float) -> np.ndarray:
+def pointwise_bound(q: np.ndarray, x: np.ndarray, residuals: np.ndarray, c: float, noise: float,
+                    metric: Metric = EUCLIDEAN) -> np.ndarray:
     """min_i [c ||q - x_i|| + r_i] + eps-bar at each row of q (exact)."""
 
-    return ConeEnvelope(x, residuals, c).upper(q) + noise
+    return ConeEnvelope(x, residuals, c, metric=metric).upper(q) + noise
 
 
 # --- Theorem 3: explicit high-probability covering radius -------------------------------------
-def _grid_bound(widths: np.ndarray, n: int, delta: float) -> tuple[float, list[int]]:
-    """Smallest cell diameter over congruent grids with M(1 - 1/M)^N <= delta."""
+def _grid_bound(widths: np.ndarray, n: int, delta: float, metric: Metric = EUCLIDEAN) -> tuple[float, list[int]]:
+    """Smallest cell diameter (in ``metric``, rounded up) over congruent grids with M(1 - 1/M)^N <= delta."""
     best, best_m = math.inf, [1] * widths.size
     if n < 1:
         return best, best_m
-    for s in np.geomspace(widths.max(), widths.max() * 1e-4, 2000):
-        m = np.maximum(1, np.floor(widths / s)).astype(int)
+    scaled = widths if metric.weights is None else widths * metric.w(widths.size)
+    for s in np.geomspace(scaled.max(), scaled.max() * 1e-4, 2000):
+        m = np.maximum(1, np.floor(scaled / s)).astype(int)
         cells = float(np.prod(m.astype(float)))
         if cells > 1 and cells * math.exp(n * math.log1p(-1.0 / cells)) > delta:
             continue
-        diam = float(np.sqrt(((widths / m) ** 2).sum()))
+        diam = (float(np.sqrt(((widths / m) ** 2).sum())) if metric.euclidean
+                else inflate(float(metric.norm(widths / m)), widths.size + 3))
         if diam < best:
             best, best_m = diam, m.tolist()
     return best, best_m
 
 
-def probable_covering_radius(box: Box, n: int, delta: float) -> dict[str, Any]:
+def probable_covering_radius(box: Box, n: int, delta: float, metric: Metric = EUCLIDEAN) -> dict[str, Any]:
     """h that holds with probability >= 1 - delta for n i.i.d. uniform points in the box: if every
     one of M congruent cells holds a point, h <= the cell diameter, and
     P[some cell empty] <= M (1 - 1/M)^n (union bound)."""
     if not 0 < delta < 1:
         raise UsageError(f"--delta must be in (0, 1), got {delta}")
-    h, m = _grid_bound(box.widths, n, delta)
+    h, m = _grid_bound(box.widths, n, delta, metric)
     return {"delta": delta, "n_uniform": n, "covering_radius": h, "grid": m}
 
 
-def plan_samples(box: Box, c: float, budget: float, delta: float) -> dict[str, Any]:
+def plan_samples(box: Box, c: float, budget: float, delta: float, metric: Metric = EUCLIDEAN) -> dict[str, Any]:
     """Smallest N whose probable covering radius satisfies c * h <= budget."""
     if budget <= 0:
         raise LipfitError("the target is not above the noise and residual terms: no N can reach it")
     lo, hi = 1, 1
-    while _grid_bound(box.widths, hi, delta)[0] * c > budget:
+    while _grid_bound(box.widths, hi, delta, metric)[0] * c > budget:
         hi *= 2
         if hi > 10**12:
             raise LipfitError("the target needs more than 10^12 samples")
     while lo < hi:
         mid = (lo + hi) // 2
-        if _grid_bound(box.widths, mid, delta)[0] * c <= budget:
+        if _grid_bound(box.widths, mid, delta, metric)[0] * c <= budget:
             hi = mid
         else:
             lo = mid + 1
-    h, m = _grid_bound(box.widths, lo, delta)
+    h, m = _grid_bound(box.widths, lo, delta, metric)
     return {"n": lo, "covering_radius": h, "grid": m, "delta": delta}
 
 
 # --- simulation error --------------------------------------------------------------------------
 def simulation_bounds(delta_fit: float, l_f: float, t: np.ndarray, gain: float | None = None,
-                      contraction=None) -> dict[str, Any]:
-    """Curves bounding ||x_f(t) - x_g(t)|| given sup_D ||f - g|| <= delta_fit, each with the keys
+                      contraction=None, metric: Metric = EUCLIDEAN, dim: int = 1) -> dict[str, Any]:
+    """Curves bounding ||x_f(t) - x_g(t)||_2 given sup_D ||f - g||_2 <= delta_fit, each with the keys
     of the assumptions it needs (see :func:`curve_assumptions`), every value rounded upwards.
 
     * Groenwall: delta (e^{l_f t} - 1) / l_f, from ||d/dt (x_f - x_g)|| <= l_f ||x_f - x_g|| + delta,
-      which needs x_g(t) in D (there ||f - g|| <= delta) and l_f global.
+      which needs x_g(t) in D (there ||f - g|| <= delta) and l_f global.  With l_f in another input
+      ``metric`` (outputs Euclidean) the same argument runs in the metric, with a = ||I||_{2->M} and
+      b = ||I||_{M->2} (``dim`` the state's dimension): a b delta (e^{a l_f t} - 1) / (a l_f).
     * A user-supplied incremental gain K of the true system: K delta; the learned trajectory is the
       true system driven by u = f(x_f) - g(x_f), with ||u|| <= delta only while x_f is in D.
     * A contraction metric verified at the box vertices: sqrt(kappa) (1 - e^{-ct}) / c * delta,
       the same argument, with both trajectories in the convex D where the metric is verified."""
+    a, b = (1.0, 1.0) if metric.euclidean else (metric.from_l2(dim), metric.to_l2(dim))
     with np.errstate(over="ignore"):
-        gron = delta_fit * np.expm1(l_f * t) / l_f if l_f > 0 else delta_fit * t
+        gron = b * (delta_fit * np.expm1(a * l_f * t) / l_f if l_f > 0 else a * delta_fit * t)
     curves = {"gronwall": {"values": gron, "needs": ["true_in_D"]}}
     if gain is not None:
         curves["gain"] = {"values": np.full_like(t, gain * delta_fit), "needs": ["gain", "learned_in_D", "true_in_D"]}
@@ -196,7 +236,7 @@ def simulation_bounds(delta_fit: float, l_f: float, t: np.ndarray, gain: float |
         curves["contraction"] = {"values": delta_fit * contraction.curve(t),
                                  "needs": ["contraction", "learned_in_D", "true_in_D"]}
     for c in curves.values():  # a handful of rounded operations per value
-        c["values"] = np.asarray(c["values"], dtype=float) * (1 + gamma(8))
+        c["values"] = np.asarray(c["values"], dtype=float) * (1 + gamma(10))
     return {"t": t, "curves": curves}
 
 
@@ -225,14 +265,14 @@ def curve_assumptions(sim: dict[str, Any], base: list[Assumption], extra: dict[s
 
 
 def sup_error(x: np.ndarray, box: Box, residuals: np.ndarray, l_f: float, l_g: float, noise: float,
-              tolerance: float, evaluation: float = 0.0) -> dict[str, Any]:
+              tolerance: float, evaluation: float = 0.0, metric: Metric = EUCLIDEAN) -> dict[str, Any]:
     """Corollary 1 and its tight form for the certified function (``residuals``: its residuals
     at the data, bounded above), plus ``evaluation`` (the delivered values' distance to it), so
     both bound the error of what ``predict`` returns."""
-    h = covering_radius(x, box, tolerance)
+    h = covering_radius(x, box, tolerance, metric=metric)
     c = l_f + l_g
     eps = float(residuals.max())
-    tight = weighted_covering(x, box, c, residuals, tolerance)
+    tight = weighted_covering(x, box, c, residuals, tolerance, metric=metric)
     return {
         "covering_radius": {"lower": h.lower, "upper": h.upper, "argmax": list(h.argmax)},
         # (l_f + l_g) h + eps-bar + eps + evaluation: four rounded operations on non-negative terms
@@ -274,11 +314,12 @@ def _invariance_assumptions(ds, pred, l_f: float, gc: GeneratorConstant, system)
     if system is None:
         true = stays_in_domain("true_in_D", "true", None, "no known generator to test")
     else:
-        lg = gc.value if gc.proven else None
+        lg = euclidean_constant(gc.value, ds.metric, ds.n_in) if gc.proven else None
         jac = system.jacobian if system.affine_jacobian else None
         true = stays_in_domain("true_in_D", "true", box_invariance(
             lambda p: evaluate(system, p), ds.box, lg, jacobian=jac, rational_field=system.func), "")
-    learned = stays_in_domain("learned_in_D", "learned", box_invariance(pred.predict, ds.box, l_f, max_cells=5000), "")
+    learned = stays_in_domain("learned_in_D", "learned", box_invariance(
+        pred.predict, ds.box, euclidean_constant(l_f, ds.metric, ds.n_in), max_cells=5000), "")
     return {"true_in_D": true, "learned_in_D": learned}
 
 
@@ -295,9 +336,9 @@ def _sup_bounds(pred, ds, residuals: np.ndarray, l_f: float, gc: GeneratorConsta
     # the certified function's residuals: the float ones rounded up, plus the evaluation error
     exact_res = residuals * (1 + gamma(ds.n_out + 3)) + charge
     out: dict[str, Any] = {"evaluation_error": e_eval}
-    out.update(sup_error(ds.x, ds.box, exact_res, l_f, gc.value, ds.noise_bound, tolerance, charge))
+    out.update(sup_error(ds.x, ds.box, exact_res, l_f, gc.value, ds.noise_bound, tolerance, charge, ds.metric))
     data = certified_sup(pred.predict, ds.x, ds.y, ds.box, l_f, gc.value, ds.site_noise, exact_res,
-                         data_tolerance, data_cells, charge)
+                         data_tolerance, data_cells, charge, ds.metric)
     out["sup_error_bound_data"] = data_bound_summary(data)
     out["sup_error_bound_best"] = min(out["sup_error_bound"], out["sup_error_bound_tight"], data.upper)
     out.update(labelled(base))
@@ -361,7 +402,7 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
     l_f = None if cert is None else cert["value"]
     out: dict[str, Any] = {
         "l_f": l_f, "l_f_method": None if cert is None else cert["method"],
-        "l_g": gc.value, "l_g_source": gc.source, "l_g_note": gc.note,
+        "l_g": gc.value, "l_g_source": gc.source, "l_g_note": gc.note, "metric": ds.metric.to_json(),
         "noise": ds.noise_bound, "noise_source": ds.noise_source, "train_residual": float(residuals.max()),
     }
     if lg == "estimate":
@@ -370,12 +411,13 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
         out["l_g_lower_certified"] = low["value"] if low["certified"] else None
     m = parse_hessian_bound(hessian_bound)
     if m is not None:
+        second_order.check_metric(ds.metric)
         truth = (lambda q: evaluate(system, q)) if (check and system is not None) else None
         out["second_order"] = second_order.summary(
             pred.predict, ds, second_order.curvature(m, ds.x, ds.y, ds.noise_bound, gc.value, seed), gc.value,
             [lipschitz_of_truth(gc.value, gc.source, gc.note), noise_bound(ds)], seed, truth=truth)
     if l_f is None:
-        h = covering_radius(ds.x, ds.box, tolerance)
+        h = covering_radius(ds.x, ds.box, tolerance, metric=ds.metric)
         out.update({"covering_radius": {"lower": h.lower, "upper": h.upper, "argmax": list(h.argmax)},
                     "certified": False, "sup_error_bound": None,
                     "reason": "the model has no certified Lipschitz bound l_f, so no error bound follows",
@@ -389,7 +431,7 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
         out["reason"] = out["not_certified_because"]
     n_uni = _uniform_count(ds)
     if n_uni:
-        p = probable_covering_radius(ds.box, n_uni, delta)
+        p = probable_covering_radius(ds.box, n_uni, delta, ds.metric)
         p["sup_error_bound"] = inflate((l_f + gc.value) * p["covering_radius"] + ds.noise_bound
                                        + float(exact_res.max()) + charge, 5)
         p.update(labelled(base + [Assumption(
@@ -414,7 +456,7 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
                     f"gain {contraction.gain:.3g})", "proven",
                     f"LMIs proven at the box vertices; '{system.name}' is registered with an affine Jacobian")
     delta_fit = out["sup_error_bound_best"]
-    sim = simulation_bounds(delta_fit, l_f, t, gain, contraction)
+    sim = simulation_bounds(delta_fit, l_f, t, gain, contraction, ds.metric, ds.n_in)
     out["simulation"] = {"t": t.tolist(), "delta": delta_fit, **curve_assumptions(sim, base, extra)}
     out["check"] = None
     if check:
@@ -426,11 +468,11 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
                              "give --generator NAME")
         out["check"] = check_bound(pred, system, ds.box, seed)
         out["check"]["within_best_bound"] = out["check"]["observed_sup_error"] <= out["sup_error_bound_best"]
-        sim_emp = simulation_bounds(out["check"]["observed_sup_error"], l_f, t, gain, contraction)
+        sim_emp = simulation_bounds(out["check"]["observed_sup_error"], l_f, t, gain, contraction, ds.metric, ds.n_in)
         out["simulation"]["empirical_delta"] = {
             "delta": out["check"]["observed_sup_error"], "label": "empirical (observed sup error), not certified",
             "minimum": _finite(_minimum(sim_emp))}
     if target is not None:
         budget = target - out["noise"] - out["train_residual"]
-        out["plan"] = {"target": target, **plan_samples(ds.box, l_f + out["l_g"], budget, delta)}
+        out["plan"] = {"target": target, **plan_samples(ds.box, l_f + out["l_g"], budget, delta, ds.metric)}
     return out

@@ -11,6 +11,10 @@ Lipschitz constant.  Four searches, keeping the best and the points that attain 
 4. projected ascent on the pair ratio from the best pairs (the only search that moves for ReLU
    networks, whose Jacobian is piecewise constant); backends without a Jacobian use central
    differences for the ascent direction, the ratio itself is always evaluated exactly.
+
+Input distances and Jacobian norms are in the model's metric (its ``metric``, Euclidean when it
+has none): the operator norm from the metric to l2, exact for l1 and l2 and a value below it
+for l-inf (:meth:`~lipfit.metric.Metric.operator_norms_lower`).
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import numpy as np
 
 from lipfit.data.lipdata import lipschitz_data
 from lipfit.domain import Box
+from lipfit.metric import EUCLIDEAN, Metric
 
 
 @dataclass
@@ -39,8 +44,9 @@ class Estimate:
             self.points = [np.asarray(p, dtype=float).tolist() for p in points]
 
 
-def _pair_ratio(f_a: np.ndarray, f_b: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.linalg.norm(f_a - f_b, axis=1) / np.linalg.norm(a - b, axis=1)
+def _pair_ratio(f_a: np.ndarray, f_b: np.ndarray, a: np.ndarray, b: np.ndarray,
+                metric: Metric = EUCLIDEAN) -> np.ndarray:
+    return np.linalg.norm(f_a - f_b, axis=1) / metric.dist(a, b)
 
 
 def _jac_fd(predict, x: np.ndarray, box: Box) -> np.ndarray:
@@ -53,8 +59,12 @@ def _jac_fd(predict, x: np.ndarray, box: Box) -> np.ndarray:
     return np.stack(cols, axis=2)
 
 
-def _spectral(j: np.ndarray) -> np.ndarray:
-    return np.linalg.norm(j, ord=2, axis=(1, 2))
+def _metric(model) -> Metric:
+    return getattr(model, "metric", None) or EUCLIDEAN
+
+
+def _spectral(j: np.ndarray, metric: Metric = EUCLIDEAN) -> np.ndarray:
+    return np.linalg.norm(j, ord=2, axis=(1, 2)) if metric.euclidean else metric.operator_norms_lower(j)
 
 
 def _jacobian_ascent(model, box: Box, x0: np.ndarray, iters: int, rng: np.random.Generator,
@@ -63,12 +73,13 @@ def _jacobian_ascent(model, box: Box, x0: np.ndarray, iters: int, rng: np.random
     piecewise constant, as for ReLU networks): each start tries ``tries`` perturbations per
     iteration, keeps the best improvement, and grows or shrinks its radius."""
     x = x0.copy()
-    val = _spectral(model.jacobian(x))
+    metric = _metric(model)
+    val = _spectral(model.jacobian(x), metric)
     step = 0.05 * box.widths.min() * np.ones(len(x))
     for _ in range(iters):
         cand = x[:, None, :] + step[:, None, None] * rng.normal(size=(len(x), tries, box.dim))
         cand = np.clip(cand, box.lo, box.hi).reshape(-1, box.dim)
-        cval = _spectral(model.jacobian(cand)).reshape(len(x), tries)
+        cval = _spectral(model.jacobian(cand), metric).reshape(len(x), tries)
         k = np.argmax(cval, axis=1)
         best = cval[np.arange(len(x)), k]
         better = best > val
@@ -81,25 +92,27 @@ def _jacobian_ascent(model, box: Box, x0: np.ndarray, iters: int, rng: np.random
 def _pair_ascent(model, box: Box, a: np.ndarray, b: np.ndarray, iters: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Projected ascent on ||f(a) - f(b)|| / ||a - b|| over both points of each pair."""
     has_j = hasattr(model, "jacobian")
+    metric = _metric(model)
     fa, fb = model.predict(a), model.predict(b)
-    val = _pair_ratio(fa, fb, a, b)
+    val = _pair_ratio(fa, fb, a, b, metric)
     step = 0.1 * np.linalg.norm(a - b, axis=1) + 1e-9
     for _ in range(iters):
         d = fa - fb
         dn = np.maximum(np.linalg.norm(d, axis=1), 1e-300)
         dx = a - b
-        dxn = np.linalg.norm(dx, axis=1)
+        dxn = metric.dist(a, b)
         ja = model.jacobian(a) if has_j else _jac_fd(model.predict, a, box)
         jb = model.jacobian(b) if has_j else _jac_fd(model.predict, b, box)
         u = d / dn[:, None]
-        ga = np.einsum("nm,nmk->nk", u, ja) / dxn[:, None] - val[:, None] * dx / dxn[:, None] ** 2
-        gb = -np.einsum("nm,nmk->nk", u, jb) / dxn[:, None] + val[:, None] * dx / dxn[:, None] ** 2
+        gx = metric.norm_gradient(dx)  # d||a - b|| / da
+        ga = np.einsum("nm,nmk->nk", u, ja) / dxn[:, None] - val[:, None] * gx / dxn[:, None]
+        gb = -np.einsum("nm,nmk->nk", u, jb) / dxn[:, None] + val[:, None] * gx / dxn[:, None]
         norm = np.maximum(np.sqrt((ga**2).sum(1) + (gb**2).sum(1)), 1e-300)[:, None]
         na = np.clip(a + step[:, None] * ga / norm, box.lo, box.hi)
         nb = np.clip(b + step[:, None] * gb / norm, box.lo, box.hi)
         ok = np.linalg.norm(na - nb, axis=1) > 0
         fna, fnb = model.predict(na), model.predict(nb)
-        nval = np.where(ok, _pair_ratio(fna, fnb, na, nb + (~ok)[:, None]), -np.inf)
+        nval = np.where(ok, _pair_ratio(fna, fnb, na, nb + (~ok)[:, None], metric), -np.inf)
         better = nval > val
         a[better], b[better], fa[better], fb[better], val[better] = na[better], nb[better], fna[better], fnb[better], nval[better]
         step = np.where(better, step * 1.5, step * 0.5)
@@ -114,13 +127,14 @@ def empirical_lipschitz(model, box: Box, points: list[np.ndarray], seed: int = 0
     pts = np.vstack([p for p in points if p.size])
     pts = np.unique(pts, axis=0)
     fp = model.predict(pts)
-    ld = lipschitz_data(pts, fp)
+    metric = _metric(model)
+    ld = lipschitz_data(pts, fp, metric=metric)
     est.offer(ld.value, "pairs of data points", [pts[ld.pair[0]], pts[ld.pair[1]]])
     has_j = hasattr(model, "jacobian")
     starts: np.ndarray
     if has_j:
         u = box.lo + rng.random((n_uniform, box.dim)) * box.widths
-        norms = _spectral(model.jacobian(u))
+        norms = _spectral(model.jacobian(u), metric)
         k = int(np.argmax(norms))
         est.offer(norms[k], "Jacobian norm at uniform points", [u[k]])
         starts = u[np.argsort(-norms)[:n_starts]]

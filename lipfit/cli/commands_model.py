@@ -32,6 +32,8 @@ def fit(
     weight_decay: Annotated[Optional[float], typer.Option(help=help_for("weight_decay"))] = None,
     lipschitz: Annotated[Optional[str], typer.Option(help=help_for("lipschitz"))] = None,
     output_norm: Annotated[Optional[str], typer.Option(help=help_for("output_norm"))] = None,
+    metric: Annotated[Optional[str], typer.Option(help=help_for("metric"))] = None,
+    input_weights: Annotated[Optional[str], typer.Option(help=help_for("input_weights"))] = None,
     seed: Annotated[Optional[int], typer.Option(help=help_for("seed"))] = None,
     device: Annotated[Optional[str], typer.Option(help=help_for("device"))] = None,
     resume: Annotated[Optional[str], typer.Option(help=help_for("resume"))] = None,
@@ -54,8 +56,10 @@ def fit(
         rec, prov = fit_stage(ds, plan, {data or "-": digest}, update)
     where = write_model(output, rec, prov)
     cert = rec.certificate.upper
+    m = rec.dataset.metric
     stderr.print(f"{plan.backend}/{plan.method}: certified Lipschitz "
-                 f"{'none' if cert is None else f'{cert:.6g}'} (L_data {ds.lipschitz_data:.6g})"
+                 f"{'none' if cert is None else f'{cert:.6g}'} (L_data {rec.dataset.lipschitz_data:.6g}"
+                 f"{'' if m.euclidean else f'; metric {m.label}'})"
                  f"{'' if rec.status == 'complete' else f' [{rec.status}]'}; wrote {where}", markup=False)
     if rec.status == "time-limited":
         stderr.print(f"time limit reached: continue with --resume {where}", markup=False)
@@ -182,7 +186,7 @@ def _against(model, path, time, states, trajectory, noise, lg, method, dt, rtol,
 @command(example="lipfit bound p1.h5 --check --json")
 def bound(
     model: Annotated[Optional[str], typer.Argument(help="Model file (default: stdin).")] = None,
-    lg: Annotated[Optional[str], typer.Option(help="Lipschitz constant l_g of the true function (trusted), or 'estimate' (from the data; not certified).")] = None,
+    lg: Annotated[Optional[str], typer.Option(help="Lipschitz constant l_g of the true function (trusted) in the model's metric, per-input constants l1,...,ln (sum_j l_j |x_j - x'_j|, converted exactly), or 'estimate' (from the data; not certified).")] = None,
     delta: Annotated[float, typer.Option(help="Failure probability for the random-sampling bound.")] = 0.05,
     tolerance: Annotated[float, typer.Option(help="Relative width of the covering-radius bracket.")] = 1e-3,
     check: Annotated[bool, typer.Option("--check", help="Compare with the observed sup error (known generator).")] = False,
@@ -222,7 +226,7 @@ def predict(
     model: Annotated[str, typer.Argument(help="Model file.")],
     points: Annotated[str, typer.Argument(help="Points: .csv, .npy or .h5.")],
     with_bound: Annotated[bool, typer.Option("--with-bound", help="Add certified pointwise error bars.")] = False,
-    lg: Annotated[Optional[float], typer.Option(help="Lipschitz constant l_g of the true function.")] = None,
+    lg: Annotated[Optional[str], typer.Option(help="Lipschitz constant l_g of the true function in the model's metric, or per-input constants l1,...,ln (|g(x)-g(x')| <= sum_j l_j |x_j - x'_j|).")] = None,
     lg_global: Annotated[bool, typer.Option("--lg-global", help="Declare --lg valid outside D too (bars outside D are otherwise not certified).")] = False,
     hessian_bound: Annotated[Optional[str], typer.Option(help=HESSIAN_HELP)] = None,
     output: Annotated[Optional[str], typer.Option("-o", "--output", help="Output: .csv, .npy or .h5; '-' or none: CSV on stdout.")] = None,

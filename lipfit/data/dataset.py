@@ -35,6 +35,7 @@ from lipfit.files.hdf5 import (
     write_provenance,
 )
 from lipfit.files.provenance import make_provenance
+from lipfit.metric import EUCLIDEAN, METRICS, Metric
 from lipfit.runtime.cluster import connect
 
 
@@ -43,7 +44,8 @@ class Dataset:
     """N samples (x_i, y_i) with x_i in ``box``; ``noise_bound`` is eps-bar: ||y_i - g(x_i)|| <= it.
 
     ``lipschitz_data`` is exact (or, after a time-limited search, the lower end of the bracket
-    ``[lipschitz_data, lipschitz_data_upper]``).
+    ``[lipschitz_data, lipschitz_data_upper]``), in ``metric`` on the inputs (Euclidean on the
+    outputs); a model's embedded dataset carries the metric of its fit (:meth:`in_metric`).
     """
 
     x: np.ndarray
@@ -68,6 +70,20 @@ class Dataset:
     """Per-sample noise bounds eps_i (||y_i - g(x_i)|| <= eps_i, their maximum is ``noise_bound``),
     or None when one bound holds for every sample (e.g. derivatives from trajectories carry their
     own, :mod:`lipfit.data.chords`)."""
+    metric: Metric = EUCLIDEAN
+    """The norm on the inputs that ``lipschitz_data`` (and every constant of a model fitted to
+    these data) is measured in."""
+
+    def in_metric(self, metric: Metric, time_limit: float | None = None) -> "Dataset":
+        """The same data with L_data recomputed exactly in ``metric`` (self when it is already)."""
+        if metric == self.metric:
+            return self
+        metric.check_inputs(self.n_in)
+        if self.n_points >= 2:
+            ld = lipschitz_data(self.x, self.y, time_limit=time_limit, metric=metric)
+            return replace(self, metric=metric, lipschitz_data=ld.lower, lipschitz_data_upper=ld.upper,
+                           lipschitz_pair=ld.pair, lipschitz_method=ld.method)
+        return replace(self, metric=metric)
 
     @property
     def noise_assumed(self) -> bool:
@@ -156,8 +172,9 @@ def make_dataset(
     noise_source: str | None = None,
     scheduler: str | None = None,
     noise_bounds: np.ndarray | None = None,
+    metric: Metric = EUCLIDEAN,
 ) -> Dataset:
-    """Validate, merge identical duplicates (with a warning) and compute L_data exactly.
+    """Validate, merge identical duplicates (with a warning) and compute L_data exactly (in ``metric``).
 
     ``noise_bound=None`` means none was given: it is 0 with ``noise_source`` "defaulted", and
     bounds that rest on it say so; a number is "given" unless ``noise_source`` says otherwise.
@@ -185,8 +202,9 @@ def make_dataset(
     if len(names) != y.shape[1]:
         raise LipfitError(f"{len(names)} output names for {y.shape[1]} output columns")
     if x.shape[0] >= 2:
-        ld: LDataResult = (lipschitz_data(x, y, time_limit=time_limit) if scheduler is None
-                           else _distributed_lipschitz_data(x, y, scheduler, time_limit))
+        metric.check_inputs(x.shape[1])
+        ld: LDataResult = (lipschitz_data(x, y, time_limit=time_limit, metric=metric) if scheduler is None
+                           else _distributed_lipschitz_data(x, y, scheduler, time_limit, metric))
         lo, hi, pair, method = ld.lower, ld.upper, ld.pair, ld.method
     else:
         lo = hi = 0.0
@@ -194,7 +212,7 @@ def make_dataset(
     if noise_bounds is not None:
         noise_bound = float(noise_bounds.max())
     return Dataset(x, y, box, names, float(noise_bound), generator, domain_source, noise_source, lo, hi,
-                   pair, method, dict(design or {}), noise_bounds=noise_bounds)
+                   pair, method, dict(design or {}), noise_bounds=noise_bounds, metric=metric)
 
 
 def check_noise_bounds(values: Any, n: int, where: str) -> np.ndarray:
@@ -217,11 +235,12 @@ def _least_per_input(x: np.ndarray, eps: np.ndarray, keep: np.ndarray) -> np.nda
     return least[group[keep]]
 
 
-def _distributed_lipschitz_data(x: np.ndarray, y: np.ndarray, scheduler: str, time_limit: float | None) -> LDataResult:
+def _distributed_lipschitz_data(x: np.ndarray, y: np.ndarray, scheduler: str, time_limit: float | None,
+                                metric: Metric = EUCLIDEAN) -> LDataResult:
 
     client, _ = connect(scheduler, None)
     try:
-        return lipschitz_data_distributed(x, y, client, time_limit=time_limit)
+        return lipschitz_data_distributed(x, y, client, time_limit=time_limit, metric=metric)
     finally:
         client.close()
 
@@ -268,6 +287,9 @@ def write_dataset_group(g: h5py.Group, ds: Dataset) -> None:
     g.attrs["lipschitz_data_upper"] = float(ds.lipschitz_data_upper)
     g.attrs["lipschitz_data_pair"] = np.asarray(ds.lipschitz_pair, dtype=np.int64)
     g.attrs["lipschitz_data_method"] = ds.lipschitz_method
+    g.attrs["metric"] = ds.metric.name
+    if ds.metric.weights is not None:
+        g.attrs["input_weights"] = np.asarray(ds.metric.weights, dtype=np.float64)
     g.attrs["noise_bound"] = float(ds.noise_bound)
     g.attrs["noise_source"] = ds.noise_source
     if ds.noise_bounds is not None:
@@ -345,7 +367,24 @@ def read_dataset_group(g: h5py.Group, where: str) -> Dataset:
         design=_design(g, where),
         provenance=read_provenance(g),
         noise_bounds=per_sample,
+        metric=_metric(g, where, x.shape[1]),
     )
+
+
+def _metric(g: h5py.Group, where: str, n_in: int) -> Metric:
+    """The recorded metric; files written before lipfit recorded one mean l2 with weights 1."""
+    name = get_attr(g, "metric", str, where, default="l2")
+    if name not in METRICS:
+        raise LipfitError(f"{where}: attribute 'metric' is '{name}'; valid: {', '.join(METRICS)}")
+    if "input_weights" not in g.attrs:
+        return Metric(name)
+    try:
+        w = np.asarray(g.attrs["input_weights"], dtype=np.float64).ravel()
+    except (TypeError, ValueError):
+        raise LipfitError(f"{where}: attribute 'input_weights' is not numeric") from None
+    if w.size != n_in or not np.all(np.isfinite(w)) or not np.all(w > 0):
+        raise LipfitError(f"{where}: attribute 'input_weights' must be {n_in} finite numbers > 0")
+    return Metric(name, tuple(float(v) for v in w))
 
 
 def _design(g: h5py.Group, where: str) -> dict[str, Any]:

@@ -10,6 +10,10 @@ on the close pairs that decide L_data):
   maxdist(Ybox_A, Ybox_B) / mindist(Xbox_A, Xbox_B), is no larger than a ratio already found.
   For n = 1 the maximum is attained by points adjacent in x, so sorting suffices.
 
+Every distance is in a :class:`~lipfit.metric.Metric` on the inputs (the Euclidean norm unless
+one is given), the outputs' always Euclidean; the box bounds use the metric's gap distances, which
+are never above the point distances they bound (:mod:`lipfit.metric`).
+
 Inputs must be free of duplicate x (see :func:`merge_duplicates`).
 """
 
@@ -23,6 +27,7 @@ import numpy as np
 from lipfit.errors import LipfitError
 from lipfit.exact.partition import balanced_tree, depth_for, node_boxes, padded_leaves
 from lipfit.exact.rigor import gamma
+from lipfit.metric import EUCLIDEAN, Metric
 
 #: an upper bound of a block is inflated by this factor before it is compared with the best ratio
 #: found, so that rounding in the box distances can never prune a block that holds the maximum.
@@ -50,11 +55,11 @@ class LDataResult:
         return self.lower
 
 
-def pair_ratios(x: np.ndarray, y: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
-    """||y_i - y_j|| / ||x_i - x_j|| for index arrays i, j (direct differences)."""
+def pair_ratios(x: np.ndarray, y: np.ndarray, i: np.ndarray, j: np.ndarray,
+                metric: Metric = EUCLIDEAN) -> np.ndarray:
+    """||y_i - y_j||_2 / ||x_i - x_j|| for index arrays i, j (direct differences)."""
     dy = y[i] - y[j]
-    dx = x[i] - x[j]
-    return np.sqrt(np.einsum("ij,ij->i", dy, dy)) / np.sqrt(np.einsum("ij,ij->i", dx, dx))
+    return np.sqrt(np.einsum("ij,ij->i", dy, dy)) / metric.dist(x[i], x[j])
 
 
 def _check(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -67,8 +72,9 @@ def _check(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return x, y
 
 
-def lipschitz_data_reference(x: np.ndarray, y: np.ndarray, chunk_pairs: int = 2_000_000) -> LDataResult:
-    """Exact L_data over all pairs, chunked so memory stays bounded."""
+def lipschitz_data_reference(x: np.ndarray, y: np.ndarray, chunk_pairs: int = 2_000_000,
+                             metric: Metric = EUCLIDEAN) -> LDataResult:
+    """Exact L_data over all pairs (in ``metric``), chunked so memory stays bounded."""
     x, y = _check(x, y)
     n_pts = x.shape[0]
     best, pair = -1.0, (0, 1)
@@ -80,45 +86,47 @@ def lipschitz_data_reference(x: np.ndarray, y: np.ndarray, chunk_pairs: int = 2_
             jj.append(np.arange(i + 1, n_pts))
             ii.append(np.full(n_pts - i - 1, i))
         i_arr, j_arr = np.concatenate(ii), np.concatenate(jj)
-        r = pair_ratios(x, y, i_arr, j_arr)
+        r = pair_ratios(x, y, i_arr, j_arr, metric)
         k = int(np.argmax(r))
         if r[k] > best:
             best, pair = float(r[k]), (int(i_arr[k]), int(j_arr[k]))
     return LDataResult(best, best, pair, "all pairs")
 
 
-def _sorted_1d(x: np.ndarray, y: np.ndarray) -> LDataResult:
+def _sorted_1d(x: np.ndarray, y: np.ndarray, metric: Metric = EUCLIDEAN) -> LDataResult:
     order = np.argsort(x[:, 0], kind="stable")
-    r = pair_ratios(x, y, order[:-1], order[1:])
+    r = pair_ratios(x, y, order[:-1], order[1:], metric)
     k = int(np.argmax(r))
     i, j = sorted((int(order[k]), int(order[k + 1])))
     return LDataResult(float(r[k]), float(r[k]), (i, j), "sorted (n = 1)")
 
 
-def _seed(x: np.ndarray, y: np.ndarray, k: int = 8, rows: int = 500_000) -> tuple[float, tuple[int, int]]:
-    """The best ratio over each point's k nearest neighbours (queried ``rows`` points at a time,
-    so memory stays bounded for large N)."""
+def _seed(x: np.ndarray, y: np.ndarray, k: int = 8, rows: int = 500_000,
+          metric: Metric = EUCLIDEAN) -> tuple[float, tuple[int, int]]:
+    """The best ratio over each point's k nearest neighbours in ``metric`` (queried ``rows``
+    points at a time, so memory stays bounded for large N)."""
     from scipy.spatial import cKDTree
 
     k = min(k + 1, x.shape[0])
-    tree = cKDTree(x)
+    z = metric.scaled(x)
+    tree = cKDTree(z)
     best, pair = -1.0, (0, 1)
     for s in range(0, x.shape[0], rows):
-        _, nbr = tree.query(x[s : s + rows], k=k)
+        _, nbr = tree.query(z[s : s + rows], k=k, p=metric.kdtree_p)
         i = np.repeat(np.arange(s, s + nbr.shape[0]), k - 1)
         j = nbr[:, 1:].ravel()
         keep = i != j
         i, j = i[keep], j[keep]
-        r = pair_ratios(x, y, i, j)
+        r = pair_ratios(x, y, i, j, metric)
         m = int(np.argmax(r))
         if r[m] > best:
             best, pair = float(r[m]), tuple(sorted((int(i[m]), int(j[m]))))
     return best, pair  # type: ignore[return-value]
 
 
-def _block_bounds(xlo, xhi, ylo, yhi, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def _block_bounds(xlo, xhi, ylo, yhi, a: np.ndarray, b: np.ndarray, metric: Metric = EUCLIDEAN) -> np.ndarray:
     gap = np.maximum(0.0, np.maximum(xlo[b] - xhi[a], xlo[a] - xhi[b]))
-    mind = np.sqrt(np.einsum("ij,ij->i", gap, gap))
+    mind = metric.gap_norm(gap)
     span = np.maximum(yhi[a] - ylo[b], yhi[b] - ylo[a])
     maxd = np.sqrt(np.einsum("ij,ij->i", span, span))
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -126,13 +134,18 @@ def _block_bounds(xlo, xhi, ylo, yhi, a: np.ndarray, b: np.ndarray) -> np.ndarra
     return ub * _SAFETY
 
 
-def _best_in_blocks(x, y, idx, a, b) -> tuple[float, tuple[int, int]]:
-    """Largest ratio over all point pairs of the leaf pairs (a_k, b_k), vectorised."""
+def _best_in_blocks(x, y, idx, a, b, metric: Metric = EUCLIDEAN) -> tuple[float, tuple[int, int]]:
+    """Largest ratio over all point pairs of the leaf pairs (a_k, b_k), vectorised (in the
+    Euclidean norm by squared ratios, in another metric by the ratios themselves)."""
     ia, ib = idx[a], idx[b]                      # (B, s)
     dx = x[ia][:, :, None, :] - x[ib][:, None, :, :]
-    dx2 = np.einsum("bijk,bijk->bij", dx, dx)
     dy = y[ia][:, :, None, :] - y[ib][:, None, :, :]
     dy2 = np.einsum("bijk,bijk->bij", dy, dy)
+    if metric.euclidean:
+        dx2 = np.einsum("bijk,bijk->bij", dx, dx)
+    else:
+        dx2 = metric.norm(dx)
+        dy2 = np.sqrt(dy2)
     with np.errstate(divide="ignore", invalid="ignore"):
         r2 = np.where(dx2 > 0, dy2 / dx2, -1.0)
     top = r2.max()
@@ -142,7 +155,7 @@ def _best_in_blocks(x, y, idx, a, b) -> tuple[float, tuple[int, int]]:
     kb, ki, kj = np.nonzero(r2 >= top * (1 - 1e-9))
     i_arr, j_arr = ia[kb, ki], ib[kb, kj]
     lo, hi = np.minimum(i_arr, j_arr), np.maximum(i_arr, j_arr)
-    r = pair_ratios(x, y, lo, hi)
+    r = pair_ratios(x, y, lo, hi, metric)
     k = int(np.argmax(r))
     return float(r[k]), (int(lo[k]), int(hi[k]))
 
@@ -166,7 +179,7 @@ def level_boxes(xs: np.ndarray, ys: np.ndarray, starts: list[np.ndarray]) -> lis
 
 def refine_pairs(xs: np.ndarray, ys: np.ndarray, starts: list[np.ndarray], depth: int, d: int,
                  a: np.ndarray, b: np.ndarray, best: float, batch_pairs: int = 2_000_000,
-                 deadline: float | None = None, boxes: list | None = None
+                 deadline: float | None = None, boxes: list | None = None, metric: Metric = EUCLIDEAN
                  ) -> tuple[float, tuple[int, int] | None, float | None]:
     """The largest ratio above ``best`` among point pairs under the node pairs (a_k <= b_k) of
     level ``d`` of the tree (``xs``, ``ys`` in tree order, ``starts`` its level edges, ``boxes``
@@ -179,7 +192,7 @@ def refine_pairs(xs: np.ndarray, ys: np.ndarray, starts: list[np.ndarray], depth
     if boxes is None:
         boxes = [None] * d + level_boxes(xs, ys, starts[d:])
     while True:
-        ub = _block_bounds(*boxes[d], a, b)
+        ub = _block_bounds(*boxes[d], a, b, metric)
         live = ub > best
         a, b, ub = a[live], b[live], ub[live]
         if d == depth:
@@ -197,7 +210,7 @@ def refine_pairs(xs: np.ndarray, ys: np.ndarray, starts: list[np.ndarray], depth
         if deadline is not None and time.perf_counter() > deadline:
             return best, positions, float(ub[pos])
         stop = pos + int(np.searchsorted(-ub[pos : pos + per_batch], -best, side="left"))
-        r, p = _best_in_blocks(xs, ys, idx, a[pos:stop], b[pos:stop])
+        r, p = _best_in_blocks(xs, ys, idx, a[pos:stop], b[pos:stop], metric)
         if r > best:
             best, positions = r, p
         pos = max(stop, pos + 1)
@@ -210,8 +223,10 @@ def lipschitz_data(
     leaf_size: int = 12,
     batch_pairs: int = 2_000_000,
     time_limit: float | None = None,
+    metric: Metric = EUCLIDEAN,
 ) -> LDataResult:
-    """Exact L_data by dual-tree branch-and-bound; equal to :func:`lipschitz_data_reference`.
+    """Exact L_data by dual-tree branch-and-bound; equal to :func:`lipschitz_data_reference`
+    (both in ``metric`` on the inputs).
 
     Node pairs of a balanced kd-tree are refined level by level; a pair is dropped when
     maxdist(Ybox_A, Ybox_B) / mindist(Xbox_A, Xbox_B) (inflated by 1e-12 against rounding) does not
@@ -223,25 +238,27 @@ def lipschitz_data(
     """
     x, y = _check(x, y)
     n_pts = x.shape[0]
+    metric.check_inputs(x.shape[1])
     if x.shape[1] == 1:
-        return _sorted_1d(x, y)
+        return _sorted_1d(x, y, metric)
     if n_pts <= 2000:
-        return lipschitz_data_reference(x, y)
+        return lipschitz_data_reference(x, y, metric=metric)
     t0 = time.perf_counter()
-    best, pair = _seed(x, y)
+    best, pair = _seed(x, y, metric=metric)
     depth = max(1, depth_for(n_pts, leaf_size))
     perm, starts = balanced_tree(x, depth)
     xs, ys = x[perm], y[perm]
     d = min(depth, 6)
     a, b = np.triu_indices(2**d)
     deadline = None if time_limit is None else t0 + time_limit
-    found, positions, upper = refine_pairs(xs, ys, starts, depth, d, a, b, best, batch_pairs, deadline)
+    found, positions, upper = refine_pairs(xs, ys, starts, depth, d, a, b, best, batch_pairs, deadline,
+                                           metric=metric)
     if positions is not None:
         best, pair = found, tuple(sorted((int(perm[positions[0]]), int(perm[positions[1]]))))  # type: ignore[assignment]
     if upper is not None:
         return LDataResult(best, max(upper, best), pair, "branch-and-bound (stopped at time limit)")
     # recompute on the caller's arrays so the value matches the reference bit for bit
-    value = float(pair_ratios(x, y, np.array([pair[0]]), np.array([pair[1]]))[0])
+    value = float(pair_ratios(x, y, np.array([pair[0]]), np.array([pair[1]]), metric)[0])
     return LDataResult(value, value, pair, "branch-and-bound")
 
 
@@ -276,7 +293,8 @@ def merge_duplicates(x: np.ndarray, y: np.ndarray) -> MergeReport:
 
 def noisy_slopes(dy: np.ndarray, dx: np.ndarray, eps: float | np.ndarray, n_in: int, n_out: int,
                  round_down: bool = False) -> np.ndarray:
-    """(dy - 2 eps)_+ / dx per pair, from the float64 norms dy = ||y_i - y_j||, dx = ||x_i - x_j||.
+    """(dy - 2 eps)_+ / dx per pair, from the float64 norms dy = ||y_i - y_j||, dx = ||x_i - x_j||
+    (any :class:`~lipfit.metric.Metric`: its distances round at most n + 3 times, within the charge).
 
     With ``round_down`` each slope is at most the exact one: dy is lowered and dx raised by the
     rounding of the norms that made them (gamma_{m+4}, gamma_{n+4}) *before* 2 eps is taken off,
@@ -289,7 +307,7 @@ def noisy_slopes(dy: np.ndarray, dx: np.ndarray, eps: float | np.ndarray, n_in: 
 
 
 def tolerant_lower_bound(x: np.ndarray, y: np.ndarray, eps: float | np.ndarray, chunk_pairs: int = 4_000_000,
-                         round_down: bool = False) -> float:
+                         round_down: bool = False, metric: Metric = EUCLIDEAN) -> float:
     """max_{i<j} (||y_i - y_j|| - 2 eps)_+ / ||x_i - x_j|| over all pairs (exact, O(N^2)); with
     per-sample tolerances ``eps`` (N,), eps_i + eps_j in place of 2 eps.
 
@@ -308,7 +326,7 @@ def tolerant_lower_bound(x: np.ndarray, y: np.ndarray, eps: float | np.ndarray, 
         ii = np.repeat(i, n - 1 - i)
         jj = np.concatenate([np.arange(k + 1, n) for k in i])
         dy = np.sqrt(((y[ii] - y[jj]) ** 2).sum(axis=1))
-        dx = np.sqrt(((x[ii] - x[jj]) ** 2).sum(axis=1))
+        dx = np.sqrt(((x[ii] - x[jj]) ** 2).sum(axis=1)) if metric.euclidean else metric.dist(x[ii], x[jj])
         e = np.nextafter((eps[ii] + eps[jj]) / 2, np.inf) if per_sample else eps  # type: ignore[index]
         best = max(best, float(noisy_slopes(dy, dx, e, x.shape[1], y.shape[1], round_down).max(initial=0.0)))
     return best

@@ -28,31 +28,33 @@ from lipfit.data.lipdata import (
     refine_pairs,
 )
 from lipfit.exact.partition import balanced_tree, depth_for
+from lipfit.metric import EUCLIDEAN, Metric
 
 
-def _task(xs, ys, starts, boxes, depth: int, level: int, a: int, b: int, best: float, seconds: float | None):
+def _task(xs, ys, starts, boxes, depth: int, level: int, a: int, b: int, best: float, seconds: float | None,
+          metric: Metric = EUCLIDEAN):
     deadline = None if seconds is None else time.perf_counter() + seconds
     return refine_pairs(xs, ys, starts, depth, level, np.array([a]), np.array([b]), best, deadline=deadline,
-                        boxes=boxes)
+                        boxes=boxes, metric=metric)
 
 
 def lipschitz_data_distributed(x: np.ndarray, y: np.ndarray, client, leaf_size: int = 12, tile_level: int = 5,
-                               time_limit: float | None = None) -> LDataResult:
-    """L_data of (x, y) computed by the workers of ``client`` (a dask.distributed Client)."""
+                               time_limit: float | None = None, metric: Metric = EUCLIDEAN) -> LDataResult:
+    """L_data of (x, y) in ``metric``, computed by the workers of ``client`` (a dask.distributed Client)."""
     from dask.distributed import wait
 
     x, y = _check(x, y)
     if x.shape[1] == 1 or x.shape[0] <= 2000:
-        return lipschitz_data(x, y, time_limit=time_limit)
+        return lipschitz_data(x, y, time_limit=time_limit, metric=metric)
     t0 = time.perf_counter()
-    best, pair = _seed(x, y)
+    best, pair = _seed(x, y, metric=metric)
     depth = max(1, depth_for(x.shape[0], leaf_size))
     perm, starts = balanced_tree(x, depth)
     xs, ys = x[perm], y[perm]
     level = min(depth, tile_level)
     a, b = np.triu_indices(2**level)
     boxes = level_boxes(xs, ys, starts)
-    ub = _block_bounds(*boxes[level], a, b)
+    ub = _block_bounds(*boxes[level], a, b, metric)
     order = np.argsort(-ub, kind="stable")
     todo = [(int(a[k]), int(b[k]), float(ub[k])) for k in order if ub[k] > best]
     shared = client.scatter([xs, ys, starts, boxes], broadcast=True)
@@ -73,7 +75,7 @@ def lipschitz_data_distributed(x: np.ndarray, y: np.ndarray, client, leaf_size: 
             if left is not None and left <= 0:
                 stopped = True
                 break
-            fut = client.submit(_task, *shared, depth, level, ta, tb, best, left, pure=False)
+            fut = client.submit(_task, *shared, depth, level, ta, tb, best, left, metric, pure=False)
             running[fut] = bound
         if stopped and todo:
             upper = max([upper] + [t[2] for t in todo if t[2] > best])
@@ -91,5 +93,5 @@ def lipschitz_data_distributed(x: np.ndarray, y: np.ndarray, client, leaf_size: 
                 upper = max(upper, unfinished)
     if stopped and upper > best:
         return LDataResult(best, upper, pair, "distributed branch-and-bound (stopped at time limit)")
-    value = float(pair_ratios(x, y, np.array([pair[0]]), np.array([pair[1]]))[0])
+    value = float(pair_ratios(x, y, np.array([pair[0]]), np.array([pair[1]]), metric)[0])
     return LDataResult(value, value, pair, "distributed branch-and-bound")

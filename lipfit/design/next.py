@@ -48,6 +48,7 @@ from lipfit.files.hdf5 import (
 )
 from lipfit.fitting.backend import load_predictor
 from lipfit.fitting.record import ModelRecord, model_from_file
+from lipfit.metric import EUCLIDEAN, Metric
 
 #: candidate points per chosen one (at least 8,192, at most 2^18)
 CANDIDATES_PER_POINT = 64
@@ -85,8 +86,8 @@ def candidates(box: Box, k: int, seed: int) -> np.ndarray:
     return np.vstack([box.lo + u * box.widths, box.vertices()])
 
 
-def _covering_json(x: np.ndarray, box: Box) -> dict[str, Any]:
-    h = covering_radius(x, box)
+def _covering_json(x: np.ndarray, box: Box, metric: Metric = EUCLIDEAN) -> dict[str, Any]:
+    h = covering_radius(x, box, metric=metric)
     return {"covering_radius": {"lower": h.lower, "upper": h.upper}, "certified": True, "argmax": list(h.argmax)}
 
 
@@ -118,11 +119,11 @@ def _greedy(bound: np.ndarray, cand: np.ndarray, k: int, update) -> tuple[np.nda
 
 
 def _with_dataset(ds: Dataset, k: int, seed: int) -> NextPoints:
-    before = _covering_json(ds.x, ds.box)
+    before = _covering_json(ds.x, ds.box, ds.metric)
     cand = np.vstack([candidates(ds.box, k, seed), np.array(before["argmax"])[None, :]])
     dist, _ = cKDTree(ds.x).query(cand)
     pts, removes = _greedy(np.asarray(dist), cand, k, lambda j: np.linalg.norm(cand - cand[j], axis=1))
-    after = _covering_json(np.vstack([ds.x, pts]), ds.box)
+    after = _covering_json(np.vstack([ds.x, pts]), ds.box, ds.metric)
     return NextPoints(pts, removes, before, after, "covering radius")
 
 
@@ -144,10 +145,10 @@ def _with_model(rec: ModelRecord, k: int, lg, seed: int, sups: bool = True, incl
         if extra:
             cand = np.vstack([cand, np.clip(np.array(extra, dtype=np.float64), ds.box.lo, ds.box.hi)[None, :]])
     fc = pred.predict(cand)
-    bound = pointwise_data_bound(cand, fc, ds.x, ds.y, gc.value, ds.site_noise)
+    bound = pointwise_data_bound(cand, fc, ds.x, ds.y, gc.value, ds.site_noise, ds.metric)
 
     def update(j: int) -> np.ndarray:  # a site at cand[j] measured as the model's value there
-        return pointwise_data_bound(cand, fc, cand[j][None, :], fc[j][None, :], gc.value, ds.noise_bound)
+        return pointwise_data_bound(cand, fc, cand[j][None, :], fc[j][None, :], gc.value, ds.noise_bound, ds.metric)
 
     pts, removes = _greedy(bound, cand, k, update)
     if not sups:

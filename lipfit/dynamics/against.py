@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from lipfit.bounds.assumptions import Assumption, labelled, union
-from lipfit.bounds.stage import certified_sup_bound
+from lipfit.bounds.stage import certified_sup_bound, euclidean_constant
 from lipfit.data.chords import chord_samples
 from lipfit.data.trajectories import Measured
 from lipfit.domain import Box
@@ -189,14 +189,17 @@ def compare(rec, measured: Measured, delta: float | None = None, lg: float | str
                           measured.state_names)
     l_f, big_delta = float(sup["l_f"]), float(sup["sup_error_bound_best"])
     sensor = Assumption("sensor", f"every ||x~_k - x(t_k)|| <= {delta:g}", "given", "the sensor's noise bound")
-    inside = true_path_in_domain(measured, delta, float(sup["l_g"]), ds.box)
+    metric, n = rec.dataset.metric, rec.dataset.n_in
+    inside = true_path_in_domain(measured, delta, euclidean_constant(float(sup["l_g"]), metric, n), ds.box)
+    # in the model's input metric M: a = ||I||_{2->M}, b = ||I||_{M->2} (1 and 1 when Euclidean)
+    a, b = (1.0, 1.0) if metric.euclidean else (metric.from_l2(n), metric.to_l2(n))
     labels = labelled(union([Assumption(**a) for a in sup["assumptions"]], [sensor, inside]))
     bounds = []
     for tau in rel:
-        arg = inflate_array(l_f * tau, 1)  # both terms grow with it: rounded up, they stay bounds
+        arg = inflate_array(a * l_f * tau, 2)  # both terms grow with it: rounded up, they stay bounds
         with np.errstate(over="ignore"):
             grow = np.exp(arg)
-            gron = np.expm1(arg) / l_f if l_f > 0 else tau
-        bounds.append(inflate_array(delta * grow + big_delta * inflate_array(gron, 4) + delta, 6))
+            gron = np.expm1(arg) / l_f if l_f > 0 else a * tau
+        bounds.append(inflate_array(b * (a * delta * grow + big_delta * inflate_array(gron, 4)) + delta, 10))
     return Comparison(measured.ids, rel, measured.states, learned, bounds, delta, labels, big_delta, l_f,
                       measured.state_names)

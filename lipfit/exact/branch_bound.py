@@ -41,9 +41,11 @@ class Bracket:
         return (self.upper - self.lower) / abs(self.upper) if self.upper else 0.0
 
 
-def initial_grid(lo: np.ndarray, hi: np.ndarray, target: int) -> tuple[np.ndarray, np.ndarray]:
-    """About ``target`` roughly cubical cells tiling [lo, hi] (one cell across a zero width)."""
-    w = hi - lo
+def initial_grid(lo: np.ndarray, hi: np.ndarray, target: int,
+                 scale: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """About ``target`` roughly cubical cells tiling [lo, hi] (one cell across a zero width);
+    cubical after multiplying coordinate j by ``scale[j]`` when given."""
+    w = (hi - lo) if scale is None else (hi - lo) * scale
     wide = w > 0
     m = np.ones(lo.size, dtype=int)
     if wide.any():
@@ -66,8 +68,12 @@ def maximise(box: Box | tuple[np.ndarray, np.ndarray], values: Callable[[np.ndar
              cell_upper: Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray],
              tolerance: float = 1e-3, absolute: float = 0.0, max_cells: int = 4_000_000,
              time_limit: float | None = None, initial_cells: int = 64,
-             stop_above: float | None = None, stop_below: float | None = None) -> Bracket:
+             stop_above: float | None = None, stop_below: float | None = None,
+             scale: np.ndarray | None = None) -> Bracket:
     """Certified bracket of sup phi over the box (see the module docstring).
+
+    ``scale`` (n,) > 0 measures the sides for the choice of the longest (a weighted metric's
+    weights, so cells shrink where distances grow fastest); by default the sides themselves.
 
     Stops when upper - lower <= max(tolerance * |upper|, absolute), when no cell is left to
     split, when a value found exceeds ``stop_above``, when the upper end falls to ``stop_below``
@@ -78,7 +84,7 @@ def maximise(box: Box | tuple[np.ndarray, np.ndarray], values: Callable[[np.ndar
         blo, bhi = box.lo.astype(np.float64), box.hi.astype(np.float64)
     else:
         blo, bhi = (np.asarray(v, dtype=np.float64) for v in box)
-    lo, hi = initial_grid(blo, bhi, initial_cells)
+    lo, hi = initial_grid(blo, bhi, initial_cells, scale)
     corners = vertices(blo, bhi)
     cv = np.asarray(values(corners), dtype=np.float64)
     k = int(np.argmax(cv))
@@ -103,7 +109,7 @@ def maximise(box: Box | tuple[np.ndarray, np.ndarray], values: Callable[[np.ndar
             break
         lo, hi = lo[live], hi[live]
         rows = np.arange(lo.shape[0])
-        dim = np.argmax(hi - lo, axis=1)
+        dim = np.argmax(hi - lo if scale is None else (hi - lo) * scale, axis=1)
         mid = (lo[rows, dim] + hi[rows, dim]) / 2
         lo2, hi2 = lo.copy(), hi.copy()
         hi[rows, dim] = mid

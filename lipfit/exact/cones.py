@@ -9,6 +9,10 @@ balanced kd-tree, each with its bounding box and its smallest y.  A first value 
 the nearest data points; every point of a leaf is at least ``ymin_leaf + L * mindist(q, box)``,
 so only leaves where that is below U(q) are searched, exhaustively.  The result equals brute
 force (:func:`upper_bruteforce`) exactly, which the tests check.
+
+The norm ||.|| is any :class:`~lipfit.metric.Metric` on the inputs (Euclidean by default): McShane's
+and Whitney's constructions hold in every metric space, and the leaf bound uses the metric's gap
+distance, never above a computed point distance.
 """
 
 from __future__ import annotations
@@ -20,26 +24,30 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from lipfit.exact.partition import balanced_tree, depth_for, node_boxes, padded_leaves
+from lipfit.metric import EUCLIDEAN, Metric
 
 _WORKERS = max(1, min(4, os.cpu_count() or 1))
 
 
-def upper_bruteforce(xd: np.ndarray, yd: np.ndarray, L: float, q: np.ndarray, chunk: int = 2048) -> np.ndarray:
+def upper_bruteforce(xd: np.ndarray, yd: np.ndarray, L: float, q: np.ndarray, chunk: int = 2048,
+                     metric: Metric = EUCLIDEAN) -> np.ndarray:
     """min_i (y_i + L ||q - x_i||) over all i, in chunks (the reference)."""
     out = np.empty(q.shape[0])
     for s in range(0, q.shape[0], chunk):
-        d = _dist(q[s : s + chunk, None, :], xd[None, :, :])
+        d = metric.dist(q[s : s + chunk, None, :], xd[None, :, :])
         out[s : s + chunk] = (yd[None, :] + L * d).min(axis=1)
     return out
 
 
 class ConeEnvelope:
-    """u and l of scalar data (xd (N, n), yd (N,)) with constant L."""
+    """u and l of scalar data (xd (N, n), yd (N,)) with constant L in ``metric``."""
 
     k_init = 4
 
-    def __init__(self, xd: np.ndarray, yd: np.ndarray, L: float, leaf_size: int = 8):
+    def __init__(self, xd: np.ndarray, yd: np.ndarray, L: float, leaf_size: int = 8, metric: Metric = EUCLIDEAN):
+        self.metric = metric
         self.x = np.ascontiguousarray(xd, dtype=np.float64)
+        metric.check_inputs(self.x.shape[1])
         self.y = np.ascontiguousarray(yd, dtype=np.float64).ravel()
         self.L = float(L)
         perm, self._levels = balanced_tree(self.x, depth_for(self.x.shape[0], leaf_size))
@@ -48,7 +56,7 @@ class ConeEnvelope:
         self._ymin = [np.minimum.reduceat(self._ys, e[:-1]) for e in self._levels]
         self._ymax = [np.maximum.reduceat(self._ys, e[:-1]) for e in self._levels]
         self._leaves = padded_leaves(self._levels[-1])
-        self._tree = cKDTree(self.x)
+        self._tree = cKDTree(metric.scaled(self.x))
 
     def upper(self, q: np.ndarray) -> np.ndarray:
         """McShane's u at the rows of q, exactly."""
@@ -80,9 +88,10 @@ class ConeEnvelope:
         L, ys = self.L, sign * self._ys
         ymins = self._ymin if sign > 0 else [-m for m in self._ymax]
         k0 = min(self.k_init, self.x.shape[0])
-        d, j = self._tree.query(q, k=k0)
-        d, j = d.reshape(q.shape[0], -1), j.reshape(q.shape[0], -1)
-        best = (sign * self.y[j] + L * _dist(q[:, None, :], self.x[j])).min(axis=1)
+        dist = self.metric.dist
+        _, j = self._tree.query(self.metric.scaled(q), k=k0, p=self.metric.kdtree_p)
+        j = j.reshape(q.shape[0], -1)
+        best = (sign * self.y[j] + L * dist(q[:, None, :], self.x[j])).min(axis=1)
         # descend the tree level by level, keeping (query, node) pairs that could still win
         depth = len(self._levels) - 1
         start = min(depth, 3)
@@ -92,7 +101,7 @@ class ConeEnvelope:
         for level in range(start, depth + 1):
             lo, hi = self._boxes[level]
             gap = np.maximum(0.0, np.maximum(lo[node] - q[qi], q[qi] - hi[node]))
-            lb = ymins[level][node] + L * np.sqrt(np.einsum("ij,ij->i", gap, gap))
+            lb = ymins[level][node] + L * self.metric.gap_norm(gap)
             keep = lb < best[qi]
             qi, node = qi[keep], node[keep]
             if level < depth:
@@ -100,13 +109,7 @@ class ConeEnvelope:
                 node = (2 * node[:, None] + np.array([0, 1])[None, :]).ravel()
         if qi.size:
             pts = self._leaves[node]
-            vals = (ys[pts] + L * _dist(q[qi][:, None, :], self._xs[pts])).min(axis=1)
+            vals = (ys[pts] + L * dist(q[qi][:, None, :], self._xs[pts])).min(axis=1)
             np.minimum.at(best, qi, vals)
         return best
 
-
-def _dist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Euclidean distances along the last axis, by one fixed formula (so results are reproducible
-    bit for bit between the fast search and the brute-force reference)."""
-    diff = a - b
-    return np.sqrt(np.einsum("...k,...k->...", diff, diff))

@@ -36,6 +36,7 @@ import numpy as np
 from lipfit.data.dataset import Dataset, make_dataset
 from lipfit.errors import LipfitError, UsageError, number_or_keyword
 from lipfit.fitting.backend import Progress, Tuning, backend_for_method, discover, load_backend, tuning_of
+from lipfit.metric import EUCLIDEAN, Metric
 
 DEFAULT_FOLDS = 5
 
@@ -84,17 +85,22 @@ def check_request(method: str, options: dict[str, Any], tuning: Tuning | None) -
         raise UsageError("--eps auto and --lipschitz auto search the same trade-off; give one of them")
     if param is None:
         if cv is not None:
-            raise UsageError("--cv applies only with --eps auto or --lipschitz auto")
+            raise UsageError("--cv applies only with --eps auto, --lipschitz auto or --input-weights auto")
         return None, DEFAULT_FOLDS
     if not _searchable(tuning, param):
         valid = [m for info in discover().values() for m in info.methods
                  if _searchable(tuning_of(_quiet_load(load_backend, info.name), m), param)]
         raise UsageError(f"--{param} auto needs a method with a {'tolerance' if param == 'eps' else 'Lipschitz constant'} "
                          f"to search; method '{method}' has none (valid: {', '.join(valid)})")
+    return param, fold_count(cv)
+
+
+def fold_count(cv: Any) -> int:
+    """K of ``--cv`` (default 5): an integer >= 2."""
     k = DEFAULT_FOLDS if cv is None else cv
     if not isinstance(k, (int, np.integer)) or isinstance(k, bool) or k < 2:
         raise UsageError(f"--cv must be an integer >= 2 (folds), got {k}")
-    return param, int(k)
+    return int(k)
 
 
 def _searchable(tuning: Tuning | None, param: str) -> bool:
@@ -119,28 +125,30 @@ def fold_indices(n: int, k: int, seed: int) -> list[np.ndarray]:
     return [np.sort(p) for p in np.array_split(perm, k)]
 
 
-def least_tolerance(x: np.ndarray, y: np.ndarray, lipschitz: float, chunk: int = 2048) -> float:
+def least_tolerance(x: np.ndarray, y: np.ndarray, lipschitz: float, chunk: int = 2048,
+                    metric: Metric = EUCLIDEAN) -> float:
     """max over pairs and outputs of (|y_ik - y_jk| - L ||x_i - x_j||)_+ / 2: the least eps for
-    which a componentwise eps-fit with constant L exists (exact, O(N^2))."""
+    which a componentwise eps-fit with constant L (in ``metric``) exists (exact, O(N^2))."""
     best = 0.0
     for s in range(0, x.shape[0], chunk):
-        d = np.linalg.norm(x[s : s + chunk, None, :] - x[None, :, :], axis=2)
+        d = metric.dist(x[s : s + chunk, None, :], x[None, :, :])
         gap = np.abs(y[s : s + chunk, None, :] - y[None, :, :]).max(axis=2) - lipschitz * d
         best = max(best, float(gap.max(initial=0.0)) / 2)
     return best
 
 
-def _tolerance_for(x: np.ndarray, y: np.ndarray, lipschitz: float, given: float) -> float:
+def _tolerance_for(x: np.ndarray, y: np.ndarray, lipschitz: float, given: float,
+                   metric: Metric = EUCLIDEAN) -> float:
     """The tolerance of a fit with constant L: the least one L allows (raised a hair, so the
     backend's own check of it passes), and at least a ``given`` one."""
-    need = least_tolerance(x, y, lipschitz)
+    need = least_tolerance(x, y, lipschitz, metric=metric)
     return max(need * (1 + 1e-9), given) if need > 0 else given
 
 
 def _subset(ds: Dataset, idx: np.ndarray) -> Dataset:
     return make_dataset(ds.x[idx], ds.y[idx], ds.box, ds.output_names, ds.noise_bound, ds.generator,
                         ds.domain_source, noise_source=ds.noise_source,
-                        noise_bounds=None if ds.noise_bounds is None else ds.noise_bounds[idx])
+                        noise_bounds=None if ds.noise_bounds is None else ds.noise_bounds[idx], metric=ds.metric)
 
 
 def _candidates(param: str, ds: Dataset, size: int) -> list[float]:
@@ -180,7 +188,7 @@ def search(ds: Dataset, method: str, options: dict[str, Any], param: str, k: int
                     opts["lipschitz"] = given_l
             else:
                 opts["lipschitz"] = v
-                opts["eps"] = _tolerance_for(sub.x, sub.y, v, given_eps)
+                opts["eps"] = _tolerance_for(sub.x, sub.y, v, given_eps, sub.metric)
             try:
                 pred = fit_fn(sub, proxy, opts)
             except UsageError:  # e.g. a given --lipschitz below what this eps needs
@@ -228,5 +236,6 @@ def final_options(s: Search, ds: Dataset, options: dict[str, Any]) -> dict[str, 
             del out["lipschitz"]
     else:
         out["lipschitz"] = s.chosen
-        out["eps"] = _tolerance_for(ds.x, ds.y, s.chosen, out["eps"] if isinstance(out.get("eps"), float) else 0.0)
+        out["eps"] = _tolerance_for(ds.x, ds.y, s.chosen, out["eps"] if isinstance(out.get("eps"), float) else 0.0,
+                                    ds.metric)
     return out

@@ -69,6 +69,9 @@ FIT_OPTIONS: dict[str, FitOption] = {o.name: o for o in (
     FitOption("weight_decay", "MLP baseline: decoupled weight decay (AdamW); no polish unless asked for."),
     FitOption("lipschitz", "Extension: Lipschitz constant L (>= what --eps needs); 'auto': by cross-validation."),
     FitOption("output_norm", "Extension, componentwise methods: 2 or inf."),
+    FitOption("metric", "Norm on the inputs that every Lipschitz number is in: l2 (default), l1 or linf."),
+    FitOption("input_weights", "Weights w of the norm ||diag(w) x||: none (default), std (1/standard deviation), "
+              "W1,...,Wn, or auto (by cross-validation, --cv K)."),
     FitOption("seed", "Random seed (drawn and recorded if omitted)."),
     FitOption("device", "auto, cpu or cuda (torch backends)."),
     FitOption("resume", "Continue an interrupted or time-limited fit from its model file (same iterates).",

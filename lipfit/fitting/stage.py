@@ -11,8 +11,10 @@ from lipfit.errors import LipfitError, UsageError, unknown_choice
 from lipfit.files.provenance import make_provenance, sha256_file
 from lipfit.fitting import autotune
 from lipfit.fitting.backend import Progress, backend_for_method, discover, load_backend, tuning_of
+from lipfit.fitting.input_weights import search_weights
 from lipfit.fitting.options import data_factor, flag, parse_eps
 from lipfit.fitting.record import ModelRecord
+from lipfit.metric import Metric, parse_input_weights, parse_metric, std_weights
 from lipfit.runtime.interrupt import deferred_sigint
 
 DEFAULT_METHOD = "p1"
@@ -70,6 +72,9 @@ def fit(
     method, owner = resolve(method, backend)
     impl = load_backend(owner)
     opts = {k: v for k, v in (options or {}).items() if v is not None}
+    metric_name = parse_metric(opts.pop("metric", None))
+    weights = parse_input_weights(opts.pop("input_weights", None))
+    check_metric(impl, method, metric_name, weights)
     if "eps" in opts:
         opts["eps"] = parse_eps(opts["eps"])
         if data_factor(opts["eps"]) is not None and not getattr(impl, "per_sample_eps", False):
@@ -80,10 +85,14 @@ def fit(
         if opts["lipschitz"] == "auto" and data_factor(opts.get("eps")) is not None:
             raise UsageError("--lipschitz auto chooses the tolerance itself; it cannot be combined with --eps data")
     tuning = tuning_of(impl, method)
-    param, folds = autotune.check_request(method, opts, tuning)
+    auto_weights = weights == "auto"
+    param, folds = autotune.check_request(
+        method, {k: v for k, v in opts.items() if not (auto_weights and k == "cv")}, tuning)
+    if auto_weights:
+        folds = autotune.fold_count(opts.get("cv"))
     opts.pop("cv", None)
     search_seed = int(opts.get("seed", 0))
-    if param is not None and "seed" not in impl.options:
+    if (param is not None or auto_weights) and "seed" not in impl.options:
         opts.pop("seed", None)  # the seed drew the folds; an extension itself takes none
     unknown = sorted(set(opts) - set(impl.options))
     if unknown:
@@ -96,13 +105,46 @@ def fit(
         raise unknown_choice("layer", str(opts["layer"]), impl.layers)
     report = progress or (lambda info: None)
     with deferred_sigint():
+        chosen = None
+        if auto_weights:
+            chosen = search_weights(dataset, metric_name, folds, search_seed, _fit_fold, report)
+            weights = chosen.chosen
+        metric = Metric(metric_name, std_weights(dataset.x) if weights == "std" else
+                        None if weights == "none" else tuple(weights))  # type: ignore[arg-type]
+        dataset = dataset.in_metric(metric)
+        if (chosen is not None and param is None and "eps" not in opts and "lipschitz" not in opts
+                and tuning is not None and tuning.lipschitz and not tuning.lipschitz_through_eps):
+            # the delivered fit is the one the weights were cross-validated with: constant 1
+            opts["lipschitz"] = 1.0
+            opts["eps"] = autotune._tolerance_for(dataset.x, dataset.y, 1.0, 0.0, metric)
         if param is None:
-            return impl.fit(dataset, method, opts, report)
-        assert tuning is not None
-        found = autotune.search(dataset, method, opts, param, folds, search_seed, _fit_fold, report, tuning)
-        rec = impl.fit(dataset, method, autotune.final_options(found, dataset, opts), report)
-        rec.config = {**rec.config, "auto": found.to_json()}
+            rec = impl.fit(dataset, method, opts, report)
+        else:
+            assert tuning is not None
+            found = autotune.search(dataset, method, opts, param, folds, search_seed, _fit_fold, report, tuning)
+            rec = impl.fit(dataset, method, autotune.final_options(found, dataset, opts), report)
+            rec.config = {**rec.config, "auto": found.to_json()}
+        if rec.dataset.metric != metric:
+            raise LipfitError(f"backend '{owner}' returned a model in the {rec.dataset.metric.label} metric, "
+                              f"not the {metric.label} one asked for")
+        rec.config = {**rec.config, "metric": metric.to_json(),
+                      **({"input_weights_auto": chosen.to_json()} if chosen is not None else {})}
         return rec
+
+
+def check_metric(impl: Any, method: str, metric: str, weights: Any) -> None:
+    """Refuse a metric the method cannot certify in (a backend declares per method the metrics
+    it supports in ``metrics``; one that declares none fits in the plain Euclidean norm only)."""
+    supported = getattr(impl, "metrics", {}).get(method, ())
+    if metric == "l2" and weights == "none":
+        return
+    if not supported:
+        raise UsageError(f"method '{method}' fits in the plain Euclidean norm only; --metric and --input-weights "
+                         "do not apply to it")
+    if metric not in supported:
+        why = getattr(impl, "metric_reasons", {}).get(method, "")
+        raise UsageError(f"method '{method}' does not support --metric {metric}{': ' + why if why else ''} "
+                         f"(valid: {', '.join(supported)})")
 
 
 def _fit_fold(ds: Dataset, method: str, options: dict[str, Any]):

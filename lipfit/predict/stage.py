@@ -19,8 +19,15 @@ import numpy as np
 
 from lipfit.bounds.assumptions import labelled, lipschitz_of_truth, noise_bound
 from lipfit.bounds.data_bound import pointwise_data_bound
-from lipfit.bounds.second_order import Curvature, WeightFinder, curvature, parse_hessian_bound, second_order_bars
-from lipfit.bounds.stage import generator_constant
+from lipfit.bounds.second_order import (
+    Curvature,
+    WeightFinder,
+    check_metric,
+    curvature,
+    parse_hessian_bound,
+    second_order_bars,
+)
+from lipfit.bounds.stage import generator_constant, parse_lg
 from lipfit.errors import LipfitError, UsageError
 from lipfit.fitting.backend import load_predictor
 
@@ -61,7 +68,8 @@ class PredictContext:
     finder: WeightFinder | None = None
 
 
-def prepare_predictions(rec, with_bound: bool, lg: float | None = None, lg_global: bool = False,
+def prepare_predictions(rec, with_bound: bool, lg: float | str | tuple[float, ...] | None = None,
+                        lg_global: bool = False,
                         pred: Any = None, hessian_bound: float | str | None = None) -> PredictContext:
 
     if lg_global and lg is None:
@@ -70,11 +78,12 @@ def prepare_predictions(rec, with_bound: bool, lg: float | None = None, lg_globa
     if not with_bound:
         return PredictContext(rec, pred, False)
     ds = rec.dataset
-    gc = generator_constant(lg, ds.generator, ds.box, ds.lipschitz_data, data=ds)
+    gc = generator_constant(parse_lg(lg), ds.generator, ds.box, ds.lipschitz_data, data=ds)
     assumptions = [lipschitz_of_truth(gc.value, gc.source, gc.note), noise_bound(ds)]
     m = parse_hessian_bound(hessian_bound)
     if m is None:
         return PredictContext(rec, pred, True, lg_global, gc, labelled(assumptions))
+    check_metric(ds.metric)
     curv = curvature(m, ds.x, ds.y, ds.noise_bound, gc.value)
     return PredictContext(rec, pred, True, lg_global, gc, labelled([*assumptions, curv.assumption()]), curv,
                           WeightFinder(ds.x))
@@ -89,7 +98,7 @@ def evaluate_points(ctx: PredictContext, x: np.ndarray) -> dict[str, Any]:
         return out
     rec, gc = ctx.rec, ctx.gc
     ds = rec.dataset
-    bar = pointwise_data_bound(x, y, ds.x, ds.y, gc.value, ds.site_noise)
+    bar = pointwise_data_bound(x, y, ds.x, ds.y, gc.value, ds.site_noise, ds.metric)
     band_bound = getattr(ctx.pred, "band_bound", None)  # a predictor's own, tighter certified bar
     if callable(band_bound):
         b = band_bound(x, gc.value)

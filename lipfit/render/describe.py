@@ -40,6 +40,7 @@ def dataset_summary(ds: Dataset) -> dict[str, Any]:
         "lipschitz_data_upper": ds.lipschitz_data_upper if np.isfinite(ds.lipschitz_data_upper) else None,
         "lipschitz_data_pair": list(ds.lipschitz_pair),
         "lipschitz_data_method": ds.lipschitz_method,
+        "metric": ds.metric.to_json(),
         "noise_bound": ds.noise_bound,
         "noise_source": ds.noise_source,
         "noise_bounds": None if ds.noise_bounds is None else noise_distribution(ds.noise_bounds),

@@ -92,6 +92,12 @@ def render_info(summary: dict[str, Any], console: Console) -> None:
                       + f"  ({ds['domain']['source']})")
         exact = "exact" if ds["lipschitz_data_exact"] else f"bracket up to {fmt(ds['lipschitz_data_upper'])}"
         table.add_row("L_data", f"{fmt(ds['lipschitz_data'], 6)} ({exact}; pair {ds['lipschitz_data_pair']})")
+        metric = ds.get("metric") or {}
+        if metric.get("label", "l2") != "l2":
+            weights = metric.get("weights")
+            table.add_row("metric", metric["label"] + (" (w = " + ", ".join(fmt(w) for w in weights) + ")"
+                                                       if weights else "")
+                          + ": every Lipschitz number is in ||diag(w) x||_p on the inputs")
         table.add_row("noise bound", f"{fmt(ds['noise_bound'])} ({ds['noise_source']})")
         per = ds.get("noise_bounds")
         if per:
@@ -122,6 +128,9 @@ def render_bound(b: dict[str, Any], console: Console) -> None:
     table.add_column("value")
     table.add_column("meaning")
     h = b["covering_radius"]
+    metric = (b.get("metric") or {}).get("label", "l2")
+    if metric != "l2":
+        table.add_row("metric", metric, "every distance and Lipschitz constant below is in this input norm")
     table.add_row("covering radius h", f"[{fmt(h['lower'])}, {fmt(h['upper'])}]", "sup over D of the distance to the nearest training input (certified bracket)")
     table.add_row("l_f", fmt(b["l_f"]), "the model's certified Lipschitz bound")
     table.add_row("l_g", f"{fmt(b['l_g'])} ({b['l_g_source']})", b.get("l_g_note", ""))

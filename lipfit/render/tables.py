@@ -12,7 +12,7 @@ from lipfit.render.tabular import TableView
 # --- certify -------------------------------------------------------------------------------------
 CERTIFY_HEADER = ["model", "setup", "layer", "train MSE", "train Max", "test MSE", "test Max", "Emp. L", "Cert. L"]
 CERTIFY_CSV_HEADER = ["model", "backend", "method", "layer", "setup", "train_n", "train_mse", "train_max",
-              "test_n", "test_mse", "test_max", "empirical_lower", "certified_upper", "data"]
+              "test_n", "test_mse", "test_max", "empirical_lower", "certified_upper", "data", "metric"]
 
 
 def _certify_row(r: dict[str, Any]) -> list[str]:
@@ -27,13 +27,15 @@ def _certify_csv_row(r: dict[str, Any]) -> list[Any]:
     t, lip = r["test"] or {}, r["lipschitz"]
     return [r["model"], r["backend"], r["method"], r["layer"] or "", r["setup"], r["train"]["n"],
             r["train"]["mse"], r["train"]["max"], t.get("n"), t.get("mse"), t.get("max"),
-            lip["empirical_lower"], lip["certified_upper"], lip["data"]]
+            lip["empirical_lower"], lip["certified_upper"], lip["data"], lip.get("metric", "l2")]
 
 
 def certify_caption(rows: list[dict[str, Any]]) -> str:
     datas = sorted({round(r["lipschitz"]["data"], 4) for r in rows})
+    metrics = sorted({r["lipschitz"].get("metric", "l2") for r in rows})
     return "L_data = " + ", ".join(f"{d:.4f}" for d in datas) + \
-        " (certified bounds are global; empirical ones are on D)"
+        " (certified bounds are global; empirical ones are on D)" + \
+        ("" if metrics == ["l2"] else "; every constant in the input metric: " + ", ".join(metrics))
 
 
 def _certify_notes(rows: list[dict[str, Any]]) -> list[str]:
@@ -41,6 +43,9 @@ def _certify_notes(rows: list[dict[str, Any]]) -> list[str]:
     observed against a named true function."""
     out = []
     for row in rows:
+        m = row.get("metric") or {}
+        if m.get("weights"):
+            out.append(f"{row['model']}: metric {m['label']}, weights " + ", ".join(f"{w:.4g}" for w in m["weights"]))
         if len(row["certified_bounds"]) > 1:
             out.append(f"{row['model']}: certified bounds by method: " + "; ".join(
                 f"{b['method']} {b['value']:.4f}" for b in row["certified_bounds"]))

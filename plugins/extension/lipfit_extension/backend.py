@@ -4,6 +4,11 @@ Methods: ``mcshane`` (upper envelope), ``whitney`` (lower), ``midpoint`` (their 
 outputs, or componentwise for vectors — and ``kirszbraun`` (one Euclidean L-Lipschitz map for
 vector outputs).  Certificates are exact: L for scalar outputs and for Kirszbraun;
 sqrt(sum_k L_k^2) for componentwise vectors in the Euclidean norm (max_k L_k in the l-inf norm).
+
+Every constant is in the fit's metric on the inputs (the dataset's :class:`Metric`): the cone
+envelopes are exact in any weighted l1, l2 or l-inf norm; Kirszbraun's theorem needs a Hilbert
+norm, so ``kirszbraun`` takes weighted l2 only, fitted as the Euclidean extension of the points
+diag(w) x_i (its constant checked against those points' own L_data).
 """
 
 from __future__ import annotations
@@ -13,10 +18,12 @@ from typing import Any
 import numpy as np
 
 from lipfit.plugin import (
+    EUCLIDEAN,
     Certificate,
     ConeEnvelope,
     Dataset,
     LipfitError,
+    Metric,
     ModelRecord,
     Progress,
     Tuning,
@@ -35,15 +42,27 @@ from .tolerance import envelope_gap_ratio, smooth_targets, tolerant_lower_bound
 OUTPUT_NORMS = ("2", "inf")
 
 
-def _component_constants(x: np.ndarray, z: np.ndarray) -> np.ndarray:
-    return np.array([lipschitz_data(x, z[:, [k]]).value for k in range(z.shape[1])])
+def _component_constants(x: np.ndarray, z: np.ndarray, metric: Metric) -> np.ndarray:
+    return np.array([lipschitz_data(x, z[:, [k]], metric=metric).value for k in range(z.shape[1])])
+
+
+def _kirszbraun_need(x: np.ndarray, z: np.ndarray, metric: Metric) -> float:
+    """The least constant of a Kirszbraun extension of targets z: L_data in the metric, and in a
+    weighted metric also that of the scaled points diag(w) x_i the extension is built on."""
+    if x.shape[0] < 2:
+        return 0.0
+    need = lipschitz_data(x, z, metric=metric).upper
+    if metric.weights is not None:
+        need = max(need, lipschitz_data(metric.scaled(x), z).upper)
+    return need
 
 
 KIRSZBRAUN_LABEL = (f"Kirszbraun extension (exact constant by the Azagra-Le Gruyer-Mudarra theorem; "
                     f"values from a QP solved to KKT tolerance {KKT_TOLERANCE:g} of its scale)")
 
 
-def _rederived_certificate(name: str, method: str, x: np.ndarray, p: dict, constants: np.ndarray) -> float:
+def _rederived_certificate(name: str, method: str, x: np.ndarray, p: dict, constants: np.ndarray,
+                           metric: Metric = EUCLIDEAN) -> float:
     """The model's Lipschitz certificate from its own parameters, never read from the file.
 
     Componentwise envelopes min_i (z_i + L_k ||x - x_i||) (and the max, and their mean) are
@@ -53,7 +72,7 @@ def _rederived_certificate(name: str, method: str, x: np.ndarray, p: dict, const
     L-Lipschitz extension exists) is refused."""
     if method == "kirszbraun":
         z = np.asarray(p["targets"], dtype=np.float64)
-        need = lipschitz_data(x, z).upper if x.shape[0] > 1 else 0.0
+        need = _kirszbraun_need(x, z, metric)
         L = float(constants[0])
         if L < need * (1 - 1e-12):
             raise LipfitError(f"{name}: stored constant {L:.6g} is below the L_data {need:.6g} of the model's "
@@ -63,7 +82,7 @@ def _rederived_certificate(name: str, method: str, x: np.ndarray, p: dict, const
         return L
     up, lo = (np.asarray(p[k], dtype=np.float64) for k in ("upper_targets", "lower_targets"))
     for k in range(constants.size):
-        need = envelope_gap_ratio(x, lo[:, k], up[:, k])
+        need = envelope_gap_ratio(x, lo[:, k], up[:, k], metric=metric)
         if constants[k] < need * (1 - 1e-12):
             raise LipfitError(f"{name}: stored constant {constants[k]:.6g} of output {k + 1} is below the "
                               f"{need:.6g} its own targets need; the envelopes would not fit the data "
@@ -119,6 +138,7 @@ class ExtensionPredictor:
     def __init__(self, rec: ModelRecord):
         self.method = rec.method
         x = rec.dataset.x
+        self.metric = metric = rec.dataset.metric
         self.n_in, self.n_out = rec.dataset.n_in, rec.dataset.n_out
         p = rec.parameters
         constants = np.asarray(p.get("constants", np.empty(0)), dtype=np.float64).ravel()
@@ -129,15 +149,19 @@ class ExtensionPredictor:
         if constants.size != (1 if self.method == "kirszbraun" else self.n_out) or not np.all(constants >= 0):
             raise LipfitError(f"{rec.name}: extension parameter 'constants' does not match the dataset")
         _check_targets(rec)
-        self._certified = _rederived_certificate(rec.name, self.method, x, p, constants)
+        if self.method == "kirszbraun" and not metric.hilbert:
+            raise LipfitError(f"{rec.name}: a Kirszbraun extension in the {metric.label} metric (the file is "
+                              "inconsistent: Kirszbraun's theorem needs a Euclidean norm)")
+        self._certified = _rederived_certificate(rec.name, self.method, x, p, constants, metric)
         self._x, self._params, self._constants = x, p, constants
         self._noisy = rec.dataset.noise_bound != 0 or bool(rec.config.get("eps", 0))
         if self.method == "kirszbraun":
-            self._kirszbraun = Kirszbraun(x, np.asarray(p["targets"], dtype=np.float64), float(constants[0]))
+            self._kirszbraun = Kirszbraun(metric.scaled(x), np.asarray(p["targets"], dtype=np.float64),
+                                          float(constants[0]))
         else:
             up, lo = (np.asarray(p[k], dtype=np.float64) for k in names)
-            self._upper = [ConeEnvelope(x, up[:, k], float(constants[k])) for k in range(self.n_out)]
-            self._lower = [ConeEnvelope(x, lo[:, k], float(constants[k])) for k in range(self.n_out)]
+            self._upper = [ConeEnvelope(x, up[:, k], float(constants[k]), metric=metric) for k in range(self.n_out)]
+            self._lower = [ConeEnvelope(x, lo[:, k], float(constants[k]), metric=metric) for k in range(self.n_out)]
 
     @property
     def certified_lipschitz(self) -> float | None:
@@ -151,7 +175,7 @@ class ExtensionPredictor:
     def predict(self, x: np.ndarray) -> np.ndarray:
         x = np.ascontiguousarray(np.atleast_2d(x), dtype=np.float64)
         if self.method == "kirszbraun":
-            return self._kirszbraun(x)
+            return self._kirszbraun(self.metric.scaled(x))
         if self.method == "mcshane":
             return np.stack([c.upper(x) for c in self._upper], axis=1)
         if self.method == "whitney":
@@ -168,6 +192,10 @@ class ExtensionPredictor:
             raise LipfitError("kirszbraun cannot be exported: each of its values solves a quadratic program "
                               "over the data, which no fixed torch or ONNX graph computes; export mcshane, "
                               "whitney or midpoint (same data, explicit formulas) or a LipNet instead")
+        if not self.metric.euclidean:
+            raise LipfitError(f"an extension in the {self.metric.label} metric cannot be exported: the exported "
+                              "envelope graph computes Euclidean distances; export a LipNet, or fit with --metric l2 "
+                              "and no input weights")
         arrays = {"points": self._x, "upper": np.asarray(self._params["upper_targets"], dtype=np.float64),
                   "lower": np.asarray(self._params["lower_targets"], dtype=np.float64),
                   "constants": self._constants}
@@ -188,9 +216,11 @@ class ExtensionPredictor:
         and for Kirszbraun the budget every delivered value is checked against (the QP's duality
         gap, :mod:`.kirszbraun_error`)."""
         if self.method == "kirszbraun":
-            corners = np.stack([lo, hi])
+            corners = self.metric.scaled(np.stack([lo, hi]))
             radius = float(np.sqrt((np.abs(corners).max(axis=0) ** 2).sum()))
-            return self._kirszbraun.budget(inflate(radius, lo.size + 2))
+            return self._kirszbraun.budget(inflate(radius, 2 * lo.size + 2))
+        if not self.metric.euclidean:
+            return _envelope_error(self.metric, self._x, self._params, self._constants, lo, hi)
         from lipfit.plugin import graph_evaluation_error
 
         return graph_evaluation_error(self.export_graph(), lo, hi)
@@ -224,9 +254,28 @@ class ExtensionPredictor:
         return np.sqrt((((u - l) / 2) ** 2).sum(axis=1))
 
 
+def _envelope_error(metric: Metric, x: np.ndarray, params: dict, constants: np.ndarray,
+                    lo: np.ndarray, hi: np.ndarray) -> float:
+    """A proven bound on the float64 evaluation error of the envelopes over [lo, hi] in a metric
+    other than the plain Euclidean one: each term U_ik + L_k d(q, x_i) is within
+    gamma_{n+8} (|U_ik| + L_k far) of its exact value, far bounding every distance from the box
+    to a data point (its computed value rounded up), and a min, max or mean of such terms is
+    within the same of its exact value (the mean's one extra rounding is in the margin)."""
+    far_each = metric.gap_norm(np.maximum(np.abs(x - lo), np.abs(x - hi)))
+    far = inflate(float(far_each.max()), metric.operations(x.shape[1]) + 2)
+    top = float(max(np.abs(params["upper_targets"]).max(), np.abs(params["lower_targets"]).max()))
+    term = gamma(x.shape[1] + 8) * (top + constants * far)
+    return inflate(float(np.sqrt((term**2).sum())), constants.size + 2)
+
+
 class ExtensionBackend:
     name = "extension"
     methods = ("mcshane", "whitney", "midpoint", "kirszbraun")
+    #: the input metrics each method is exact and certified in (any weights)
+    metrics = {**{m: ("l2", "l1", "linf") for m in ("mcshane", "whitney", "midpoint")}, "kirszbraun": ("l2",)}
+    metric_reasons = {"kirszbraun": "Kirszbraun's theorem holds in Euclidean (Hilbert) norms only, so no "
+                                    "vector-valued extension with the same constant need exist; use mcshane, "
+                                    "whitney or midpoint, or --metric l2 with input weights"}
     layers: tuple[str, ...] = ()
     options = frozenset({"lipschitz", "eps", "output_norm", "smoothing_steps"})
     #: ``--eps data[:F]``: each sample's tolerance is F eps_i (its own noise bound)
@@ -260,7 +309,7 @@ class ExtensionBackend:
             raise LipfitError("L_data of this dataset is only bracketed with no finite upper end; "
                               "resample without a time limit")
         user_l = options.get("lipschitz")
-        x, y = ds.x, ds.y
+        x, y, metric = ds.x, ds.y, ds.metric
         config: dict[str, Any] = {"eps": eps, "output_norm": norm}
         if factor is not None:
             config["eps_data"] = factor
@@ -272,21 +321,24 @@ class ExtensionBackend:
                 steps = int(options.get("smoothing_steps", 600))
                 if steps < 1:
                     raise UsageError(f"smoothing_steps must be >= 1, got {steps}")
-                sm = smooth_targets(x, y, tol, steps=steps)
+                sm = smooth_targets(metric.scaled(x), y, tol, steps=steps)
                 z, needed = sm.z, sm.lipschitz
                 config.update(lipschitz_reached=sm.lipschitz, lipschitz_lower_bound=sm.lower)
             else:
-                z, needed = y.copy(), ds.lipschitz_data_upper
+                z = y.copy()
+                needed = _kirszbraun_need(x, z, metric) if metric.weights is not None else ds.lipschitz_data_upper
+            if eps > 0 and metric.weights is not None:
+                needed = max(needed, _kirszbraun_need(x, z, metric))
             L = self._constant(user_l, needed, "L_data" if eps == 0 else "the smoothed targets' L_data")
             params = {"targets": z, "constants": np.array([L])}
             cert = Certificate(L, KIRSZBRAUN_LABEL)
         else:
             if eps > 0:  # shifted data: the envelopes stay within eps of every y_i
-                lks = np.array([tolerant_lower_bound(x, y[:, [k]], tol) for k in range(y.shape[1])])
+                lks = np.array([tolerant_lower_bound(x, y[:, [k]], tol, metric=metric) for k in range(y.shape[1])])
                 shift = np.broadcast_to(np.asarray(tol, dtype=np.float64), (y.shape[0],))[:, None]
                 upper_t, lower_t = y + shift, y - shift
             else:
-                lks = _component_constants(x, y) if y.shape[1] > 1 else np.array([ds.lipschitz_data_upper])
+                lks = _component_constants(x, y, metric) if y.shape[1] > 1 else np.array([ds.lipschitz_data_upper])
                 upper_t = lower_t = y
             if user_l is not None:
                 lks = np.full(y.shape[1], self._constant(user_l, float(lks.max()),

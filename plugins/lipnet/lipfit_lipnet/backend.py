@@ -1,5 +1,12 @@
 """Backends ``lipnet`` (methods p1, p2, p3; layers sandwich, orthogonal, spectral, sll, aol) and
-``mlp`` (method mse, the unconstrained baseline of the paper)."""
+``mlp`` (method mse, the unconstrained baseline of the paper).
+
+In a fit's input metric ||diag(w) x||_p the network is fitted to the scaled inputs z = diag(w) x
+(on the scaled box) and evaluated at diag(w) x: its Euclidean constant B in z is its constant in
+weighted l2, bounds it in weighted l1 (||z||_2 <= ||z||_1) and gives sqrt(n) B in weighted l-inf
+(:meth:`~lipfit.metric.Metric.plain_to_l2`); a P2 cap and the reference constant are then in
+weighted l2, the network's own norm.  The scaling's rounding (one product per input) is charged
+to the evaluation error."""
 
 from __future__ import annotations
 
@@ -11,9 +18,11 @@ import numpy as np
 import torch
 
 from lipfit.plugin import (
+    UNIT_ROUNDOFF,
     Certificate,
     Dataset,
     LipfitError,
+    Metric,
     ModelRecord,
     Progress,
     Tuning,
@@ -171,18 +180,29 @@ def _run(train, st: State, time_limit: float | None) -> str:
 class TorchPredictor:
     """A loaded network: batched predict and Jacobian in float64."""
 
-    def __init__(self, net: torch.nn.Module, certified: float | None, factors: list[float] | None = None):
+    def __init__(self, net: torch.nn.Module, certified: float | None, factors: list[float] | None = None,
+                 metric: Metric | None = None):
         self.net = net.eval()
         self.n_in, self.n_out = net.cfg.n_in, net.cfg.n_out
-        self._certified = certified
+        self.metric = metric if metric is not None else Metric()
+        self._scale = None if self.metric.weights is None else self.metric.w(self.n_in)
+        factor = self.metric.plain_to_l2(self.n_in)
+        self._network_certificate = certified
+        self._certified = (certified if certified is None or factor == 1.0
+                           else certified * factor * (1 + 2 * UNIT_ROUNDOFF))
         self.layer_factors = factors
 
     @property
     def certified_lipschitz(self) -> float | None:
         return self._certified
 
-    def predict(self, x: np.ndarray, batch: int = 65536) -> np.ndarray:
+    def _inputs(self, x: np.ndarray) -> np.ndarray:
+        """diag(w) x: the network's own inputs (x itself in the plain Euclidean metric)."""
         x = _writable(np.atleast_2d(x))
+        return x if self._scale is None else np.ascontiguousarray(x * self._scale)
+
+    def predict(self, x: np.ndarray, batch: int = 65536) -> np.ndarray:
+        x = self._inputs(x)
         out = []
         with torch.no_grad():
             for s in range(0, x.shape[0], batch):
@@ -195,10 +215,19 @@ class TorchPredictor:
             return []
         from .mlp_bounds import mlp_certificates
 
-        return mlp_certificates(self.net.weights())
+        return mlp_certificates(self.net.weights(), metric=self.metric)
 
     def export_graph(self):
         """The network as a plain graph (:mod:`lipfit.exact.graph`) for ``lipfit export``."""
+        from .export import lipnet_graph, mlp_graph
+
+        if self._scale is not None:
+            raise LipfitError(f"a network in the {self.metric.label} metric cannot be exported: the exported graph "
+                              "and its re-derived certificate are Euclidean in the raw inputs; fit with --metric l2 "
+                              "and no input weights to export")
+        return mlp_graph(self.net) if isinstance(self.net, MLPNet) else lipnet_graph(self.net)
+
+    def _graph(self):
         from .export import lipnet_graph, mlp_graph
 
         return mlp_graph(self.net) if isinstance(self.net, MLPNet) else lipnet_graph(self.net)
@@ -209,14 +238,24 @@ class TorchPredictor:
         (:mod:`lipfit.exact.forward_error`), with what this forward does differently charged — the
         Sandwich chain's pre-multiplied matrices, and the shifts it adds in separate steps where
         the graph folds them into one bias."""
-        from lipfit.plugin import graph_evaluation_error
+        from lipfit.plugin import graph_evaluation_error, inflate
 
         from .export import shift_charges
 
-        graph = self.export_graph()
-        return graph_evaluation_error(graph, lo, hi, reassociated=self.net.cfg.layer == "sandwich"
-                                      if not isinstance(self.net, MLPNet) else False,
-                                      extra=shift_charges(self.net, graph))
+        graph = self._graph()
+        scaled = self._scale is not None
+        if scaled:  # the network runs on [w lo, w hi]
+            lo, hi = lo * self._scale, hi * self._scale
+        err = graph_evaluation_error(graph, lo, hi, reassociated=self.net.cfg.layer == "sandwich"
+                                     if not isinstance(self.net, MLPNet) else False,
+                                     extra=shift_charges(self.net, graph))
+        if not scaled or err is None:
+            return err
+        # fl(w x) is within u |w x| of w x per input; the network moves by at most B times that
+        if self._network_certificate is None:
+            return None
+        radius = float(np.sqrt((np.maximum(np.abs(lo), np.abs(hi)) ** 2).sum()))
+        return inflate(err + self._network_certificate * UNIT_ROUNDOFF * radius, 4)
 
     @staticmethod
     def certify_graph(graph) -> dict | None:
@@ -230,14 +269,38 @@ class TorchPredictor:
         from torch.func import jacrev, vmap
 
         fn = vmap(jacrev(lambda v: self.net(v[None])[0]))
-        x = _writable(np.atleast_2d(x))
+        x = self._inputs(x)
         out = [fn(torch.as_tensor(x[s : s + batch])).detach().numpy() for s in range(0, x.shape[0], batch)]
-        return np.concatenate(out) if out else np.empty((0, self.n_out, self.n_in))
+        jac = np.concatenate(out) if out else np.empty((0, self.n_out, self.n_in))
+        return jac if self._scale is None else jac * self._scale  # the chain rule through diag(w)
+
+
+def network_dataset(ds: Dataset) -> Dataset:
+    """The dataset a network is fitted to: ``ds`` itself in the plain Euclidean metric, else the
+    scaled inputs diag(w) x on the scaled box, Euclidean, with their L_data (the network's norm)."""
+    from dataclasses import replace
+
+    from lipfit.plugin import lipschitz_data
+
+    metric = ds.metric
+    if metric.euclidean:
+        return ds
+    if metric.weights is None:
+        return replace(ds, metric=Metric())  # l1 / l-inf: the network is Euclidean in x
+    w = metric.w(ds.n_in)
+    x = np.ascontiguousarray(ds.x * w)
+    ld = lipschitz_data(x, ds.y)
+    box = type(ds.box).from_arrays(ds.box.lo * w, ds.box.hi * w, ds.box.names)
+    return replace(ds, x=x, box=box, metric=Metric(), lipschitz_data=ld.lower, lipschitz_data_upper=ld.upper,
+                   lipschitz_pair=ld.pair, lipschitz_method=ld.method)
 
 
 class _TorchBackend:
     version = __version__
     layers: tuple[str, ...] = ()
+    #: any weighted l1, l2 or l-inf metric (see the module docstring)
+    metrics = {"p1": ("l2", "l1", "linf"), "p2": ("l2", "l1", "linf"), "p3": ("l2", "l1", "linf"),
+               "mse": ("l2", "l1", "linf")}
 
     def _common(self, ds: Dataset, options: dict[str, Any]) -> tuple[int, torch.device]:
         seed = _seed(options)
@@ -274,6 +337,10 @@ class _TorchBackend:
         if previous.dataset.x.shape != ds.x.shape or not (
                 np.array_equal(previous.dataset.x, ds.x) and np.array_equal(previous.dataset.y, ds.y)):
             raise UsageError("--resume: the dataset differs from the one the model was fitted to")
+        if previous.dataset.metric != ds.metric:
+            raise UsageError(f"--resume: the model was fitted in the {previous.dataset.metric.label} metric "
+                             f"{list(previous.dataset.metric.weights or [])}; give the same --metric and "
+                             "--input-weights")
 
 
 # each method's defaults over Settings': P3 is one Adam phase and the polish
@@ -309,9 +376,10 @@ class LipNetBackend(_TorchBackend):
             label += f" eps={c['eps']:g}"
         return label
 
-    def fit(self, ds: Dataset, method: str, options: dict[str, Any], progress: Progress) -> ModelRecord:
+    def fit(self, given: Dataset, method: str, options: dict[str, Any], progress: Progress) -> ModelRecord:
         if method not in self.methods:
             raise unknown_choice("method", method, self.methods)
+        ds = network_dataset(given)
         l_data = float(ds.lipschitz_data_upper)
         if not (math.isfinite(l_data) and l_data > 0):
             raise LipfitError(f"L_data = {l_data}: a LipNet needs a finite, positive L_data")
@@ -330,7 +398,7 @@ class LipNetBackend(_TorchBackend):
             defaults["mu0"] = P1_MU0[layer]
         settings = Settings.from_options(options, {**defaults, **_stored_settings(previous)}, al=method != "p3")
         if previous is not None:
-            self._same_data(previous, ds)
+            self._same_data(previous, given)
             cfg = NetConfig(**previous.config["net"])
         else:
             # only P1 learns eta.  P2's objective is constant and a larger eta only enlarges the
@@ -369,9 +437,12 @@ class LipNetBackend(_TorchBackend):
                   "eps": eps, "lipschitz_reference": l_ref, "seed": seed, "eta": float(net.eta.detach()),
                   "layer_factors": factors,
                   "device": str(device), "trainer": trainer}
+        pred = TorchPredictor(net, bound, factors, given.metric)
+        how = "LipNet: eta x verified 1-Lipschitz layer factors"
+        if not given.metric.euclidean:
+            how += f" (Euclidean in diag(w) x; x {given.metric.plain_to_l2(given.n_in):.6g} for {given.metric.label})"
         return ModelRecord(self.name, method, cfg.layer, config, {**_state_arrays(net), **arrays},
-                           Certificate(bound, "LipNet: eta x verified 1-Lipschitz layer factors"),
-                           ds, _history(st), status)
+                           Certificate(pred.certified_lipschitz, how), given, _history(st), status)
 
     def load(self, rec: ModelRecord) -> TorchPredictor:
         cfg = NetConfig(**rec.config["net"])
@@ -379,7 +450,7 @@ class LipNetBackend(_TorchBackend):
         net = LipNet(cfg, 1.0, np.zeros(dim), np.zeros(rec.dataset.n_out)).double()
         _load_state(net, rec.parameters, rec.name)
         bound, factors = certify_lipnet(net.eval())  # re-derived from the weights, not trusted
-        return TorchPredictor(net, bound, factors)
+        return TorchPredictor(net, bound, factors, rec.dataset.metric)
 
 
 class MLPBackend(_TorchBackend):
@@ -393,9 +464,10 @@ class MLPBackend(_TorchBackend):
         """The paper's "setup" column: MLP wd=0.01."""
         return f"MLP wd={rec.config.get('weight_decay', 0):g}"
 
-    def fit(self, ds: Dataset, method: str, options: dict[str, Any], progress: Progress) -> ModelRecord:
+    def fit(self, given: Dataset, method: str, options: dict[str, Any], progress: Progress) -> ModelRecord:
         if method not in self.methods:
             raise unknown_choice("method", method, self.methods)
+        ds = network_dataset(given)
         time_limit = _time_limit(options)
         previous = self._resume(options, method)
         seed, device = self._common(ds, options)
@@ -409,7 +481,7 @@ class MLPBackend(_TorchBackend):
         if settings.weight_decay < 0:
             raise UsageError("--weight-decay must be >= 0")
         if previous is not None:
-            self._same_data(previous, ds)
+            self._same_data(previous, given)
         cfg = NetConfig(**previous.config["net"]) if previous else _net_config(
             {**options, "layer": "sandwich"}, ds, learn_eta=False, layer_default="sandwich",
             activation_default=MLP_ACTIVATION)
@@ -425,14 +497,14 @@ class MLPBackend(_TorchBackend):
         config = {"net": cfg.to_dict(), "settings": settings.to_dict(), "seed": seed,
                   "weight_decay": settings.weight_decay, "device": str(device), "trainer": trainer}
         return ModelRecord(self.name, method, None, config, {**_state_arrays(net), **arrays},
-                           Certificate(None, "plain MLP: no certificate from training"), ds,
+                           Certificate(None, "plain MLP: no certificate from training"), given,
                            _history(st), status)
 
     def load(self, rec: ModelRecord) -> TorchPredictor:
         cfg = NetConfig(**rec.config["net"])
         net = MLPNet(cfg, np.zeros(rec.dataset.n_in), np.zeros(rec.dataset.n_out)).double()
         _load_state(net, rec.parameters, rec.name)
-        return TorchPredictor(net, None)
+        return TorchPredictor(net, None, metric=rec.dataset.metric)
 
 
 LIPNET = LipNetBackend()

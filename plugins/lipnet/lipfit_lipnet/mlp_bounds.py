@@ -153,8 +153,24 @@ def lipsdp_neuron(ws: list[Tensor], start: list[Tensor], max_iter: int = 400, pa
     return _verified(ws, [torch.exp(v) for v in best_t], best_rho)
 
 
-def mlp_certificates(ws: list[Tensor], lipsdp: bool = True) -> list[dict]:
-    """All bounds, each named by method; SDP-type ones verified or omitted."""
+def first_layer_norm(w: Tensor, p: str) -> float:
+    """A proven bound on ||W||_{p -> 2} of the first layer, p = l1 or linf: the largest column
+    norm for l1 (exact), (sum_i ||row_i||_1^2)^(1/2) for l-inf; every rounding charged."""
+    a = np.abs(w.detach().double().cpu().numpy())
+    k = a.shape[0] + a.shape[1]
+    if p == "l1":
+        value = float(np.sqrt((a * a).sum(axis=0)).max())
+    else:
+        value = float(np.sqrt((a.sum(axis=1) ** 2).sum()))
+    return float(np.nextafter(value * (1 + (2 * k + 4) * UNIT_ROUNDOFF), np.inf))
+
+
+def mlp_certificates(ws: list[Tensor], lipsdp: bool = True, metric=None) -> list[dict]:
+    """All bounds, each named by method; SDP-type ones verified or omitted.  With a ``metric``
+    the network's inputs are diag(w) x: the Euclidean bounds are multiplied by the metric's
+    :meth:`~lipfit.metric.Metric.plain_to_l2`, and in l1 or l-inf the product takes the first
+    layer's own p -> 2 operator norm as well."""
+    factor = 1.0 if metric is None else metric.plain_to_l2(int(ws[0].shape[1]))
     out = [{"value": product_bound(ws), "method": "product of spectral norms"}]
     ecl, ts = eclipse_fast(ws)
     if ecl is not None:
@@ -163,4 +179,12 @@ def mlp_certificates(ws: list[Tensor], lipsdp: bool = True) -> list[dict]:
         sdp = lipsdp_neuron(ws, ts)
         if sdp is not None:
             out.append({"value": sdp, "method": "LipSDP-Neuron (first-order, Cholesky-verified)"})
+    if factor != 1.0:
+        for c in out:
+            c["value"] = c["value"] * factor * (1 + 2 * UNIT_ROUNDOFF)
+            c["method"] += f" x {factor:.6g} ({metric.label})"
+    if metric is not None and not metric.hilbert:
+        first = first_layer_norm(ws[0], metric.name)
+        out.append({"value": first * product_bound(ws[1:]) * (1 + 2 * UNIT_ROUNDOFF),
+                    "method": f"product of norms, first layer {metric.name} -> l2"})
     return out
