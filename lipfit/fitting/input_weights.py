@@ -4,8 +4,12 @@ A weight vector w defines the metric ||x|| = ||diag(w) x||_p, and an extension t
 1-Lipschitz in it satisfies |f(x) - f(x')| <= ||diag(w)(x - x')||_p: in l1, w_j is a per-input
 Lipschitz constant.  So the weights carry both what matters (their ratios) and how smooth the fit
 is (their scale), and the search scores each w by the K-fold CV MSE of the midpoint extension with
-constant 1 in its metric, fitted within the least tolerance that constant allows (exact and fast:
-milliseconds a fold for a few hundred points).
+constant 1 in its metric, fitted within the least tolerance that constant allows,
+eps = max_ijk (|y_ik - y_jk| - ||x_i - x_j||)_+ / 2 over the fold's training pairs, and the mean of
+McShane's min_i (y_ik + eps + ||x - x_i||) and Whitney's max_i (y_ik - eps - ||x - x_i||) at the
+held-out points — the extension backend's ``midpoint`` with ``--lipschitz 1``, computed here from
+one matrix of pairwise distances per candidate that all folds share.  Above
+:data:`MAX_POINTS` points the search runs on a seeded subsample of that many.
 
 The search starts from the inputs' standard deviations (w_j = 1/sigma_j), brackets the overall
 scale on a log grid, then runs two coordinate passes over log w_j (multipliers 1/256 to 16, the
@@ -16,12 +20,13 @@ score (``curve``).  The folds come from ``--seed``, so the choice is determinist
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
-from typing import Any, Callable
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from lipfit.data.dataset import Dataset
+from lipfit.data.lipdata import lipschitz_data
 from lipfit.errors import UsageError
 from lipfit.fitting import autotune
 from lipfit.fitting.backend import Progress
@@ -31,6 +36,8 @@ from lipfit.metric import Metric, std_weights
 SCORED_BY = "midpoint"
 _MULTIPLIERS = (1 / 256, 1 / 16, 1 / 4, 1 / 2, 2.0, 4.0, 16.0)
 _SCALES = 13
+#: the search's largest sample (a seeded subsample above it): the distance matrix is N^2
+MAX_POINTS = 3000
 
 
 @dataclass
@@ -58,12 +65,33 @@ class WeightSearch:
                 "curve": {"weights": [list(w) for w in self.weights], "cv_mse": list(self.cv_mse)}}
 
 
-def search_weights(ds: Dataset, metric: str, folds: int, seed: int,
-                   fit_fn: Callable[[Dataset, str, dict[str, Any]], Any], progress: Progress) -> WeightSearch:
-    """Cross-validate the weights of ``metric`` on ``ds`` (see the module docstring);
-    ``fit_fn(dataset, method, options)`` fits one fold and returns its predict function."""
-    parts = autotune.fold_indices(ds.n_points, folds, seed)
-    train = [np.setdiff1d(np.arange(ds.n_points), f) for f in parts]
+def _midpoint_cv(d: np.ndarray, y: np.ndarray, parts: list[np.ndarray]) -> float:
+    """The K-fold CV MSE of the constant-1 midpoint extension, from the distance matrix ``d``."""
+    n = y.shape[0]
+    errs = []
+    for held in parts:
+        tr = np.setdiff1d(np.arange(n), held)
+        dtt, dh = d[np.ix_(tr, tr)], d[np.ix_(held, tr)]
+        pred = np.empty((held.size, y.shape[1]))
+        # one tolerance for every output, as the backend's fit with --lipschitz 1 takes it
+        eps = max(float((np.abs(y[tr, k][:, None] - y[tr, k][None, :]) - dtt).max(initial=0.0))
+                  for k in range(y.shape[1])) / 2 * (1 + 1e-9)
+        for k in range(y.shape[1]):
+            yk = y[tr, k]
+            upper = (yk[None, :] + eps + dh).min(axis=1)
+            lower = (yk[None, :] - eps - dh).max(axis=1)
+            pred[:, k] = 0.5 * (upper + lower)
+        errs.append(float(((pred - y[held]) ** 2).sum(axis=1).mean()))
+    return float(np.mean(errs))
+
+
+def search_weights(ds: Dataset, metric: str, folds: int, seed: int, progress: Progress) -> WeightSearch:
+    """Cross-validate the weights of ``metric`` on ``ds`` (see the module docstring)."""
+    x, y = ds.x, ds.y
+    if ds.n_points > MAX_POINTS:
+        keep = np.sort(np.random.default_rng([seed, 23]).choice(ds.n_points, MAX_POINTS, replace=False))
+        x, y = x[keep], y[keep]
+    parts = autotune.fold_indices(x.shape[0], folds, seed)
     result = WeightSearch(metric, folds, seed)
     done: dict[tuple[float, ...], float] = {}
 
@@ -72,13 +100,8 @@ def search_weights(ds: Dataset, metric: str, folds: int, seed: int,
         if key in done:
             return done[key]
         m = Metric(metric, key)
-        errs = []
-        for tr, held in zip(train, parts):
-            sub = autotune._subset(replace(ds, metric=m), tr)
-            eps = autotune._tolerance_for(sub.x, sub.y, 1.0, 0.0, m)
-            pred = fit_fn(sub, SCORED_BY, {"lipschitz": 1.0, "eps": eps})
-            errs.append(float(((pred(ds.x[held]) - ds.y[held]) ** 2).sum(axis=1).mean()))
-        done[key] = float(np.mean(errs))
+        d = np.concatenate([m.dist(x[s : s + 256, None, :], x[None, :, :]) for s in range(0, x.shape[0], 256)])
+        done[key] = _midpoint_cv(d, y, parts)
         result.weights.append(key)
         result.cv_mse.append(done[key])
         progress({"stage": "cross-validating input weights", "cv_mse": done[key], "step": len(done)})
@@ -89,8 +112,8 @@ def search_weights(ds: Dataset, metric: str, folds: int, seed: int,
         k = int(np.argmin(scores))
         return cands[k] if scores[k] < score(current) else current
 
-    base = np.asarray(std_weights(ds.x))
-    top = float(ds.in_metric(Metric(metric, tuple(base))).lipschitz_data_upper) or 1.0
+    base = np.asarray(std_weights(x))
+    top = float(lipschitz_data(x, y, metric=Metric(metric, tuple(base))).upper) or 1.0
     # the overall scale: constant 1 in metric s w is constant s in metric w
     scales = np.geomspace(1e-3 * top, top, _SCALES)
     w = best_of([s * base for s in scales], scales[-1] * base)

@@ -61,7 +61,7 @@ FIT_OPTIONS: dict[str, FitOption] = {o.name: o for o in (
     FitOption("layer", "LipNet layer: sandwich, orthogonal, spectral, sll, aol."),
     FitOption("rho", "P2/P3 slack as a fraction of L_data (0.1 = the paper's 0.1 L_data)."),
     FitOption("eps", "Fit within tolerance: ||f(x_i) - y_i|| <= EPS; 'auto': by cross-validation; 'data[:F]': F times each sample's own noise bound (extensions)."),
-    FitOption("cv", "Folds of the cross-validation of --eps auto / --lipschitz auto (default 5)."),
+    FitOption("cv", "Folds of the cross-validation of --eps auto / --lipschitz auto / --input-weights auto (default 5)."),
     FitOption("width", "Hidden width (default 128)."),
     FitOption("depth", "Hidden layers (default 6)."),
     FitOption("activation", "Activation (monotone, slope in [0,1]; default relu, mlp: tanh)."),
@@ -79,6 +79,9 @@ FIT_OPTIONS: dict[str, FitOption] = {o.name: o for o in (
     FitOption("time_limit", "Torch backends: stop after this many seconds, at the end of a step; the model is "
               "complete, certified and marked time-limited.", estimator=False),
 )}
+
+#: options the fit stage itself takes for every method (beside each backend's own)
+STAGE_OPTIONS = frozenset({"cv", "metric", "input_weights"})
 
 #: the options of the CLI's ``fit`` and of the estimator, in declaration order
 CLI_OPTIONS = tuple(name for name, o in FIT_OPTIONS.items() if o.cli)

@@ -107,7 +107,7 @@ def fit(
     with deferred_sigint():
         chosen = None
         if auto_weights:
-            chosen = search_weights(dataset, metric_name, folds, search_seed, _fit_fold, report)
+            chosen = search_weights(dataset, metric_name, folds, search_seed, report)
             weights = chosen.chosen
         metric = Metric(metric_name, std_weights(dataset.x) if weights == "std" else
                         None if weights == "none" else tuple(weights))  # type: ignore[arg-type]

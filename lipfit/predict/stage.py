@@ -139,7 +139,9 @@ def bound_note(res: dict[str, Any]) -> str:
     """The one-line stderr summary of ``predict --with-bound`` (``res``: the totals of
     :func:`lipfit.predict.stream.stream_predict`)."""
     n, k = res["rows"], res["certified"]
-    text = f"error bars with l_g = {res['l_g']:.6g} ({res['l_g_source']}): {k} of {n} certified"
+    metric = res.get("metric", "l2")
+    text = (f"error bars with l_g = {res['l_g']:.6g} ({res['l_g_source']}"
+            f"{'' if metric == 'l2' else f'; in the {metric} metric'}): {k} of {n} certified")
     if res.get("hessian"):
         h = res["hessian"]
         text += (f"; second-order (M = {h['value']:.6g}, {h['source']}; the data imply M >= "

@@ -214,7 +214,8 @@ def stream_predict(rec, points: str, output: str | None, with_bound: bool, lg: f
                 totals["second_order"] += int(res.get("second_order", 0))
         totals["files"] = sink.finish()
     if with_bound:
-        totals.update(l_g=ctx.gc.value, l_g_source=ctx.gc.source, certified_all=ctx.labels["certified"],
+        totals.update(l_g=ctx.gc.value, l_g_source=ctx.gc.source, metric=ctx.rec.dataset.metric.label,
+                      certified_all=ctx.labels["certified"],
                       reason=ctx.labels["not_certified_because"], lg_global=lg_global,
                       hessian=None if ctx.curvature is None else ctx.curvature.to_json())
     return totals

@@ -35,6 +35,7 @@ from lipfit.errors import LipfitError, UsageError, unknown_choice
 from lipfit.fitted import Model
 from lipfit.fitting.backend import backend_for_method, load_backend
 from lipfit.fitting.stage import load_fit_config
+from lipfit.fitting.options import STAGE_OPTIONS
 
 TOP_KEYS = ("datasets", "grid", "runs", "certify", "bound", "simulate")
 SAMPLE_KEYS = ("domain", "generator", "grid", "n", "scheme", "noise", "seed", "from_file", "inputs", "outputs",
@@ -133,7 +134,7 @@ def parse_spec(data: Any, base: Path, source: str = "sweep spec") -> SweepPlan:
             raise UsageError(f"{where}: every fit needs a method (a name such as p1 or kirszbraun)")
         if method not in takes:
             impl = load_backend(backend_for_method(method))
-            takes[method] = frozenset(impl.options)
+            takes[method] = frozenset(impl.options) | STAGE_OPTIONS
             layers[method] = tuple(getattr(impl, "layers", ()))
         return takes[method]
 
