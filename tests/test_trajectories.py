@@ -387,3 +387,24 @@ def test_the_datas_lower_bound_on_lg_uses_each_samples_bound(pendulum_runs):
     y = np.sin(x) + direction / np.linalg.norm(direction, axis=1, keepdims=True) * eps[:, None]
     low = certified_lower_bound(x, y, eps)
     assert 0.5 < low <= 1.0 and low >= certified_lower_bound(x, y, float(eps.max()))
+
+
+@pytest.mark.parametrize("metric, weights", [("l1", "0.5,2"), ("linf", "3,1")])
+def test_simulate_against_in_a_weighted_metric_is_certified_and_holds(metric, weights):
+    """The model's constant is in a weighted metric: the curve, converted to the Euclidean state
+    norm (a = ||I||_(2->M), b = ||I||_(M->2)), still bounds every measured error."""
+    from lipfit.data.trajectories import chord_dataset
+    from lipfit.dynamics.against import compare
+    from lipfit.fitting.stage import fit
+
+    times, states, s = measure("pendulum", 6, 300, 1e-4, seed=31, t_final=2.0)
+    measured = Measured(times, states, [str(k) for k in range(6)], ("x1", "x2"), "t")
+    box = Box((-6.0, -6.0), (6.0, 6.0), ("x1", "x2"))
+    ds, _ = chord_dataset(measured, 1e-4, _lg(s), "auto", box, "given", "domain file")
+    rec = fit(ds, "midpoint", options={"eps": "data", "metric": metric, "input_weights": weights})
+    held_t, held_x, _ = measure("pendulum", 3, 150, 1e-4, seed=32, t_final=2.0)
+    cmp = compare(rec, Measured(held_t, held_x, ["a", "b", "c"], ("x1", "x2"), "t"))
+    assert cmp.labels["certified"], cmp.labels["not_certified_because"]
+    assert "a = ||I||" in cmp.labels["formula"]
+    for e, b in zip(cmp.errors(), cmp.bound):
+        assert np.all(e <= b)

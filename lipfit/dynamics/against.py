@@ -90,8 +90,11 @@ class Comparison:
         }
 
 
+FORMULA = "delta e^{l_f tau} + Delta (e^{l_f tau} - 1) / l_f + delta"
+
+
 def labelled_bound(labels: dict[str, Any]) -> dict[str, Any]:
-    return {"formula": "delta e^{l_f tau} + Delta (e^{l_f tau} - 1) / l_f + delta", **labels}
+    return {"formula": FORMULA, **labels}
 
 
 def integrate_from_first_states(predict, measured: Measured, method: str = "rk4", dt: float = 0.01,
@@ -194,6 +197,9 @@ def compare(rec, measured: Measured, delta: float | None = None, lg: float | str
     # in the model's input metric M: a = ||I||_{2->M}, b = ||I||_{M->2} (1 and 1 when Euclidean)
     a, b = (1.0, 1.0) if metric.euclidean else (metric.from_l2(n), metric.to_l2(n))
     labels = labelled(union([Assumption(**a) for a in sup["assumptions"]], [sensor, inside]))
+    if not metric.euclidean:
+        labels["formula"] = (f"b (a delta e^{{a l_f tau}} + Delta (e^{{a l_f tau}} - 1) / l_f) + delta, l_f in the "
+                             f"{metric.label} metric, a = ||I||_(2->M) = {a:.6g}, b = ||I||_(M->2) = {b:.6g}")
     bounds = []
     for tau in rel:
         arg = inflate_array(a * l_f * tau, 2)  # both terms grow with it: rounded up, they stay bounds

@@ -34,8 +34,8 @@ from typing import Any
 from lipfit.errors import LipfitError, UsageError, unknown_choice
 from lipfit.fitted import Model
 from lipfit.fitting.backend import backend_for_method, load_backend
-from lipfit.fitting.stage import load_fit_config
 from lipfit.fitting.options import STAGE_OPTIONS
+from lipfit.fitting.stage import load_fit_config
 
 TOP_KEYS = ("datasets", "grid", "runs", "certify", "bound", "simulate")
 SAMPLE_KEYS = ("domain", "generator", "grid", "n", "scheme", "noise", "seed", "from_file", "inputs", "outputs",
