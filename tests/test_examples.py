@@ -283,3 +283,46 @@ def test_trajectories_csvs_are_what_their_script_makes(tmp_path):
     subprocess.run([sys.executable, str(tmp_path / "make_trajectories.py")], check=True, capture_output=True)
     for name in ("lab.csv", "held_out.csv"):
         assert (tmp_path / name).read_bytes() == (src / name).read_bytes()
+
+
+def test_results_page_judges_p1_over_every_draw_and_opens_with_the_claims(tmp_path, capsys):
+    """P1 best on draw 0 but beaten by P3 on draw 2: 'partly', from the draws; Table III judged on
+    the certificate and the training fit (the paper's spectral row wins on test MSE); the minutes
+    in the text come from the records' fit times."""
+    import json
+    mr = _make_results()
+    records = tmp_path / "results"
+    records.mkdir()
+    recs = {"p1_sandwich": _record("p1_sandwich", 1e-4, 1.2e-3, 4.8, train_mse=1e-9),
+            "p2_sandwich_0.1": _record("p2_sandwich_0.1", 1e-3, 1.5e-3, 4.4),
+            "p3_sandwich_0.1": _record("p3_sandwich_0.1", 1e-3, 1.4e-3, 4.4),
+            "p1_sandwich_data2": _record("p1_sandwich_data2", 1e-4, 1.6e-3, 4.8),
+            "p3_sandwich_0.1_data2": _record("p3_sandwich_0.1_data2", 1e-3, 1.1e-3, 4.4),
+            "p1_orthogonal": _record("p1_orthogonal", 1e-4, 1.5e-3, 6.0, train_mse=2e-9),
+            "p1_spectral": _record("p1_spectral", 1e-3, 2e-4, 7.0, train_mse=2e-5),
+            "p2_sandwich_0.05": {**_record("p2_sandwich_0.05", 0.05, 9e-3, 4.2), "fit_seconds": 720}}
+    for name, rec in recs.items():
+        (records / f"{name}.json").write_text(json.dumps(rec))
+    mr.page(records)
+    text = capsys.readouterr().out
+    summary = text[text.index("## Summary: the paper's claims"):text.index("## Table I")]
+    p1 = next(line for line in summary.splitlines() if "P1 achieves" in line)
+    assert "**partly holds**" in p1 and "1 of 2 draws" in p1 and "(1 draw)" in p1  # P2 on draw 0 only
+    assert "**holds**" in next(line for line in summary.splitlines() if "tightest bounds" in line)
+    assert "**holds**" in next(line for line in summary.splitlines() if "closely followed" in line)
+    assert "12.0 min here" in text  # p2_sandwich_0.05's 720 s, not a typed figure
+
+
+def test_figure_titles_tell_the_mlp_setups_apart():
+    """The four MLP setups of the paper run (tanh/ReLU, lipfit's/the paper-like float32 one) get four
+    different titles; a decayed one names its decay."""
+    import lipfit
+    from lipfit.render.simulation_figures import setup_label
+
+    ds = lipfit.sample(str(ROOT / "examples/box.yaml"), n=40, seed=0)
+    preset = str(ROOT / "examples/presets/mlp-paper.yaml")
+    labels = {setup_label(lipfit.fit(ds, method="mse", width=4, depth=1, seed=0, **kw).record)
+              for kw in ({"steps": 5}, {"steps": 5, "activation": "relu"}, {"config": preset, "inner": 5},
+                         {"config": preset, "inner": 5, "activation": "relu"})}
+    assert len(labels) == 4, labels
+    assert "wd 0.1" in setup_label(lipfit.fit(ds, method="mse", width=4, depth=1, steps=5, weight_decay=0.1).record)

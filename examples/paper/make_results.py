@@ -263,6 +263,12 @@ def page(records: Path) -> None:
           "Levenberg-Marquardt or L-BFGS polish); `mlp_paper` and `mlp_paper_relu` the paper-like one "
           "(`examples/presets/mlp-paper.yaml`: Adam only, float32, until train MSE 1e-9 or 100,000 steps); all "
           "four sit beside the paper's one MLP row.\n")
+    verdicts = claims(recs, {k: sim for k in SIM_ROWS if (sim := _load(records, f"sim_{k}")) is not None})
+    if verdicts:
+        print("## Summary: the paper's claims\n")
+        print("Each claim's verdict, computed from the records (the figures behind each are in "
+              "[the paper's claims, checked](#the-papers-claims-checked)):\n")
+        print(summary_table(verdicts) + "\n")
     print("## Table I (Sandwich layers; MLP baseline; exact Kirszbraun extension as an extra row)\n")
     print(table(recs, {**PAPER_T1, "kirszbraun": None}, l_data))
     print("\n## Table II (MLP, weight decay)\n")
@@ -280,11 +286,10 @@ def page(records: Path) -> None:
     diffs = differences(recs, {**PAPER_T1, **T2_ALL, **PAPER_T3})
     if diffs:
         print("\n## Where lipfit differs from the paper\n")
-        print("Beyond the different random draw (L_data 4.1062 here, 4.3282 in the paper), these rows differ by "
+        print(f"Beyond the different random draw (L_data {l_data:.4f} here, 4.3282 in the paper), these rows differ by "
               "more than noise (test MSE by more than a factor 1.5, train Max by more than a factor 10, train MSE "
               "by more than a factor 100, Cert. / L_data by more than 10 %), grouped by the kind of difference:\n")
         print("\n".join(diffs))
-    verdicts = claims(recs, sims)
     if verdicts:
         print("\n## The paper's claims, checked\n")
         print("Each line is computed from the records above (figures as measured here).\n")
@@ -366,10 +371,10 @@ WHY = {  # (title, the likely reason) for each kind of difference; the figures a
            "local solution than the paper's."),
     "p2": ("P2 at a small rho", "P2 holds eta at (1 + rho) L_data by construction, so its certificate meets the "
            "cap exactly. The smaller rho, the less Lipschitz room there is to interpolate, and lipfit's "
-           "optimiser (Adam, then the augmented Lagrangian's and the polish's L-BFGS steps, 6-8 minutes here) "
+           "optimiser (Adam, then the augmented Lagrangian's and the polish's L-BFGS steps, {minutes} here) "
            "stops at larger worst residuals than the paper's training, of unstated length."),
     "p3": ("P3 at a small rho", "P3 fixes eta = (1 + rho) L_data and minimises the MSE (2,000 Adam steps, then "
-           "300 L-BFGS steps on the 8-th power mean, 5 minutes here); the worst residuals still fall when the "
+           "300 L-BFGS steps on the 8-th power mean, {minutes} here); the worst residuals still fall when the "
            "budget ends, so they stay above the paper's at rho <= 0.05."),
     "orthogonal": ("Orthogonal layers", "Each Cayley layer has norm 1 exactly, so the certificate is eta itself: "
                    "P1 ends at a larger eta than the paper's (another local solution of the same non-convex "
@@ -419,6 +424,7 @@ def differences(recs: dict[str, dict], paper: dict) -> list[str]:
     Cert. / L_data differs by more than 10 %: one paragraph per kind of difference (WHY), then
     its rows with their numbers."""
     groups: dict[str, list[str]] = {}
+    seconds: dict[str, list[float]] = {}
     for key, rec in recs.items():
         p = paper.get(key)
         if p is None:
@@ -426,9 +432,15 @@ def differences(recs: dict[str, dict], paper: dict) -> list[str]:
         notes = _row_notes(rec, p)
         if notes:
             groups.setdefault(_family(key), []).append(f"- **{key}**: {'; '.join(notes)}.")
+            if rec.get("fit_seconds"):
+                seconds.setdefault(_family(key), []).append(float(rec["fit_seconds"]))
     out = []
     for family, rows in groups.items():
         title, why = WHY.get(family, (family, ""))
+        if "{minutes}" in why:  # the fit times of the rows below, from their records
+            t = sorted(seconds.get(family, []))
+            why = why.replace("{minutes}", "fit times not recorded" if not t else
+                              f"{t[0] / 60:.1f} min" if t[0] == t[-1] else f"{t[0] / 60:.1f}–{t[-1] / 60:.1f} min")
         out.append(f"**{title}.** {why}".rstrip() + "\n")
         out.extend(rows)
         out.append("")
@@ -488,21 +500,47 @@ def _also(sims: dict[str, dict], keys: list[str], what: str) -> str:
             f"{_f(sims[peak]['mse_max'])} ({peak})")
 
 
-def claims(recs: dict[str, dict], sims: dict[str, dict]) -> list[str]:
+class Verdicts(list):
+    """The verdict lines of :func:`claims`, each also kept as (claim, verdict, evidence) for the
+    page's summary table."""
+
+    def __init__(self):
+        super().__init__()
+        self.summary: list[tuple[str, bool | None, str]] = []
+
+    def append(self, line: str, claim: str = "", evidence: str = "") -> None:  # type: ignore[override]
+        super().append(line)
+        holds = (True if line.endswith("**holds** here") else False if line.endswith("**does not hold** here")
+                 else None)
+        self.summary.append((claim, holds, evidence))
+
+
+def summary_table(verdicts: Verdicts) -> str:
+    """One row a claim: the claim, the verdict, the evidence in a few words."""
+    word = {True: "holds", False: "does not hold", None: "partly holds"}
+    rows = ["| claim | verdict | evidence |", "|---|---|---|"]
+    rows += [f"| {c} | **{word[h]}** | {e} |" for c, h, e in verdicts.summary]
+    return "\n".join(rows)
+
+
+def claims(recs: dict[str, dict], sims: dict[str, dict]) -> Verdicts:
     """A verdict line for each of the paper's figures and claims that the records can check."""
-    out = []
+    out = Verdicts()
     lip, mlps = "p1_sandwich", [k for k in ("mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu") if k in recs]
     if lip in recs and mlps:
         worse = {k: _test_mse(recs, k) / _test_mse(recs, lip) for k in mlps}
         holds = _agreement(v > 10 for v in worse.values())
         out.append("- " + _verdict(holds, "*\"The test error of the MLP is significantly larger\"* (than LipNet-P1's; "
                    "test MSE ratio MLP / P1: " + ", ".join(f"{k} {v:.3g}" for k, v in worse.items()) +
-                   "; *significantly* read as more than 10x):"))
+                   "; *significantly* read as more than 10x):"), "the MLP's test error is significantly larger than P1's",
+                   f"MLP / P1 test MSE {min(worse.values()):.3g}–{max(worse.values()):.3g} over {len(worse)} MLP setups")
         big = {k: _emp_ratio(recs, k) for k in mlps}
         holds = _agreement(v > 2 for v in big.values())
         out.append("- " + _verdict(holds, "*\"consistent with its large Lipschitz bound\"* (Emp. L / L_data, paper "
                    f"{76.1062 / PAPER_L_DATA:.1f}: " + ", ".join(f"{k} {v:.2f}" for k, v in big.items()) +
-                   f"; LipNet-P1 {_emp_ratio(recs, lip):.2f}; large read as more than 2):"))
+                   f"; LipNet-P1 {_emp_ratio(recs, lip):.2f}; large read as more than 2):"),
+                   "consistent with the MLP's large Lipschitz bound",
+                   f"Emp. L / L_data {min(big.values()):.2f}–{max(big.values()):.2f} (paper {76.1062 / PAPER_L_DATA:.1f})")
     # Figs. 2-3 are about the interpolating networks: Table I's and the further draws' (the Table II
     # MLPs, regularised away from interpolation, are reported beside the verdict, not in it)
     drawn = [k for k in DRAW_ROWS if k in sims]
@@ -515,7 +553,9 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> list[str]:
               for k in judged]
         out.append("- " + _verdict(_agreement(ok),
                    "Fig. 2, *\"the MSE simulation error of LipNet remains below 1e-3 and decreases\"* ("
-                   + trail(lipnets) + _also(sims, judged[len(lipnets):], "further draws") + "):"))
+                   + trail(lipnets) + _also(sims, judged[len(lipnets):], "further draws") + "):"),
+                   "Fig. 2: LipNet's simulation MSE stays below 1e-3 and decreases",
+                   f"{sum(ok)} of {len(ok)} LipNet simulations")
     sim_mlps = [k for k in SIMULATED if k.startswith("mlp") and k in sims]
     if sim_mlps:
         judged = sim_mlps + [k for k in drawn if k.startswith("mlp")]
@@ -524,17 +564,22 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> list[str]:
         out.append("- " + _verdict(_agreement(ok),
                    "Figs. 2-3, *\"the MSE simulation error of MLP quickly increases to 0.1 and remains above\"* ("
                    + trail(sim_mlps) + _also(sims, judged[len(sim_mlps):], "further draws")
-                   + _also(sims, decayed, "Table II MLPs, not in the verdict (weight decay)") + "):"))
+                   + _also(sims, decayed, "Table II MLPs, not in the verdict (weight decay)") + "):"),
+                   "Figs. 2-3: the MLP's simulation MSE rises to 0.1 and stays above",
+                   f"{sum(ok)} of {len(ok)} interpolating MLP simulations")
     if lip in recs and mlps:
         rough = {k: _emp_ratio(recs, k) / _emp_ratio(recs, lip) for k in mlps}
         holds = _agreement(v > 2 for v in rough.values())
         out.append("- " + _verdict(holds, "Fig. 4, *\"the MLP produces a non-smooth field\"* (read from the "
                    "empirical Lipschitz constant on D, MLP / LipNet-P1: " + ", ".join(f"{k} {v:.2f}" for k, v in rough.items())
-                   + "; the field plots are in the figures below):"))
+                   + "; the field plots are in the figures below):"),
+                   "Fig. 4: the MLP's field is not smooth",
+                   f"Emp. L MLP / P1 {min(rough.values()):.2f}–{max(rough.values()):.2f} (non-smooth read as > 2)")
     for prefix, (setup, _text) in T2_SETUPS.items():
         line = _weight_decay_claim(recs, T2_ROWS[prefix], setup)
         if line:
-            out.append(line)
+            out.append(line, f"Table II ({setup}): weight decay lowers Emp. L and the test error",
+                       line[line.index("(best test MSE") + 1:line.index("; read as")])
     per_draw = {k: [(seed, _test_mse(recs, name) / _test_mse(recs, p1)) for (seed, name), (_s, p1)
                     in zip(_draws(k), _draws(lip)) if name in recs and p1 in recs] for k in ("mlp", "mlp_paper")}
     if any(len(v) > 1 for v in per_draw.values()):
@@ -542,22 +587,53 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> list[str]:
         out.append("- " + _verdict(_agreement(flags), "Over the data draws, *\"the test error of the MLP is "
                    "significantly larger\"* (test MSE ratio MLP / P1 per data seed: " + "; ".join(
                        f"{k} " + ", ".join(f"seed {seed} {r:.3g}" for seed, r in v) for k, v in per_draw.items() if v)
-                   + "):"))
+                   + "):"), "over the data draws, the MLP's test error is significantly larger",
+                   f"{sum(flags)} of {len(flags)} (setup, draw) pairs above 10x")
     rows = {k: _test_mse(recs, k) for k in ("p1_sandwich", "p2_sandwich_0.1", "p3_sandwich_0.1") if k in recs}
     if len(rows) == 3:
-        best = min(rows, key=rows.get)
-        out.append("- " + _verdict(best == "p1_sandwich", "*\"P1 achieves the best overall performance\"* (test MSE "
-                   + ", ".join(f"{k} {v:.2e}" for k, v in rows.items()) + "):"))
+        # every draw with a P1 row and at least one rival (P2 is fitted on draw 0 only; every row has
+        # network seed 0)
+        per_draw = []
+        for seed in (0, *DRAWS):
+            names = {k: (k if seed == 0 else f"{k}_data{seed}") for k in rows}
+            got = {k: _test_mse(recs, n) for k, n in names.items() if n in recs}
+            if "p1_sandwich" in got and len(got) > 1:
+                per_draw.append((seed, got))
+        wins = [min(got, key=got.get) == "p1_sandwich" for _seed, got in per_draw]
+        counts = {k: sum(1 for _s, g in per_draw if k in g) for k in rows}
+        means = {k: sum(g[k] for _s, g in per_draw if k in g) / counts[k] for k in rows if counts[k]}
+        out.append("- " + _verdict(_agreement(wins), "*\"P1 achieves the best overall performance\"* (test MSE per "
+                   "data seed: " + "; ".join(f"seed {seed} " + ", ".join(f"{k} {v:.2e}" for k, v in got.items())
+                                             for seed, got in per_draw)
+                   + "; mean over the draws " + ", ".join(f"{k} {v:.2e}" for k, v in means.items())
+                   + "; judged draw by draw, network seed 0 only, P2 on draw 0 only):"),
+                   "P1 achieves the best overall performance",
+                   f"P1 lowest test MSE on {sum(wins)} of {len(wins)} draws; mean P1 {means['p1_sandwich']:.2e}"
+                   + "".join(f", {k.split('_')[0].upper()} {v:.2e}"
+                             + ("" if counts[k] == len(per_draw) else f" ({counts[k]} draw{'s' * (counts[k] > 1)})")
+                             for k, v in means.items() if k != "p1_sandwich"))
     layers = {k: recs[k]["certify"] for k in ("p1_sandwich", "p1_orthogonal", "p1_spectral") if k in recs}
     if len(layers) == 3:
+        # the reading the paper's own Table III supports: the certificate (Cert. / L_data) and the fit
+        # of the training data (train MSE) rank Sandwich, Orthogonal, Spectral; on test MSE the
+        # paper's own spectral row (7.2e-4) beats its Sandwich one (1.2e-3), so test MSE is shown, not judged
+        order = ["p1_sandwich", "p1_orthogonal", "p1_spectral"]
         cert = {k: r["lipschitz"]["certified_upper"] / r["lipschitz"]["data"] for k, r in layers.items()}
+        train = {k: r["train"]["mse"] for k, r in layers.items()}
         test = {k: r["test"]["mse"] for k, r in layers.items()}
-        order_cert = sorted(cert, key=cert.get) == ["p1_sandwich", "p1_orthogonal", "p1_spectral"]
-        best_test = min(test, key=test.get) == "p1_sandwich"
-        out.append("- " + _verdict(_agreement((order_cert, best_test)),
-                   "Table III, *\"Sandwich layers produce tightest Lipschitz bounds and best approximation accuracy, "
-                   "closely followed by Orthogonal\"* (P1, Cert. / L_data " + ", ".join(f"{k} {v:.3f}" for k, v in cert.items())
-                   + "; test MSE " + ", ".join(f"{k} {v:.2e}" for k, v in test.items()) + "):"))
+        best = (min(cert, key=cert.get) == order[0], min(train, key=train.get) == order[0])
+        second = (sorted(cert, key=cert.get)[1] == order[1], sorted(train, key=train.get)[1] == order[1])
+        out.append("- " + _verdict(_agreement(best), "Table III, *\"Sandwich layers produce tightest Lipschitz "
+                   "bounds and best approximation accuracy\"* (P1; accuracy read as the fit of the training data, "
+                   "the reading under which the paper's own table holds: Cert. / L_data " + ", ".join(
+                       f"{k} {v:.3f}" for k, v in cert.items()) + "; train MSE " + ", ".join(
+                       f"{k} {v:.2e}" for k, v in train.items()) + "; test MSE, not judged (the paper's spectral "
+                   "row beats its Sandwich one there) " + ", ".join(f"{k} {v:.2e}" for k, v in test.items()) + "):"),
+                   "Table III: Sandwich layers give the tightest bounds and the best accuracy",
+                   f"Sandwich first on {sum(best)} of 2 (Cert. / L_data, train MSE)")
+        out.append("- " + _verdict(_agreement(second), "Table III, *\"closely followed by Orthogonal\"* (Orthogonal "
+                   "second by Cert. / L_data and by train MSE, as above):"),
+                   "Table III: closely followed by Orthogonal", f"Orthogonal second on {sum(second)} of 2")
     return out
 
 

@@ -15,6 +15,23 @@ from lipfit.systems.registry import evaluate
 from lipfit.systems.system import System
 
 
+def setup_label(rec: ModelRecord) -> str:
+    """backend/method (layer) and what sets this fit apart from others of its method: the
+    activation, a float32 Adam phase, weight decay, the input metric (so the figures of different
+    setups of one method carry different titles)."""
+    config = rec.config or {}
+    net, settings = config.get("net") or {}, config.get("settings") or {}
+    parts = [net.get("activation")] if net.get("activation") else []
+    if settings.get("precision") == "float32":
+        parts.append("float32 Adam")
+    if config.get("weight_decay"):
+        parts.append(f"wd {config['weight_decay']:g}")
+    if not rec.dataset.metric.euclidean:
+        parts.append(rec.dataset.metric.label)
+    return (f"{rec.backend}/{rec.method}" + (f" ({rec.layer})" if rec.layer else "")
+            + (f" [{', '.join(parts)}]" if parts else ""))
+
+
 def simulation_figures(rec: ModelRecord, sim: Simulation, system: System, prefix: str) -> list[str]:
     """Write the PNG figures of a simulation (each atomically) to ``prefix``_*.png; returns
     their paths."""
@@ -23,7 +40,7 @@ def simulation_figures(rec: ModelRecord, sim: Simulation, system: System, prefix
     def g(x: np.ndarray) -> np.ndarray:
         return evaluate(system, x)
 
-    label = f"{rec.backend}/{rec.method}" + (f" ({rec.layer})" if rec.layer else "")
+    label = setup_label(rec)
     base = Path(prefix)
     x0, e = sim.x0, sim.errors()
     files = [plots.error_over_time([(label + ", all", sim.t, e["mse"]), (label + ", inside D", sim.t, e["mse_inside"])],
