@@ -300,9 +300,14 @@ def test_results_page_judges_p1_over_every_draw_and_opens_with_the_claims(tmp_pa
             "p3_sandwich_0.1_data2": _record("p3_sandwich_0.1_data2", 1e-3, 1.1e-3, 4.4),
             "p1_orthogonal": _record("p1_orthogonal", 1e-4, 1.5e-3, 6.0, train_mse=2e-9),
             "p1_spectral": _record("p1_spectral", 1e-3, 2e-4, 7.0, train_mse=2e-5),
-            "p2_sandwich_0.05": {**_record("p2_sandwich_0.05", 0.05, 9e-3, 4.2), "fit_seconds": 720}}
+            "p2_sandwich_0.05": {**_record("p2_sandwich_0.05", 0.05, 9e-3, 4.2), "fit_seconds": 720},
+            "mlp": _record("mlp", 1e-5, 0.2, None, emp=40.0), "mlp_relu": _record("mlp_relu", 5e-3, 0.1, None)}
     for name, rec in recs.items():
         (records / f"{name}.json").write_text(json.dumps(rec))
+    for name, end in (("mlp", 0.3), ("mlp_relu", 1e-6)):
+        (records / f"sim_{name}.json").write_text(json.dumps(
+            {"n": 500, "t_final": 10.0, "method": "rk4", "dt": 0.01, "mse_end": end, "mse_max": 0.5,
+             "left_domain": 0, "blown_up": 0, "integration_error_estimate": 1e-9, "machine": "m"}))
     mr.page(records)
     text = capsys.readouterr().out
     summary = text[text.index("## Summary: the paper's claims"):text.index("## Table I")]
@@ -311,6 +316,9 @@ def test_results_page_judges_p1_over_every_draw_and_opens_with_the_claims(tmp_pa
     assert "**holds**" in next(line for line in summary.splitlines() if "tightest bounds" in line)
     assert "**holds**" in next(line for line in summary.splitlines() if "closely followed" in line)
     assert "12.0 min here" in text  # p2_sandwich_0.05's 720 s, not a typed figure
+    row = lambda start: next(line for line in summary.splitlines() if start in line)  # noqa: E731
+    assert "**partly holds**" in row("both interpolate")  # mlp_relu's train Max 5e-3 > 1e-3
+    assert "**partly holds**" in row("different equilibrium")  # mlp ends at 0.3, mlp_relu at 1e-6
 
 
 def test_figure_titles_tell_the_mlp_setups_apart():
@@ -326,3 +334,22 @@ def test_figure_titles_tell_the_mlp_setups_apart():
                          {"config": preset, "inner": 5, "activation": "relu"})}
     assert len(labels) == 4, labels
     assert "wd 0.1" in setup_label(lipfit.fit(ds, method="mse", width=4, depth=1, steps=5, weight_decay=0.1).record)
+
+
+def test_a_record_keeps_the_resolved_options_and_the_commit(tmp_path):
+    """A model's record carries what produced it: the fit's resolved options and seed (from the
+    model file's provenance) and the commit of the checkout."""
+    import json
+
+    import lipfit
+    from lipfit.fitting.record import write_model
+
+    mr = _make_results()
+    ds = lipfit.sample(str(ROOT / "examples/box.yaml"), n=30, seed=0)
+    rec = lipfit.fit(ds, method="midpoint", lipschitz=9.0).record
+    write_model(str(tmp_path / "m.h5"), rec, {"command": "fit", "options": {"method": "midpoint", "lipschitz": 9.0},
+                                              "seed": None, "argv": ["lipfit", "fit"]})
+    (tmp_path / "certify_m.json").write_text(json.dumps({"model": "m.h5"}))
+    out = mr.record(tmp_path, "m", tmp_path / "certify_m.json")
+    assert out["fit_options"] == {"method": "midpoint", "lipschitz": 9.0}
+    assert out["commit"] is None or len(out["commit"]) == 40

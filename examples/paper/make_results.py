@@ -104,8 +104,21 @@ def record(out: Path, name: str, certify_json: Path) -> dict:
         prov = {k: json.loads(v) for k, v in f["provenance"].attrs.items()} if "provenance" in f else {}
     seconds, parallel = _fit_seconds(out, name)
     return {"name": name, "certify": row, "fit_seconds": seconds, "fits_at_once": parallel,
-            "fit_argv": prov.get("argv"), "lipfit_version": prov.get("lipfit_version"),
+            "fit_argv": prov.get("argv"), "fit_options": prov.get("options"), "fit_seed": prov.get("seed"),
+            "commit": _commit(), "lipfit_version": prov.get("lipfit_version"),
             "libraries": prov.get("libraries"), "machine": _machine()}
+
+
+def _commit() -> str | None:
+    """The git commit of the checkout this script belongs to (None outside a git checkout)."""
+    import subprocess
+
+    try:
+        done = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent, capture_output=True,
+                              text=True, timeout=10, check=True)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return done.stdout.strip() or None
 
 
 def record_simulation(sim: dict) -> dict:
@@ -381,10 +394,10 @@ WHY = {  # (title, the likely reason) for each kind of difference; the figures a
                    "problem), and at P2/P3's eta = 1.1 L_data the fit is looser than with Sandwich layers, more "
                    "so than in the paper."),
     "spectral": ("Spectral layers", "Each layer is divided by its largest singular value, so the certificate "
-                 "is eta times a product of norms that are 1, while the network's actual Lipschitz constant is "
-                 "usually well below it: at P2/P3's eta = 1.1 L_data the spectral LipNet has little usable "
-                 "room, and lipfit's fits end near train MSE 1e-2 where the paper reports 1e-4; P1, which may "
-                 "raise eta, interpolates better and generalises as well as the paper's."),
+                 "is eta times a product of norms that are 1; in these rows the empirical constant found on D "
+                 "is {emp_over_cert} of the certificate and the train MSE {train_mse}, where the paper reports "
+                 "1e-4 at P2/P3's eta = 1.1 L_data; P1, which may raise eta, interpolates better and generalises "
+                 "as well as the paper's."),
 }
 
 
@@ -437,6 +450,12 @@ def differences(recs: dict[str, dict], paper: dict) -> list[str]:
     out = []
     for family, rows in groups.items():
         title, why = WHY.get(family, (family, ""))
+        members = [recs[k] for k in recs if k in paper and _family(k) == family and _row_notes(recs[k], paper[k])]
+        why = why.replace("{emp_over_cert}", _span([r["certify"]["lipschitz"]["empirical_lower"]
+                                                     / r["certify"]["lipschitz"]["certified_upper"]
+                                                     for r in members if r["certify"]["lipschitz"]["certified_upper"]],
+                                                    ".2f"))
+        why = why.replace("{train_mse}", _span([r["certify"]["train"]["mse"] for r in members], ".1e"))
         if "{minutes}" in why:  # the fit times of the rows below, from their records
             t = sorted(seconds.get(family, []))
             why = why.replace("{minutes}", "fit times not recorded" if not t else
@@ -445,6 +464,14 @@ def differences(recs: dict[str, dict], paper: dict) -> list[str]:
         out.extend(rows)
         out.append("")
     return out[:-1] if out else out
+
+
+def _span(values: list[float], fmt: str) -> str:
+    """"a–b" (or "a") of VALUES, "–" when there are none."""
+    if not values:
+        return "–"
+    lo, hi = format(min(values), fmt), format(max(values), fmt)
+    return lo if lo == hi else f"{lo}–{hi}"
 
 
 def _test_mse(recs: dict[str, dict], key: str) -> float | None:
@@ -634,7 +661,63 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> Verdicts:
         out.append("- " + _verdict(_agreement(second), "Table III, *\"closely followed by Orthogonal\"* (Orthogonal "
                    "second by Cert. / L_data and by train MSE, as above):"),
                    "Table III: closely followed by Orthogonal", f"Orthogonal second on {sum(second)} of 2")
+    _more_claims(recs, sims, out)
     return out
+
+
+def _train(recs: dict[str, dict], key: str, what: str = "max") -> float:
+    return recs[key]["certify"]["train"][what]
+
+
+def _more_claims(recs: dict[str, dict], sims: dict[str, dict], out: Verdicts) -> None:
+    """The claims of the paper's text beyond its tables' headline comparisons, each under a stated reading."""
+    nets = [k for k in ("p1_sandwich", "mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu") if k in recs]
+    if "p1_sandwich" in nets and len(nets) > 1:
+        ok = [_train(recs, k) <= 1e-3 for k in nets]
+        out.append("- " + _verdict(_agreement(ok), "*\"the dataset can be interpolated by both models\"* (LipNet-P1 and the MLPs; "
+                   "read as train Max <= 1e-3, the paper's MLP 9.8e-4: " + ", ".join(
+                       f"{k} {_train(recs, k):.1e}" for k in nets) + "):"),
+                   "LipNet-P1 and the MLP both interpolate", f"train Max <= 1e-3 for {sum(ok)} of {len(ok)}")
+    mlps = [k for k in ("mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu") if k in sims]
+    if mlps:
+        ok = [(sims[k]["mse_end"] or 0.0) > 1e-2 for k in mlps]
+        out.append("- " + _verdict(_agreement(ok), "Fig. 3, *\"The MLP model converges to a different equilibrium point\"* "
+                   "(read as a simulation MSE above 1e-2 at 10 s, where the true trajectories have settled: "
+                   + ", ".join(f"{k} {_f(sims[k]['mse_end'])}" for k in mlps) + "):"),
+                   "Fig. 3: the MLP converges to a different equilibrium",
+                   f"MSE at 10 s above 1e-2 for {sum(ok)} of {len(ok)} MLP setups")
+    if "p1_sandwich" in recs:
+        r = _emp_ratio(recs, "p1_sandwich")
+        out.append("- " + _verdict(r <= 1.5, "Fig. 4, *\"LipNet preserves the smooth structure across different x2\"* (read from the "
+                   f"empirical Lipschitz constant on D: P1's Emp. L / L_data {r:.2f}; smooth read as at most 1.5):"),
+                   "Fig. 4: the LipNet's field is smooth", f"P1 Emp. L / L_data {r:.2f}")
+    for prefix, (setup, _text) in T2_SETUPS.items():
+        rows = [k for k in T2_ROWS[prefix] if k in recs]
+        low, high = f"{prefix}_0.001", f"{prefix}_1.0"
+        if low in rows and high in rows:
+            cost = _train(recs, high, "mse") / max(_train(recs, low, "mse"), 1e-300)
+            certs = [recs[k]["certify"]["lipschitz"]["certified_upper"] for k in rows]
+            out.append("- " + _verdict(cost > 100, f"Table II ({setup}), *\"does not yield certified Lipschitz "
+                       f"bounds and comes at the cost of significantly worse interpolation performance\"* (train MSE at wd 1.0 / at wd 0.001: {cost:.3g}, costs read as more "
+                       "than 100x; no certificate comes from the training, the a-posteriori bounds of `certify` are "
+                       "at " + _span([c / recs[k]["certify"]["lipschitz"]["data"] for c, k in zip(certs, rows) if c],
+                                     ".1f") + " L_data):"),
+                       f"Table II ({setup}): weight decay costs interpolation", f"train MSE x{cost:.3g} from wd 0.001 to 1.0")
+    spec = [k for k in ("p1_spectral", "p2_spectral_0.1", "p3_spectral_0.1") if k in recs]
+    sand = {"p1_spectral": "p1_sandwich", "p2_spectral_0.1": "p2_sandwich_0.1", "p3_spectral_0.1": "p3_sandwich_0.1"}
+    pairs = [(k, sand[k]) for k in spec if sand[k] in recs]
+    if pairs:
+        def worse(k: str, base: str) -> bool:
+            ratio = (recs[k]["certify"]["lipschitz"]["certified_upper"] / recs[base]["certify"]["lipschitz"]["certified_upper"])
+            return _train(recs, k, "mse") > 10 * _train(recs, base, "mse") or ratio > 1.2
+        ok = [worse(k, b) for k, b in pairs]
+        out.append("- " + _verdict(_agreement(ok), "Table III, *\"performance was significantly worse with the "
+                   "spectral layer\"* (against the Sandwich row of the same method; read as a train MSE more than 10x or a "
+                   "certificate more than 1.2x the Sandwich one: " + ", ".join(
+                       f"{k} train MSE {_train(recs, k, 'mse'):.1e} vs {_train(recs, b, 'mse'):.1e}, Cert. "
+                       f"{recs[k]['certify']['lipschitz']['certified_upper'] / recs[b]['certify']['lipschitz']['certified_upper']:.2f}x"
+                       for k, b in pairs) + "):"),
+                   "Table III: spectral layers are significantly worse", f"{sum(ok)} of {len(ok)} methods")
 
 
 COMMANDS = {
