@@ -71,7 +71,12 @@ def test_paper_pipeline_full_writes_results(tmp_path):
     assert (results.parent / "figs" / "p1_sandwich_error.png").exists()
     # models, simulations (Table I, Table II with both setups and activations, the network rows of two
     # more draws), bound
-    assert len(list((results.parent / "results").glob("*.json"))) == 60 + (7 + 32 + 8) + 1
+    records = [p for p in (results.parent / "results").glob("*.json") if not p.name.startswith("theory_")]
+    assert len(records) == 60 + (7 + 32 + 8) + 1
+    # the theory section: the rate at the quick sizes and the sample plan, with its figure
+    assert {p.name for p in (results.parent / "results").glob("theory_*.json")} == {
+        "theory_rate_midpoint_100.json", "theory_rate_midpoint_300.json", "theory_plan.json"}
+    assert "## Theory" in text and (results.parent / "figs" / "theory_rate.png").exists()
     assert (results.parent / "figs" / "mlp_paper_relu_error.png").exists()
     assert (results.parent / "figs" / "mlp_paper_wd_0.1_field_mid.png").exists()  # Table II's figures are kept
     assert not list((results.parent / "figs").glob("*_data2*"))  # the further draws' are not

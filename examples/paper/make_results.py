@@ -11,6 +11,7 @@ Usage (called by report.sh):
 from __future__ import annotations
 
 import json
+import math
 import platform
 import sys
 from pathlib import Path
@@ -277,7 +278,13 @@ def page(records: Path) -> None:
           "(`examples/presets/mlp-paper.yaml`: Adam only, float32, until train MSE 1e-9 or 100,000 steps); all "
           "four sit beside the paper's one MLP row.\n")
     verdicts = claims(recs, {k: sim for k in SIM_ROWS if (sim := _load(records, f"sim_{k}")) is not None})
-    if verdicts:
+    rates = rate_records(records).get("midpoint", [])
+    if len(rates) > 1:
+        holds, slope, want = rate_verdict(rates)
+        verdicts.summary.append(("Theorem 3: the sup error bound shrinks like (log N / N)^(1/n)", holds,
+                                 f"exact extension, N = {rates[0]['n']:,}–{rates[-1]['n']:,}: N^{slope:.3f} against "
+                                 f"N^{want:.3f} ([theory](#theory-the-sup-error-against-n-and-a-sample-plan))"))
+    if verdicts.summary:
         print("## Summary: the paper's claims\n")
         print("Each claim's verdict, computed from the records (the figures behind each are in "
               "[the paper's claims, checked](#the-papers-claims-checked)):\n")
@@ -307,6 +314,7 @@ def page(records: Path) -> None:
         print("\n## The paper's claims, checked\n")
         print("Each line is computed from the records above (figures as measured here).\n")
         print("\n".join(verdicts))
+    theory_section(records)
     print("\n## Simulation (Figs. 2-4)\n")
     for key in SIMULATED:
         sim = sims.get(key)
@@ -338,6 +346,76 @@ def page(records: Path) -> None:
               f"{b['observed_sup_error']:.3f}. "
               + ("The bound holds and, for a domain this size, is conservative, as the theorem's form predicts."
                  if holds else "THE BOUND IS VIOLATED: this is a bug; please report it."))
+
+
+def rate_records(records: Path) -> dict[str, list[dict]]:
+    """theory.py's rate records, by method, in increasing N."""
+    out: dict[str, list[dict]] = {}
+    for p in sorted(records.glob("theory_rate_*.json")):
+        r = json.loads(p.read_text())
+        out.setdefault(r["method"], []).append(r)
+    return {k: sorted(v, key=lambda r: r["n"]) for k, v in out.items()}
+
+
+def rate_shape(n: float, dim: int = 3) -> float:
+    """Theorem 3's (log N / N)^(1/n), n = 3 on the paper's example."""
+    return (math.log(n) / n) ** (1.0 / dim)
+
+
+def rate_verdict(rows: list[dict]) -> tuple[bool | None, float, float]:
+    """(holds, the certified bound's log-log slope in N, the shape's over the same N): holds when
+    the slope is within 25 % of the shape's, partly within 50 %."""
+    a, b = rows[0], rows[-1]
+    span = math.log(b["n"] / a["n"])
+    slope = math.log(b["corollary_1"] / a["corollary_1"]) / span
+    want = math.log(rate_shape(b["n"]) / rate_shape(a["n"])) / span
+    off = abs(slope / want - 1)
+    return (True if off <= 0.25 else None if off <= 0.5 else False), slope, want
+
+
+def theory_section(records: Path) -> None:
+    """The rate of the sup error in N and Theorem 3's sample plan (theory.py's records)."""
+    rates = rate_records(records)
+    plan_path = records / "theory_plan.json"
+    if not rates and not plan_path.exists():
+        return
+    print("\n## Theory: the sup error against N, and a sample plan\n")
+    print("`theory.py` (run by `make full`): N i.i.d. uniform points of the paper's system on D, fitted "
+          "(the exact midpoint extension at every N, LipNet-P1 at a few), then Corollary 1 with the covering "
+          "radius's certified upper end (certified), Theorem 3's bound holding with probability 0.95 over the "
+          "draw, and the largest error observed against the true field (20,000 uniform points and a local "
+          "search). Theorem 3's shape is (log N / N)^(1/3) here; the last column is Corollary 1 divided by it, "
+          "which stays level when the bound decays at the theorem's rate.\n")
+    lines = ["| method | N | L_data | l_f | h (certified) | Corollary 1 | Theorem 3 (0.95) | observed | observed / "
+             "Corollary 1 | Corollary 1 / shape | fit + bound s |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for method, rows in rates.items():
+        for r in rows:
+            lines.append(f"| {method} | {r['n']:,} | {r['lipschitz_data']:.3f} | {r['l_f']:.3f} | "
+                         f"{r['covering_radius']['upper']:.3f} | {r['corollary_1']:.3f} | {r['theorem_3']:.3f} | "
+                         f"{r['observed_sup_error']:.3f} | {r['observed_sup_error'] / r['corollary_1']:.2f} | "
+                         f"{r['corollary_1'] / rate_shape(r['n']):.2f} | {r['seconds']:.0f} |")
+    print("\n".join(lines) + "\n")
+    for method, rows in rates.items():
+        if len(rows) > 1:
+            holds, slope, want = rate_verdict(rows)
+            word = {True: "holds", False: "does not hold", None: "partly holds"}[holds]
+            print(f"- {method}: from N = {rows[0]['n']:,} to {rows[-1]['n']:,} the certified bound falls like "
+                  f"N^{slope:.3f}, the theorem's shape like N^{want:.3f} over the same range (within 25 % "
+                  f"read as the theorem's rate): **{word}** here; every bound is above the observed error: "
+                  f"{'yes' if all(r['observed_sup_error'] <= r['corollary_1'] for r in rows) else 'NO (a bug)'}.")
+    if "p1" not in rates:
+        print("- LipNet-P1 at N = 300 and 3,000: not run yet (`make full` fits them).")
+    if (records.parent / "figs" / "theory_rate.png").exists():
+        print("\n![the sup error against N](figs/theory_rate.png)")
+    if plan_path.exists():
+        p = json.loads(plan_path.read_text())
+        ok = p["observed_sup_error"] <= p["theorem_3"] and p["theorem_3"] <= p["target"]
+        print(f"\n**The sample plan.** For a target sup error {p['target']:g}, Theorem 3 read backwards (any "
+              f"interpolant with constant at most l_g = {p['plan_constant'] / 2:.4f}, so c = 2 l_g, probability 0.95) "
+              f"asks for N = {p['planned_n']:,} uniform points (`lipfit bound --plan --target`). Sampled, fitted "
+              f"by the midpoint extension (l_f = {p['l_f']:.3f} <= l_g): Theorem 3's bound {p['theorem_3']:.3f}, "
+              f"Corollary 1 {p['corollary_1']:.3f} (certified), observed {p['observed_sup_error']:.3f}: "
+              + ("the plan holds." if ok else "THE PLAN DID NOT HOLD: this is a bug; please report it."))
 
 
 WHY = {  # (title, the likely reason) for each kind of difference; the figures are in the row lines

@@ -77,6 +77,13 @@ if stale p1_sandwich.h5 "$records/bound_p1_sandwich.json"; then
   python "$here/make_results.py" record-bound bound_p1_sandwich.json > "$records/bound_p1_sandwich.json.tmp"
   mv "$records/bound_p1_sandwich.json.tmp" "$records/bound_p1_sandwich.json"
 fi
+# The paper's theory measured (theory.py): the sup error's rate in N, the exact extension at every N
+# and LipNet-P1 at a few, and Theorem 3's sample plan checked; each record is kept once written
+python "$here/theory.py" rate "$records" --n "${THEORY_N:-100,300,1000,3000,10000,30000,100000}"
+lipnet_n="${THEORY_LIPNET_N-300,3000}"
+[ -z "$lipnet_n" ] || python "$here/theory.py" rate "$records" --method p1 --n "$lipnet_n" --seed 100
+python "$here/theory.py" plan "$records" --target "${THEORY_TARGET:-10}"
+python "$here/theory.py" figure "$records" "$figs"
 python "$here/make_results.py" page "$records" > "$results.tmp"
 mv "$results.tmp" "$results"
 echo "wrote $results"

@@ -324,7 +324,8 @@ def _invariance_assumptions(ds, pred, l_f: float, gc: GeneratorConstant, system)
 
 
 def _sup_bounds(pred, ds, residuals: np.ndarray, l_f: float, gc: GeneratorConstant, tolerance: float,
-                data_tolerance: float, data_cells: int) -> tuple[dict[str, Any], list[Assumption], np.ndarray, float]:
+                data_tolerance: float, data_cells: int, data_bound: bool = True
+                ) -> tuple[dict[str, Any], list[Assumption], np.ndarray, float]:
     """Corollary 1, its tight form and the data-driven sup bound of a model with certified l_f,
     the least of them, and what they assume (with the certified function's residuals and the
     evaluation-error charge, for the bounds built on them)."""
@@ -337,21 +338,26 @@ def _sup_bounds(pred, ds, residuals: np.ndarray, l_f: float, gc: GeneratorConsta
     exact_res = residuals * (1 + gamma(ds.n_out + 3)) + charge
     out: dict[str, Any] = {"evaluation_error": e_eval}
     out.update(sup_error(ds.x, ds.box, exact_res, l_f, gc.value, ds.noise_bound, tolerance, charge, ds.metric))
-    data = certified_sup(pred.predict, ds.x, ds.y, ds.box, l_f, gc.value, ds.site_noise, exact_res,
-                         data_tolerance, data_cells, charge, ds.metric)
-    out["sup_error_bound_data"] = data_bound_summary(data)
-    out["sup_error_bound_best"] = min(out["sup_error_bound"], out["sup_error_bound_tight"], data.upper)
+    best = min(out["sup_error_bound"], out["sup_error_bound_tight"])
+    if data_bound:
+        data = certified_sup(pred.predict, ds.x, ds.y, ds.box, l_f, gc.value, ds.site_noise, exact_res,
+                             data_tolerance, data_cells, charge, ds.metric)
+        out["sup_error_bound_data"] = data_bound_summary(data)
+        best = min(best, data.upper)
+    out["sup_error_bound_best"] = best
     out.update(labelled(base))
     return out, base, exact_res, charge
 
 
 def certified_sup_bound(rec, lg: float | str | None = None, seed: int = 0, tolerance: float = 1e-3,
                         data_tolerance: float = 1e-2, data_cells: int = 300_000, data=None,
-                        pred=None) -> dict[str, Any]:
+                        pred=None, data_bound: bool = True) -> dict[str, Any]:
     """The least certified bound on sup_D ||f - g|| of a model (``sup_error_bound_best`` of
     ``bound``, with the bounds it is the least of and what they assume), without the rest of
     ``bound``'s document; ``data`` replaces the model's training data as the sites of the bound
-    (the model is the same); ``pred``: the record's predictor, if the caller has loaded it.
+    (the model is the same); ``pred``: the record's predictor, if the caller has loaded it;
+    ``data_bound=False`` leaves out the data-driven b(x) (a cell search costing cells x N, where
+    Corollary 1 and its tight form cost about N log N).
     Raises :class:`LipfitError` for a model with no certified l_f."""
     pred = load_predictor(rec) if pred is None else pred
     ds = rec.dataset if data is None else data
@@ -360,7 +366,8 @@ def certified_sup_bound(rec, lg: float | str | None = None, seed: int = 0, toler
         raise LipfitError(f"model '{rec.name}' has no certified Lipschitz bound l_f, so no sup error bound follows")
     gc = generator_constant(parse_lg(lg), ds.generator, ds.box, ds.lipschitz_data, seed, data=ds)
     residuals = np.linalg.norm(pred.predict(ds.x) - ds.y, axis=1)
-    out, _, _, _ = _sup_bounds(pred, ds, residuals, cert["value"], gc, tolerance, data_tolerance, data_cells)
+    out, _, _, _ = _sup_bounds(pred, ds, residuals, cert["value"], gc, tolerance, data_tolerance, data_cells,
+                               data_bound)
     return {"l_f": cert["value"], "l_g": gc.value, "l_g_source": gc.source, **out}
 
 

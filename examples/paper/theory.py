@@ -1,0 +1,151 @@
+"""The paper's theory on its example, measured: the sup error's rate in N and a sample plan checked.
+
+Usage (called by full.sh; each record is kept once written, so a rerun continues):
+    python theory.py rate RESULTS_DIR [--n 100,300,...] [--method midpoint] [--seed 100]
+    python theory.py plan RESULTS_DIR [--target 10] [--delta 0.05]
+    python theory.py figure RESULTS_DIR FIGS_DIR
+
+``rate``: for each N, N i.i.d. uniform points of the paper's system on its box
+(examples/box.yaml; data seed SEED + N), fitted by METHOD (default the exact midpoint extension,
+every N; a LipNet method at the N given), then
+  * certified: Corollary 1 with the covering radius's certified upper end, and its tight form
+    sup_x min_i [(l_f + l_g) ||x - x_i|| + r_i] (``lipfit bound``'s, without the data-driven cell
+    search, whose cost is cells x N);
+  * Theorem 3: the bound that holds with probability 0.95 over the uniform draw;
+  * observed: the largest error against the true field on 20,000 uniform points and a local search;
+into RESULTS_DIR/theory_rate_METHOD_N.json.  Theorem 3's shape is (log N / N)^(1/n), n = 3.
+
+``plan``: Theorem 3 read backwards: the least N whose high-probability bound is at most TARGET for
+any interpolant with constant at most l_g (an exact extension has L = L_data <= l_g, so
+c = 2 l_g and no residual), then that many uniform points sampled, fitted by the midpoint
+extension, and its certified and observed errors measured (RESULTS_DIR/theory_plan.json).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+from make_results import rate_records, rate_shape  # this folder's page writer: one reading of the records
+
+import lipfit
+from lipfit.bounds.stage import certified_sup_bound, generator_constant, plan_samples, probable_covering_radius
+from lipfit.certify.truth import check_bound
+from lipfit.exact.rigor import gamma, inflate
+from lipfit.fitting.backend import load_predictor
+from lipfit.systems.registry import registered_systems
+
+HERE = Path(__file__).resolve().parent
+BOX = HERE.parent / "box.yaml"
+SIZES = (100, 300, 1000, 3000, 10_000, 30_000, 100_000)
+DELTA = 0.05
+
+
+def _measure(n: int, method: str, seed: int, options: dict) -> dict:
+    t0 = time.perf_counter()
+    ds = lipfit.sample(str(BOX), n=n, seed=seed)
+    model = lipfit.fit(ds, method=method, **options)
+    fit_s = time.perf_counter() - t0
+    rec = model.record
+    pred = load_predictor(rec)
+    sup = certified_sup_bound(rec, pred=pred, data_bound=False)
+    system = registered_systems()[ds.generator]
+    seen = check_bound(pred, system, ds.box, seed)
+    prob = probable_covering_radius(ds.box, n, DELTA)
+    # as `lipfit bound`'s probability bound: the certified function's residuals (the float ones rounded
+    # up, plus the evaluation error) and the evaluation error once more
+    charge = sup["evaluation_error"] or 0.0
+    residual = float(np.linalg.norm(pred.predict(ds.x) - ds.y, axis=1).max()) * (1 + gamma(ds.n_out + 3)) + charge
+    theorem3 = inflate((sup["l_f"] + sup["l_g"]) * prob["covering_radius"] + ds.noise_bound + residual + charge, 5)
+    return {"n": n, "method": method, "data_seed": seed, "options": options, "l_f": sup["l_f"],
+            "l_g": sup["l_g"], "l_g_source": sup["l_g_source"], "lipschitz_data": ds.lipschitz_data,
+            "covering_radius": sup["covering_radius"], "corollary_1": sup["sup_error_bound"],
+            "tight": sup["sup_error_bound_tight"], "theorem_3": theorem3, "theorem_3_delta": DELTA,
+            "theorem_3_covering_radius": prob["covering_radius"], "certified": sup["certified"],
+            "observed_sup_error": seen["observed_sup_error"], "fit_seconds": round(fit_s, 1),
+            "seconds": round(time.perf_counter() - t0, 1), "lipfit_version": lipfit.__version__}
+
+
+def rate(results: Path, sizes: list[int], method: str, seed: int, options: dict) -> None:
+    results.mkdir(parents=True, exist_ok=True)
+    for n in sizes:
+        path = results / f"theory_rate_{method}_{n}.json"
+        if path.exists():
+            continue
+        out = _measure(n, method, seed + n, options)
+        tmp = path.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")
+        tmp.replace(path)
+        print(f"rate {method} N = {n}: certified {out['corollary_1']:.4g} (tight {out['tight']:.4g}), "
+              f"observed {out['observed_sup_error']:.4g}, {out['seconds']} s", flush=True)
+
+
+def plan(results: Path, target: float, seed: int) -> None:
+    path = results / "theory_plan.json"
+    if path.exists():
+        return
+    box = lipfit.sample(str(BOX), n=2, seed=seed).box
+    lg = generator_constant(None, "paper", box, 0.0).value
+    planned = plan_samples(box, 2 * lg, target, DELTA)
+    out = _measure(planned["n"], "midpoint", seed, {})
+    out.update(target=target, planned_n=planned["n"], plan_covering_radius=planned["covering_radius"],
+               plan_constant=2 * lg)
+    path.write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")
+    print(f"plan: target {target:g} needs N = {planned['n']}; certified (Theorem 3) {out['theorem_3']:.4g}, "
+          f"observed {out['observed_sup_error']:.4g}", flush=True)
+
+
+def figure(results: Path, figs: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = rate_records(results)
+    if not rows:
+        return
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    for method, rs in rows.items():
+        n = [r["n"] for r in rs]
+        ax.loglog(n, [r["corollary_1"] for r in rs], "o-", label=f"{method}: certified (Corollary 1)")
+        ax.loglog(n, [r["theorem_3"] for r in rs], "s:", label=f"{method}: Theorem 3 (prob. 0.95)")
+        ax.loglog(n, [r["observed_sup_error"] for r in rs], "^--", label=f"{method}: observed sup error")
+    ref = rows.get("midpoint") or next(iter(rows.values()))
+    n = np.array([r["n"] for r in ref], dtype=float)
+    scale = ref[-1]["corollary_1"] / rate_shape(n[-1])
+    ax.loglog(n, [scale * rate_shape(v) for v in n], "k-", lw=0.8, label="(log N / N)^(1/3), through the last point")
+    ax.set_xlabel("N (uniform samples)")
+    ax.set_ylabel("sup error on D")
+    ax.set_title("the paper's example: sup error against N")
+    ax.legend(fontsize=7)
+    figs.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(figs / "theory_rate.png", dpi=120)
+    plt.close(fig)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("command", choices=("rate", "plan", "figure"))
+    ap.add_argument("results", type=Path)
+    ap.add_argument("figs", type=Path, nargs="?")
+    ap.add_argument("--n", default=",".join(map(str, SIZES)))
+    ap.add_argument("--method", default="midpoint")
+    ap.add_argument("--seed", type=int, default=100)
+    ap.add_argument("--target", type=float, default=10.0)
+    ap.add_argument("--steps", type=int, default=None, help="a LipNet's --steps (rate only)")
+    args = ap.parse_args()
+    if args.command == "rate":
+        opts = {} if args.steps is None else {"steps": args.steps}
+        rate(args.results, [int(v) for v in args.n.split(",")], args.method, args.seed, opts)
+    elif args.command == "plan":
+        plan(args.results, args.target, args.seed)
+    else:
+        figure(args.results, args.figs or args.results.parent / "figs")
+
+
+if __name__ == "__main__":
+    main()
