@@ -326,6 +326,29 @@ def test_results_page_judges_p1_over_every_draw_and_opens_with_the_claims(tmp_pa
     assert "**partly holds**" in row("different equilibrium")  # mlp ends at 0.3, mlp_relu at 1e-6
 
 
+def test_results_page_theory_section_from_its_records(tmp_path, capsys):
+    """The rate table and verdict, the plan and the Kirszbraun explanation come from theory.py's records."""
+    import json
+    mr = _make_results()
+    records = tmp_path / "results"
+    records.mkdir()
+    for n, cor in ((100, 20.0), (10_000, 20.0 * (mr.rate_shape(10_000) / mr.rate_shape(100)))):
+        (records / f"theory_rate_midpoint_{n}.json").write_text(json.dumps(
+            {"n": n, "method": "midpoint", "lipschitz_data": 4.0, "l_f": 4.1, "covering_radius": {"upper": 1.0},
+             "corollary_1": cor, "theorem_3": 2 * cor, "observed_sup_error": cor / 3, "seconds": 1}))
+    (records / "theory_explain.json").write_text(json.dumps(
+        {"distance_quartiles": [0, 0.5, 1, 1.5, 2], "step": 1e-3,
+         "models": {name: {"test_mse": m, "mse_by_distance_quartile": [m / 2, m, m, 2 * m], "certified": 4.4,
+                           "lipschitz_data": 4.0, "slope_error_rms": s, "slope_rms": 1.0, "true_slope_rms": 1.0}
+                    for name, m, s in (("kirszbraun", 0.2, 1.4), ("p1", 1e-3, 0.05))}}))
+    mr.page(records)
+    text = capsys.readouterr().out
+    theory = text[text.index("## Theory"):]
+    assert "falls like N^-0.283, the theorem's shape like N^-0.283" in theory and "**holds** here" in theory
+    assert "test MSE is 200–200x P1's" in theory and "off by 1.40 against P1's 0.050 (28x" in theory
+    assert "| Theorem 3: the sup error bound shrinks" in text
+
+
 def test_figure_titles_tell_the_mlp_setups_apart():
     """The four MLP setups of the paper run (tanh/ReLU, lipfit's/the paper-like float32 one) get four
     different titles; a decayed one names its decay."""

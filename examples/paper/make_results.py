@@ -314,7 +314,7 @@ def page(records: Path) -> None:
         print("\n## The paper's claims, checked\n")
         print("Each line is computed from the records above (figures as measured here).\n")
         print("\n".join(verdicts))
-    theory_section(records)
+    theory_section(records, recs)
     print("\n## Simulation (Figs. 2-4)\n")
     for key in SIMULATED:
         sim = sims.get(key)
@@ -373,7 +373,7 @@ def rate_verdict(rows: list[dict]) -> tuple[bool | None, float, float]:
     return (True if off <= 0.25 else None if off <= 0.5 else False), slope, want
 
 
-def theory_section(records: Path) -> None:
+def theory_section(records: Path, recs: dict[str, dict] | None = None) -> None:
     """The rate of the sup error in N and Theorem 3's sample plan (theory.py's records)."""
     rates = rate_records(records)
     plan_path = records / "theory_plan.json"
@@ -407,6 +407,39 @@ def theory_section(records: Path) -> None:
         print("- LipNet-P1 at N = 300 and 3,000: not run yet (`make full` fits them).")
     if (records.parent / "figs" / "theory_rate.png").exists():
         print("\n![the sup error against N](figs/theory_rate.png)")
+    explain_path = records / "theory_explain.json"
+    if explain_path.exists():
+        e = json.loads(explain_path.read_text())
+        q = e["distance_quartiles"]
+        print("\n**Why the exact Kirszbraun interpolant generalises worse than LipNet-P1.** On draw 0 and the "
+              "test set, each model's test MSE by quartile of the distance to the nearest training input (edges "
+              + ", ".join(f"{v:.3f}" for v in q) + "), and the RMS error of its slopes along random unit directions "
+              f"(a step of {e['step']:g}, against the true field's, whose RMS is "
+              f"{next(iter(e['models'].values()))['true_slope_rms']:.3f}):\n")
+        rows = ["| model | Cert. / L_data | test MSE | MSE by distance quartile (nearest to farthest) | slope error "
+                "(RMS) |", "|---|---|---|---|---|"]
+        for name, m in e["models"].items():
+            cert = "–" if m["certified"] is None else f"{m['certified'] / m['lipschitz_data']:.3f}"
+            rows.append(f"| {name} | {cert} | {m['test_mse']:.2e} | "
+                        + " / ".join(f"{v:.2e}" for v in m["mse_by_distance_quartile"])
+                        + f" | {m['slope_error_rms']:.3f} |")
+        print("\n".join(rows) + "\n")
+        k, p1 = e["models"].get("kirszbraun"), e["models"].get("p1")
+        if k and p1:
+            ratios = [a / b for a, b in zip(k["mse_by_distance_quartile"], p1["mse_by_distance_quartile"])]
+            print(f"At every distance from the data the Kirszbraun interpolant's test MSE is "
+                  f"{min(ratios):.0f}–{max(ratios):.0f}x P1's, and its slopes are off by {k['slope_error_rms']:.2f} "
+                  f"against P1's {p1['slope_error_rms']:.3f} ({k['slope_error_rms'] / p1['slope_error_rms']:.0f}x, "
+                  f"about {(k['slope_error_rms'] / p1['slope_error_rms']) ** 2:.0f}x in a squared error that grows "
+                  "with the distance to the data). At the least constant an extension may take any slopes that "
+                  "keep the constant, and the Lipschitz-minimal ones are not the field's; P1's network, with a "
+                  f"certificate {p1['certified'] / p1['lipschitz_data']:.2f}x L_data, has slopes close to the "
+                  "field's. The theorem bounds both by the same (l_f + l_g) h; what separates their errors is how "
+                  "well the slopes between the data match g.")
+            table = _test_mse(recs or {}, "p1_sandwich")
+            if table is not None:
+                print(f"(The three models are fitted again for this measurement: P1's test MSE here is "
+                      f"{p1['test_mse']:.2e}, Table I's record {table:.2e}; a LipNet fit differs between machines.)")
     if plan_path.exists():
         p = json.loads(plan_path.read_text())
         ok = p["observed_sup_error"] <= p["theorem_3"] and p["theorem_3"] <= p["target"]

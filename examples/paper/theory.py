@@ -3,6 +3,7 @@
 Usage (called by full.sh; each record is kept once written, so a rerun continues):
     python theory.py rate RESULTS_DIR [--n 100,300,...] [--method midpoint] [--seed 100]
     python theory.py plan RESULTS_DIR [--target 10] [--delta 0.05]
+    python theory.py explain RESULTS_DIR
     python theory.py figure RESULTS_DIR FIGS_DIR
 
 ``rate``: for each N, N i.i.d. uniform points of the paper's system on its box
@@ -14,6 +15,13 @@ every N; a LipNet method at the N given), then
   * Theorem 3: the bound that holds with probability 0.95 over the uniform draw;
   * observed: the largest error against the true field on 20,000 uniform points and a local search;
 into RESULTS_DIR/theory_rate_METHOD_N.json.  Theorem 3's shape is (log N / N)^(1/n), n = 3.
+
+``explain``: why the exact Kirszbraun interpolant, at the least constant, generalises far worse
+than LipNet-P1 at nearly the same constant: on the paper's draw 0 (data.h5's recipe) and its test
+set, each model's test error by distance to the nearest training input, and the error of its
+directional derivatives (the slope along random unit directions over a step of 1e-3, against the
+true field's) — a Lipschitz-minimal interpolant is only as accurate as its slopes between the
+data (RESULTS_DIR/theory_explain.json).
 
 ``plan``: Theorem 3 read backwards: the least N whose high-probability bound is at most TARGET for
 any interpolant with constant at most l_g (an exact extension has L = L_data <= l_g, so
@@ -98,6 +106,50 @@ def plan(results: Path, target: float, seed: int) -> None:
           f"observed {out['observed_sup_error']:.4g}", flush=True)
 
 
+EXPLAINED = {"kirszbraun": {}, "midpoint": {}, "p1": {"layer": "sandwich", "seed": 0}}
+
+
+def explain(results: Path, seed: int = 0) -> None:
+    path = results / "theory_explain.json"
+    if path.exists():
+        return
+    ds = lipfit.sample(str(BOX), grid=3, n=500, seed=0)  # the page's draw 0
+    test = lipfit.sample(str(BOX), n=10_000, seed=1)
+    system = registered_systems()[ds.generator]
+    from scipy.spatial import cKDTree
+
+    from lipfit.systems.system import evaluate
+
+    dist = cKDTree(ds.x).query(test.x)[0]
+    edges = np.quantile(dist, [0, 0.25, 0.5, 0.75, 1.0])
+    rng = np.random.default_rng(seed)
+    probe = test.x[:2000]
+    u = rng.normal(size=probe.shape)
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    step = 1e-3
+    g0, g1 = evaluate(system, probe), evaluate(system, probe + step * u)
+    out: dict = {"distance_quartiles": edges.tolist(), "models": {}, "step": step}
+    for method, opts in EXPLAINED.items():
+        t0 = time.perf_counter()
+        model = lipfit.fit(ds, method=method, **opts)
+        pred = load_predictor(model.record)
+        err = np.linalg.norm(pred.predict(test.x) - test.y, axis=1) ** 2
+        bins = [float(err[(dist >= lo) & (dist <= hi)].mean()) for lo, hi in zip(edges[:-1], edges[1:])]
+        slope = (pred.predict(probe + step * u) - pred.predict(probe)) / step
+        true = (g1 - g0) / step
+        out["models"][method] = {
+            "test_mse": float(err.mean()), "mse_by_distance_quartile": bins,
+            "certified": model.certified_lipschitz, "lipschitz_data": ds.lipschitz_data,
+            "slope_error_rms": float(np.sqrt((np.linalg.norm(slope - true, axis=1) ** 2).mean())),
+            "slope_rms": float(np.sqrt((np.linalg.norm(slope, axis=1) ** 2).mean())),
+            "true_slope_rms": float(np.sqrt((np.linalg.norm(true, axis=1) ** 2).mean())),
+            "seconds": round(time.perf_counter() - t0, 1)}
+        print(f"explain {method}: test MSE {err.mean():.3g}, by distance quartile "
+              + ", ".join(f"{b:.3g}" for b in bins)
+              + f"; slope error {out['models'][method]['slope_error_rms']:.3g}", flush=True)
+    path.write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")
+
+
 def figure(results: Path, figs: Path) -> None:
     import matplotlib
 
@@ -129,7 +181,7 @@ def figure(results: Path, figs: Path) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("command", choices=("rate", "plan", "figure"))
+    ap.add_argument("command", choices=("rate", "plan", "explain", "figure"))
     ap.add_argument("results", type=Path)
     ap.add_argument("figs", type=Path, nargs="?")
     ap.add_argument("--n", default=",".join(map(str, SIZES)))
@@ -143,6 +195,8 @@ def main() -> None:
         rate(args.results, [int(v) for v in args.n.split(",")], args.method, args.seed, opts)
     elif args.command == "plan":
         plan(args.results, args.target, args.seed)
+    elif args.command == "explain":
+        explain(args.results)
     else:
         figure(args.results, args.figs or args.results.parent / "figs")
 
