@@ -341,9 +341,13 @@ def test_results_page_theory_section_from_its_records(tmp_path, capsys):
          "models": {name: {"test_mse": m, "mse_by_distance_quartile": [m / 2, m, m, 2 * m], "certified": 4.4,
                            "lipschitz_data": 4.0, "slope_error_rms": s, "slope_rms": 1.0, "true_slope_rms": 1.0}
                     for name, m, s in (("kirszbraun", 0.2, 1.4), ("p1", 1e-3, 0.05))}}))
+    (records / "theory_theorem1.json").write_text(json.dumps(
+        {"lipschitz_data": 4.1, "l_f": 4.1, "l_g": 5.3, "covering_radius": {"upper": 1.5}, "bound": 14.2,
+         "certified": True, "observed_sup_error": 3.0}))
     mr.page(records)
     text = capsys.readouterr().out
     theory = text[text.index("## Theory"):]
+    assert "(L_data + l_g) h = (4.1000 + 5.3000) x 1.5000" in theory and "14.200 (certified); observed 3.000: the bound holds" in theory
     assert "falls like N^-0.283, the theorem's shape like N^-0.283" in theory and "**holds** here" in theory
     assert "test MSE is 200–200x P1's" in theory and "off by 1.40 against P1's 0.050 (28x" in theory
     assert "| Theorem 3: the sup error bound shrinks" in text

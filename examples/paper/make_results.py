@@ -407,6 +407,16 @@ def theory_section(records: Path, recs: dict[str, dict] | None = None) -> None:
         print("- LipNet-P1 at N = 300 and 3,000: not run yet (`make full` fits them).")
     if (records.parent / "figs" / "theory_rate.png").exists():
         print("\n![the sup error against N](figs/theory_rate.png)")
+    t1_path = records / "theory_theorem1.json"
+    if t1_path.exists():
+        t = json.loads(t1_path.read_text())
+        ok = t["observed_sup_error"] <= t["bound"]
+        print(f"\n**Theorem 1 for Table I's Kirszbraun row.** The exact Lipschitz-minimal interpolant of draw 0 "
+              f"(constant L_data = {t['lipschitz_data']:.4f}): its sup error on D is at most (L_data + l_g) h = "
+              f"({t['l_f']:.4f} + {t['l_g']:.4f}) x {t['covering_radius']['upper']:.4f} plus its residual and "
+              f"evaluation error = {t['bound']:.3f} ({'certified' if t['certified'] else 'not certified'}); observed "
+              f"{t['observed_sup_error']:.3f}: " + ("the bound holds." if ok else "THE BOUND IS VIOLATED: this is a bug; "
+                                                     "please report it."))
     explain_path = records / "theory_explain.json"
     if explain_path.exists():
         e = json.loads(explain_path.read_text())

@@ -83,7 +83,10 @@ python "$here/theory.py" rate "$records" --n "${THEORY_N:-100,300,1000,3000,1000
 lipnet_n="${THEORY_LIPNET_N-300,3000}"
 [ -z "$lipnet_n" ] || python "$here/theory.py" rate "$records" --method p1 --n "$lipnet_n" --seed 100
 python "$here/theory.py" plan "$records" --target "${THEORY_TARGET:-10}"
-[ -n "${THEORY_EXPLAIN-1}" ] && python "$here/theory.py" explain "$records"
+if [ -n "${THEORY_EXPLAIN-1}" ]; then
+  python "$here/theory.py" explain "$records"
+  python "$here/theory.py" theorem1 "$records"
+fi
 python "$here/theory.py" figure "$records" "$figs"
 python "$here/make_results.py" page "$records" > "$results.tmp"
 mv "$results.tmp" "$results"

@@ -4,6 +4,7 @@ Usage (called by full.sh; each record is kept once written, so a rerun continues
     python theory.py rate RESULTS_DIR [--n 100,300,...] [--method midpoint] [--seed 100]
     python theory.py plan RESULTS_DIR [--target 10] [--delta 0.05]
     python theory.py explain RESULTS_DIR
+    python theory.py theorem1 RESULTS_DIR
     python theory.py figure RESULTS_DIR FIGS_DIR
 
 ``rate``: for each N, N i.i.d. uniform points of the paper's system on its box
@@ -22,6 +23,11 @@ set, each model's test error by distance to the nearest training input, and the 
 directional derivatives (the slope along random unit directions over a step of 1e-3, against the
 true field's) — a Lipschitz-minimal interpolant is only as accurate as its slopes between the
 data (RESULTS_DIR/theory_explain.json).
+
+``theorem1``: Theorem 1 for Table I's Kirszbraun row: the exact Lipschitz-minimal interpolant of
+draw 0 (constant L_data), whose sup error is at most (L_data + l_g) h (Corollary 1 with l_f =
+L_data, the covering radius's certified upper end), beside the observed sup error
+(RESULTS_DIR/theory_theorem1.json).
 
 ``plan``: Theorem 3 read backwards: the least N whose high-probability bound is at most TARGET for
 any interpolant with constant at most l_g (an exact extension has L = L_data <= l_g, so
@@ -150,6 +156,25 @@ def explain(results: Path, seed: int = 0) -> None:
     path.write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")
 
 
+def theorem1(results: Path, seed: int = 0) -> None:
+    path = results / "theory_theorem1.json"
+    if path.exists():
+        return
+    t0 = time.perf_counter()
+    ds = lipfit.sample(str(BOX), grid=3, n=500, seed=0)  # the page's draw 0
+    rec = lipfit.fit(ds, method="kirszbraun").record
+    pred = load_predictor(rec)
+    sup = certified_sup_bound(rec, pred=pred, data_bound=False)
+    seen = check_bound(pred, registered_systems()[ds.generator], ds.box, seed)
+    out = {"lipschitz_data": ds.lipschitz_data, "l_f": sup["l_f"], "l_g": sup["l_g"], "l_g_source": sup["l_g_source"],
+           "covering_radius": sup["covering_radius"], "bound": sup["sup_error_bound"], "certified": sup["certified"],
+           "evaluation_error": sup["evaluation_error"], "observed_sup_error": seen["observed_sup_error"],
+           "seconds": round(time.perf_counter() - t0, 1)}
+    path.write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")
+    print(f"Theorem 1, Kirszbraun: (L_data + l_g) h = {out['bound']:.4g}, observed {out['observed_sup_error']:.4g}",
+          flush=True)
+
+
 def figure(results: Path, figs: Path) -> None:
     import matplotlib
 
@@ -181,7 +206,7 @@ def figure(results: Path, figs: Path) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("command", choices=("rate", "plan", "explain", "figure"))
+    ap.add_argument("command", choices=("rate", "plan", "explain", "theorem1", "figure"))
     ap.add_argument("results", type=Path)
     ap.add_argument("figs", type=Path, nargs="?")
     ap.add_argument("--n", default=",".join(map(str, SIZES)))
@@ -197,6 +222,8 @@ def main() -> None:
         plan(args.results, args.target, args.seed)
     elif args.command == "explain":
         explain(args.results)
+    elif args.command == "theorem1":
+        theorem1(args.results)
     else:
         figure(args.results, args.figs or args.results.parent / "figs")
 
