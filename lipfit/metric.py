@@ -105,6 +105,17 @@ class Metric:
     gap_norm = norm
     """The distance of a point to a box from its per-coordinate gaps (>= 0): the same formula."""
 
+    def norm_sqsum(self, v: np.ndarray) -> np.ndarray:
+        """:meth:`norm`, but the plain Euclidean norm as sqrt(sum v^2) along the last axis (numpy's
+        norm): the formula lipfit's bounds and tolerant fits used before metrics, kept so their
+        Euclidean results stay bit for bit."""
+        v = np.asarray(v, dtype=np.float64)
+        return np.sqrt((v * v).sum(axis=-1)) if self.euclidean else self.norm(v)
+
+    def dist_sqsum(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """:meth:`norm_sqsum` of a - b."""
+        return self.norm_sqsum(np.subtract(a, b))
+
     def operations(self, n: int) -> int:
         """Rounded float64 operations in one :meth:`dist` of n coordinates (a bound)."""
         return {"l2": n + 3, "l1": n + 1, "linf": 2}[self.name]
@@ -138,6 +149,12 @@ class Metric:
         sqrt(n) for p = inf (rounded up).  A map that is B-Lipschitz from the Euclidean norm of
         diag(w) x is c B-Lipschitz in this metric."""
         return 1.0 if self.name != "linf" else float(np.nextafter(math.sqrt(n) * (1 + 2.0**-52), np.inf))
+
+    def state_factors(self, n: int) -> tuple[float, float]:
+        """(a, b) = (||I||_{2 -> M}, ||I||_{M -> 2}) for a state in R^n, (1, 1) in the plain
+        Euclidean norm: a Groenwall argument run in this metric for a field whose constant is from
+        it to l2 has rate a l_f, and its bound converts back to l2 by b."""
+        return (1.0, 1.0) if self.euclidean else (self.from_l2(n), self.to_l2(n))
 
     def lipschitz_of_per_input(self, l: Any) -> float:
         """The least L with sum_j l_j |x_j - x'_j| <= L ||x - x'|| for all x, x' (rounded up):

@@ -44,6 +44,7 @@ from pathlib import Path
 
 import numpy as np
 from make_results import rate_records, rate_shape  # this folder's page writer: one reading of the records
+from scipy.spatial import cKDTree
 
 import lipfit
 from lipfit.bounds.stage import certified_sup_bound, generator_constant, plan_samples, probable_covering_radius
@@ -51,6 +52,7 @@ from lipfit.certify.truth import check_bound
 from lipfit.exact.rigor import gamma, inflate
 from lipfit.fitting.backend import load_predictor
 from lipfit.systems.registry import registered_systems
+from lipfit.systems.system import evaluate
 
 HERE = Path(__file__).resolve().parent
 BOX = HERE.parent / "box.yaml"
@@ -122,10 +124,6 @@ def explain(results: Path, seed: int = 0) -> None:
     ds = lipfit.sample(str(BOX), grid=3, n=500, seed=0)  # the page's draw 0
     test = lipfit.sample(str(BOX), n=10_000, seed=1)
     system = registered_systems()[ds.generator]
-    from scipy.spatial import cKDTree
-
-    from lipfit.systems.system import evaluate
-
     dist = cKDTree(ds.x).query(test.x)[0]
     edges = np.quantile(dist, [0, 0.25, 0.5, 0.75, 1.0])
     rng = np.random.default_rng(seed)

@@ -34,7 +34,7 @@ __all__ = ["Bracket", "covering_radius", "voronoi_covering_radius", "weighted_co
 def _maxdist(lo: np.ndarray, hi: np.ndarray, s: np.ndarray, metric: Metric = EUCLIDEAN) -> np.ndarray:
     """(C, K): distance from each of K sites per cell to the cell's farthest corner."""
     far = np.maximum(np.abs(s - lo[:, None, :]), np.abs(s - hi[:, None, :]))
-    return np.sqrt((far**2).sum(axis=2)) if metric.euclidean else metric.gap_norm(far)
+    return metric.norm_sqsum(far)
 
 
 def weighted_covering(x: np.ndarray, box: Box, c: float = 1.0, r: np.ndarray | None = None,

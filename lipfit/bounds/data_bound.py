@@ -69,14 +69,10 @@ def pointwise_data_bound(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.nda
         for s in range(0, q.shape[0], step):
             e = slice(s, s + step)
             dy = np.linalg.norm(fq[e, None, :] - y[None, :, :], axis=2)
-            dx = _dist(metric, q[e, None, :], x[None, :, :])
+            dx = metric.dist_sqsum(q[e, None, :], x[None, :, :])
             out[e] = (dy + lg * dx + eps[None, :]).min(axis=1)
         return out * _margin(x.shape[1], y.shape[1])
     return _tree_min(q, fq, x, y, lg, eps, metric=metric) * _margin(x.shape[1], y.shape[1])
-
-
-def _dist(metric: Metric, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.linalg.norm(a - b, axis=-1) if metric.euclidean else metric.dist(a, b)
 
 
 TREE_ABOVE = 2048
@@ -91,7 +87,7 @@ def _tree_min(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.ndarray, lg: f
 
     def cost(rows: np.ndarray, idx: np.ndarray) -> np.ndarray:
         return (np.linalg.norm(fq[rows, None, :] - y[idx], axis=2)
-                + lg * _dist(metric, q[rows, None, :], x[idx]) + eps[idx])
+                + lg * metric.dist_sqsum(q[rows, None, :], x[idx]) + eps[idx])
 
     best = cost(np.arange(q.shape[0]), near).min(axis=1)
     # the radius is widened by 1e-9 relative and, in weighted coordinates, by their rounding
@@ -134,7 +130,7 @@ def certified_sup(predict, x: np.ndarray, y: np.ndarray, box: Box, l_f: float, l
     def cell_upper(lo, hi, centre, _values):
         assert last[0] is centre  # maximise() evaluates the centres just before bounding the cells
         fc = last[1]
-        rho = np.linalg.norm(hi - lo, axis=1) / 2 if metric.euclidean else metric.norm((hi - lo) / 2)
+        rho = metric.norm_sqsum(hi - lo) / 2  # halving is exact: the norm of the half-widths
         out = np.empty(centre.shape[0])
         step = _step(x.shape[0])
         for s in range(0, centre.shape[0], step):

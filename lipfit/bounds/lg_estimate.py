@@ -37,16 +37,12 @@ def certified_lower_bound(x: np.ndarray, y: np.ndarray, noise: float | np.ndarra
         return 0.0
     if x.shape[0] > 20_000:  # O(N^2) is too much: nearest-neighbour pairs, still a lower bound
         i, j = _neighbour_pairs(x, 16, metric)
-        d = _dist(metric, x[i], x[j])
+        d = metric.dist_sqsum(x[i], x[j])
         ok = d > 0
         dy = np.linalg.norm(y[i] - y[j], axis=1)[ok]
         e = noise if np.ndim(noise) == 0 else np.nextafter((noise[i] + noise[j])[ok] / 2, np.inf)  # type: ignore[index]
         return float(noisy_slopes(dy, d[ok], e, x.shape[1], y.shape[1], round_down=True).max(initial=0.0))
     return tolerant_lower_bound(x, y, noise, round_down=True, metric=metric)
-
-
-def _dist(metric: Metric, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.linalg.norm(a - b, axis=1) if metric.euclidean else metric.dist(a, b)
 
 
 def _neighbour_pairs(x: np.ndarray, k: int, metric: Metric) -> tuple[np.ndarray, np.ndarray]:
@@ -75,7 +71,7 @@ def estimate(x: np.ndarray, y: np.ndarray, noise: float, seed: int = 0, k: int =
     i, j = _neighbour_pairs(x, k, metric)
     keep = i < j
     i, j = i[keep], j[keep]
-    d = _dist(metric, x[i], x[j])
+    d = metric.dist_sqsum(x[i], x[j])
     ok = d > 0
     slopes = np.maximum(np.linalg.norm(y[i] - y[j], axis=1)[ok] - 2 * noise, 0.0) / d[ok]
     out: dict[str, Any] = {"lower_certified": lower, "estimator": ESTIMATOR, "pairs": int(slopes.size)}

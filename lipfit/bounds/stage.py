@@ -226,7 +226,7 @@ def simulation_bounds(delta_fit: float, l_f: float, t: np.ndarray, gain: float |
       true system driven by u = f(x_f) - g(x_f), with ||u|| <= delta only while x_f is in D.
     * A contraction metric verified at the box vertices: sqrt(kappa) (1 - e^{-ct}) / c * delta,
       the same argument, with both trajectories in the convex D where the metric is verified."""
-    a, b = (1.0, 1.0) if metric.euclidean else (metric.from_l2(dim), metric.to_l2(dim))
+    a, b = metric.state_factors(dim)
     with np.errstate(over="ignore"):
         gron = b * (delta_fit * np.expm1(a * l_f * t) / l_f if l_f > 0 else a * delta_fit * t)
     curves = {"gronwall": {"values": gron, "needs": ["true_in_D"]}}

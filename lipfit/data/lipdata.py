@@ -140,14 +140,13 @@ def _best_in_blocks(x, y, idx, a, b, metric: Metric = EUCLIDEAN) -> tuple[float,
     ia, ib = idx[a], idx[b]                      # (B, s)
     dx = x[ia][:, :, None, :] - x[ib][:, None, :, :]
     dy = y[ia][:, :, None, :] - y[ib][:, None, :, :]
-    dy2 = np.einsum("bijk,bijk->bij", dy, dy)
+    num = np.einsum("bijk,bijk->bij", dy, dy)  # squared ratios in l2 (no roots), the ratios otherwise
     if metric.euclidean:
-        dx2 = np.einsum("bijk,bijk->bij", dx, dx)
+        den = np.einsum("bijk,bijk->bij", dx, dx)
     else:
-        dx2 = metric.norm(dx)
-        dy2 = np.sqrt(dy2)
+        den, num = metric.norm(dx), np.sqrt(num)
     with np.errstate(divide="ignore", invalid="ignore"):
-        r2 = np.where(dx2 > 0, dy2 / dx2, -1.0)
+        r2 = np.where(den > 0, num / den, -1.0)
     top = r2.max()
     if top < 0:
         return -1.0, (0, 0)
@@ -326,7 +325,7 @@ def tolerant_lower_bound(x: np.ndarray, y: np.ndarray, eps: float | np.ndarray, 
         ii = np.repeat(i, n - 1 - i)
         jj = np.concatenate([np.arange(k + 1, n) for k in i])
         dy = np.sqrt(((y[ii] - y[jj]) ** 2).sum(axis=1))
-        dx = np.sqrt(((x[ii] - x[jj]) ** 2).sum(axis=1)) if metric.euclidean else metric.dist(x[ii], x[jj])
+        dx = metric.dist_sqsum(x[ii], x[jj])
         e = np.nextafter((eps[ii] + eps[jj]) / 2, np.inf) if per_sample else eps  # type: ignore[index]
         best = max(best, float(noisy_slopes(dy, dx, e, x.shape[1], y.shape[1], round_down).max(initial=0.0)))
     return best

@@ -195,7 +195,7 @@ def compare(rec, measured: Measured, delta: float | None = None, lg: float | str
     metric, n = rec.dataset.metric, rec.dataset.n_in
     inside = true_path_in_domain(measured, delta, euclidean_constant(float(sup["l_g"]), metric, n), ds.box)
     # in the model's input metric M: a = ||I||_{2->M}, b = ||I||_{M->2} (1 and 1 when Euclidean)
-    a, b = (1.0, 1.0) if metric.euclidean else (metric.from_l2(n), metric.to_l2(n))
+    a, b = metric.state_factors(n)
     labels = labelled(union([Assumption(**a) for a in sup["assumptions"]], [sensor, inside]))
     if not metric.euclidean:
         labels["formula"] = (f"b (a delta e^{{a l_f tau}} + Delta (e^{{a l_f tau}} - 1) / l_f) + delta, l_f in the "

@@ -325,9 +325,8 @@ class ExtensionBackend:
                 z, needed = sm.z, sm.lipschitz
                 config.update(lipschitz_reached=sm.lipschitz, lipschitz_lower_bound=sm.lower)
             else:
-                z = y.copy()
-                needed = _kirszbraun_need(x, z, metric) if metric.weights is not None else ds.lipschitz_data_upper
-            if eps > 0 and metric.weights is not None:
+                z, needed = y.copy(), ds.lipschitz_data_upper
+            if metric.weights is not None:  # the extension is built on diag(w) x_i: their L_data too
                 needed = max(needed, _kirszbraun_need(x, z, metric))
             L = self._constant(user_l, needed, "L_data" if eps == 0 else "the smoothed targets' L_data")
             params = {"targets": z, "constants": np.array([L])}

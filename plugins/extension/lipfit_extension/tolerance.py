@@ -32,8 +32,7 @@ def envelope_gap_ratio(x: np.ndarray, lower: np.ndarray, upper: np.ndarray, chun
     rows = max(1, chunk_pairs // max(n, 1))
     for s in range(0, n, rows):
         i = np.arange(s, min(s + rows, n))
-        d = (np.sqrt(((x[i, None, :] - x[None, :, :]) ** 2).sum(axis=2)) if metric.euclidean
-             else metric.dist(x[i, None, :], x[None, :, :]))
+        d = metric.dist_sqsum(x[i, None, :], x[None, :, :])
         gap = lower[i, None] - upper[None, :]
         d[np.arange(i.size), i] = np.inf  # i == j: no constraint
         best = max(best, float((np.maximum(gap, 0.0) / d).max(initial=0.0)))

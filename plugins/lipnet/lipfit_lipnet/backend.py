@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -27,6 +28,7 @@ from lipfit.plugin import (
     Progress,
     Tuning,
     UsageError,
+    lipschitz_data,
     tolerant_lower_bound,
     unknown_choice,
 )
@@ -219,15 +221,14 @@ class TorchPredictor:
 
     def export_graph(self):
         """The network as a plain graph (:mod:`lipfit.exact.graph`) for ``lipfit export``."""
-        from .export import lipnet_graph, mlp_graph
-
         if self._scale is not None:
             raise LipfitError(f"a network in the {self.metric.label} metric cannot be exported: the exported graph "
                               "and its re-derived certificate are Euclidean in the raw inputs; fit with --metric l2 "
                               "and no input weights to export")
-        return mlp_graph(self.net) if isinstance(self.net, MLPNet) else lipnet_graph(self.net)
+        return self._graph()
 
     def _graph(self):
+        """The network's own graph (on diag(w) x in a weighted metric)."""
         from .export import lipnet_graph, mlp_graph
 
         return mlp_graph(self.net) if isinstance(self.net, MLPNet) else lipnet_graph(self.net)
@@ -278,10 +279,6 @@ class TorchPredictor:
 def network_dataset(ds: Dataset) -> Dataset:
     """The dataset a network is fitted to: ``ds`` itself in the plain Euclidean metric, else the
     scaled inputs diag(w) x on the scaled box, Euclidean, with their L_data (the network's norm)."""
-    from dataclasses import replace
-
-    from lipfit.plugin import lipschitz_data
-
     metric = ds.metric
     if metric.euclidean:
         return ds
