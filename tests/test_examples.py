@@ -112,7 +112,7 @@ def test_results_page_reports_records_and_marks_the_rest_not_run(tmp_path, capsy
          "sup_error_bound": 0.5, "sup_error_bound_tight": 0.4, "observed_sup_error": 0.6, "machine": "m"}))
     mr.page(records)
     text = capsys.readouterr().out
-    assert "3 of 60 models have been fitted" in text
+    assert f"3 of {len(mr.MODELS)} models have been fitted" in text
     p1 = next(line for line in text.splitlines() if line.startswith("| p1_sandwich |"))
     assert "2.5e-04" in p1 and "1.3e-03" in p1 and "1.225" in p1 and "10.0 min" in p1  # 4.9 / 4.0; 600 s
     assert text.count("| mlp_wd_0.5 | not run |") == 1 and "| kirszbraun | not run |" in text
@@ -265,7 +265,7 @@ def test_paper_pipeline_full_keeps_recorded_fits(tmp_path):
         assert (doc / "results" / f"{name}.json").read_bytes() == \
             (committed / f"{name}.json").read_bytes()
     text = (doc / "RESULTS.md").read_text()
-    assert "All 60 models were fitted." in text and "| not run |" not in text
+    assert f"All {len(_make_results().MODELS)} models were fitted." in text and "| not run |" not in text
 
 
 def test_trajectories_example_certifies_against_held_out_measurements(tmp_path):
@@ -303,6 +303,9 @@ def test_results_page_judges_p1_over_every_draw_and_opens_with_the_claims(tmp_pa
             "p3_sandwich_0.1": _record("p3_sandwich_0.1", 1e-3, 1.4e-3, 4.4),
             "p1_sandwich_data2": _record("p1_sandwich_data2", 1e-4, 1.6e-3, 4.8),
             "p3_sandwich_0.1_data2": _record("p3_sandwich_0.1_data2", 1e-3, 1.1e-3, 4.4),
+            "p1_sandwich_seed1": _record("p1_sandwich_seed1", 1e-4, 1.0e-3, 4.9, train_mse=1e-9),
+            "p3_sandwich_0.1_seed1": _record("p3_sandwich_0.1_seed1", 1e-3, 1.3e-3, 4.4),
+            "p1_orthogonal_seed1": _record("p1_orthogonal_seed1", 1e-4, 1.5e-3, 5.2, train_mse=2e-9),
             "p1_orthogonal": _record("p1_orthogonal", 1e-4, 1.5e-3, 6.0, train_mse=2e-9),
             "p1_spectral": _record("p1_spectral", 1e-3, 2e-4, 7.0, train_mse=2e-5),
             "p2_sandwich_0.05": {**_record("p2_sandwich_0.05", 0.05, 9e-3, 4.2), "fit_seconds": 720},
@@ -317,8 +320,13 @@ def test_results_page_judges_p1_over_every_draw_and_opens_with_the_claims(tmp_pa
     text = capsys.readouterr().out
     summary = text[text.index("## Summary: the paper's claims"):text.index("## Table I")]
     p1 = next(line for line in summary.splitlines() if "P1 achieves" in line)
-    assert "**partly holds**" in p1 and "1 of 2 draws" in p1 and "(1 draw)" in p1  # P2 on draw 0 only
-    assert "**holds**" in next(line for line in summary.splitlines() if "tightest bounds" in line)
+    # won on (data 0, net 0) and (data 0, net 1), lost on (data 2, net 0); P2 in one run only
+    assert "**partly holds**" in p1 and "2 of 3 runs" in p1 and "(1 run)" in p1
+    tight = next(line for line in summary.splitlines() if "tightest bounds" in line)
+    assert "**holds**" in tight and "4 of 4" in tight and "network seeds 0, 1" in tight  # seed 1: 4.9 < 5.2
+    seeds = text[text.index("## The LipNet rows over network seeds"):]
+    line = next(line for line in seeds.splitlines() if line.startswith("| p1_sandwich | 0, 1 |"))
+    assert "| 1.1e-03 [1.0e-03, 1.2e-03] |" in line  # the test MSE over network seeds 0 and 1
     assert "**holds**" in next(line for line in summary.splitlines() if "closely followed" in line)
     assert "12.0 min here" in text  # p2_sandwich_0.05's 720 s, not a typed figure
     row = lambda start: next(line for line in summary.splitlines() if start in line)  # noqa: E731
@@ -330,9 +338,10 @@ def test_results_page_theory_section_from_its_records(tmp_path, capsys):
     """The rate table and verdict, the plan and the Kirszbraun explanation come from theory.py's records."""
     import json
     mr = _make_results()
+    pt = sys.modules["page_theory"]  # make_results' sections (its folder is on the path once it is loaded)
     records = tmp_path / "results"
     records.mkdir()
-    for n, cor in ((100, 20.0), (10_000, 20.0 * (mr.rate_shape(10_000) / mr.rate_shape(100)))):
+    for n, cor in ((100, 20.0), (10_000, 20.0 * (pt.rate_shape(10_000) / pt.rate_shape(100)))):
         (records / f"theory_rate_midpoint_{n}.json").write_text(json.dumps(
             {"n": n, "method": "midpoint", "lipschitz_data": 4.0, "l_f": 4.1, "covering_radius": {"upper": 1.0},
              "corollary_1": cor, "theorem_3": 2 * cor, "observed_sup_error": cor / 3, "seconds": 1}))
@@ -385,3 +394,116 @@ def test_a_record_keeps_the_resolved_options_and_the_commit(tmp_path):
     out = mr.record(tmp_path, "m", tmp_path / "certify_m.json")
     assert out["fit_options"] == {"method": "midpoint", "lipschitz": 9.0}
     assert out["commit"] is None or len(out["commit"]) == 40
+
+
+def _lipnet_records(records, rows) -> None:
+    import json
+    for name, (train_max, test_max, cert) in rows.items():
+        rec = _record(name, train_max, 1e-3, cert)
+        rec["certify"]["test"]["max"] = test_max
+        (records / f"{name}.json").write_text(json.dumps(rec))
+
+
+def test_results_page_theorem2_from_the_records_and_a_violation_flagged(tmp_path, capsys):
+    """Theorem 2's (2 l_g + rho) h + 2 eps with rho = Cert. - L_data, eps the train Max, h and l_g
+    from draw 0's bound record; a test Max above it is reported as a violation, never as holding."""
+    import json
+    mr = _make_results()
+    records = tmp_path / "results"
+    records.mkdir()
+    # cert 4.8 on L_data 4.0: rho 0.8; (2 x 5.3 + 0.8) x 1.5 + 2e-4 = 17.1002; Corollary 1 (5.3 + 4.8) x 1.5 + 1e-4
+    _lipnet_records(records, {"p1_sandwich": (1e-4, 0.3, 4.8), "p3_sandwich_0.1": (1e-3, 0.4, 4.4)})
+    (records / "bound_p1_sandwich.json").write_text(json.dumps(
+        {"l_f": 4.8, "l_g": 5.3, "l_g_source": "system", "covering_radius": {"lower": 1.4, "upper": 1.5},
+         "sup_error_bound": 15.2, "sup_error_bound_tight": 15.1, "observed_sup_error": 0.4, "machine": "m"}))
+    mr.page(records)
+    text = capsys.readouterr().out
+    section = text[text.index("## Theorem 2 for the LipNet rows"):]
+    assert "| p1_sandwich | 0.8000 (0.200) | 1.0e-04 | 15.150 | 17.100 | 0.300 | 57.0 |" in section
+    assert "**holds** here for 2 of 2 rows" in section
+    _lipnet_records(records, {"p3_sandwich_0.1": (1e-3, 99.0, 4.4)})  # an observed error above the bound
+    mr.page(records)
+    text = capsys.readouterr().out
+    assert "**does not hold** here for 1 of 2 rows" in text and "THE BOUND IS VIOLATED" in text
+
+
+def _bound_with_simulation(contraction: list[float], certified: bool) -> dict:
+    t = [float(i) for i in range(11)]
+    why = None if certified else "learned trajectories that start in D stay in D: violated (at a face)"
+    return {"l_f": 4.8, "l_g": 5.3, "l_g_source": "system", "covering_radius": {"lower": 1.4, "upper": 1.5},
+            "sup_error_bound": 15.2, "sup_error_bound_tight": 15.1, "observed_sup_error": 0.4, "machine": "m",
+            "simulation": {"t": t, "delta": 15.2, "empirical": [v / 10 for v in contraction], "curves": {
+                "contraction": {"values": contraction, "certified": certified, "not_certified_because": why},
+                "gronwall": {"values": [10.0 ** i for i in range(11)], "certified": True, "not_certified_because": None}}}}
+
+
+def test_results_page_proposition1_judges_the_observed_error_against_certified_curves(tmp_path, capsys):
+    """Proposition 1's verdict: holds when the contraction curve is certified and above the observed
+    error at every time; partly when D's invariance under the learned field is not proven; a
+    certified curve below the observed error is a violation."""
+    import json
+    mr = _make_results()
+    records = tmp_path / "results"
+    records.mkdir()
+    sim = {"t": [i / 100 for i in range(1001)], "mse": [1e-4] * 1001, "max": [i / 1000 for i in range(1001)],
+           "n": 500, "method": "rk4", "dt": 0.01, "left_domain": 0, "blown_up": 0, "integration": {}}
+    rec = mr.record_simulation(sim)
+    assert rec["max_error"]["t"] == [float(i) for i in range(11)]  # bound's grid, from 1,001 output times
+    assert rec["max_error"]["max"] == [i / 10 for i in range(11)]
+    (records / "sim_p1_sandwich_seed1.json").write_text(json.dumps(rec))
+    cases = (([0.0] + [5.0] * 10, True, "**holds**"), ([0.0] + [5.0] * 10, False, "**partly holds**"),
+             ([0.0] + [0.5] * 10, True, "**does not hold**"))  # 0.5 < the observed 0.6 at t = 6
+    for curve, certified, word in cases:
+        (records / "bound_p1_sandwich_seed1.json").write_text(json.dumps(_bound_with_simulation(curve, certified)))
+        mr.page(records)
+        text = capsys.readouterr().out
+        summary = text[text.index("## Summary"):text.index("## Table I")]
+        assert word in next(line for line in summary.splitlines() if "Proposition 1" in line)
+        section = text[text.index("## Proposition 1"):]
+        assert "| 6 | 6.00e-01 | 5 | 1e+06 | 0.5 |" in section or not certified or word == "**does not hold**"
+        assert ("THE BOUND IS VIOLATED" in section) == (word == "**does not hold**")
+
+
+def test_results_page_texts_take_their_figures_from_the_records(tmp_path, capsys):
+    """The explanations' figures come from the records: a placeholder's span over the named rows,
+    the paper's figure from its table, the network seeds' spread against the paper's certificate and
+    what three times the budget did; no placeholder is left on the page."""
+    import json
+    mr = _make_results()
+    recs = {"mlp": _record("mlp", 1e-5, 0.2, None, train_mse=3.3e-12),
+            "mlp_wd_0.001": _record("mlp_wd_0.001", 1e-2, 1e-2, None, train_mse=2.0e-4),
+            "mlp_wd_0.1": _record("mlp_wd_0.1", 1e-2, 1e-2, None, train_mse=4.0e-4),
+            "mlp_wd_5.0": _record("mlp_wd_5.0", 1e-2, 1e-2, None, train_mse=9.0e-2),
+            "p1_orthogonal": _record("p1_orthogonal", 1e-4, 1.5e-3, 6.0),
+            "p1_orthogonal_seed1": _record("p1_orthogonal_seed1", 1e-4, 1.5e-3, 5.0),
+            "p3_sandwich_0": _record("p3_sandwich_0", 4e-2, 3e-3, 4.0),
+            "p3_sandwich_0_long": {**_record("p3_sandwich_0_long", 4e-3, 3e-3, 4.0), "fit_seconds": 1800}}
+    fill = lambda text: mr._fill(text, recs, {**mr.PAPER_T1, **mr.T2_ALL, **mr.PAPER_T3})  # noqa: E731
+    assert fill("{train_mse:mlp} vs {paper_train_mse:mlp}") == "3.3e-12 vs 1.0e-09"
+    assert fill("{train_mse:mlp_wd@0.001-0.1}") == "2.0e-04–4.0e-04"  # wd 5.0 is outside the span
+    assert fill("{emp:p1_orthogonal}") == "1.00"  # Emp. L 4.0 / L_data 4.0
+    seeds = fill("{seeds:p1_orthogonal}")  # 5.0 / 4 and 6.0 / 4 against the paper's 5.7713 / 4.3282 = 1.333
+    assert "end at Cert. / L_data 1.500, 1.250 against the paper's 1.333" in seeds and "lies inside" in seeds
+    longer = fill("{longer:p3_sandwich_0}")
+    assert "30.0 min" in longer and "from 4.0e-02 to 4.0e-03 (paper 1.4e-02)" in longer and "is a cause" in longer
+    records = tmp_path / "results"
+    records.mkdir()
+    for name, rec in recs.items():
+        (records / f"{name}.json").write_text(json.dumps(rec))
+    mr.page(records)
+    text = capsys.readouterr().out
+    assert "with three times the main phase" in text  # p3_sandwich_0 differs from the paper: its paragraph
+    assert "| p3_sandwich_0_long | 3x main phase | 1.0e-08 | 4.0e-03 |" in text
+    import re
+    assert not re.search(r"\{\w+(:[^}]*)?\}", text), re.search(r"\{\w+(:[^}]*)?\}", text)
+
+
+def test_full_sh_fits_exactly_the_models_the_page_lists():
+    """full.sh's experiments and make_results.py's MODELS name the same models, so every row the
+    page marks *not run* is one `make full` fits, and every fit gets a row."""
+    script = ROOT / "examples/paper/full.sh"
+    listed = subprocess.run(
+        ["bash", "-c", f'here=/x preset=/p.yaml; eval "$(sed -n "/^decays=/p;/^experiments() {{/,/^}}/p" {script})"; '
+                       "experiments | cut -d' ' -f1"], capture_output=True, text=True, check=True).stdout.split()
+    assert len(listed) == len(set(listed))
+    assert set(listed) == set(_make_results().MODELS)

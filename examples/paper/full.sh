@@ -41,9 +41,23 @@ experiments() {
     echo "kirszbraun_data$k --method kirszbraun --data data$k.h5"
     echo "p1_sandwich_data$k --method p1 --layer sandwich --seed 0 --data data$k.h5"
     echo "p3_sandwich_0.1_data$k --method p3 --rho 0.1 --layer sandwich --seed 0 --data data$k.h5"
+    echo "p2_sandwich_0.1_data$k --method p2 --rho 0.1 --layer sandwich --seed 0 --data data$k.h5"
     echo "mlp_data$k --method mse --seed 0 --data data$k.h5"
     echo "mlp_paper_data$k --method mse --config $preset --seed 0 --data data$k.h5"
   done
+  # the rows whose comparisons the page judges, on draw 0 with further network seeds (make_results.py's
+  # SEEDED and NET_SEEDS): the initialisation's share of the spread
+  for s in 1; do
+    echo "p1_sandwich_seed$s --method p1 --layer sandwich --seed $s"
+    echo "p3_sandwich_0.1_seed$s --method p3 --rho 0.1 --layer sandwich --seed $s"
+    echo "p2_sandwich_0.1_seed$s --method p2 --rho 0.1 --layer sandwich --seed $s"
+    echo "p1_orthogonal_seed$s --method p1 --layer orthogonal --seed $s"
+    echo "mlp_seed$s --method mse --seed $s"
+    echo "mlp_paper_seed$s --method mse --config $preset --seed $s"
+  done
+  # P2/P3 at rho = 0 with three times the main phase's budget: do their worst residuals still fall?
+  echo "p3_sandwich_0_long --method p3 --rho 0 --layer sandwich --seed 0 --config $here/long_p3.yaml"
+  echo "p2_sandwich_0_long --method p2 --rho 0 --layer sandwich --seed 0 --config $here/long_p2.yaml"
   # Table II with the paper-like setup, then both setups with ReLU
   for wd in $decays; do
     echo "mlp_paper_wd_$wd --method mse --config $preset --weight-decay $wd --seed 0"

@@ -10,11 +10,22 @@ Usage (called by report.sh):
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
-import math
 import platform
 import sys
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # this folder's page sections, run or imported
+from page_theory import (  # noqa: E402
+    corollary1_section,
+    proposition1_section,
+    rate_records,
+    rate_verdict,
+    theorem2_section,
+    theory_section,
+)
 
 # The paper's reported rows: (train MSE, train Max, test MSE, test Max, Emp. L, Cert. L)
 PAPER_T1 = {
@@ -65,12 +76,18 @@ PAPER_L_DATA = 4.3282  # L_data of the paper's draw
 # simulated with their figures (Figs. 2-4); the rest of SIM_ROWS are simulated and tabled
 SIMULATED = ("p1_sandwich", "p2_sandwich_0.1", "p3_sandwich_0.1", "mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu")
 DRAWS = (2, 3)  # data seeds of the further draws of the paper's recipe (0 is data.h5, 1 the test set)
-HEADLINE = ("p1_sandwich", "p3_sandwich_0.1", "mlp", "mlp_paper", "kirszbraun")  # fitted on every draw
+HEADLINE = ("p1_sandwich", "p2_sandwich_0.1", "p3_sandwich_0.1", "mlp", "mlp_paper", "kirszbraun")  # on every draw
 DRAW_ROWS = tuple(f"{m}_data{k}" for m in HEADLINE for k in DRAWS)
+NET_SEEDS = (1,)  # network seeds beside seed 0 for the LipNet rows the comparisons rest on (draw 0)
+SEEDED = ("p1_sandwich", "p2_sandwich_0.1", "p3_sandwich_0.1", "p1_orthogonal", "mlp", "mlp_paper")
+SEED_ROWS = tuple(f"{m}_seed{s}" for m in SEEDED for s in NET_SEEDS)
+LONG_ROWS = {"p2_sandwich_0_long": "p2_sandwich_0", "p3_sandwich_0_long": "p3_sandwich_0"}  # 3x the main phase
 PLOTTED = (*SIMULATED, *T2_ALL)  # simulated with figures kept
-SIM_ROWS = (*PLOTTED, *(k for k in DRAW_ROWS if not k.startswith("kirszbraun")))  # every simulated network
+SIM_ROWS = (*PLOTTED, *(k for k in DRAW_ROWS if not k.startswith("kirszbraun")), *SEED_ROWS)  # every simulated network
+# `lipfit bound --check` on these (Corollary 1, Theorem 2's terms, Proposition 1's simulation curves)
+BOUNDED = ("p1_sandwich", *(k for k in SEED_ROWS if "sandwich" in k))
 MODELS = (*PAPER_T1, "kirszbraun", *T2_ROWS["mlp_wd"], *T2_ROWS["mlp_paper_wd"],
-          *(k for k in PAPER_T3 if k not in PAPER_T1), *DRAW_ROWS, *T2_ROWS["mlp_wd_relu"],
+          *(k for k in PAPER_T3 if k not in PAPER_T1), *DRAW_ROWS, *SEED_ROWS, *LONG_ROWS, *T2_ROWS["mlp_wd_relu"],
           *T2_ROWS["mlp_paper_wd_relu"])  # in the order full.sh fits them
 
 
@@ -123,21 +140,35 @@ def _commit() -> str | None:
 
 
 def record_simulation(sim: dict) -> dict:
-    """The summary of a `simulate --json` run that the page reports (not the whole curves)."""
+    """The summary of a `simulate --json` run that the page reports, with the largest error over
+    the trajectories at 11 evenly spaced times (`bound`'s grid: what Proposition 1 bounds), not the
+    whole curves."""
     finite = [v for v in sim["mse"] if v is not None]
     integration = sim.get("integration") or {}
-    return {"n": sim["n"], "t_final": sim["t"][-1], "method": sim["method"], "dt": sim["dt"],
+    t = sim["t"]
+    at = [min(range(len(t)), key=lambda i: abs(t[i] - t[-1] * k / 10)) for k in range(11)]
+    return {"n": sim["n"], "t_final": t[-1], "method": sim["method"], "dt": sim["dt"],
             "mse_end": sim["mse"][-1], "mse_max": max(finite) if finite else None,
+            "max_error": {"t": [t[i] for i in at], "max": [sim["max"][i] for i in at]},
             "left_domain": sim["left_domain"], "blown_up": sim["blown_up"],
             "integration_error_estimate": integration.get("error_estimate"), "machine": _machine()}
 
 
 def record_bound(b: dict) -> dict:
-    """The Corollary-1 figures of a `bound --check --json` run."""
-    keep = ("l_f", "l_g", "l_g_source", "covering_radius", "sup_error_bound", "sup_error_bound_tight")
+    """The figures of a `bound --check --json` run the page reports: Corollary 1's, the training
+    residual and evaluation error (Theorem 2's epsilon), and the simulation curves (Proposition 1)
+    with whether each is certified and, where not, why."""
+    keep = ("l_f", "l_g", "l_g_source", "covering_radius", "sup_error_bound", "sup_error_bound_tight",
+            "train_residual", "evaluation_error")
     data = b.get("sup_error_bound_data")
-    return {**{k: b[k] for k in keep}, "sup_error_bound_data": None if data is None else data["upper"],
-            "observed_sup_error": b["check"]["observed_sup_error"], "machine": _machine()}
+    sim = b.get("simulation") or {}
+    curves = {k: {"values": c["values"], "certified": c["certified"], "not_certified_because": c["not_certified_because"]}
+              for k, c in (sim.get("curves") or {}).items()}
+    return {**{k: b.get(k) for k in keep}, "sup_error_bound_data": None if data is None else data["upper"],
+            "observed_sup_error": b["check"]["observed_sup_error"],
+            "simulation": {"t": sim.get("t"), "delta": sim.get("delta"), "curves": curves,
+                           "empirical": (sim.get("empirical_delta") or {}).get("minimum")} if sim else None,
+            "machine": _machine()}
 
 
 def _machine() -> str:
@@ -198,13 +229,24 @@ def _draws(base: str) -> list[tuple[int, str]]:
     return [(0, base)] + [(k, f"{base}_data{k}") for k in DRAWS]
 
 
-def draws_table(recs: dict[str, dict], sims: dict[str, dict]) -> str:
-    """The headline rows over the data draws: mean [min, max] of each figure over the draws
-    recorded so far, the Lipschitz columns as ratios to each draw's own L_data."""
-    lines = ["| model | data seeds | L_data | train MSE | train Max | test MSE | Emp. L / L_data | Cert. / L_data | "
+def _seeds(base: str) -> list[tuple[int, str]]:
+    """(network seed, record name) of BASE on draw 0: seed 0 is the unsuffixed row."""
+    return [(0, base)] + [(s, f"{base}_seed{s}") for s in NET_SEEDS]
+
+
+def _runs(base: str) -> list[tuple[int, int, str]]:
+    """(data seed, network seed, record name) of BASE over every draw and network seed."""
+    return [(k, 0, name) for k, name in _draws(base)] + [(0, s, name) for s, name in _seeds(base)[1:]]
+
+
+def spread_table(recs: dict[str, dict], sims: dict[str, dict], groups: dict[str, list[tuple[int, str]]],
+                 label: str) -> str:
+    """One line per group (base name: its (seed, record name)s): mean [min, max] of each figure over
+    the records so far, the Lipschitz columns as ratios to each record's own L_data."""
+    lines = [f"| model | {label} | L_data | train MSE | train Max | test MSE | Emp. L / L_data | Cert. / L_data | "
              "simulation MSE, largest | simulation MSE at the end |", "|---" * 10 + "|"]
-    for base in HEADLINE:
-        got = [(k, recs[name]["certify"], sims.get(name)) for k, name in _draws(base) if name in recs]
+    for base, members in groups.items():
+        got = [(k, recs[name]["certify"], sims.get(name)) for k, name in members if name in recs]
         if not got:
             lines.append(f"| {base} | not run | | | | | | | | |")
             continue
@@ -258,9 +300,10 @@ def page(records: Path) -> None:
           f"(one JSON file per model: its `lipfit certify --json` row, fit time, command line and library "
           f"versions). Machine: {'; '.join(machines) or '–'}; lipfit {', '.join(versions) or '–'}. {missing}\n")
     if l_data is not None:
-        print(f"L_data of this draw (seed 0): {l_data:.4f}; the paper's draw had 4.3282. The draws differ, so "
+        print(f"L_data of this draw (seed 0): {l_data:.4f}; the paper's draw had {PAPER_L_DATA}. The draws differ, so "
               "figures that scale with L_data (the Lipschitz columns) differ too; compare the ratio "
-              "Cert. / L_data with the paper's (P1: 5.3692 / 4.3282 = 1.24). Tables I-III are this draw; the "
+              f"Cert. / L_data with the paper's (P1: {PAPER_T1['p1_sandwich'][5]} / {PAPER_L_DATA} = "
+              f"{PAPER_T1['p1_sandwich'][5] / PAPER_L_DATA:.2f}). Tables I-III are this draw; the "
               "headline rows are also fitted on two more draws of the same recipe (data seeds "
               f"{' and '.join(map(str, DRAWS))}), summarised after Table III.\n")
     if len(machines) > 1:
@@ -272,22 +315,27 @@ def page(records: Path) -> None:
              ", two fits at a time (full.sh's default)") + "; they are as run, not benchmarks "
           "(`benchmarks/bench_fit.py` times a fit alone).\n")
     print("Each cell is lipfit's figure with the paper's in parentheses. The Lipschitz columns are ratios to "
-          "each draw's L_data (the paper's divided by its 4.3282), so the two draws compare; ⚑ marks a train MSE "
+          f"each draw's L_data (the paper's divided by its {PAPER_L_DATA}), so the two draws compare; ⚑ marks a train MSE "
           "more than 100x off the paper's. `mlp` and `mlp_relu` are lipfit's MLP setup (Adam, then a "
           "Levenberg-Marquardt or L-BFGS polish); `mlp_paper` and `mlp_paper_relu` the paper-like one "
           "(`examples/presets/mlp-paper.yaml`: Adam only, float32, until train MSE 1e-9 or 100,000 steps); all "
           "four sit beside the paper's one MLP row.\n")
-    verdicts = claims(recs, {k: sim for k in SIM_ROWS if (sim := _load(records, f"sim_{k}")) is not None})
+    sims = {k: sim for k in SIM_ROWS if (sim := _load(records, f"sim_{k}")) is not None}
+    verdicts = claims(recs, sims)
     rates = rate_records(records).get("midpoint", [])
     if len(rates) > 1:
         holds, slope, want = rate_verdict(rates)
         verdicts.summary.append(("Theorem 3: the sup error bound shrinks like (log N / N)^(1/n)", holds,
                                  f"exact extension, N = {rates[0]['n']:,}–{rates[-1]['n']:,}: N^{slope:.3f} against "
                                  f"N^{want:.3f} ([theory](#theory-the-sup-error-against-n-and-a-sample-plan))"))
+    lipnets = [k for k in recs if k.startswith(("p1_", "p2_", "p3_")) and k not in DRAW_ROWS]
+    theorem2, row2 = _captured(theorem2_section, recs, lipnets, _load(records, "bound_p1_sandwich"))
+    prop1, row1 = _captured(proposition1_section, records, BOUNDED)
+    verdicts.summary.extend(r for r in (row2, row1) if r is not None)
     if verdicts.summary:
         print("## Summary: the paper's claims\n")
         print("Each claim's verdict, computed from the records (the figures behind each are in "
-              "[the paper's claims, checked](#the-papers-claims-checked)):\n")
+              "[the paper's claims, checked](#the-papers-claims-checked) and the theory sections):\n")
         print(summary_table(verdicts) + "\n")
     print("## Table I (Sandwich layers; MLP baseline; exact Kirszbraun extension as an extra row)\n")
     print(table(recs, {**PAPER_T1, "kirszbraun": None}, l_data))
@@ -295,26 +343,37 @@ def page(records: Path) -> None:
     print("\n\n".join(f"{text}\n\n{table(recs, T2_ROWS[prefix], l_data)}" for prefix, (_s, text) in T2_SETUPS.items()))
     print("\n## Table III (layers; rho = 0.1 for P2 and P3)\n")
     print(table(recs, PAPER_T3, l_data))
-    sims = {k: sim for k in SIM_ROWS if (sim := _load(records, f"sim_{k}")) is not None}
     print("\n## The headline rows over three draws of the data\n")
     print("The paper's recipe (27 grid points and 500 uniform points on D) drawn with data seeds 0, "
           f"{', '.join(map(str, DRAWS))}; the same test set (seed 1) and network seed 0 throughout. Each cell is "
           "the mean over the draws recorded so far, with the smallest and largest in brackets; the Lipschitz "
           "columns are ratios to each draw's own L_data, the simulations are 500 test initial conditions over "
           "10 s as below.\n")
-    print(draws_table(recs, sims))
+    print(spread_table(recs, sims, {b: _draws(b) for b in HEADLINE}, "data seeds"))
+    print("\n## The LipNet rows over network seeds\n")
+    print(f"Draw 0 with network seeds 0 and {', '.join(map(str, NET_SEEDS))} (the initialisation and the order of "
+          "the random choices in training): the spread the seed alone gives, cells as above.\n")
+    print(spread_table(recs, sims, {b: _seeds(b) for b in SEEDED}, "network seeds"))
+    long_rows = long_table(recs)
+    if long_rows:
+        print("\n## P2 and P3 at rho = 0 with three times the budget\n")
+        print("The same fits with three times the main phase (`long_p2.yaml`: 45 augmented-Lagrangian outer "
+              "iterations instead of 15; `long_p3.yaml`: 6,000 Adam steps instead of 2,000):\n")
+        print(long_rows)
     diffs = differences(recs, {**PAPER_T1, **T2_ALL, **PAPER_T3})
     if diffs:
         print("\n## Where lipfit differs from the paper\n")
-        print(f"Beyond the different random draw (L_data {l_data:.4f} here, 4.3282 in the paper), these rows differ by "
-              "more than noise (test MSE by more than a factor 1.5, train Max by more than a factor 10, train MSE "
-              "by more than a factor 100, Cert. / L_data by more than 10 %), grouped by the kind of difference:\n")
+        print(f"Beyond the different random draw (L_data {l_data:.4f} here, {PAPER_L_DATA} in the paper), these rows "
+              "differ by more than noise (test MSE by more than a factor 1.5, train Max by more than a factor 10, "
+              "train MSE by more than a factor 100, Cert. / L_data by more than 10 %), grouped by the kind of "
+              "difference:\n")
         print("\n".join(diffs))
     if verdicts:
         print("\n## The paper's claims, checked\n")
         print("Each line is computed from the records above (figures as measured here).\n")
         print("\n".join(verdicts))
-    theory_section(records, recs)
+    theory_section(records, _test_mse(recs, "p1_sandwich"))
+    print(theorem2, end="")
     print("\n## Simulation (Figs. 2-4)\n")
     for key in SIMULATED:
         sim = sims.get(key)
@@ -330,140 +389,41 @@ def page(records: Path) -> None:
             if (records.parent / "figs" / f"{key}_{fig}.png").exists():
                 print(f"  ![{key} {fig}](figs/{key}_{fig}.png)")
     rest = [k for k in SIM_ROWS if k not in SIMULATED]
-    print("\nThe Table II models and the further draws, simulated the same way (500 test initial conditions, "
-          "10 s; the figures are kept for the Table II models):\n")
+    print("\nThe Table II models, the further draws and network seeds, simulated the same way (500 test initial "
+          "conditions, 10 s; the figures are kept for the Table II models):\n")
     print(sims_table(sims, rest, records.parent / "figs"))
-    b = _load(records, "bound_p1_sandwich")
-    if b is not None:
-        holds = b["observed_sup_error"] <= b["sup_error_bound"]
-        print("\n## A-priori bound for LipNet-P1 (Corollary 1)\n")
-        print(f"covering radius h in [{b['covering_radius']['lower']:.4f}, {b['covering_radius']['upper']:.4f}], "
-              f"l_f = {b['l_f']:.4f}, l_g = {b['l_g']:.4f} ({b['l_g_source']}): sup-error bound "
-              f"{b['sup_error_bound']:.3f} (tight form {b['sup_error_bound_tight']:.3f}"
-              + (f"; data-driven bound b(x), certified maximum {b['sup_error_bound_data']:.3f}"
-                 if b.get("sup_error_bound_data") is not None else "")
-              + "); observed sup error "
-              f"{b['observed_sup_error']:.3f}. "
-              + ("The bound holds and, for a domain this size, is conservative, as the theorem's form predicts."
-                 if holds else "THE BOUND IS VIOLATED: this is a bug; please report it."))
+    print(prop1, end="")
+    corollary1_section(records, BOUNDED)
 
 
-def rate_records(records: Path) -> dict[str, list[dict]]:
-    """theory.py's rate records, by method, in increasing N."""
-    out: dict[str, list[dict]] = {}
-    for p in sorted(records.glob("theory_rate_*.json")):
-        r = json.loads(p.read_text())
-        out.setdefault(r["method"], []).append(r)
-    return {k: sorted(v, key=lambda r: r["n"]) for k, v in out.items()}
+def _captured(section, *args):
+    """(what SECTION(*ARGS) prints, what it returns): a section printed after the summary it feeds."""
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        row = section(*args)
+    return buf.getvalue(), row
 
 
-def rate_shape(n: float, dim: int = 3) -> float:
-    """Theorem 3's (log N / N)^(1/n), n = 3 on the paper's example."""
-    return (math.log(n) / n) ** (1.0 / dim)
-
-
-def rate_verdict(rows: list[dict]) -> tuple[bool | None, float, float]:
-    """(holds, the certified bound's log-log slope in N, the shape's over the same N): holds when
-    the slope is within 25 % of the shape's, partly within 50 %."""
-    a, b = rows[0], rows[-1]
-    span = math.log(b["n"] / a["n"])
-    slope = math.log(b["corollary_1"] / a["corollary_1"]) / span
-    want = math.log(rate_shape(b["n"]) / rate_shape(a["n"])) / span
-    off = abs(slope / want - 1)
-    return (True if off <= 0.25 else None if off <= 0.5 else False), slope, want
-
-
-def theory_section(records: Path, recs: dict[str, dict] | None = None) -> None:
-    """The rate of the sup error in N and Theorem 3's sample plan (theory.py's records)."""
-    rates = rate_records(records)
-    plan_path = records / "theory_plan.json"
-    if not rates and not plan_path.exists():
-        return
-    print("\n## Theory: the sup error against N, and a sample plan\n")
-    print("`theory.py` (run by `make full`): N i.i.d. uniform points of the paper's system on D, fitted "
-          "(the exact midpoint extension at every N, LipNet-P1 at a few), then Corollary 1 with the covering "
-          "radius's certified upper end (certified), Theorem 3's bound holding with probability 0.95 over the "
-          "draw, and the largest error observed against the true field (20,000 uniform points and a local "
-          "search). Theorem 3's shape is (log N / N)^(1/3) here; the last column is Corollary 1 divided by it, "
-          "which stays level when the bound decays at the theorem's rate.\n")
-    lines = ["| method | N | L_data | l_f | h (certified) | Corollary 1 | Theorem 3 (0.95) | observed | observed / "
-             "Corollary 1 | Corollary 1 / shape | fit + bound s |", "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for method, rows in rates.items():
-        for r in rows:
-            lines.append(f"| {method} | {r['n']:,} | {r['lipschitz_data']:.3f} | {r['l_f']:.3f} | "
-                         f"{r['covering_radius']['upper']:.3f} | {r['corollary_1']:.3f} | {r['theorem_3']:.3f} | "
-                         f"{r['observed_sup_error']:.3f} | {r['observed_sup_error'] / r['corollary_1']:.2f} | "
-                         f"{r['corollary_1'] / rate_shape(r['n']):.2f} | {r['seconds']:.0f} |")
-    print("\n".join(lines) + "\n")
-    for method, rows in rates.items():
-        if len(rows) > 1:
-            holds, slope, want = rate_verdict(rows)
-            word = {True: "holds", False: "does not hold", None: "partly holds"}[holds]
-            print(f"- {method}: from N = {rows[0]['n']:,} to {rows[-1]['n']:,} the certified bound falls like "
-                  f"N^{slope:.3f}, the theorem's shape like N^{want:.3f} over the same range (within 25 % "
-                  f"read as the theorem's rate): **{word}** here; every bound is above the observed error: "
-                  f"{'yes' if all(r['observed_sup_error'] <= r['corollary_1'] for r in rows) else 'NO (a bug)'}.")
-    if "p1" not in rates:
-        print("- LipNet-P1 at N = 300 and 3,000: not run yet (`make full` fits them).")
-    if (records.parent / "figs" / "theory_rate.png").exists():
-        print("\n![the sup error against N](figs/theory_rate.png)")
-    t1_path = records / "theory_theorem1.json"
-    if t1_path.exists():
-        t = json.loads(t1_path.read_text())
-        ok = t["observed_sup_error"] <= t["bound"]
-        print(f"\n**Theorem 1 for Table I's Kirszbraun row.** The exact Lipschitz-minimal interpolant of draw 0 "
-              f"(constant L_data = {t['lipschitz_data']:.4f}): its sup error on D is at most (L_data + l_g) h = "
-              f"({t['l_f']:.4f} + {t['l_g']:.4f}) x {t['covering_radius']['upper']:.4f} plus its residual and "
-              f"evaluation error = {t['bound']:.3f} ({'certified' if t['certified'] else 'not certified'}); observed "
-              f"{t['observed_sup_error']:.3f}: " + ("the bound holds." if ok else "THE BOUND IS VIOLATED: this is a bug; "
-                                                     "please report it."))
-    explain_path = records / "theory_explain.json"
-    if explain_path.exists():
-        e = json.loads(explain_path.read_text())
-        q = e["distance_quartiles"]
-        print("\n**Why the exact Kirszbraun interpolant generalises worse than LipNet-P1.** On draw 0 and the "
-              "test set, each model's test MSE by quartile of the distance to the nearest training input (edges "
-              + ", ".join(f"{v:.3f}" for v in q) + "), and the RMS error of its slopes along random unit directions "
-              f"(a step of {e['step']:g}, against the true field's, whose RMS is "
-              f"{next(iter(e['models'].values()))['true_slope_rms']:.3f}):\n")
-        rows = ["| model | Cert. / L_data | test MSE | MSE by distance quartile (nearest to farthest) | slope error "
-                "(RMS) |", "|---|---|---|---|---|"]
-        for name, m in e["models"].items():
-            cert = "–" if m["certified"] is None else f"{m['certified'] / m['lipschitz_data']:.3f}"
-            rows.append(f"| {name} | {cert} | {m['test_mse']:.2e} | "
-                        + " / ".join(f"{v:.2e}" for v in m["mse_by_distance_quartile"])
-                        + f" | {m['slope_error_rms']:.3f} |")
-        print("\n".join(rows) + "\n")
-        k, p1 = e["models"].get("kirszbraun"), e["models"].get("p1")
-        if k and p1:
-            ratios = [a / b for a, b in zip(k["mse_by_distance_quartile"], p1["mse_by_distance_quartile"])]
-            print(f"At every distance from the data the Kirszbraun interpolant's test MSE is "
-                  f"{min(ratios):.0f}–{max(ratios):.0f}x P1's, and its slopes are off by {k['slope_error_rms']:.2f} "
-                  f"against P1's {p1['slope_error_rms']:.3f} ({k['slope_error_rms'] / p1['slope_error_rms']:.0f}x, "
-                  f"about {(k['slope_error_rms'] / p1['slope_error_rms']) ** 2:.0f}x in a squared error that grows "
-                  "with the distance to the data). At the least constant an extension may take any slopes that "
-                  "keep the constant, and the Lipschitz-minimal ones are not the field's; P1's network, with a "
-                  f"certificate {p1['certified'] / p1['lipschitz_data']:.2f}x L_data, has slopes close to the "
-                  "field's. The theorem bounds both by the same (l_f + l_g) h; what separates their errors is how "
-                  "well the slopes between the data match g.")
-            table = _test_mse(recs or {}, "p1_sandwich")
-            if table is not None:
-                print(f"(The three models are fitted again for this measurement: P1's test MSE here is "
-                      f"{p1['test_mse']:.2e}, Table I's record {table:.2e}; a LipNet fit differs between machines.)")
-    if plan_path.exists():
-        p = json.loads(plan_path.read_text())
-        ok = p["observed_sup_error"] <= p["theorem_3"] and p["theorem_3"] <= p["target"]
-        print(f"\n**The sample plan.** For a target sup error {p['target']:g}, Theorem 3 read backwards (any "
-              f"interpolant with constant at most l_g = {p['plan_constant'] / 2:.4f}, so c = 2 l_g, probability 0.95) "
-              f"asks for N = {p['planned_n']:,} uniform points (`lipfit bound --plan --target`). Sampled, fitted "
-              f"by the midpoint extension (l_f = {p['l_f']:.3f} <= l_g): Theorem 3's bound {p['theorem_3']:.3f}, "
-              f"Corollary 1 {p['corollary_1']:.3f} (certified), observed {p['observed_sup_error']:.3f}: "
-              + ("the plan holds." if ok else "THE PLAN DID NOT HOLD: this is a bug; please report it."))
+def long_table(recs: dict[str, dict]) -> str:
+    """Each long-budget row beside its default-budget one: train MSE and Max, test MSE, fit time."""
+    lines = ["| model | budget | train MSE | train Max | test MSE | Cert. / L_data | fit time |", "|---" * 7 + "|"]
+    for long, base in LONG_ROWS.items():
+        for key, budget in ((base, "default"), (long, "3x main phase")):
+            rec = recs.get(key)
+            if rec is None:
+                lines.append(f"| {key} | {budget} | not run | | | | |")
+                continue
+            r, t = rec["certify"], rec.get("fit_seconds")
+            lip = r["lipschitz"]
+            lines.append(f"| {key} | {budget} | {r['train']['mse']:.1e} | {r['train']['max']:.1e} | "
+                         f"{_f((r['test'] or {}).get('mse'))} | {lip['certified_upper'] / lip['data']:.3f} | "
+                         f"{'–' if t is None else f'{t / 60:.1f} min'} |")
+    return "\n".join(lines) if any(k in recs for k in LONG_ROWS) else ""
 
 
 WHY = {  # (title, the likely reason) for each kind of difference; the figures are in the row lines
     "mlp": ("lipfit's MLP setup, tanh", "Adam, then a Levenberg-Marquardt polish, trains far past the paper's "
-            "train error (MSE ~1e-12 against 1e-9). That polish is the minimum-norm correction of the linearised "
+            "train error (train MSE {train_mse:mlp} against the paper's {paper_train_mse:mlp}). That polish is the minimum-norm correction of the linearised "
             "network, a kernel fit of the residuals that favours smooth functions, and the result generalises "
             "far better than the paper's MLP and than every LipNet. The paper names no optimiser; the "
             "paper-like rows show what first-order training to the paper's train error gives instead."),
@@ -477,47 +437,50 @@ WHY = {  # (title, the likely reason) for each kind of difference; the figures a
                   "initialisation, activation) are the likely cause of the remaining gap."),
     "mlp_wd": ("Weight decay (Table II, lipfit's MLP setup)", "AdamW's decoupled decay during 6,000 Adam steps, "
                "with no polish after it (a polish of the plain MSE would undo the decay). Like the paper's, the "
-               "train error grows with the decay, but the short Adam phase stops near train MSE 2e-4 where the "
-               "paper's training reached 1e-9 to 1e-5 at wd <= 0.1, and this MLP setup did not overfit in the "
+               "train error grows with the decay, but the short Adam phase stops at train MSE "
+               "{train_mse:mlp_wd@0.001-0.1} where the paper's training reached {paper_train_mse:mlp_wd@0.001-0.1} at wd "
+               "<= 0.1, and this MLP setup did not overfit in the "
                "first place, so the decay has no test error to win back (the paper-like rows show the paper's "
                "trend)."),
     "mlp_paper_wd": ("Weight decay (Table II, the paper-like setup)", "The paper-like setup (100,000 Adam steps "
                      "on the cosine schedule) with AdamW's decoupled decay. Its rows follow the paper's trend: "
                      "the train error grows with the decay while the empirical Lipschitz constant and the test "
                      "error fall. Both stay below the paper's at small decay because this setup's MLP overfits "
-                     "less to begin with (Table I: test MSE 2.4e-2 here, 0.28 in the paper), so the rows differ "
+                     "less to begin with (Table I: test MSE {test_mse:mlp_paper} here, {paper_test_mse:mlp_paper} in the paper), so the rows differ "
                      "from the paper's in level, not in direction."),
     "mlp_wd_relu": ("Weight decay (Table II, lipfit's MLP setup, ReLU)", "As with tanh, 6,000 AdamW steps and no "
-                    "polish; with ReLU they end near train MSE 5e-4 to 7e-4 and Emp. L / L_data near 1.25 at every "
-                    "decay up to 0.1, so the decay changes neither the train error nor the Lipschitz constant "
+                    "polish; with ReLU they end at train MSE {train_mse:mlp_wd_relu@0.001-0.1} and Emp. L / L_data "
+                    "{emp:mlp_wd_relu@0.001-0.1} at every decay up to 0.1, so the decay changes neither the train error nor the Lipschitz constant "
                     "measurably (the short Adam phase, not the decay, sets the fit); above it the decay underfits "
-                    "(train MSE 1.5e-3 at 0.5 to 1.9e-2 at 5)."),
+                    "(train MSE {train_mse:mlp_wd_relu_0.5} at 0.5 to {train_mse:mlp_wd_relu_5.0} at 5)."),
     "mlp_paper_wd_relu": ("Weight decay (Table II, the paper-like setup, ReLU)", "100,000 AdamW steps on the "
-                          "cosine schedule: the train error grows with the decay as in the paper (MSE 5.6e-8 at "
-                          "wd 0.001 to 5.4e-4 at 5, paper 9.4e-10 to 0.76), but the ReLU MLP trained this way "
-                          "does not overfit to begin with (Table I's mlp_paper_relu: Emp. L / L_data 1.67 where the "
-                          "tanh one has 4.97), so the decay has little to remove: the test MSE stays at 2.6e-3 to "
-                          "2.9e-3 up to wd 0.5 and falls only to 1.2e-3 at 5, Emp. L / L_data from 1.35-1.76 below "
-                          "wd 0.5 to 1.20-1.31 from it. At wd 5 this network still fits the data (train MSE "
-                          "5.4e-4), where the paper's ReLU network had 0.76 and lipfit's setup 1.9e-2."),
+                          "cosine schedule: the train error grows with the decay as in the paper (MSE "
+                          "{train_mse:mlp_paper_wd_relu_0.001} at wd 0.001 to {train_mse:mlp_paper_wd_relu_5.0} at 5, paper "
+                          "{paper_train_mse:mlp_paper_wd_relu_0.001} to {paper_train_mse:mlp_paper_wd_relu_5.0}), but the ReLU MLP trained this way "
+                          "does not overfit to begin with (Table I's mlp_paper_relu: Emp. L / L_data {emp:mlp_paper_relu} where the "
+                          "tanh one has {emp:mlp_paper}), so the decay has little to remove: the test MSE stays at "
+                          "{test_mse:mlp_paper_wd_relu@0.001-0.5} up to wd 0.5 and is {test_mse:mlp_paper_wd_relu_5.0} at 5, "
+                          "Emp. L / L_data from {emp:mlp_paper_wd_relu@0.001-0.1} below wd 0.5 to "
+                          "{emp:mlp_paper_wd_relu@0.5-5.0} from it. At wd 5 this network still fits the data (train MSE "
+                          "{train_mse:mlp_paper_wd_relu_5.0}), where the paper's ReLU network had "
+                          "{paper_train_mse:mlp_paper_wd_relu_5.0} and lipfit's setup {train_mse:mlp_wd_relu_5.0}."),
     "p1": ("P1", "P1 minimises max(eta, L_data) subject to interpolation, a non-convex problem: with another "
            "random draw and another optimiser (Adam, augmented Lagrangian, L-BFGS polish) lipfit reaches another "
-           "local solution than the paper's."),
+           "local solution than the paper's; {seeds:p1_sandwich}."),
     "p2": ("P2 at a small rho", "P2 holds eta at (1 + rho) L_data by construction, so its certificate meets the "
            "cap exactly. The smaller rho, the less Lipschitz room there is to interpolate, and lipfit's "
            "optimiser (Adam, then the augmented Lagrangian's and the polish's L-BFGS steps, {minutes} here) "
-           "stops at larger worst residuals than the paper's training, of unstated length."),
+           "stops at larger worst residuals than the paper's training, of unstated length; {longer:p2_sandwich_0}."),
     "p3": ("P3 at a small rho", "P3 fixes eta = (1 + rho) L_data and minimises the MSE (2,000 Adam steps, then "
-           "300 L-BFGS steps on the 8-th power mean, {minutes} here); the worst residuals still fall when the "
-           "budget ends, so they stay above the paper's at rho <= 0.05."),
+           "300 L-BFGS steps on the 8-th power mean, {minutes} here) and its worst residuals stay above the "
+           "paper's at rho <= 0.05; {longer:p3_sandwich_0}."),
     "orthogonal": ("Orthogonal layers", "Each Cayley layer has norm 1 exactly, so the certificate is eta itself: "
-                   "P1 ends at a larger eta than the paper's (another local solution of the same non-convex "
-                   "problem), and at P2/P3's eta = 1.1 L_data the fit is looser than with Sandwich layers, more "
+                   "P1 ends at a larger eta than the paper's ({seeds:p1_orthogonal}), and at P2/P3's eta = 1.1 L_data the fit is looser than with Sandwich layers, more "
                    "so than in the paper."),
     "spectral": ("Spectral layers", "Each layer is divided by its largest singular value, so the certificate "
                  "is eta times a product of norms that are 1; in these rows the empirical constant found on D "
                  "is {emp_over_cert} of the certificate and the train MSE {train_mse}, where the paper reports "
-                 "1e-4 at P2/P3's eta = 1.1 L_data; P1, which may raise eta, interpolates better and generalises "
+                 "{paper_train_mse:p2_spectral_0.1,p3_spectral_0.1} at P2/P3's eta = 1.1 L_data; P1, which may raise eta, interpolates better and generalises "
                  "as well as the paper's."),
 }
 
@@ -577,6 +540,7 @@ def differences(recs: dict[str, dict], paper: dict) -> list[str]:
                                                      for r in members if r["certify"]["lipschitz"]["certified_upper"]],
                                                     ".2f"))
         why = why.replace("{train_mse}", _span([r["certify"]["train"]["mse"] for r in members], ".1e"))
+        why = _fill(why, recs, paper)
         if "{minutes}" in why:  # the fit times of the rows below, from their records
             t = sorted(seconds.get(family, []))
             why = why.replace("{minutes}", "fit times not recorded" if not t else
@@ -585,6 +549,80 @@ def differences(recs: dict[str, dict], paper: dict) -> list[str]:
         out.extend(rows)
         out.append("")
     return out[:-1] if out else out
+
+
+FIELDS = {  # a WHY placeholder's figure of a record (or of the paper's row), and its format
+    "train_mse": (lambda r: r["train"]["mse"], 0, ".1e"), "train_max": (lambda r: r["train"]["max"], 1, ".1e"),
+    "test_mse": (lambda r: (r["test"] or {}).get("mse"), 2, ".1e"),
+    "emp": (lambda r: r["lipschitz"]["empirical_lower"] / r["lipschitz"]["data"], None, ".2f"),
+}
+
+
+def _selected(spec: str, pool) -> list[str]:
+    """The record names of a placeholder: NAME, NAME,NAME,... or PREFIX@LO-HI (Table II's rows of
+    PREFIX with a weight decay from LO to HI)."""
+    if "@" not in spec:
+        return [k for k in spec.split(",") if k in pool]
+    prefix, span = spec.split("@")
+    lo, hi = (float(v) for v in span.split("-"))
+    return [f"{prefix}_{w}" for w in PAPER_T2 if lo <= float(w) <= hi and f"{prefix}_{w}" in pool]
+
+
+def _fill(text: str, recs: dict[str, dict], paper: dict) -> str:
+    """TEXT with each {FIELD:SPEC} (FIELDS, paper_FIELD for the paper's figure) replaced by the span
+    of that figure over the records SPEC names (see _selected), {seeds:BASE} by BASE's certificate
+    over the network seeds and {longer:BASE} by what three times the budget did to BASE (LONG_ROWS)."""
+    import re
+
+    def one(m: re.Match) -> str:
+        field, spec = m.group(1), m.group(2)
+        if field == "seeds":
+            return _seed_sentence(recs, spec)
+        if field == "longer":
+            return _longer_sentence(recs, spec)
+        theirs = field.startswith("paper_")
+        get, column, fmt = FIELDS[field.removeprefix("paper_")]
+        if theirs:
+            return _span([paper[k][column] for k in _selected(spec, paper) if paper[k][column] is not None], fmt)
+        return _span([v for k in _selected(spec, recs) if (v := get(recs[k]["certify"])) is not None], fmt)
+
+    return re.sub(r"\{(\w+):([^}]+)\}", one, text)
+
+
+def _cert_ratio(rec: dict) -> float:
+    lip = rec["certify"]["lipschitz"]
+    return lip["certified_upper"] / lip["data"]
+
+
+def _seed_sentence(recs: dict[str, dict], base: str) -> str:
+    """BASE's Cert. / L_data over the network seeds recorded, against the paper's, and what follows."""
+    got = [(s, _cert_ratio(recs[name])) for s, name in _seeds(base) if name in recs]
+    theirs = (PAPER_T1.get(base) or PAPER_T3.get(base) or (None,) * 6)[5]
+    if len(got) < 2 or theirs is None:
+        return "a seed study (further network seeds) is not recorded yet"
+    paper = theirs / PAPER_L_DATA
+    lo, hi = min(v for _s, v in got), max(v for _s, v in got)
+    inside = lo <= paper <= hi
+    return (f"network seeds {', '.join(str(s) for s, _v in got)} end at Cert. / L_data "
+            f"{', '.join(f'{v:.3f}' for _s, v in got)} against the paper's {paper:.3f}: the seed alone moves it by "
+            f"{(hi - lo) / lo * 100:.0f} %, " + ("and the paper's value lies inside that spread, so another "
+                                                "initialisation is enough to explain it" if inside else
+                                                "and the paper's value lies outside that spread, so the seed alone does "
+                                                "not explain the difference"))
+
+
+def _longer_sentence(recs: dict[str, dict], base: str) -> str:
+    """What three times the main phase did to BASE's worst residual (LONG_ROWS' run of BASE)."""
+    long = next((k for k, b in LONG_ROWS.items() if b == base), None)
+    if long is None or long not in recs or base not in recs:
+        return f"a run with three times the budget (full.sh's {long or base + '_long'}) is not recorded yet"
+    a, b = _train(recs, base), _train(recs, long)
+    t = recs[long].get("fit_seconds")
+    paper = (PAPER_T1.get(base) or (None,) * 6)[1]
+    verdict = ("so the budget is a cause: the worst residual still falls with more steps" if b < a / 1.5 else
+               "so more steps of this optimiser do not close the gap: the budget is not the cause")
+    return (f"with three times the main phase ({long}{'' if t is None else f', {t / 60:.1f} min'}) the train Max at "
+            f"rho = 0 goes from {a:.1e} to {b:.1e}" + ("" if paper is None else f" (paper {paper:.1e})") + f", {verdict}")
 
 
 def _span(values: list[float], fmt: str) -> str:
@@ -691,7 +729,7 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> Verdicts:
                    f"Emp. L / L_data {min(big.values()):.2f}–{max(big.values()):.2f} (paper {76.1062 / PAPER_L_DATA:.1f})")
     # Figs. 2-3 are about the interpolating networks: Table I's and the further draws' (the Table II
     # MLPs, regularised away from interpolation, are reported beside the verdict, not in it)
-    drawn = [k for k in DRAW_ROWS if k in sims]
+    drawn = [k for k in (*DRAW_ROWS, *SEED_ROWS) if k in sims]  # the further draws and network seeds
     trail = lambda keys: ", ".join(f"{k}: largest {_f(sims[k]['mse_max'])}, at 10 s {_f(sims[k]['mse_end'])}"  # noqa: E731
                                    for k in keys)
     lipnets = [k for k in SIMULATED if not k.startswith("mlp") and k in sims]
@@ -701,7 +739,7 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> Verdicts:
               for k in judged]
         out.append("- " + _verdict(_agreement(ok),
                    "Fig. 2, *\"the MSE simulation error of LipNet remains below 1e-3 and decreases\"* ("
-                   + trail(lipnets) + _also(sims, judged[len(lipnets):], "further draws") + "):"),
+                   + trail(lipnets) + _also(sims, judged[len(lipnets):], "further draws and seeds") + "):"),
                    "Fig. 2: LipNet's simulation MSE stays below 1e-3 and decreases",
                    f"{sum(ok)} of {len(ok)} LipNet simulations")
     sim_mlps = [k for k in SIMULATED if k.startswith("mlp") and k in sims]
@@ -711,7 +749,7 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> Verdicts:
         decayed = [k for k in T2_ALL if k in sims]
         out.append("- " + _verdict(_agreement(ok),
                    "Figs. 2-3, *\"the MSE simulation error of MLP quickly increases to 0.1 and remains above\"* ("
-                   + trail(sim_mlps) + _also(sims, judged[len(sim_mlps):], "further draws")
+                   + trail(sim_mlps) + _also(sims, judged[len(sim_mlps):], "further draws and seeds")
                    + _also(sims, decayed, "Table II MLPs, not in the verdict (weight decay)") + "):"),
                    "Figs. 2-3: the MLP's simulation MSE rises to 0.1 and stays above",
                    f"{sum(ok)} of {len(ok)} interpolating MLP simulations")
@@ -728,38 +766,41 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> Verdicts:
         if line:
             out.append(line, f"Table II ({setup}): weight decay lowers Emp. L and the test error",
                        line[line.index("(best test MSE") + 1:line.index("; read as")])
-    per_draw = {k: [(seed, _test_mse(recs, name) / _test_mse(recs, p1)) for (seed, name), (_s, p1)
-                    in zip(_draws(k), _draws(lip)) if name in recs and p1 in recs] for k in ("mlp", "mlp_paper")}
-    if any(len(v) > 1 for v in per_draw.values()):
-        flags = [r > 10 for v in per_draw.values() for _seed, r in v]
-        out.append("- " + _verdict(_agreement(flags), "Over the data draws, *\"the test error of the MLP is "
-                   "significantly larger\"* (test MSE ratio MLP / P1 per data seed: " + "; ".join(
-                       f"{k} " + ", ".join(f"seed {seed} {r:.3g}" for seed, r in v) for k, v in per_draw.items() if v)
-                   + "):"), "over the data draws, the MLP's test error is significantly larger",
-                   f"{sum(flags)} of {len(flags)} (setup, draw) pairs above 10x")
-    rows = {k: _test_mse(recs, k) for k in ("p1_sandwich", "p2_sandwich_0.1", "p3_sandwich_0.1") if k in recs}
-    if len(rows) == 3:
-        # every draw with a P1 row and at least one rival (P2 is fitted on draw 0 only; every row has
-        # network seed 0)
-        per_draw = []
-        for seed in (0, *DRAWS):
-            names = {k: (k if seed == 0 else f"{k}_data{seed}") for k in rows}
-            got = {k: _test_mse(recs, n) for k, n in names.items() if n in recs}
-            if "p1_sandwich" in got and len(got) > 1:
-                per_draw.append((seed, got))
-        wins = [min(got, key=got.get) == "p1_sandwich" for _seed, got in per_draw]
-        counts = {k: sum(1 for _s, g in per_draw if k in g) for k in rows}
-        means = {k: sum(g[k] for _s, g in per_draw if k in g) / counts[k] for k in rows if counts[k]}
+    per_run = {k: [(data, net, _test_mse(recs, name) / _test_mse(recs, p1)) for (data, net, name), (_d, _n, p1)
+                   in zip(_runs(k), _runs(lip)) if name in recs and p1 in recs] for k in ("mlp", "mlp_paper")}
+    if any(len(v) > 1 for v in per_run.values()):
+        flags = [r > 10 for v in per_run.values() for _d, _n, r in v]
+        out.append("- " + _verdict(_agreement(flags), "Over the data draws and network seeds, *\"the test error of "
+                   "the MLP is significantly larger\"* (test MSE ratio MLP / P1 per run, the same data and network "
+                   "seed for both: " + "; ".join(f"{k} " + ", ".join(f"data {d}, net {n}: {r:.3g}" for d, n, r in v)
+                                                 for k, v in per_run.items() if v)
+                   + "):"), "over the data draws and network seeds, the MLP's test error is significantly larger",
+                   f"{sum(flags)} of {len(flags)} (setup, run) pairs above 10x")
+    rivals = ("p1_sandwich", "p2_sandwich_0.1", "p3_sandwich_0.1")
+    if all(k in recs for k in rivals):
+        # every run (data seed, network seed) with a P1 row and at least one rival, judged run by run
+        per_run: dict[tuple[int, int], dict[str, float]] = {}
+        for k in rivals:
+            for data, net, name in _runs(k):
+                if name in recs:
+                    per_run.setdefault((data, net), {})[k] = _test_mse(recs, name)
+        per_run = {run: got for run, got in per_run.items() if "p1_sandwich" in got and len(got) > 1}
+        wins = [min(got, key=got.get) == "p1_sandwich" for got in per_run.values()]
+        counts = {k: sum(1 for g in per_run.values() if k in g) for k in rivals}
+        means = {k: sum(g[k] for g in per_run.values() if k in g) / counts[k] for k in rivals if counts[k]}
+        label = lambda run: f"data {run[0]}, net {run[1]}"  # noqa: E731
         out.append("- " + _verdict(_agreement(wins), "*\"P1 achieves the best overall performance\"* (test MSE per "
-                   "data seed: " + "; ".join(f"seed {seed} " + ", ".join(f"{k} {v:.2e}" for k, v in got.items())
-                                             for seed, got in per_draw)
-                   + "; mean over the draws " + ", ".join(f"{k} {v:.2e}" for k, v in means.items())
-                   + "; judged draw by draw, network seed 0 only, P2 on draw 0 only):"),
+                   "run, data seed and network seed: " + "; ".join(
+                       f"{label(run)}: " + ", ".join(f"{k} {v:.2e}" for k, v in got.items())
+                       for run, got in per_run.items())
+                   + "; mean over the runs " + ", ".join(f"{k} {v:.2e}" for k, v in means.items())
+                   + "; judged run by run):"),
                    "P1 achieves the best overall performance",
-                   f"P1 lowest test MSE on {sum(wins)} of {len(wins)} draws; mean P1 {means['p1_sandwich']:.2e}"
-                   + "".join(f", {k.split('_')[0].upper()} {v:.2e}"
-                             + ("" if counts[k] == len(per_draw) else f" ({counts[k]} draw{'s' * (counts[k] > 1)})")
-                             for k, v in means.items() if k != "p1_sandwich"))
+                   f"P1 lowest test MSE in {sum(wins)} of {len(wins)} runs (data and network seeds); mean P1 "
+                   f"{means['p1_sandwich']:.2e}" + "".join(
+                       f", {k.split('_')[0].upper()} {v:.2e}"
+                       + ("" if counts[k] == len(per_run) else f" ({counts[k]} run{'s' * (counts[k] > 1)})")
+                       for k, v in means.items() if k != "p1_sandwich"))
     layers = {k: recs[k]["certify"] for k in ("p1_sandwich", "p1_orthogonal", "p1_spectral") if k in recs}
     if len(layers) == 3:
         # the reading the paper's own Table III supports: the certificate (Cert. / L_data) and the fit
@@ -769,18 +810,27 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> Verdicts:
         cert = {k: r["lipschitz"]["certified_upper"] / r["lipschitz"]["data"] for k, r in layers.items()}
         train = {k: r["train"]["mse"] for k, r in layers.items()}
         test = {k: r["test"]["mse"] for k, r in layers.items()}
-        best = (min(cert, key=cert.get) == order[0], min(train, key=train.get) == order[0])
-        second = (sorted(cert, key=cert.get)[1] == order[1], sorted(train, key=train.get)[1] == order[1])
+        best = [min(cert, key=cert.get) == order[0], min(train, key=train.get) == order[0]]
+        second = [sorted(cert, key=cert.get)[1] == order[1], sorted(train, key=train.get)[1] == order[1]]
+        seeded = [(s, recs[f"p1_sandwich_seed{s}"]["certify"], recs[f"p1_orthogonal_seed{s}"]["certify"])
+                  for s in NET_SEEDS if f"p1_sandwich_seed{s}" in recs and f"p1_orthogonal_seed{s}" in recs]
+        ratio = lambda r: r["lipschitz"]["certified_upper"] / r["lipschitz"]["data"]  # noqa: E731
+        for _s, sw, og in seeded:  # further network seeds: Sandwich ahead of Orthogonal on both readings
+            best += [ratio(sw) < ratio(og), sw["train"]["mse"] < og["train"]["mse"]]
+        also = "".join(f"; network seed {s}: Cert. / L_data Sandwich {ratio(sw):.3f}, Orthogonal {ratio(og):.3f}, "
+                       f"train MSE {sw['train']['mse']:.2e} and {og['train']['mse']:.2e}" for s, sw, og in seeded)
         out.append("- " + _verdict(_agreement(best), "Table III, *\"Sandwich layers produce tightest Lipschitz "
                    "bounds and best approximation accuracy\"* (P1; accuracy read as the fit of the training data, "
                    "the reading under which the paper's own table holds: Cert. / L_data " + ", ".join(
                        f"{k} {v:.3f}" for k, v in cert.items()) + "; train MSE " + ", ".join(
                        f"{k} {v:.2e}" for k, v in train.items()) + "; test MSE, not judged (the paper's spectral "
-                   "row beats its Sandwich one there) " + ", ".join(f"{k} {v:.2e}" for k, v in test.items()) + "):"),
+                   "row beats its Sandwich one there) " + ", ".join(f"{k} {v:.2e}" for k, v in test.items())
+                   + also + "):"),
                    "Table III: Sandwich layers give the tightest bounds and the best accuracy",
-                   f"Sandwich first on {sum(best)} of 2 (Cert. / L_data, train MSE)")
+                   f"Sandwich first on {sum(best)} of {len(best)} (Cert. / L_data, train MSE"
+                   + (f"; network seeds 0, {', '.join(str(s) for s, _a, _b in seeded)}" if seeded else "") + ")")
         out.append("- " + _verdict(_agreement(second), "Table III, *\"closely followed by Orthogonal\"* (Orthogonal "
-                   "second by Cert. / L_data and by train MSE, as above):"),
+                   "second by Cert. / L_data and by train MSE on network seed 0, the one seed with all three layers):"),
                    "Table III: closely followed by Orthogonal", f"Orthogonal second on {sum(second)} of 2")
     _more_claims(recs, sims, out)
     return out
@@ -796,7 +846,7 @@ def _more_claims(recs: dict[str, dict], sims: dict[str, dict], out: Verdicts) ->
     if "p1_sandwich" in nets and len(nets) > 1:
         ok = [_train(recs, k) <= 1e-3 for k in nets]
         out.append("- " + _verdict(_agreement(ok), "*\"the dataset can be interpolated by both models\"* (LipNet-P1 and the MLPs; "
-                   "read as train Max <= 1e-3, the paper's MLP 9.8e-4: " + ", ".join(
+                   f"read as train Max <= 1e-3, the paper's MLP {PAPER_T1['mlp'][1]:.1e}: " + ", ".join(
                        f"{k} {_train(recs, k):.1e}" for k in nets) + "):"),
                    "LipNet-P1 and the MLP both interpolate", f"train Max <= 1e-3 for {sum(ok)} of {len(ok)}")
     mlps = [k for k in ("mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu") if k in sims]
@@ -847,7 +897,8 @@ COMMANDS = {
     "record-bound": lambda bound_json: _dump(record_bound(json.loads(Path(bound_json).read_text()))),
     "page": lambda records: page(Path(records)),
     # the model lists report.sh works through, one name a line (this file is their one source)
-    "names": lambda which: print("\n".join({"models": MODELS, "plotted": PLOTTED, "simulated": SIM_ROWS}[which])),
+    "names": lambda which: print("\n".join({"models": MODELS, "plotted": PLOTTED, "simulated": SIM_ROWS,
+                                                       "bounded": BOUNDED}[which])),
 }
 
 

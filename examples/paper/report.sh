@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Record each model of full.sh that exists in OUT, simulate the network models of Tables I-II
 # (with their figures) and of the further data draws (not the exact extension: its evaluation is too slow for 500
-# trajectories), bound LipNet-P1, then
+# trajectories), bound the LipNets of make_results.py's BOUNDED, then
 # write RESULTS.md from the records.
 #   bash examples/paper/report.sh OUT
 # A record (results/NAME.json beside RESULTS.md, committed) is the model's `lipfit certify --json`
@@ -71,12 +71,16 @@ while [ "$running" -gt 0 ]; do
   wait -n || { echo "== a simulation failed" >&2; exit 1; }
   running=$((running - 1))
 done
-if stale p1_sandwich.h5 "$records/bound_p1_sandwich.json"; then
-  echo "== bound p1_sandwich"
-  lipfit bound p1_sandwich.h5 --check --json > bound_p1_sandwich.json
-  python "$here/make_results.py" record-bound bound_p1_sandwich.json > "$records/bound_p1_sandwich.json.tmp"
-  mv "$records/bound_p1_sandwich.json.tmp" "$records/bound_p1_sandwich.json"
-fi
+# the a-priori bounds (Corollary 1, and Proposition 1's simulation curves) of the bounded LipNets
+names bounded bounded
+for m in "${bounded[@]}"; do
+  if stale "$m.h5" "$records/bound_$m.json"; then
+    echo "== bound $m"
+    lipfit bound "$m.h5" --check --t-final "$t_final" --json > "bound_$m.json"
+    python "$here/make_results.py" record-bound "bound_$m.json" > "$records/bound_$m.json.tmp"
+    mv "$records/bound_$m.json.tmp" "$records/bound_$m.json"
+  fi
+done
 # The paper's theory measured (theory.py): the sup error's rate in N, the exact extension at every N
 # and LipNet-P1 at a few, and Theorem 3's sample plan checked; each record is kept once written
 python "$here/theory.py" rate "$records" --n "${THEORY_N:-100,300,1000,3000,10000,30000,100000}"

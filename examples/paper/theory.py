@@ -43,7 +43,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-from make_results import rate_records, rate_shape  # this folder's page writer: one reading of the records
+from make_results import BOUNDED  # this folder's page writer and its sections: one reading of the records
+from page_theory import load, rate_records, rate_shape
 from scipy.spatial import cKDTree
 
 import lipfit
@@ -179,6 +180,8 @@ def figure(results: Path, figs: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    figs.mkdir(parents=True, exist_ok=True)
+    proposition1_figure(results, figs, plt)
     rows = rate_records(results)
     if not rows:
         return
@@ -192,14 +195,44 @@ def figure(results: Path, figs: Path) -> None:
     n = np.array([r["n"] for r in ref], dtype=float)
     scale = ref[-1]["corollary_1"] / rate_shape(n[-1])
     ax.loglog(n, [scale * rate_shape(v) for v in n], "k-", lw=0.8, label="(log N / N)^(1/3), through the last point")
-    ax.set_xlabel("N (uniform samples)")
-    ax.set_ylabel("sup error on D")
-    ax.set_title("the paper's example: sup error against N")
-    ax.legend(fontsize=7)
-    figs.mkdir(parents=True, exist_ok=True)
+    _finish(plt, fig, ax, ("N (uniform samples)", "sup error on D", "the paper's example: sup error against N"),
+            figs / "theory_rate.png", legend=7)
+
+
+def _finish(plt, fig, ax, labels: tuple[str, str, str], path: Path, legend: int) -> None:
+    """Axis labels and title (LABELS), a legend of font size LEGEND, then PATH written and FIG closed."""
+    ax.set_xlabel(labels[0])
+    ax.set_ylabel(labels[1])
+    ax.set_title(labels[2])
+    ax.legend(fontsize=legend)
     fig.tight_layout()
-    fig.savefig(figs / "theory_rate.png", dpi=120)
+    fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def proposition1_figure(results: Path, figs: Path, plt) -> None:
+    """figs/proposition1.png: `bound`'s simulation-error curves beside the largest observed error
+    over the simulated trajectories, for every model of the page's BOUNDED with both records."""
+    got = [(k, b["simulation"], sim) for k in BOUNDED
+           if (b := load(results, f"bound_{k}")) and b.get("simulation") and (sim := load(results, f"sim_{k}"))
+           and sim.get("max_error")]
+    if not got:
+        return
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    for k, s, sim in got:
+        seen = sim["max_error"]
+        line = ax.semilogy(seen["t"][1:], seen["max"][1:], "o-", label=f"{k}: observed (largest)")[0]
+        for c, style in (("contraction", "--"), ("gronwall", ":")):
+            if c in s["curves"]:
+                tag = "certified" if s["curves"][c]["certified"] else "not certified"
+                ax.semilogy(s["t"][1:], s["curves"][c]["values"][1:], style, color=line.get_color(),
+                            label=f"{k}: {c} ({tag})")
+        if s.get("empirical"):
+            ax.semilogy(s["t"][1:], s["empirical"][1:], "-.", color=line.get_color(), alpha=0.6,
+                        label=f"{k}: contraction, delta observed (estimate)")
+    ax.set_ylim(top=1e4)
+    _finish(plt, fig, ax, ("t (s)", "||x_f(t) - x_g(t)||", "Proposition 1: simulation error and its bound"),
+            figs / "proposition1.png", legend=6)
 
 
 def main() -> None:
