@@ -720,11 +720,12 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> Verdicts:
                    "test MSE ratio MLP / P1: " + ", ".join(f"{k} {v:.3g}" for k, v in worse.items()) +
                    "; *significantly* read as more than 10x):"), "the MLP's test error is significantly larger than P1's",
                    f"MLP / P1 test MSE {min(worse.values()):.3g}–{max(worse.values()):.3g} over {len(worse)} MLP setups")
-        big = {k: _emp_ratio(recs, k) for k in mlps}
+        big = {name: _emp_ratio(recs, name) for k in mlps for name in _recorded_runs(recs, k)}
         holds = _agreement(v > 2 for v in big.values())
-        out.append("- " + _verdict(holds, "*\"consistent with its large Lipschitz bound\"* (Emp. L / L_data, paper "
-                   f"{76.1062 / PAPER_L_DATA:.1f}: " + ", ".join(f"{k} {v:.2f}" for k, v in big.items()) +
-                   f"; LipNet-P1 {_emp_ratio(recs, lip):.2f}; large read as more than 2):"),
+        out.append("- " + _verdict(holds, "*\"consistent with its large Lipschitz bound\"* (Emp. L / L_data over "
+                   f"every draw and seed, paper {76.1062 / PAPER_L_DATA:.1f}: " + ", ".join(
+                       f"{k} {v:.2f}" for k, v in big.items()) + "; LipNet-P1 " + _span(
+                       [_emp_ratio(recs, n) for n in _recorded_runs(recs, lip)], ".2f") + "; large read as more than 2):"),
                    "consistent with the MLP's large Lipschitz bound",
                    f"Emp. L / L_data {min(big.values()):.2f}–{max(big.values()):.2f} (paper {76.1062 / PAPER_L_DATA:.1f})")
     # Figs. 2-3 are about the interpolating networks: Table I's and the further draws' (the Table II
@@ -754,11 +755,12 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> Verdicts:
                    "Figs. 2-3: the MLP's simulation MSE rises to 0.1 and stays above",
                    f"{sum(ok)} of {len(ok)} interpolating MLP simulations")
     if lip in recs and mlps:
-        rough = {k: _emp_ratio(recs, k) / _emp_ratio(recs, lip) for k in mlps}
+        rough = {name: _emp_ratio(recs, name) / _emp_ratio(recs, p1) for k in mlps
+                 for name, p1 in _paired_runs(recs, k, lip)}
         holds = _agreement(v > 2 for v in rough.values())
         out.append("- " + _verdict(holds, "Fig. 4, *\"the MLP produces a non-smooth field\"* (read from the "
-                   "empirical Lipschitz constant on D, MLP / LipNet-P1: " + ", ".join(f"{k} {v:.2f}" for k, v in rough.items())
-                   + "; the field plots are in the figures below):"),
+                   "empirical Lipschitz constant on D, MLP / LipNet-P1 of the same draw and seed: " + ", ".join(
+                       f"{k} {v:.2f}" for k, v in rough.items()) + "; the field plots are in the figures below):"),
                    "Fig. 4: the MLP's field is not smooth",
                    f"Emp. L MLP / P1 {min(rough.values()):.2f}–{max(rough.values()):.2f} (non-smooth read as > 2)")
     for prefix, (setup, _text) in T2_SETUPS.items():
@@ -836,32 +838,44 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> Verdicts:
     return out
 
 
+def _recorded_runs(recs: dict[str, dict], base: str) -> list[str]:
+    """BASE's records over every draw and network seed (see _runs)."""
+    return [name for _d, _n, name in _runs(base) if name in recs]
+
+
+def _paired_runs(recs: dict[str, dict], base: str, other: str) -> list[tuple[str, str]]:
+    """(BASE's record, OTHER's record) of every run (data seed, network seed) that has both."""
+    return [(a, b) for (_d, _n, a), (_e, _m, b) in zip(_runs(base), _runs(other)) if a in recs and b in recs]
+
+
 def _train(recs: dict[str, dict], key: str, what: str = "max") -> float:
     return recs[key]["certify"]["train"][what]
 
 
 def _more_claims(recs: dict[str, dict], sims: dict[str, dict], out: Verdicts) -> None:
     """The claims of the paper's text beyond its tables' headline comparisons, each under a stated reading."""
-    nets = [k for k in ("p1_sandwich", "mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu") if k in recs]
+    nets = [n for k in ("p1_sandwich", "mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu") for n in _recorded_runs(recs, k)]
     if "p1_sandwich" in nets and len(nets) > 1:
         ok = [_train(recs, k) <= 1e-3 for k in nets]
         out.append("- " + _verdict(_agreement(ok), "*\"the dataset can be interpolated by both models\"* (LipNet-P1 and the MLPs; "
                    f"read as train Max <= 1e-3, the paper's MLP {PAPER_T1['mlp'][1]:.1e}: " + ", ".join(
                        f"{k} {_train(recs, k):.1e}" for k in nets) + "):"),
                    "LipNet-P1 and the MLP both interpolate", f"train Max <= 1e-3 for {sum(ok)} of {len(ok)}")
-    mlps = [k for k in ("mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu") if k in sims]
+    mlps = [n for k in ("mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu") for _d, _n, n in _runs(k) if n in sims]
     if mlps:
         ok = [(sims[k]["mse_end"] or 0.0) > 1e-2 for k in mlps]
         out.append("- " + _verdict(_agreement(ok), "Fig. 3, *\"The MLP model converges to a different equilibrium point\"* "
                    "(read as a simulation MSE above 1e-2 at 10 s, where the true trajectories have settled: "
                    + ", ".join(f"{k} {_f(sims[k]['mse_end'])}" for k in mlps) + "):"),
                    "Fig. 3: the MLP converges to a different equilibrium",
-                   f"MSE at 10 s above 1e-2 for {sum(ok)} of {len(ok)} MLP setups")
+                   f"MSE at 10 s above 1e-2 for {sum(ok)} of {len(ok)} MLP runs (setups, draws, seeds)")
     if "p1_sandwich" in recs:
-        r = _emp_ratio(recs, "p1_sandwich")
-        out.append("- " + _verdict(r <= 1.5, "Fig. 4, *\"LipNet preserves the smooth structure across different x2\"* (read from the "
-                   f"empirical Lipschitz constant on D: P1's Emp. L / L_data {r:.2f}; smooth read as at most 1.5):"),
-                   "Fig. 4: the LipNet's field is smooth", f"P1 Emp. L / L_data {r:.2f}")
+        r = {n: _emp_ratio(recs, n) for n in _recorded_runs(recs, "p1_sandwich")}
+        out.append("- " + _verdict(_agreement(v <= 1.5 for v in r.values()), "Fig. 4, *\"LipNet preserves the smooth "
+                   "structure across different x2\"* (read from the empirical Lipschitz constant on D: P1's Emp. L / "
+                   "L_data over every draw and seed " + ", ".join(f"{k} {v:.2f}" for k, v in r.items())
+                   + "; smooth read as at most 1.5):"),
+                   "Fig. 4: the LipNet's field is smooth", f"P1 Emp. L / L_data {_span(list(r.values()), '.2f')}")
     for prefix, (setup, _text) in T2_SETUPS.items():
         rows = [k for k in T2_ROWS[prefix] if k in recs]
         low, high = f"{prefix}_0.001", f"{prefix}_1.0"
