@@ -838,6 +838,28 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> Verdicts:
     return out
 
 
+def _validation_claim(recs: dict[str, dict], out: Verdicts) -> None:
+    """Weight decay needs a validation set to choose its coefficient, Lipschitz-minimal interpolation
+    only the training data: read as P1 (no hyperparameter) within a factor 1.5 of the best test MSE
+    of each Table II setup (the decay a validation set would pick at best)."""
+    p1 = _test_mse(recs, "p1_sandwich")
+    rows = {setup: {k: _test_mse(recs, k) for k in T2_ROWS[prefix] if k in recs}
+            for prefix, (setup, _t) in T2_SETUPS.items()}
+    rows = {setup: r for setup, r in rows.items() if len(r) >= 3}
+    if p1 is None or not rows:
+        return
+    best = {setup: min(r.values()) for setup, r in rows.items()}
+    ok = [p1 <= 1.5 * b for b in best.values()]
+    out.append("- " + _verdict(_agreement(ok), "*\"choosing the right regularization hyperparameter requires a "
+               "separate validation data set, whereas Lipschitz-minimal interpolation can be applied with access only "
+               "to training data\"* (read as LipNet-P1, with no hyperparameter, within a factor 1.5 of the best "
+               f"weight decay of each Table II setup: P1's test MSE {p1:.2e}; " + "; ".join(
+                   f"{setup}: best {best[setup]:.2e}, worst {max(r.values()):.2e} over {len(r)} decays"
+                   for setup, r in rows.items()) + "):"),
+               "weight decay needs a validation set; Lipschitz-minimal interpolation only the training data",
+               f"P1 within 1.5x of the best decay in {sum(ok)} of {len(ok)} Table II setups")
+
+
 def _recorded_runs(recs: dict[str, dict], base: str) -> list[str]:
     """BASE's records over every draw and network seed (see _runs)."""
     return [name for _d, _n, name in _runs(base) if name in recs]
@@ -888,6 +910,7 @@ def _more_claims(recs: dict[str, dict], sims: dict[str, dict], out: Verdicts) ->
                        "at " + _span([c / recs[k]["certify"]["lipschitz"]["data"] for c, k in zip(certs, rows) if c],
                                      ".1f") + " L_data):"),
                        f"Table II ({setup}): weight decay costs interpolation", f"train MSE x{cost:.3g} from wd 0.001 to 1.0")
+    _validation_claim(recs, out)
     spec = [k for k in ("p1_spectral", "p2_spectral_0.1", "p3_spectral_0.1") if k in recs]
     sand = {"p1_spectral": "p1_sandwich", "p2_spectral_0.1": "p2_sandwich_0.1", "p3_spectral_0.1": "p3_sandwich_0.1"}
     pairs = [(k, sand[k]) for k in spec if sand[k] in recs]
