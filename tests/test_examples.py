@@ -507,3 +507,23 @@ def test_full_sh_fits_exactly_the_models_the_page_lists():
                        "experiments | cut -d' ' -f1"], capture_output=True, text=True, check=True).stdout.split()
     assert len(listed) == len(set(listed))
     assert set(listed) == set(_make_results().MODELS)
+
+
+def test_results_page_judges_the_validation_claim_against_each_decay_setup(tmp_path, capsys):
+    """P1 (no hyperparameter) against the best weight decay of each Table II setup with three or
+    more recorded decays: within a factor 1.5 holds, beaten by more is reported, not hidden."""
+    import json
+    mr = _make_results()
+    records = tmp_path / "results"
+    records.mkdir()
+    recs = {"p1_sandwich": _record("p1_sandwich", 1e-4, 1.2e-3, 4.8),
+            **{f"mlp_wd_{w}": _record(f"mlp_wd_{w}", 1e-2, m, None) for w, m in (("0.001", 0.2), ("0.1", 1.5e-3),
+                                                                                 ("5.0", 0.05))},
+            **{f"mlp_paper_wd_{w}": _record(f"mlp_paper_wd_{w}", 1e-2, m, None)
+               for w, m in (("0.001", 0.2), ("0.1", 4e-4), ("5.0", 0.05))}}
+    for name, rec in recs.items():
+        (records / f"{name}.json").write_text(json.dumps(rec))
+    mr.page(records)
+    line = next(x for x in capsys.readouterr().out.splitlines() if "needs a validation set" in x)
+    # 1.2e-3 <= 1.5 x 1.5e-3 (lipfit's setup), > 1.5 x 4e-4 (the paper-like one)
+    assert "**partly holds**" in line and "1 of 2 Table II setups" in line
