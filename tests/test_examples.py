@@ -527,3 +527,23 @@ def test_results_page_judges_the_validation_claim_against_each_decay_setup(tmp_p
     line = next(x for x in capsys.readouterr().out.splitlines() if "needs a validation set" in x)
     # 1.2e-3 <= 1.5 x 1.5e-3 (lipfit's setup), > 1.5 x 4e-4 (the paper-like one)
     assert "**partly holds**" in line and "1 of 2 Table II setups" in line
+
+
+def test_results_page_noise_against_data_from_theory_records(tmp_path, capsys):
+    """Theorem 2's noise reading from theory.py's records: the noisy observed error's gain from N
+    against the noiseless one at the same N, and the noise's cost at the smallest and largest N."""
+    import json
+    mr = _make_results()
+    records = tmp_path / "results"
+    records.mkdir()
+    for n, clean, noisy in ((100, 6.0, 6.6), (10_000, 2.0, 3.0)):
+        base = {"n": n, "method": "midpoint", "lipschitz_data": 4.0, "l_f": 4.1, "covering_radius": {"upper": 1.0},
+                "corollary_1": 20.0, "theorem_3": 30.0, "seconds": 1}
+        (records / f"theory_rate_midpoint_{n}.json").write_text(json.dumps({**base, "observed_sup_error": clean}))
+        (records / f"theory_noise_1_{n}.json").write_text(json.dumps({**base, "noise": 1.0, "observed_sup_error": noisy}))
+    mr.page(records)
+    text = capsys.readouterr().out
+    # gains 6.6 / 3.0 = 2.20x against 3.00x; costs 1.10x at N = 100 and 1.50x at N = 10,000
+    assert "falls 2.20x with noise against 3.00x without; the noise costs 1.10x at N = 100 and 1.50x" in text
+    row = next(line for line in text.splitlines() if line.startswith("| more data gives limited gains"))
+    assert "**holds**" in row

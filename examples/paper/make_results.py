@@ -331,7 +331,8 @@ def page(records: Path) -> None:
     lipnets = [k for k in recs if k.startswith(("p1_", "p2_", "p3_")) and k not in DRAW_ROWS]
     theorem2, row2 = _captured(theorem2_section, recs, lipnets, _load(records, "bound_p1_sandwich"))
     prop1, row1 = _captured(proposition1_section, records, BOUNDED)
-    verdicts.summary.extend(r for r in (row2, row1) if r is not None)
+    theory, row0 = _captured(theory_section, records, _test_mse(recs, "p1_sandwich"))
+    verdicts.summary.extend(r for r in (row0, row2, row1) if r is not None)
     if verdicts.summary:
         print("## Summary: the paper's claims\n")
         print("Each claim's verdict, computed from the records (the figures behind each are in "
@@ -372,8 +373,7 @@ def page(records: Path) -> None:
         print("\n## The paper's claims, checked\n")
         print("Each line is computed from the records above (figures as measured here).\n")
         print("\n".join(verdicts))
-    theory_section(records, _test_mse(recs, "p1_sandwich"))
-    print(theorem2, end="")
+    print(theory + theorem2, end="")
     print("\n## Simulation (Figs. 2-4)\n")
     for key in SIMULATED:
         sim = sims.get(key)

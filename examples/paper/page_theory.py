@@ -32,6 +32,63 @@ def rate_records(records: Path) -> dict[str, list[dict]]:
     return {k: sorted(v, key=lambda r: r["n"]) for k, v in out.items()}
 
 
+def noise_records(records: Path) -> dict[float, list[dict]]:
+    """theory.py's noise records, by noise bound, in increasing N."""
+    out: dict[float, list[dict]] = {}
+    for p in sorted(records.glob("theory_noise_*.json")):
+        r = json.loads(p.read_text())
+        out.setdefault(r["noise"], []).append(r)
+    return {k: sorted(v, key=lambda r: r["n"]) for k, v in sorted(out.items())}
+
+
+def noise_section(records: Path) -> tuple[str, bool | None, str] | None:
+    """Theorem 2's noise term against N beside the noiseless rate at the same N and data seeds;
+    returns the summary row.  The paper's reading: more data gives limited gains when the noise is
+    not reduced (the noisy observed error falls by less from the smallest to the largest N than the
+    noiseless one), and vice versa (removing the noise gains less at the smallest N than at the
+    largest)."""
+    noisy = noise_records(records)
+    clean = {r["n"]: r for r in rate_records(records).get("midpoint", [])}
+    if not noisy:
+        return None
+    print("\n**Noise against data (Theorem 2's eps terms).** The rate's draws (the same N and data seeds) with "
+          "every output moved by at most eps-bar, fitted by the midpoint extension within eps-bar of each output "
+          "(eps = eps-bar), beside the noiseless rows:\n")
+    lines = ["| eps-bar | N | l_f | Corollary 1 | observed | noiseless observed | noisy / noiseless |",
+             "|---|---|---|---|---|---|---|"]
+    verdicts = []
+    for delta, rows in noisy.items():
+        for r in rows:
+            c = clean.get(r["n"])
+            lines.append(f"| {delta:g} | {r['n']:,} | {r['l_f']:.3f} | {r['corollary_1']:.3f} | "
+                         f"{r['observed_sup_error']:.3f} | {'–' if c is None else format(c['observed_sup_error'], '.3f')} | "
+                         f"{'–' if c is None else format(r['observed_sup_error'] / c['observed_sup_error'], '.2f')} |")
+        both = [r for r in rows if r["n"] in clean]
+        if len(both) > 1:
+            a, b = both[0], both[-1]
+            gain_noisy = a["observed_sup_error"] / b["observed_sup_error"]
+            gain_clean = clean[a["n"]]["observed_sup_error"] / clean[b["n"]]["observed_sup_error"]
+            cost_small = a["observed_sup_error"] / clean[a["n"]]["observed_sup_error"]
+            cost_large = b["observed_sup_error"] / clean[b["n"]]["observed_sup_error"]
+            flags = (gain_noisy < gain_clean, cost_small < cost_large)
+            verdicts.append((delta, a["n"], b["n"], gain_noisy, gain_clean, cost_small, cost_large, flags))
+    print("\n".join(lines) + "\n")
+    if not verdicts:
+        return None
+    flags = [f for v in verdicts for f in v[-1]]
+    holds = True if all(flags) else False if not any(flags) else None
+    for delta, n0, n1, gn, gc, cs, cl, _f in verdicts:
+        print(f"- eps-bar = {delta:g}: from N = {n0:,} to {n1:,} the observed error falls {gn:.2f}x with noise "
+              f"against {gc:.2f}x without; the noise costs {cs:.2f}x at N = {n0:,} and {cl:.2f}x at N = {n1:,}.")
+    print(f"- Theorem 2's reading, *\"arbitrarily increasing the size of the dataset will provide limited gains if "
+          f"the measurement noise is not also addressed, and vice-versa\"* (read as a smaller gain from N with "
+          f"noise, and a smaller cost of the noise at small N): **{WORD[holds]}** here.")
+    d = verdicts[0]
+    return ("more data gives limited gains unless the noise is also reduced, and vice versa", holds,
+            f"eps-bar {d[0]:g}: gain from N {d[3]:.2f}x (noiseless {d[4]:.2f}x); noise costs {d[5]:.2f}x at N = "
+            f"{d[1]:,}, {d[6]:.2f}x at N = {d[2]:,}")
+
+
 def rate_shape(n: float, dim: int = 3) -> float:
     """Theorem 3's (log N / N)^(1/n), n = 3 on the paper's example."""
     return (math.log(n) / n) ** (1.0 / dim)
@@ -48,13 +105,14 @@ def rate_verdict(rows: list[dict]) -> tuple[bool | None, float, float]:
     return (True if off <= 0.25 else None if off <= 0.5 else False), slope, want
 
 
-def theory_section(records: Path, p1_test_mse: float | None = None) -> None:
-    """The rate of the sup error in N, Theorem 1 for the Kirszbraun row, why that row generalises
-    worse than P1, and Theorem 3's sample plan (theory.py's records); P1_TEST_MSE is Table I's."""
+def theory_section(records: Path, p1_test_mse: float | None = None) -> tuple[str, bool | None, str] | None:
+    """The rate of the sup error in N, the noise's share, Theorem 1 for the Kirszbraun row, why that
+    row generalises worse than P1, and Theorem 3's sample plan (theory.py's records); P1_TEST_MSE is
+    Table I's.  Returns the noise verdict's summary row."""
     rates = rate_records(records)
     plan_path = records / "theory_plan.json"
     if not rates and not plan_path.exists():
-        return
+        return None
     print("\n## Theory: the sup error against N, and a sample plan\n")
     print("`theory.py` (run by `make full`): N i.i.d. uniform points of the paper's system on D, fitted "
           "(the exact midpoint extension at every N, LipNet-P1 at a few), then Corollary 1 with the covering "
@@ -83,6 +141,7 @@ def theory_section(records: Path, p1_test_mse: float | None = None) -> None:
         print("- LipNet-P1 at N = 300 and 3,000: not run yet (`make full` fits them).")
     if (records.parent / "figs" / "theory_rate.png").exists():
         print("\n![the sup error against N](figs/theory_rate.png)")
+    row = noise_section(records)
     t1_path = records / "theory_theorem1.json"
     if t1_path.exists():
         t = json.loads(t1_path.read_text())
@@ -135,6 +194,7 @@ def theory_section(records: Path, p1_test_mse: float | None = None) -> None:
               f"by the midpoint extension (l_f = {p['l_f']:.3f} <= l_g): Theorem 3's bound {p['theorem_3']:.3f}, "
               f"Corollary 1 {p['corollary_1']:.3f} (certified), observed {p['observed_sup_error']:.3f}: "
               + ("the plan holds." if ok else "THE PLAN DID NOT HOLD: this is a bug; please report it."))
+    return row
 
 
 UP = 1 + 1e-12  # the page's sums of recorded float64 figures, rounded up (a few ulps of relative error)

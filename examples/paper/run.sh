@@ -25,7 +25,7 @@ if [ "$quick" = 1 ]; then
   n_test=1000
   export FIT_EXTRA="--width 8 --depth 1 --steps 20 --config $here/quick.yaml"
   export SIM_N=5 T_FINAL=1 CERTIFY_EXTRA="--effort quick"
-  export THEORY_N=100,300 THEORY_LIPNET_N="" THEORY_TARGET=40 THEORY_EXPLAIN=""
+  export THEORY_N=100,300 THEORY_NOISE_N=100,300 THEORY_LIPNET_N="" THEORY_TARGET=40 THEORY_EXPLAIN=""
 fi
 
 echo "== data: 27 grid + 500 uniform points on D, $n_test uniform test points"

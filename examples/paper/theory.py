@@ -2,6 +2,7 @@
 
 Usage (called by full.sh; each record is kept once written, so a rerun continues):
     python theory.py rate RESULTS_DIR [--n 100,300,...] [--method midpoint] [--seed 100]
+    python theory.py noise RESULTS_DIR [--n 100,1000,10000] [--noise 1.0]
     python theory.py plan RESULTS_DIR [--target 10] [--delta 0.05]
     python theory.py explain RESULTS_DIR
     python theory.py theorem1 RESULTS_DIR
@@ -16,6 +17,12 @@ every N; a LipNet method at the N given), then
   * Theorem 3: the bound that holds with probability 0.95 over the uniform draw;
   * observed: the largest error against the true field on 20,000 uniform points and a local search;
 into RESULTS_DIR/theory_rate_METHOD_N.json.  Theorem 3's shape is (log N / N)^(1/n), n = 3.
+
+``noise``: Theorem 2's other term: the rate's draws at the N given (same data seeds) with every
+output moved by at most NOISE (uniform in the ball), fitted by the midpoint extension within NOISE
+of each output (eps = eps-bar = NOISE); the certified and observed errors as for ``rate``
+(RESULTS_DIR/theory_noise_NOISE_N.json).  The paper: more data alone gives limited gains when
+the noise is not also reduced, and vice versa.
 
 ``explain``: why the exact Kirszbraun interpolant, at the least constant, generalises far worse
 than LipNet-P1 at nearly the same constant: on the paper's draw 0 (data.h5's recipe) and its test
@@ -61,9 +68,9 @@ SIZES = (100, 300, 1000, 3000, 10_000, 30_000, 100_000)
 DELTA = 0.05
 
 
-def _measure(n: int, method: str, seed: int, options: dict) -> dict:
+def _measure(n: int, method: str, seed: int, options: dict, noise: float | None = None) -> dict:
     t0 = time.perf_counter()
-    ds = lipfit.sample(str(BOX), n=n, seed=seed)
+    ds = lipfit.sample(str(BOX), n=n, seed=seed, noise=noise)
     model = lipfit.fit(ds, method=method, **options)
     fit_s = time.perf_counter() - t0
     rec = model.record
@@ -77,7 +84,7 @@ def _measure(n: int, method: str, seed: int, options: dict) -> dict:
     charge = sup["evaluation_error"] or 0.0
     residual = float(np.linalg.norm(pred.predict(ds.x) - ds.y, axis=1).max()) * (1 + gamma(ds.n_out + 3)) + charge
     theorem3 = inflate((sup["l_f"] + sup["l_g"]) * prob["covering_radius"] + ds.noise_bound + residual + charge, 5)
-    return {"n": n, "method": method, "data_seed": seed, "options": options, "l_f": sup["l_f"],
+    return {"n": n, "method": method, "data_seed": seed, "noise": ds.noise_bound, "options": options, "l_f": sup["l_f"],
             "l_g": sup["l_g"], "l_g_source": sup["l_g_source"], "lipschitz_data": ds.lipschitz_data,
             "covering_radius": sup["covering_radius"], "corollary_1": sup["sup_error_bound"],
             "tight": sup["sup_error_bound_tight"], "theorem_3": theorem3, "theorem_3_delta": DELTA,
@@ -98,6 +105,22 @@ def rate(results: Path, sizes: list[int], method: str, seed: int, options: dict)
         tmp.replace(path)
         print(f"rate {method} N = {n}: certified {out['corollary_1']:.4g} (tight {out['tight']:.4g}), "
               f"observed {out['observed_sup_error']:.4g}, {out['seconds']} s", flush=True)
+
+
+def noise(results: Path, sizes: list[int], delta: float, seed: int) -> None:
+    """Theorem 2's noise term measured: the rate's draws (same seeds) with every output moved by at
+    most DELTA, fitted by the midpoint extension within DELTA of each (so eps = eps-bar = DELTA)."""
+    results.mkdir(parents=True, exist_ok=True)
+    for n in sizes:
+        path = results / f"theory_noise_{delta:g}_{n}.json"
+        if path.exists():
+            continue
+        out = _measure(n, "midpoint", seed + n, {"eps": delta}, noise=delta)
+        tmp = path.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")
+        tmp.replace(path)
+        print(f"noise {delta:g}, N = {n}: certified {out['corollary_1']:.4g}, observed {out['observed_sup_error']:.4g}, "
+              f"{out['seconds']} s", flush=True)
 
 
 def plan(results: Path, target: float, seed: int) -> None:
@@ -237,7 +260,7 @@ def proposition1_figure(results: Path, figs: Path, plt) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("command", choices=("rate", "plan", "explain", "theorem1", "figure"))
+    ap.add_argument("command", choices=("rate", "noise", "plan", "explain", "theorem1", "figure"))
     ap.add_argument("results", type=Path)
     ap.add_argument("figs", type=Path, nargs="?")
     ap.add_argument("--n", default=",".join(map(str, SIZES)))
@@ -245,10 +268,13 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=100)
     ap.add_argument("--target", type=float, default=10.0)
     ap.add_argument("--steps", type=int, default=None, help="a LipNet's --steps (rate only)")
+    ap.add_argument("--noise", type=float, default=1.0, help="the noise bound (noise only)")
     args = ap.parse_args()
     if args.command == "rate":
         opts = {} if args.steps is None else {"steps": args.steps}
         rate(args.results, [int(v) for v in args.n.split(",")], args.method, args.seed, opts)
+    elif args.command == "noise":
+        noise(args.results, [int(v) for v in args.n.split(",")], args.noise, args.seed)
     elif args.command == "plan":
         plan(args.results, args.target, args.seed)
     elif args.command == "explain":
