@@ -324,7 +324,7 @@ def test_results_page_judges_p1_over_every_draw_and_opens_with_the_claims(tmp_pa
     assert "**partly holds**" in p1 and "2 of 3 runs" in p1 and "(1 run)" in p1
     tight = next(line for line in summary.splitlines() if "tightest bounds" in line)
     assert "**holds**" in tight and "4 of 4" in tight and "network seeds 0, 1" in tight  # seed 1: 4.9 < 5.2
-    seeds = text[text.index("## The LipNet rows over network seeds"):]
+    seeds = text[text.index("## The headline rows over network seeds"):]
     line = next(line for line in seeds.splitlines() if line.startswith("| p1_sandwich | 0, 1 |"))
     assert "| 1.1e-03 [1.0e-03, 1.2e-03] |" in line  # the test MSE over network seeds 0 and 1
     assert "**holds**" in next(line for line in summary.splitlines() if "closely followed" in line)

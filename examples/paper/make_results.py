@@ -351,7 +351,7 @@ def page(records: Path) -> None:
           "columns are ratios to each draw's own L_data, the simulations are 500 test initial conditions over "
           "10 s as below.\n")
     print(spread_table(recs, sims, {b: _draws(b) for b in HEADLINE}, "data seeds"))
-    print("\n## The LipNet rows over network seeds\n")
+    print("\n## The headline rows over network seeds\n")
     print(f"Draw 0 with network seeds 0 and {', '.join(map(str, NET_SEEDS))} (the initialisation and the order of "
           "the random choices in training): the spread the seed alone gives, cells as above.\n")
     print(spread_table(recs, sims, {b: _seeds(b) for b in SEEDED}, "network seeds"))
