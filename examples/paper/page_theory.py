@@ -138,7 +138,7 @@ def theory_section(records: Path, p1_test_mse: float | None = None) -> tuple[str
                   f"read as the theorem's rate): **{word}** here; every bound is above the observed error: "
                   f"{'yes' if all(r['observed_sup_error'] <= r['corollary_1'] for r in rows) else 'NO (a bug)'}.")
     if "p1" not in rates:
-        print("- LipNet-P1 at N = 300 and 3,000: not run yet (`make full` fits them).")
+        print("- LipNet-P1 at N = 300 and 1,000: not run yet (`make full` fits them).")
     if (records.parent / "figs" / "theory_rate.png").exists():
         print("\n![the sup error against N](figs/theory_rate.png)")
     row = noise_section(records)

@@ -85,7 +85,7 @@ done
 # and LipNet-P1 at a few, the noise's share at a few N, and Theorem 3's sample plan checked; each
 # record is kept once written
 python "$here/theory.py" rate "$records" --n "${THEORY_N:-100,300,1000,3000,10000,30000,100000}"
-lipnet_n="${THEORY_LIPNET_N-300,3000}"
+lipnet_n="${THEORY_LIPNET_N-300,1000}"
 [ -z "$lipnet_n" ] || python "$here/theory.py" rate "$records" --method p1 --n "$lipnet_n" --seed 100
 python "$here/theory.py" noise "$records" --n "${THEORY_NOISE_N:-100,1000,10000}" --noise "${THEORY_NOISE:-1}"
 python "$here/theory.py" plan "$records" --target "${THEORY_TARGET:-10}"
