@@ -266,6 +266,7 @@ def test_paper_pipeline_full_keeps_recorded_fits(tmp_path):
             (committed / f"{name}.json").read_bytes()
     text = (doc / "RESULTS.md").read_text()
     assert f"All {len(_make_results().MODELS)} models were fitted." in text and "| not run |" not in text
+    assert "## Theorem 2 for the LipNet rows" in text and "## Proposition 1: the simulation error" in text
 
 
 def test_trajectories_example_certifies_against_held_out_measurements(tmp_path):
@@ -547,3 +548,22 @@ def test_results_page_noise_against_data_from_theory_records(tmp_path, capsys):
     assert "falls 2.20x with noise against 3.00x without; the noise costs 1.10x at N = 100 and 1.50x" in text
     row = next(line for line in text.splitlines() if line.startswith("| more data gives limited gains"))
     assert "**holds**" in row
+
+
+def test_a_bound_record_keeps_the_simulation_curves_and_why_one_is_not_certified():
+    """record-bound keeps Corollary 1's figures, Theorem 2's epsilon and each simulation curve with
+    its certification and reason, and the observed-delta curve, from `bound --check --json`."""
+    mr = _make_results()
+    curve = lambda ok: {"values": [0.0, 1.0, 2.0], "certified": ok, "assumptions": [{"key": "l_f"}],  # noqa: E731
+                        "not_certified_because": None if ok else "learned trajectories leave D"}
+    b = {"l_f": 4.8, "l_g": 5.3, "l_g_source": "system", "covering_radius": {"lower": 1.4, "upper": 1.5},
+         "sup_error_bound": 15.2, "sup_error_bound_tight": 15.1, "sup_error_bound_data": {"upper": 10.5},
+         "train_residual": 1e-4, "evaluation_error": 2e-12, "check": {"observed_sup_error": 0.4},
+         "simulation": {"t": [0.0, 5.0, 10.0], "delta": 10.5, "curves": {"gronwall": curve(True),
+                                                                        "contraction": curve(False)},
+                        "empirical_delta": {"delta": 0.4, "minimum": [0.0, 0.1, 0.2]}}}
+    rec = mr.record_bound(b)
+    assert rec["sup_error_bound_data"] == 10.5 and rec["train_residual"] == 1e-4
+    assert rec["simulation"]["curves"]["contraction"] == {
+        "values": [0.0, 1.0, 2.0], "certified": False, "not_certified_because": "learned trajectories leave D"}
+    assert rec["simulation"]["empirical"] == [0.0, 0.1, 0.2] and rec["simulation"]["delta"] == 10.5
