@@ -621,6 +621,8 @@ def _longer_sentence(recs: dict[str, dict], base: str) -> str:
     paper = (PAPER_T1.get(base) or (None,) * 6)[1]
     verdict = ("so the budget is a cause: the worst residual still falls with more steps" if b < a / 1.5 else
                "so more steps of this optimiser do not close the gap: the budget is not the cause")
+    if paper is not None and b > paper:
+        verdict += f", though it stays {b / paper:.1f}x above the paper's"
     apart = recs[long].get("machine") != recs[base].get("machine")
     return (f"with three times the main phase ({long}{'' if t is None else f', {t / 60:.1f} min'}) the train Max at "
             f"rho = 0 goes from {a:.1e} to {b:.1e}" + ("" if paper is None else f" (paper {paper:.1e})")

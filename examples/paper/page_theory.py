@@ -333,6 +333,12 @@ def proposition1_section(records: Path, names) -> tuple[str, bool | None, str] |
             + ".\n")
     if (records.parent / "figs" / "proposition1.png").exists():
         print("![Proposition 1's curve and the observed simulation error](figs/proposition1.png)\n")
+    if any(not p for _k, _h, _b, p in verdicts):
+        print("D itself is forward-invariant for a learned field only if that field points into D on every face. "
+              "Where the true field is tangent to a face (for the paper's system, v1 = -x1 + x3 vanishes on the face "
+              "x1 = 2 where x3 = 2), a field within delta of it may point out, so Proposition 1 then needs a smaller "
+              "forward-invariant set D_f inside D, which `lipfit bound` does not construct: where that is the case "
+              "the curve is shown, but its hypothesis is not proven.\n")
     flags = [h for _k, h, _b, _p in verdicts]
     holds = False if False in flags else True if all(f is True for f in flags) else None
     why = "; ".join(f"{k}: " + ("hypotheses proven, observed below" if h else
