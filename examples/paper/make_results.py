@@ -305,7 +305,8 @@ def page(records: Path) -> None:
               f"Cert. / L_data with the paper's (P1: {PAPER_T1['p1_sandwich'][5]} / {PAPER_L_DATA} = "
               f"{PAPER_T1['p1_sandwich'][5] / PAPER_L_DATA:.2f}). Tables I-III are this draw; the "
               "headline rows are also fitted on two more draws of the same recipe (data seeds "
-              f"{' and '.join(map(str, DRAWS))}), summarised after Table III.\n")
+              f"{' and '.join(map(str, DRAWS))}) and with network seed{'s' * (len(NET_SEEDS) > 1)} "
+              f"{', '.join(map(str, NET_SEEDS))}, summarised after Table III.\n")
     if len(machines) > 1:
         print("The records come from more than one machine (each record names its own): fit times compare "
               "only between rows of the same machine.\n")
