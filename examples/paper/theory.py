@@ -222,12 +222,12 @@ def figure(results: Path, figs: Path) -> None:
             figs / "theory_rate.png", legend=7)
 
 
-def _finish(plt, fig, ax, labels: tuple[str, str, str], path: Path, legend: int) -> None:
-    """Axis labels and title (LABELS), a legend of font size LEGEND, then PATH written and FIG closed."""
+def _finish(plt, fig, ax, labels: tuple[str, str, str], path: Path, legend: int, where: str = "best") -> None:
+    """Axis labels and title (LABELS), a legend of font size LEGEND at WHERE, then PATH written and FIG closed."""
     ax.set_xlabel(labels[0])
     ax.set_ylabel(labels[1])
     ax.set_title(labels[2])
-    ax.legend(fontsize=legend)
+    ax.legend(fontsize=legend, loc=where)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -255,7 +255,7 @@ def proposition1_figure(results: Path, figs: Path, plt) -> None:
                         label=f"{k}: contraction, delta observed (estimate)")
     ax.set_ylim(top=1e4)
     _finish(plt, fig, ax, ("t (s)", "||x_f(t) - x_g(t)||", "Proposition 1: simulation error and its bound"),
-            figs / "proposition1.png", legend=6)
+            figs / "proposition1.png", legend=5, where="center right")  # between the bounds and the errors
 
 
 def main() -> None:
