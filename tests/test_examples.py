@@ -70,12 +70,14 @@ def test_paper_pipeline_full_writes_results(tmp_path):
     assert "| p1_sandwich | 0, 2, 3 |" in text and "| kirszbraun | 0, 2, 3 |" in text  # every draw fitted
     assert (results.parent / "figs" / "p1_sandwich_error.png").exists()
     # models, simulations (Table I, Table II with both setups and activations, the network rows of two
-    # more draws), bound
+    # more draws and of the network seeds), bounds
+    mr = _make_results()
     records = [p for p in (results.parent / "results").glob("*.json") if not p.name.startswith("theory_")]
-    assert len(records) == 60 + (7 + 32 + 8) + 1
-    # the theory section: the rate at the quick sizes and the sample plan, with its figure
+    assert len(records) == len(mr.MODELS) + len(mr.SIM_ROWS) + len(mr.BOUNDED) == 70 + (7 + 32 + 10 + 6) + 4
+    # the theory section: the rate and the noise rows at the quick sizes and the sample plan, with its figure
     assert {p.name for p in (results.parent / "results").glob("theory_*.json")} == {
-        "theory_rate_midpoint_100.json", "theory_rate_midpoint_300.json", "theory_plan.json"}
+        "theory_rate_midpoint_100.json", "theory_rate_midpoint_300.json", "theory_noise_1_100.json",
+        "theory_noise_1_300.json", "theory_plan.json"}
     assert "## Theory" in text and (results.parent / "figs" / "theory_rate.png").exists()
     assert (results.parent / "figs" / "mlp_paper_relu_error.png").exists()
     assert (results.parent / "figs" / "mlp_paper_wd_0.1_field_mid.png").exists()  # Table II's figures are kept
@@ -199,14 +201,15 @@ def test_results_page_summarises_the_draws_and_both_weight_decay_setups(tmp_path
     assert "**does not hold**" in line("Table II (lipfit's MLP setup, tanh)")
     assert "**partly holds**" in line("Table II (the paper-like setup, ReLU)")
     assert "Table II (lipfit's MLP setup, ReLU)" not in claims  # nothing to judge without its rows
-    # mlp_paper / P1 per draw: seed 0 20x, seed 2 2.5x
-    assert "**partly holds**" in line("Over the data draws") and "seed 0 20, seed 2 2.5" in line("Over the data draws")
+    # mlp_paper / P1 per run: data seed 0 20x, data seed 2 2.5x (network seed 0)
+    over = line("Over the data draws")
+    assert "**partly holds**" in over and "data 0, net 0: 20, data 2, net 0: 2.5" in over
     # the interpolating MLP (mlp_paper) ends above 0.1; the weight-decay one is reported, not judged
     drift = line("Figs. 2-3")
     assert "**holds**" in drift and "mlp_paper: largest 1.0e-03, at 10 s 3.0e-01" in drift
     assert "1 Table II MLPs, not in the verdict (weight decay): largest MSE at 10 s 1.0e-08 (mlp_paper_wd_0.1)" in drift
     # the further draws' LipNet simulations are judged with Table I's
-    assert "1 further draws: largest MSE at 10 s 3.0e-08 (p1_sandwich_data3)" in line("Fig. 2,")
+    assert "1 further draws and seeds: largest MSE at 10 s 3.0e-08 (p1_sandwich_data3)" in line("Fig. 2,")
     assert "| mlp_paper_wd_0.1 | rk4, dt = 0.01 | 1.0e-03 | 1.0e-08 | 0 | 0 | 1.0e-09 | – |" in text
 
 
