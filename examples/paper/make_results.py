@@ -14,15 +14,17 @@ import contextlib
 import io
 import json
 import platform
+import re
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # this folder's page sections, run or imported
 from page_theory import (  # noqa: E402
+    WORD,
+    agreement,
     corollary1_section,
+    load,
     proposition1_section,
-    rate_records,
-    rate_verdict,
     theorem2_section,
     theory_section,
 )
@@ -93,11 +95,6 @@ MODELS = (*PAPER_T1, "kirszbraun", *T2_ROWS["mlp_wd"], *T2_ROWS["mlp_paper_wd"],
 
 def _f(v, fmt=".1e"):
     return "–" if v is None else format(v, fmt)
-
-
-def _load(records: Path, name: str) -> dict | None:
-    path = records / f"{name}.json"
-    return json.loads(path.read_text()) if path.exists() else None
 
 
 def _fit_seconds(out: Path, name: str) -> tuple[int | None, int | None]:
@@ -286,7 +283,7 @@ def sims_table(sims: dict[str, dict], keys, figs: Path) -> str:
 
 def page(records: Path) -> None:
     """Print RESULTS.md from the records in RECORDS."""
-    recs = {k: rec for k in MODELS if (rec := _load(records, k)) is not None}
+    recs = {k: rec for k in MODELS if (rec := load(records, k)) is not None}
     draw0 = [r for k, r in recs.items() if k not in DRAW_ROWS]
     l_data = next((r["certify"]["lipschitz"]["data"] for r in draw0), None)
     total = len(MODELS)
@@ -321,19 +318,13 @@ def page(records: Path) -> None:
           "Levenberg-Marquardt or L-BFGS polish); `mlp_paper` and `mlp_paper_relu` the paper-like one "
           "(`examples/presets/mlp-paper.yaml`: Adam only, float32, until train MSE 1e-9 or 100,000 steps); all "
           "four sit beside the paper's one MLP row.\n")
-    sims = {k: sim for k in SIM_ROWS if (sim := _load(records, f"sim_{k}")) is not None}
+    sims = {k: sim for k in SIM_ROWS if (sim := load(records, f"sim_{k}")) is not None}
     verdicts = claims(recs, sims)
-    rates = rate_records(records).get("midpoint", [])
-    if len(rates) > 1:
-        holds, slope, want = rate_verdict(rates)
-        verdicts.summary.append(("Theorem 3: the sup error bound shrinks like (log N / N)^(1/n)", holds,
-                                 f"exact extension, N = {rates[0]['n']:,}–{rates[-1]['n']:,}: N^{slope:.3f} against "
-                                 f"N^{want:.3f} ([theory](#theory-the-sup-error-against-n-and-a-sample-plan))"))
     lipnets = [k for k in recs if k.startswith(("p1_", "p2_", "p3_")) and k not in DRAW_ROWS]
-    theorem2, row2 = _captured(theorem2_section, recs, lipnets, _load(records, "bound_p1_sandwich"))
+    theorem2, row2 = _captured(theorem2_section, recs, lipnets, load(records, "bound_p1_sandwich"))
     prop1, row1 = _captured(proposition1_section, records, BOUNDED)
-    theory, row0 = _captured(theory_section, records, _test_mse(recs, "p1_sandwich"))
-    verdicts.summary.extend(r for r in (row0, row2, row1) if r is not None)
+    theory, rows0 = _captured(theory_section, records, _test_mse(recs, "p1_sandwich"))
+    verdicts.summary.extend(r for r in (*rows0, row2, row1) if r is not None)
     if verdicts.summary:
         print("## Summary: the paper's claims\n")
         print("Each claim's verdict, computed from the records (the figures behind each are in "
@@ -573,8 +564,6 @@ def _fill(text: str, recs: dict[str, dict], paper: dict) -> str:
     """TEXT with each {FIELD:SPEC} (FIELDS, paper_FIELD for the paper's figure) replaced by the span
     of that figure over the records SPEC names (see _selected), {seeds:BASE} by BASE's certificate
     over the network seeds and {longer:BASE} by what three times the budget did to BASE (LONG_ROWS)."""
-    import re
-
     def one(m: re.Match) -> str:
         field, spec = m.group(1), m.group(2)
         if field == "seeds":
@@ -651,15 +640,8 @@ def _emp_ratio(recs: dict[str, dict], key: str) -> float | None:
     return lip["empirical_lower"] / lip["data"]
 
 
-def _agreement(flags) -> bool | None:
-    """True when every flag holds, False when none does, None (partly) otherwise."""
-    flags = list(flags)
-    return True if all(flags) else False if not any(flags) else None
-
-
 def _verdict(holds: bool | None, text: str) -> str:
-    word = {True: "holds", False: "does not hold", None: "partly holds"}[holds]
-    return f"{text} **{word}** here"
+    return f"{text} **{WORD[holds]}** here"
 
 
 def _weight_decay_claim(recs: dict[str, dict], rows: dict, setup: str) -> str | None:
@@ -674,7 +656,7 @@ def _weight_decay_claim(recs: dict[str, dict], rows: dict, setup: str) -> str | 
     e_small = min(r["certify"]["lipschitz"]["empirical_lower"] for r in small)
     e_mid = min(r["certify"]["lipschitz"]["empirical_lower"] for r in mid)
     # an improvement beyond the page's noise thresholds: test MSE by a factor 1.5, Emp. L by 10 %
-    holds = _agreement((t_mid < t_small / 1.5, e_mid < e_small / 1.1))
+    holds = agreement((t_mid < t_small / 1.5, e_mid < e_small / 1.1))
     return "- " + _verdict(holds, f"Table II ({setup}), *\"increasing the weight decay reduces the empirical "
                            "Lipschitz bound and improves test accuracy\"* (best test MSE at wd <= 0.01 "
                            f"{t_small:.1e}, at 0.05-1.0 {t_mid:.1e}; least Emp. L {e_small:.3f} and {e_mid:.3f}; "
@@ -708,9 +690,8 @@ class Verdicts(list):
 
 def summary_table(verdicts: Verdicts) -> str:
     """One row a claim: the claim, the verdict, the evidence in a few words."""
-    word = {True: "holds", False: "does not hold", None: "partly holds"}
     rows = ["| claim | verdict | evidence |", "|---|---|---|"]
-    rows += [f"| {c} | **{word[h]}** | {e} |" for c, h, e in verdicts.summary]
+    rows += [f"| {c} | **{WORD[h]}** | {e} |" for c, h, e in verdicts.summary]
     return "\n".join(rows)
 
 
@@ -720,13 +701,13 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> Verdicts:
     lip, mlps = "p1_sandwich", [k for k in ("mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu") if k in recs]
     if lip in recs and mlps:
         worse = {k: _test_mse(recs, k) / _test_mse(recs, lip) for k in mlps}
-        holds = _agreement(v > 10 for v in worse.values())
+        holds = agreement(v > 10 for v in worse.values())
         out.append("- " + _verdict(holds, "*\"The test error of the MLP is significantly larger\"* (than LipNet-P1's; "
                    "test MSE ratio MLP / P1: " + ", ".join(f"{k} {v:.3g}" for k, v in worse.items()) +
                    "; *significantly* read as more than 10x):"), "the MLP's test error is significantly larger than P1's",
                    f"MLP / P1 test MSE {min(worse.values()):.3g}–{max(worse.values()):.3g} over {len(worse)} MLP setups")
         big = {name: _emp_ratio(recs, name) for k in mlps for name in _recorded_runs(recs, k)}
-        holds = _agreement(v > 2 for v in big.values())
+        holds = agreement(v > 2 for v in big.values())
         out.append("- " + _verdict(holds, "*\"consistent with its large Lipschitz bound\"* (Emp. L / L_data over "
                    f"every draw and seed, paper {76.1062 / PAPER_L_DATA:.1f}: " + ", ".join(
                        f"{k} {v:.2f}" for k, v in big.items()) + "; LipNet-P1 " + _span(
@@ -743,7 +724,7 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> Verdicts:
         judged = lipnets + [k for k in drawn if not k.startswith("mlp")]
         ok = [sims[k]["mse_max"] is not None and sims[k]["mse_max"] < 1e-3 and sims[k]["mse_end"] < sims[k]["mse_max"]
               for k in judged]
-        out.append("- " + _verdict(_agreement(ok),
+        out.append("- " + _verdict(agreement(ok),
                    "Fig. 2, *\"the MSE simulation error of LipNet remains below 1e-3 and decreases\"* ("
                    + trail(lipnets) + _also(sims, judged[len(lipnets):], "further draws and seeds") + "):"),
                    "Fig. 2: LipNet's simulation MSE stays below 1e-3 and decreases",
@@ -753,7 +734,7 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> Verdicts:
         judged = sim_mlps + [k for k in drawn if k.startswith("mlp")]
         ok = [sims[k]["mse_end"] is not None and sims[k]["mse_end"] >= 0.1 for k in judged]
         decayed = [k for k in T2_ALL if k in sims]
-        out.append("- " + _verdict(_agreement(ok),
+        out.append("- " + _verdict(agreement(ok),
                    "Figs. 2-3, *\"the MSE simulation error of MLP quickly increases to 0.1 and remains above\"* ("
                    + trail(sim_mlps) + _also(sims, judged[len(sim_mlps):], "further draws and seeds")
                    + _also(sims, decayed, "Table II MLPs, not in the verdict (weight decay)") + "):"),
@@ -762,7 +743,7 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> Verdicts:
     if lip in recs and mlps:
         rough = {name: _emp_ratio(recs, name) / _emp_ratio(recs, p1) for k in mlps
                  for name, p1 in _paired_runs(recs, k, lip)}
-        holds = _agreement(v > 2 for v in rough.values())
+        holds = agreement(v > 2 for v in rough.values())
         out.append("- " + _verdict(holds, "Fig. 4, *\"the MLP produces a non-smooth field\"* (read from the "
                    "empirical Lipschitz constant on D, MLP / LipNet-P1 of the same draw and seed: " + ", ".join(
                        f"{k} {v:.2f}" for k, v in rough.items()) + "; the field plots are in the figures below):"),
@@ -777,7 +758,7 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> Verdicts:
                    in zip(_runs(k), _runs(lip)) if name in recs and p1 in recs] for k in ("mlp", "mlp_paper")}
     if any(len(v) > 1 for v in per_run.values()):
         flags = [r > 10 for v in per_run.values() for _d, _n, r in v]
-        out.append("- " + _verdict(_agreement(flags), "Over the data draws and network seeds, *\"the test error of "
+        out.append("- " + _verdict(agreement(flags), "Over the data draws and network seeds, *\"the test error of "
                    "the MLP is significantly larger\"* (test MSE ratio MLP / P1 per run, the same data and network "
                    "seed for both: " + "; ".join(f"{k} " + ", ".join(f"data {d}, net {n}: {r:.3g}" for d, n, r in v)
                                                  for k, v in per_run.items() if v)
@@ -796,7 +777,7 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> Verdicts:
         counts = {k: sum(1 for g in per_run.values() if k in g) for k in rivals}
         means = {k: sum(g[k] for g in per_run.values() if k in g) / counts[k] for k in rivals if counts[k]}
         label = lambda run: f"data {run[0]}, net {run[1]}"  # noqa: E731
-        out.append("- " + _verdict(_agreement(wins), "*\"P1 achieves the best overall performance\"* (test MSE per "
+        out.append("- " + _verdict(agreement(wins), "*\"P1 achieves the best overall performance\"* (test MSE per "
                    "run, data seed and network seed: " + "; ".join(
                        f"{label(run)}: " + ", ".join(f"{k} {v:.2e}" for k, v in got.items())
                        for run, got in per_run.items())
@@ -826,7 +807,7 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> Verdicts:
             best += [ratio(sw) < ratio(og), sw["train"]["mse"] < og["train"]["mse"]]
         also = "".join(f"; network seed {s}: Cert. / L_data Sandwich {ratio(sw):.3f}, Orthogonal {ratio(og):.3f}, "
                        f"train MSE {sw['train']['mse']:.2e} and {og['train']['mse']:.2e}" for s, sw, og in seeded)
-        out.append("- " + _verdict(_agreement(best), "Table III, *\"Sandwich layers produce tightest Lipschitz "
+        out.append("- " + _verdict(agreement(best), "Table III, *\"Sandwich layers produce tightest Lipschitz "
                    "bounds and best approximation accuracy\"* (P1; accuracy read as the fit of the training data, "
                    "the reading under which the paper's own table holds: Cert. / L_data " + ", ".join(
                        f"{k} {v:.3f}" for k, v in cert.items()) + "; train MSE " + ", ".join(
@@ -836,7 +817,7 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> Verdicts:
                    "Table III: Sandwich layers give the tightest bounds and the best accuracy",
                    f"Sandwich first on {sum(best)} of {len(best)} (Cert. / L_data, train MSE"
                    + (f"; network seeds 0, {', '.join(str(s) for s, _a, _b in seeded)}" if seeded else "") + ")")
-        out.append("- " + _verdict(_agreement(second), "Table III, *\"closely followed by Orthogonal\"* (Orthogonal "
+        out.append("- " + _verdict(agreement(second), "Table III, *\"closely followed by Orthogonal\"* (Orthogonal "
                    "second by Cert. / L_data and by train MSE on network seed 0, the one seed with all three layers):"),
                    "Table III: closely followed by Orthogonal", f"Orthogonal second on {sum(second)} of 2")
     _more_claims(recs, sims, out)
@@ -855,7 +836,7 @@ def _validation_claim(recs: dict[str, dict], out: Verdicts) -> None:
         return
     best = {setup: min(r.values()) for setup, r in rows.items()}
     ok = [p1 <= 1.5 * b for b in best.values()]
-    out.append("- " + _verdict(_agreement(ok), "*\"choosing the right regularization hyperparameter requires a "
+    out.append("- " + _verdict(agreement(ok), "*\"choosing the right regularization hyperparameter requires a "
                "separate validation data set, whereas Lipschitz-minimal interpolation can be applied with access only "
                "to training data\"* (read as LipNet-P1, with no hyperparameter, within a factor 1.5 of the best "
                f"weight decay of each Table II setup: P1's test MSE {p1:.2e}; " + "; ".join(
@@ -884,21 +865,21 @@ def _more_claims(recs: dict[str, dict], sims: dict[str, dict], out: Verdicts) ->
     nets = [n for k in ("p1_sandwich", "mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu") for n in _recorded_runs(recs, k)]
     if "p1_sandwich" in nets and len(nets) > 1:
         ok = [_train(recs, k) <= 1e-3 for k in nets]
-        out.append("- " + _verdict(_agreement(ok), "*\"the dataset can be interpolated by both models\"* (LipNet-P1 and the MLPs; "
+        out.append("- " + _verdict(agreement(ok), "*\"the dataset can be interpolated by both models\"* (LipNet-P1 and the MLPs; "
                    f"read as train Max <= 1e-3, the paper's MLP {PAPER_T1['mlp'][1]:.1e}: " + ", ".join(
                        f"{k} {_train(recs, k):.1e}" for k in nets) + "):"),
                    "LipNet-P1 and the MLP both interpolate", f"train Max <= 1e-3 for {sum(ok)} of {len(ok)}")
     mlps = [n for k in ("mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu") for _d, _n, n in _runs(k) if n in sims]
     if mlps:
         ok = [(sims[k]["mse_end"] or 0.0) > 1e-2 for k in mlps]
-        out.append("- " + _verdict(_agreement(ok), "Fig. 3, *\"The MLP model converges to a different equilibrium point\"* "
+        out.append("- " + _verdict(agreement(ok), "Fig. 3, *\"The MLP model converges to a different equilibrium point\"* "
                    "(read as a simulation MSE above 1e-2 at 10 s, where the true trajectories have settled: "
                    + ", ".join(f"{k} {_f(sims[k]['mse_end'])}" for k in mlps) + "):"),
                    "Fig. 3: the MLP converges to a different equilibrium",
                    f"MSE at 10 s above 1e-2 for {sum(ok)} of {len(ok)} MLP runs (setups, draws, seeds)")
     if "p1_sandwich" in recs:
         r = {n: _emp_ratio(recs, n) for n in _recorded_runs(recs, "p1_sandwich")}
-        out.append("- " + _verdict(_agreement(v <= 1.5 for v in r.values()), "Fig. 4, *\"LipNet preserves the smooth "
+        out.append("- " + _verdict(agreement(v <= 1.5 for v in r.values()), "Fig. 4, *\"LipNet preserves the smooth "
                    "structure across different x2\"* (read from the empirical Lipschitz constant on D: P1's Emp. L / "
                    "L_data over every draw and seed " + ", ".join(f"{k} {v:.2f}" for k, v in r.items())
                    + "; smooth read as at most 1.5):"),
@@ -924,7 +905,7 @@ def _more_claims(recs: dict[str, dict], sims: dict[str, dict], out: Verdicts) ->
             ratio = (recs[k]["certify"]["lipschitz"]["certified_upper"] / recs[base]["certify"]["lipschitz"]["certified_upper"])
             return _train(recs, k, "mse") > 10 * _train(recs, base, "mse") or ratio > 1.2
         ok = [worse(k, b) for k, b in pairs]
-        out.append("- " + _verdict(_agreement(ok), "Table III, *\"performance was significantly worse with the "
+        out.append("- " + _verdict(agreement(ok), "Table III, *\"performance was significantly worse with the "
                    "spectral layer\"* (against the Sandwich row of the same method; read as a train MSE more than 10x or a "
                    "certificate more than 1.2x the Sandwich one: " + ", ".join(
                        f"{k} train MSE {_train(recs, k, 'mse'):.1e} vs {_train(recs, b, 'mse'):.1e}, Cert. "

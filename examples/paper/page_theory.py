@@ -23,22 +23,30 @@ def load(records: Path, name: str) -> dict | None:
     return json.loads(path.read_text()) if path.exists() else None
 
 
-def rate_records(records: Path) -> dict[str, list[dict]]:
-    """theory.py's rate records, by method, in increasing N."""
-    out: dict[str, list[dict]] = {}
-    for p in sorted(records.glob("theory_rate_*.json")):
+def agreement(flags) -> bool | None:
+    """True when every flag holds, False when none does, None (partly) otherwise."""
+    flags = list(flags)
+    return True if all(flags) else False if not any(flags) else None
+
+
+def _grouped(records: Path, kind: str, key: str) -> dict:
+    """theory.py's KIND records (theory_KIND_*.json) grouped by their KEY field, each group in
+    increasing N."""
+    out: dict = {}
+    for p in sorted(records.glob(f"theory_{kind}_*.json")):
         r = json.loads(p.read_text())
-        out.setdefault(r["method"], []).append(r)
+        out.setdefault(r[key], []).append(r)
     return {k: sorted(v, key=lambda r: r["n"]) for k, v in out.items()}
 
 
+def rate_records(records: Path) -> dict[str, list[dict]]:
+    """theory.py's rate records, by method, in increasing N."""
+    return _grouped(records, "rate", "method")
+
+
 def noise_records(records: Path) -> dict[float, list[dict]]:
-    """theory.py's noise records, by noise bound, in increasing N."""
-    out: dict[float, list[dict]] = {}
-    for p in sorted(records.glob("theory_noise_*.json")):
-        r = json.loads(p.read_text())
-        out.setdefault(r["noise"], []).append(r)
-    return {k: sorted(v, key=lambda r: r["n"]) for k, v in sorted(out.items())}
+    """theory.py's noise records, by noise bound (increasing), in increasing N."""
+    return dict(sorted(_grouped(records, "noise", "noise").items()))
 
 
 def noise_section(records: Path) -> tuple[str, bool | None, str] | None:
@@ -75,8 +83,7 @@ def noise_section(records: Path) -> tuple[str, bool | None, str] | None:
     print("\n".join(lines) + "\n")
     if not verdicts:
         return None
-    flags = [f for v in verdicts for f in v[-1]]
-    holds = True if all(flags) else False if not any(flags) else None
+    holds = agreement(f for v in verdicts for f in v[-1])
     for delta, n0, n1, gn, gc, cs, cl, _f in verdicts:
         print(f"- eps-bar = {delta:g}: from N = {n0:,} to {n1:,} the observed error falls {gn:.2f}x with noise "
               f"against {gc:.2f}x without; the noise costs {cs:.2f}x at N = {n0:,} and {cl:.2f}x at N = {n1:,}.")
@@ -105,14 +112,15 @@ def rate_verdict(rows: list[dict]) -> tuple[bool | None, float, float]:
     return (True if off <= 0.25 else None if off <= 0.5 else False), slope, want
 
 
-def theory_section(records: Path, p1_test_mse: float | None = None) -> tuple[str, bool | None, str] | None:
+def theory_section(records: Path, p1_test_mse: float | None = None) -> list[tuple[str, bool | None, str]]:
     """The rate of the sup error in N, the noise's share, Theorem 1 for the Kirszbraun row, why that
     row generalises worse than P1, and Theorem 3's sample plan (theory.py's records); P1_TEST_MSE is
-    Table I's.  Returns the noise verdict's summary row."""
+    Table I's.  Returns the summary rows of the exact extension's rate and of the noise."""
     rates = rate_records(records)
     plan_path = records / "theory_plan.json"
     if not rates and not plan_path.exists():
-        return None
+        return []
+    summary = []
     print("\n## Theory: the sup error against N, and a sample plan\n")
     print("`theory.py` (run by `make full`): N i.i.d. uniform points of the paper's system on D, fitted "
           "(the exact midpoint extension at every N, LipNet-P1 at a few), then Corollary 1 with the covering "
@@ -132,16 +140,20 @@ def theory_section(records: Path, p1_test_mse: float | None = None) -> tuple[str
     for method, rows in rates.items():
         if len(rows) > 1:
             holds, slope, want = rate_verdict(rows)
-            word = {True: "holds", False: "does not hold", None: "partly holds"}[holds]
             print(f"- {method}: from N = {rows[0]['n']:,} to {rows[-1]['n']:,} the certified bound falls like "
                   f"N^{slope:.3f}, the theorem's shape like N^{want:.3f} over the same range (within 25 % "
-                  f"read as the theorem's rate): **{word}** here; every bound is above the observed error: "
+                  f"read as the theorem's rate): **{WORD[holds]}** here; every bound is above the observed error: "
                   f"{'yes' if all(r['observed_sup_error'] <= r['corollary_1'] for r in rows) else 'NO (a bug)'}.")
+            if method == "midpoint":
+                summary.append(("Theorem 3: the sup error bound shrinks like (log N / N)^(1/n)", holds,
+                                f"exact extension, N = {rows[0]['n']:,}–{rows[-1]['n']:,}: N^{slope:.3f} against "
+                                f"N^{want:.3f} ([theory](#theory-the-sup-error-against-n-and-a-sample-plan))"))
     if "p1" not in rates:
         print("- LipNet-P1 at N = 300 and 1,000: not run yet (`make full` fits them).")
     if (records.parent / "figs" / "theory_rate.png").exists():
         print("\n![the sup error against N](figs/theory_rate.png)")
     row = noise_section(records)
+    summary += [row] if row is not None else []
     t1_path = records / "theory_theorem1.json"
     if t1_path.exists():
         t = json.loads(t1_path.read_text())
@@ -150,8 +162,7 @@ def theory_section(records: Path, p1_test_mse: float | None = None) -> tuple[str
               f"(constant L_data = {t['lipschitz_data']:.4f}): its sup error on D is at most (L_data + l_g) h = "
               f"({t['l_f']:.4f} + {t['l_g']:.4f}) x {t['covering_radius']['upper']:.4f} plus its residual and "
               f"evaluation error = {t['bound']:.3f} ({'certified' if t['certified'] else 'not certified'}); observed "
-              f"{t['observed_sup_error']:.3f}: " + ("the bound holds." if ok else "THE BOUND IS VIOLATED: this is a bug; "
-                                                     "please report it."))
+              f"{t['observed_sup_error']:.3f}: " + ("the bound holds." if ok else VIOLATED))
     explain_path = records / "theory_explain.json"
     if explain_path.exists():
         e = json.loads(explain_path.read_text())
@@ -194,7 +205,7 @@ def theory_section(records: Path, p1_test_mse: float | None = None) -> tuple[str
               f"by the midpoint extension (l_f = {p['l_f']:.3f} <= l_g): Theorem 3's bound {p['theorem_3']:.3f}, "
               f"Corollary 1 {p['corollary_1']:.3f} (certified), observed {p['observed_sup_error']:.3f}: "
               + ("the plan holds." if ok else "THE PLAN DID NOT HOLD: this is a bug; please report it."))
-    return row
+    return summary
 
 
 UP = 1 + 1e-12  # the page's sums of recorded float64 figures, rounded up (a few ulps of relative error)
@@ -287,15 +298,22 @@ CURVES = {"contraction": "Proposition 1 (delta-BIBO gain of a verified contracti
           "gain": "a given incremental gain", "gronwall": "Grönwall (needs no stability of g)"}
 
 
-def proposition1_section(records: Path, names) -> tuple[str, bool | None, str] | None:
-    """Proposition 1's simulation-error curves (`bound`'s, with delta its best certified sup bound)
-    beside the largest error over the simulated trajectories, for each model of NAMES with both
-    records; returns the summary row."""
+def proposition1_records(records: Path, names) -> list[tuple[str, dict, dict]]:
+    """(name, its bound record's simulation curves, its simulation record) of each model of NAMES
+    whose records both have the curves (`bound`'s and the largest error over the trajectories)."""
     got = []
     for k in names:
         b, sim = load(records, f"bound_{k}"), load(records, f"sim_{k}")
         if b and b.get("simulation") and sim and sim.get("max_error"):
             got.append((k, b["simulation"], sim))
+    return got
+
+
+def proposition1_section(records: Path, names) -> tuple[str, bool | None, str] | None:
+    """Proposition 1's simulation-error curves (`bound`'s, with delta its best certified sup bound)
+    beside the largest error over the simulated trajectories, for each model of NAMES with both
+    records; returns the summary row."""
+    got = proposition1_records(records, names)
     if not got:
         return None
     print("\n## Proposition 1: the simulation error\n")

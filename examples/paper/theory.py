@@ -51,7 +51,7 @@ from pathlib import Path
 
 import numpy as np
 from make_results import BOUNDED  # this folder's page writer and its sections: one reading of the records
-from page_theory import load, rate_records, rate_shape
+from page_theory import proposition1_records, rate_records, rate_shape
 from scipy.spatial import cKDTree
 
 import lipfit
@@ -93,34 +93,35 @@ def _measure(n: int, method: str, seed: int, options: dict, noise: float | None 
             "seconds": round(time.perf_counter() - t0, 1), "lipfit_version": lipfit.__version__}
 
 
-def rate(results: Path, sizes: list[int], method: str, seed: int, options: dict) -> None:
+def _write(path: Path, out: dict) -> None:
+    """A record written whole (through a temporary file), so an interrupted run leaves none half-written."""
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")
+    tmp.replace(path)
+
+
+def _each_size(results: Path, kind: str, sizes: list[int], measure) -> None:
+    """RESULTS/theory_KIND_N.json = MEASURE(N) for each N of SIZES not recorded yet."""
     results.mkdir(parents=True, exist_ok=True)
     for n in sizes:
-        path = results / f"theory_rate_{method}_{n}.json"
+        path = results / f"theory_{kind}_{n}.json"
         if path.exists():
             continue
-        out = _measure(n, method, seed + n, options)
-        tmp = path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")
-        tmp.replace(path)
-        print(f"rate {method} N = {n}: certified {out['corollary_1']:.4g} (tight {out['tight']:.4g}), "
+        out = measure(n)
+        _write(path, out)
+        print(f"{kind.replace('_', ' ')}, N = {n}: certified {out['corollary_1']:.4g} (tight {out['tight']:.4g}), "
               f"observed {out['observed_sup_error']:.4g}, {out['seconds']} s", flush=True)
+
+
+def rate(results: Path, sizes: list[int], method: str, seed: int, options: dict) -> None:
+    _each_size(results, f"rate_{method}", sizes, lambda n: _measure(n, method, seed + n, options))
 
 
 def noise(results: Path, sizes: list[int], delta: float, seed: int) -> None:
     """Theorem 2's noise term measured: the rate's draws (same seeds) with every output moved by at
     most DELTA, fitted by the midpoint extension within DELTA of each (so eps = eps-bar = DELTA)."""
-    results.mkdir(parents=True, exist_ok=True)
-    for n in sizes:
-        path = results / f"theory_noise_{delta:g}_{n}.json"
-        if path.exists():
-            continue
-        out = _measure(n, "midpoint", seed + n, {"eps": delta}, noise=delta)
-        tmp = path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")
-        tmp.replace(path)
-        print(f"noise {delta:g}, N = {n}: certified {out['corollary_1']:.4g}, observed {out['observed_sup_error']:.4g}, "
-              f"{out['seconds']} s", flush=True)
+    _each_size(results, f"noise_{delta:g}", sizes,
+               lambda n: _measure(n, "midpoint", seed + n, {"eps": delta}, noise=delta))
 
 
 def plan(results: Path, target: float, seed: int) -> None:
@@ -133,7 +134,7 @@ def plan(results: Path, target: float, seed: int) -> None:
     out = _measure(planned["n"], "midpoint", seed, {})
     out.update(target=target, planned_n=planned["n"], plan_covering_radius=planned["covering_radius"],
                plan_constant=2 * lg)
-    path.write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")
+    _write(path, out)
     print(f"plan: target {target:g} needs N = {planned['n']}; certified (Theorem 3) {out['theorem_3']:.4g}, "
           f"observed {out['observed_sup_error']:.4g}", flush=True)
 
@@ -175,7 +176,7 @@ def explain(results: Path, seed: int = 0) -> None:
         print(f"explain {method}: test MSE {err.mean():.3g}, by distance quartile "
               + ", ".join(f"{b:.3g}" for b in bins)
               + f"; slope error {out['models'][method]['slope_error_rms']:.3g}", flush=True)
-    path.write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")
+    _write(path, out)
 
 
 def theorem1(results: Path, seed: int = 0) -> None:
@@ -192,7 +193,7 @@ def theorem1(results: Path, seed: int = 0) -> None:
            "covering_radius": sup["covering_radius"], "bound": sup["sup_error_bound"], "certified": sup["certified"],
            "evaluation_error": sup["evaluation_error"], "observed_sup_error": seen["observed_sup_error"],
            "seconds": round(time.perf_counter() - t0, 1)}
-    path.write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")
+    _write(path, out)
     print(f"Theorem 1, Kirszbraun: (L_data + l_g) h = {out['bound']:.4g}, observed {out['observed_sup_error']:.4g}",
           flush=True)
 
@@ -236,9 +237,7 @@ def _finish(plt, fig, ax, labels: tuple[str, str, str], path: Path, legend: int,
 def proposition1_figure(results: Path, figs: Path, plt) -> None:
     """figs/proposition1.png: `bound`'s simulation-error curves beside the largest observed error
     over the simulated trajectories, for every model of the page's BOUNDED with both records."""
-    got = [(k, b["simulation"], sim) for k in BOUNDED
-           if (b := load(results, f"bound_{k}")) and b.get("simulation") and (sim := load(results, f"sim_{k}"))
-           and sim.get("max_error")]
+    got = proposition1_records(results, BOUNDED)
     if not got:
         return
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
