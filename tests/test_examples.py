@@ -117,7 +117,8 @@ def test_results_page_reports_records_and_marks_the_rest_not_run(tmp_path, capsy
     assert f"3 of {len(mr.MODELS)} models have been fitted" in text
     p1 = next(line for line in text.splitlines() if line.startswith("| p1_sandwich |"))
     assert "2.5e-04" in p1 and "1.3e-03" in p1 and "1.225" in p1 and "10.0 min" in p1  # 4.9 / 4.0; 600 s
-    assert text.count("| mlp_wd_0.5 | not run |") == 1 and "| kirszbraun | not run |" in text
+    t2 = text[text.index("## Table II (MLP"):text.index("## Table III")]
+    assert t2.count("| mlp_wd_0.5 | not run |") == 1 and "| kirszbraun | not run |" in text
     # p2's test MSE (9e-3 vs 1.4e-3) and train Max (0.07 vs 2e-4) are flagged; p1's are within noise
     assert "**p2_sandwich_0.1**: test MSE 9.0e-03 vs 1.4e-03 (higher); train Max 7.0e-02 vs 2.0e-04 (higher)" in text
     assert "**p1_sandwich**" not in text
@@ -187,7 +188,7 @@ def test_results_page_summarises_the_draws_and_both_weight_decay_setups(tmp_path
     text = capsys.readouterr().out
     row = lambda key, after: next(ln for ln in text[text.index(after):].splitlines()  # noqa: E731
                                   if ln.startswith(f"| {key} |"))
-    draws = "## The headline rows over three draws"
+    draws = "## The compared rows over three draws"
     # mean [min, max] over the draws; the certificate as a ratio to each draw's L_data (4.0)
     # (the simulations: draws 0 and 3 only)
     assert row("p1_sandwich", draws) == ("| p1_sandwich | 0, 2, 3 | 4.000 [4.000, 4.000] | 1.0e-08 [1.0e-08, 1.0e-08] | "
@@ -211,6 +212,53 @@ def test_results_page_summarises_the_draws_and_both_weight_decay_setups(tmp_path
     # the further draws' LipNet simulations are judged with Table I's
     assert "1 further draws and seeds: largest MSE at 10 s 3.0e-08 (p1_sandwich_data3)" in line("Fig. 2,")
     assert "| mlp_paper_wd_0.1 | rk4, dt = 0.01 | 1.0e-03 | 1.0e-08 | 0 | 0 | 1.0e-09 | – |" in text
+
+
+def test_results_page_judges_table_ii_and_iii_run_by_run(tmp_path, capsys):
+    """Table II's and Table III's claims over every recorded run (data seed, network seed): a trend
+    that holds on draw 0 and fails on draw 2 is 'partly', P1 is compared with the decays of its own
+    run, and a spectral row is set against the Sandwich row of the same method and run."""
+    import json
+    mr = _make_results()
+    records = tmp_path / "results"
+    records.mkdir()
+    recs = {"p1_sandwich": _record("p1_sandwich", 1e-4, 1.0e-3, 4.8, train_mse=1e-9),
+            "p1_sandwich_data2": _record("p1_sandwich_data2", 1e-4, 1.0e-2, 4.8, train_mse=1e-9)}
+    # the paper-like setup: on draw 0 the decay lowers the test MSE (2e-2 -> 1e-3) and Emp. L (20 -> 6),
+    # on draw 2 it raises both; the train MSE grows 1e4x on draw 0 and 10x on draw 2
+    for suffix, rows in (("", {"0.001": (1e-8, 2e-2, 20.0), "0.01": (1e-7, 1e-2, 12.0), "1.0": (1e-4, 1e-3, 6.0)}),
+                         ("_data2", {"0.001": (1e-8, 1e-3, 6.0), "0.01": (1e-8, 2e-3, 7.0), "1.0": (1e-7, 3e-3, 8.0)})):
+        for w, (mse, test, emp) in rows.items():
+            name = f"mlp_paper_wd_{w}{suffix}"
+            recs[name] = _record(name, 1e-3, test, None, train_mse=mse, emp=emp)
+    # Table III on draw 0 and network seed 1: spectral P2 fits 100x worse than Sandwich P2 on seed 1
+    # only; orthogonal P1 second on draw 0, last by its certificate on seed 1 (7.0 above spectral's 6.0)
+    for name, cert, mse in (("p1_orthogonal", 5.0, 1e-8), ("p1_spectral", 6.0, 1e-6), ("p1_sandwich_seed1", 4.8, 1e-9),
+                            ("p1_orthogonal_seed1", 7.0, 1e-8), ("p1_spectral_seed1", 6.0, 1e-6),
+                            ("p2_sandwich_0.1", 4.4, 1e-6), ("p2_spectral_0.1", 4.4, 2e-6),
+                            ("p2_sandwich_0.1_seed1", 4.4, 1e-6), ("p2_spectral_0.1_seed1", 4.4, 1e-4)):
+        recs[name] = _record(name, 1e-3, 1e-3, cert, train_mse=mse)
+    for name, rec in recs.items():
+        (records / f"{name}.json").write_text(json.dumps(rec))
+    mr.page(records)
+    text = capsys.readouterr().out
+    summary = text[text.index("## Summary: the paper's claims"):text.index("## Table I")]
+    row = lambda start: next(line for line in summary.splitlines() if start in line)  # noqa: E731
+    trend = row("Table II (the paper-like setup, tanh): weight decay lowers")
+    assert "**partly holds**" in trend and "2 of 4 readings (test MSE, Emp. L) over 2 runs" in trend
+    cost = row("Table II (the paper-like setup, tanh): weight decay costs")
+    assert "**partly holds**" in cost and "over 2 runs" in cost  # 1e4x on draw 0, 10x on draw 2
+    # P1 1.0e-3 within 1.5x of draw 0's best decay (1e-3), 1.0e-2 not within draw 2's (1e-3)
+    assert "1 of 2 (Table II setup, run) pairs" in row("needs a validation set")
+    # Sandwich first on both runs: P1's Cert. and train MSE, P2's train MSE (2 runs x 3 readings)
+    assert "**holds**" in row("tightest bounds") and "6 of 6" in row("tightest bounds")
+    assert "**partly holds**" in row("closely followed") and "3 of 4" in row("closely followed")
+    spectral = row("spectral layers are significantly worse")
+    assert "**partly holds**" in spectral and "3 of 4 (method, run) pairs" in spectral
+    claims = text[text.index("## The paper's claims, checked"):]
+    assert "P2 data 0, net 1 train MSE 1.0e-04 vs 1.0e-06, Cert. 1.00x" in claims
+    # the Table II runs table: the decay's rows over draws 0 and 2
+    assert next(ln for ln in text.splitlines() if ln.startswith("| mlp_paper_wd_0.001 | 0/0, 2/0 |"))
 
 
 def test_results_record_takes_the_last_fit_time_and_the_provenance(tmp_path):
@@ -327,8 +375,9 @@ def test_results_page_judges_p1_over_every_draw_and_opens_with_the_claims(tmp_pa
     # won on (data 0, net 0) and (data 0, net 1), lost on (data 2, net 0); P2 in one run only
     assert "**partly holds**" in p1 and "2 of 3 runs" in p1 and "(1 run)" in p1
     tight = next(line for line in summary.splitlines() if "tightest bounds" in line)
-    assert "**holds**" in tight and "4 of 4" in tight and "network seeds 0, 1" in tight  # seed 1: 4.9 < 5.2
-    seeds = text[text.index("## The headline rows over network seeds"):]
+    # data 0 net 0: P1's Cert. and train MSE (three layers); data 0 net 1: both (Sandwich 4.9 < Orthogonal 5.2)
+    assert "**holds**" in tight and "4 of 4" in tight and "2 runs" in tight
+    seeds = text[text.index("## The compared rows over network seeds"):]
     line = next(line for line in seeds.splitlines() if line.startswith("| p1_sandwich | 0, 1 |"))
     assert "| 1.1e-03 [1.0e-03, 1.2e-03] |" in line  # the test MSE over network seeds 0 and 1
     assert "**holds**" in next(line for line in summary.splitlines() if "closely followed" in line)
@@ -507,7 +556,7 @@ def test_full_sh_fits_exactly_the_models_the_page_lists():
     page marks *not run* is one `make full` fits, and every fit gets a row."""
     script = ROOT / "examples/paper/full.sh"
     listed = subprocess.run(
-        ["bash", "-c", f'here=/x preset=/p.yaml; eval "$(sed -n "/^decays=/p;/^experiments() {{/,/^}}/p" {script})"; '
+        ["bash", "-c", f'here=/x preset=/p.yaml; eval "$(sed -n "/^decays=/p;/^experiments() {{/,/^}}/p;/^replicate() {{/,/^}}/p" {script})"; '
                        "experiments | cut -d' ' -f1"], capture_output=True, text=True, check=True).stdout.split()
     assert len(listed) == len(set(listed))
     assert set(listed) == set(_make_results().MODELS)
@@ -530,7 +579,7 @@ def test_results_page_judges_the_validation_claim_against_each_decay_setup(tmp_p
     mr.page(records)
     line = next(x for x in capsys.readouterr().out.splitlines() if "needs a validation set" in x)
     # 1.2e-3 <= 1.5 x 1.5e-3 (lipfit's setup), > 1.5 x 4e-4 (the paper-like one)
-    assert "**partly holds**" in line and "1 of 2 Table II setups" in line
+    assert "**partly holds**" in line and "1 of 2 (Table II setup, run) pairs" in line
 
 
 def test_results_page_noise_against_data_from_theory_records(tmp_path, capsys):

@@ -35,25 +35,21 @@ experiments() {
   for wd in $decays; do
     echo "mlp_wd_$wd --method mse --weight-decay $wd --seed 0"
   done
-  # the headline rows on two more draws of the paper's recipe (data seeds 2 and 3; seed 1 is the
-  # test set), network seed 0 as on draw 0: mean and range over the three draws
+  # the rows the page's comparisons rest on, on two more draws of the paper's recipe (data seeds 2
+  # and 3; seed 1 is the test set) with network seed 0, and on draw 0 with network seed 1
+  # (make_results.py's DRAWN, DRAWS and NET_SEEDS): the headline rows, then Table III's other layers
   for k in 2 3; do
     echo "kirszbraun_data$k --method kirszbraun --data data$k.h5"
-    echo "p1_sandwich_data$k --method p1 --layer sandwich --seed 0 --data data$k.h5"
-    echo "p3_sandwich_0.1_data$k --method p3 --rho 0.1 --layer sandwich --seed 0 --data data$k.h5"
-    echo "p2_sandwich_0.1_data$k --method p2 --rho 0.1 --layer sandwich --seed 0 --data data$k.h5"
-    echo "mlp_data$k --method mse --seed 0 --data data$k.h5"
-    echo "mlp_paper_data$k --method mse --config $preset --seed 0 --data data$k.h5"
   done
-  # the rows whose comparisons the page judges, on draw 0 with further network seeds (make_results.py's
-  # SEEDED and NET_SEEDS): the initialisation's share of the spread
-  for s in 1; do
-    echo "p1_sandwich_seed$s --method p1 --layer sandwich --seed $s"
-    echo "p3_sandwich_0.1_seed$s --method p3 --rho 0.1 --layer sandwich --seed $s"
-    echo "p2_sandwich_0.1_seed$s --method p2 --rho 0.1 --layer sandwich --seed $s"
-    echo "p1_orthogonal_seed$s --method p1 --layer orthogonal --seed $s"
-    echo "mlp_seed$s --method mse --seed $s"
-    echo "mlp_paper_seed$s --method mse --config $preset --seed $s"
+  replicate p1_sandwich --method p1 --layer sandwich
+  replicate p3_sandwich_0.1 --method p3 --rho 0.1 --layer sandwich
+  replicate p2_sandwich_0.1 --method p2 --rho 0.1 --layer sandwich
+  replicate mlp --method mse
+  replicate mlp_paper --method mse --config "$preset"
+  for layer in orthogonal spectral; do
+    replicate "p1_$layer" --method p1 --layer "$layer"
+    replicate "p2_${layer}_0.1" --method p2 --rho 0.1 --layer "$layer"
+    replicate "p3_${layer}_0.1" --method p3 --rho 0.1 --layer "$layer"
   done
   # P2/P3 at rho = 0 with three times the main phase's budget: do their worst residuals still fall?
   echo "p3_sandwich_0_long --method p3 --rho 0 --layer sandwich --seed 0 --config $here/long_p3.yaml"
@@ -65,6 +61,26 @@ experiments() {
   for wd in $decays; do
     echo "mlp_wd_relu_$wd --method mse --activation relu --weight-decay $wd --seed 0"
     echo "mlp_paper_wd_relu_$wd --method mse --config $preset --activation relu --weight-decay $wd --seed 0"
+  done
+  # Table II on the further draws and network seeds, lipfit's setup (minutes a fit) before the
+  # paper-like one (10-40 minutes a fit)
+  for wd in $decays; do
+    replicate "mlp_wd_$wd" --method mse --weight-decay "$wd"
+    replicate "mlp_wd_relu_$wd" --method mse --activation relu --weight-decay "$wd"
+  done
+  for wd in $decays; do
+    replicate "mlp_paper_wd_$wd" --method mse --config "$preset" --weight-decay "$wd"
+    replicate "mlp_paper_wd_relu_$wd" --method mse --config "$preset" --activation relu --weight-decay "$wd"
+  done
+}
+replicate() {  # replicate NAME OPTIONS...: NAME's fit on each further draw and with each further network seed
+  local name="$1"
+  shift
+  for k in 2 3; do
+    echo "${name}_data$k $* --seed 0 --data data$k.h5"
+  done
+  for s in 1; do
+    echo "${name}_seed$s $* --seed $s"
   done
 }
 

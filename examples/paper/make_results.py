@@ -78,19 +78,26 @@ PAPER_L_DATA = 4.3282  # L_data of the paper's draw
 # simulated with their figures (Figs. 2-4); the rest of SIM_ROWS are simulated and tabled
 SIMULATED = ("p1_sandwich", "p2_sandwich_0.1", "p3_sandwich_0.1", "mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu")
 DRAWS = (2, 3)  # data seeds of the further draws of the paper's recipe (0 is data.h5, 1 the test set)
-HEADLINE = ("p1_sandwich", "p2_sandwich_0.1", "p3_sandwich_0.1", "mlp", "mlp_paper", "kirszbraun")  # on every draw
-DRAW_ROWS = tuple(f"{m}_data{k}" for m in HEADLINE for k in DRAWS)
-NET_SEEDS = (1,)  # network seeds beside seed 0 for the LipNet rows the comparisons rest on (draw 0)
-SEEDED = ("p1_sandwich", "p2_sandwich_0.1", "p3_sandwich_0.1", "p1_orthogonal", "mlp", "mlp_paper")
+NET_SEEDS = (1,)  # network seeds beside seed 0 of the compared rows, on draw 0
+HEADLINE = ("p1_sandwich", "p2_sandwich_0.1", "p3_sandwich_0.1", "mlp", "mlp_paper", "kirszbraun")
+T3_LAYERS = tuple(k for k in PAPER_T3 if k not in PAPER_T1)  # Table III's orthogonal and spectral rows
+# every row a comparison rests on is run on each further draw (network seed 0) and, the networks, with
+# each further network seed (draw 0): the runs of a row are _runs(row)
+DRAWN = (*HEADLINE, *T3_LAYERS)
+DRAW_ROWS = tuple(f"{m}_data{k}" for m in DRAWN for k in DRAWS)
+SEEDED = tuple(m for m in DRAWN if m != "kirszbraun")  # the exact extension has no network seed
 SEED_ROWS = tuple(f"{m}_seed{s}" for m in SEEDED for s in NET_SEEDS)
+T2_REPLICAS = {prefix: tuple(f"{k}_{run}" for run in (*(f"data{d}" for d in DRAWS), *(f"seed{s}" for s in NET_SEEDS))
+                             for k in T2_ROWS[prefix]) for prefix in T2_SETUPS}  # Table II's further runs
 LONG_ROWS = {"p2_sandwich_0_long": "p2_sandwich_0", "p3_sandwich_0_long": "p3_sandwich_0"}  # 3x the main phase
 PLOTTED = (*SIMULATED, *T2_ALL)  # simulated with figures kept
-SIM_ROWS = (*PLOTTED, *(k for k in DRAW_ROWS if not k.startswith("kirszbraun")), *SEED_ROWS)  # every simulated network
+# every simulated network: the plotted ones and the further runs of the simulated rows (Figs. 2-4's)
+SIM_ROWS = (*PLOTTED, *(k for k in (*DRAW_ROWS, *SEED_ROWS) if k.rsplit("_", 1)[0] in SIMULATED))
 # `lipfit bound --check` on these (Corollary 1, Theorem 2's terms, Proposition 1's simulation curves)
 BOUNDED = ("p1_sandwich", *(k for k in SEED_ROWS if "sandwich" in k))
-MODELS = (*PAPER_T1, "kirszbraun", *T2_ROWS["mlp_wd"], *T2_ROWS["mlp_paper_wd"],
-          *(k for k in PAPER_T3 if k not in PAPER_T1), *DRAW_ROWS, *SEED_ROWS, *LONG_ROWS, *T2_ROWS["mlp_wd_relu"],
-          *T2_ROWS["mlp_paper_wd_relu"])  # in the order full.sh fits them
+MODELS = (*PAPER_T1, "kirszbraun", *T2_ROWS["mlp_wd"], *T2_ROWS["mlp_paper_wd"], *T3_LAYERS, *DRAW_ROWS,
+          *SEED_ROWS, *LONG_ROWS, *T2_ROWS["mlp_wd_relu"], *T2_ROWS["mlp_paper_wd_relu"],
+          *(k for rows in T2_REPLICAS.values() for k in rows))  # the models full.sh fits
 
 
 def _f(v, fmt=".1e"):
@@ -236,16 +243,18 @@ def _runs(base: str) -> list[tuple[int, int, str]]:
     return [(k, 0, name) for k, name in _draws(base)] + [(0, s, name) for s, name in _seeds(base)[1:]]
 
 
-def spread_table(recs: dict[str, dict], sims: dict[str, dict], groups: dict[str, list[tuple[int, str]]],
+def spread_table(recs: dict[str, dict], sims: dict[str, dict] | None, groups: dict[str, list[tuple[object, str]]],
                  label: str) -> str:
-    """One line per group (base name: its (seed, record name)s): mean [min, max] of each figure over
-    the records so far, the Lipschitz columns as ratios to each record's own L_data."""
+    """One line per group (base name: its (run label, record name)s): mean [min, max] of each figure
+    over the records so far, the Lipschitz columns as ratios to each record's own L_data; the
+    simulation columns unless SIMS is None."""
+    cols = 10 if sims is not None else 8
     lines = [f"| model | {label} | L_data | train MSE | train Max | test MSE | Emp. L / L_data | Cert. / L_data | "
-             "simulation MSE, largest | simulation MSE at the end |", "|---" * 10 + "|"]
+             + ("simulation MSE, largest | simulation MSE at the end |" if sims is not None else ""), "|---" * cols + "|"]
     for base, members in groups.items():
-        got = [(k, recs[name]["certify"], sims.get(name)) for k, name in members if name in recs]
+        got = [(k, recs[name]["certify"], (sims or {}).get(name)) for k, name in members if name in recs]
         if not got:
-            lines.append(f"| {base} | not run | | | | | | | | |")
+            lines.append(f"| {base} | not run |" + " |" * (cols - 2))
             continue
         col = lambda f: [v for _, r, _s in got if (v := f(r)) is not None]  # noqa: E731
         ratio = lambda key: col(lambda r: None if r["lipschitz"][key] is None  # noqa: E731
@@ -256,8 +265,8 @@ def spread_table(recs: dict[str, dict], sims: dict[str, dict], groups: dict[str,
                      f"{_spread(col(lambda r: r['train']['mse']), '.1e')} | "
                      f"{_spread(col(lambda r: r['train']['max']), '.1e')} | "
                      f"{_spread(col(lambda r: (r['test'] or {}).get('mse')), '.1e')} | "
-                     f"{_spread(ratio('empirical_lower'), '.3f')} | {_spread(ratio('certified_upper'), '.3f')} | "
-                     f"{_spread(sim('mse_max'), '.1e')} | {_spread(sim('mse_end'), '.1e')} |")
+                     f"{_spread(ratio('empirical_lower'), '.3f')} | {_spread(ratio('certified_upper'), '.3f')} |"
+                     + ("" if sims is None else f" {_spread(sim('mse_max'), '.1e')} | {_spread(sim('mse_end'), '.1e')} |"))
     return "\n".join(lines)
 
 
@@ -301,9 +310,10 @@ def page(records: Path) -> None:
               "figures that scale with L_data (the Lipschitz columns) differ too; compare the ratio "
               f"Cert. / L_data with the paper's (P1: {PAPER_T1['p1_sandwich'][5]} / {PAPER_L_DATA} = "
               f"{PAPER_T1['p1_sandwich'][5] / PAPER_L_DATA:.2f}). Tables I-III are this draw; the "
-              "headline rows are also fitted on two more draws of the same recipe (data seeds "
-              f"{' and '.join(map(str, DRAWS))}) and with network seed{'s' * (len(NET_SEEDS) > 1)} "
-              f"{', '.join(map(str, NET_SEEDS))}, summarised after Table III.\n")
+              "headline rows, Table III's and Table II's are also fitted on two more draws of the same recipe (data "
+              f"seeds {' and '.join(map(str, DRAWS))}) and with network seed{'s' * (len(NET_SEEDS) > 1)} "
+              f"{', '.join(map(str, NET_SEEDS))}, summarised after Table III; the comparisons are judged run by "
+              "run.\n")
     if len(machines) > 1:
         print("The records come from more than one machine (each record names its own): fit times compare "
               "only between rows of the same machine.\n")
@@ -336,17 +346,22 @@ def page(records: Path) -> None:
     print("\n\n".join(f"{text}\n\n{table(recs, T2_ROWS[prefix], l_data)}" for prefix, (_s, text) in T2_SETUPS.items()))
     print("\n## Table III (layers; rho = 0.1 for P2 and P3)\n")
     print(table(recs, PAPER_T3, l_data))
-    print("\n## The headline rows over three draws of the data\n")
+    print("\n## The compared rows over three draws of the data\n")
     print("The paper's recipe (27 grid points and 500 uniform points on D) drawn with data seeds 0, "
           f"{', '.join(map(str, DRAWS))}; the same test set (seed 1) and network seed 0 throughout. Each cell is "
           "the mean over the draws recorded so far, with the smallest and largest in brackets; the Lipschitz "
           "columns are ratios to each draw's own L_data, the simulations are 500 test initial conditions over "
           "10 s as below.\n")
-    print(spread_table(recs, sims, {b: _draws(b) for b in HEADLINE}, "data seeds"))
-    print("\n## The headline rows over network seeds\n")
+    print(spread_table(recs, sims, {b: _draws(b) for b in DRAWN}, "data seeds"))
+    print("\n## The compared rows over network seeds\n")
     print(f"Draw 0 with network seeds 0 and {', '.join(map(str, NET_SEEDS))} (the initialisation and the order of "
           "the random choices in training): the spread the seed alone gives, cells as above.\n")
     print(spread_table(recs, sims, {b: _seeds(b) for b in SEEDED}, "network seeds"))
+    print("\n## Table II over the draws and network seeds\n")
+    print("Each weight decay of each setup on draws 0, " + ", ".join(map(str, DRAWS)) + " (network seed 0) and "
+          "with network seed" + "s" * (len(NET_SEEDS) > 1) + " " + ", ".join(map(str, NET_SEEDS)) + " (draw 0); "
+          "the runs column names each recorded run as data seed/network seed, cells as above.\n")
+    print(spread_table(recs, None, {k: [(f"{d}/{n}", name) for d, n, name in _runs(k)] for k in T2_ALL}, "runs"))
     long_rows = long_table(recs)
     if long_rows:
         print("\n## P2 and P3 at rho = 0 with three times the budget\n")
@@ -644,23 +659,50 @@ def _verdict(holds: bool | None, text: str) -> str:
     return f"{text} **{WORD[holds]}** here"
 
 
-def _weight_decay_claim(recs: dict[str, dict], rows: dict, setup: str) -> str | None:
-    """Table II's claim checked on one MLP setup's rows (None until three of them are recorded)."""
-    wd = [(float(w), recs[k]) for w, k in zip(PAPER_T2, rows) if k in recs]  # rows are keyed like PAPER_T2
-    small = [r for w, r in wd if w <= 0.01]
-    mid = [r for w, r in wd if 0.05 <= w <= 1.0]
-    if len(wd) < 3 or not small or not mid:
-        return None
-    t_small = min(r["certify"]["test"]["mse"] for r in small)
-    t_mid = min(r["certify"]["test"]["mse"] for r in mid)
-    e_small = min(r["certify"]["lipschitz"]["empirical_lower"] for r in small)
-    e_mid = min(r["certify"]["lipschitz"]["empirical_lower"] for r in mid)
-    # an improvement beyond the page's noise thresholds: test MSE by a factor 1.5, Emp. L by 10 %
-    holds = agreement((t_mid < t_small / 1.5, e_mid < e_small / 1.1))
-    return "- " + _verdict(holds, f"Table II ({setup}), *\"increasing the weight decay reduces the empirical "
-                           "Lipschitz bound and improves test accuracy\"* (best test MSE at wd <= 0.01 "
-                           f"{t_small:.1e}, at 0.05-1.0 {t_mid:.1e}; least Emp. L {e_small:.3f} and {e_mid:.3f}; "
-                           "read as lower by more than a factor 1.5 and 10 %):")
+def _by_run(recs: dict[str, dict], bases) -> dict[tuple[int, int], dict[str, dict]]:
+    """{(data seed, network seed): {base: certify row}} over the recorded runs of BASES (see _runs)."""
+    out: dict[tuple[int, int], dict[str, dict]] = {}
+    for base in bases:
+        for data, net, name in _runs(base):
+            if name in recs:
+                out.setdefault((data, net), {})[base] = recs[name]["certify"]
+    return out
+
+
+def _run_label(run: tuple[int, int]) -> str:
+    return f"data {run[0]}, net {run[1]}"
+
+
+def _decay_runs(recs: dict[str, dict], prefix: str) -> dict[tuple[int, int], list[tuple[float, dict]]]:
+    """{run: [(weight decay, certify row), ...]} of one Table II setup, the decays in Table II's order."""
+    return {run: [(float(k[len(prefix) + 1:]), r) for k, r in rows.items()]
+            for run, rows in _by_run(recs, T2_ROWS[prefix]).items()}
+
+
+def _weight_decay_claim(recs: dict[str, dict], prefix: str, setup: str, out: Verdicts) -> None:
+    """Table II's trend on one MLP setup, judged in every run with three or more decays recorded
+    (at least one at wd <= 0.01 and one at 0.05-1.0): the best test MSE and the least Emp. L of the
+    larger decays lower than the small decays' by more than the page's noise thresholds (a factor
+    1.5 and 10 %)."""
+    flags, parts = [], []
+    for run, wd in _decay_runs(recs, prefix).items():
+        small = [r for w, r in wd if w <= 0.01]
+        mid = [r for w, r in wd if 0.05 <= w <= 1.0]
+        if len(wd) < 3 or not small or not mid:
+            continue
+        t_small, t_mid = (min(r["test"]["mse"] for r in rows) for rows in (small, mid))
+        e_small, e_mid = (min(r["lipschitz"]["empirical_lower"] for r in rows) for rows in (small, mid))
+        flags += [t_mid < t_small / 1.5, e_mid < e_small / 1.1]
+        parts.append(f"{_run_label(run)}: best test MSE {t_small:.1e} and {t_mid:.1e}, least Emp. L {e_small:.3f} "
+                     f"and {e_mid:.3f}")
+    if not flags:
+        return
+    out.append("- " + _verdict(agreement(flags), f"Table II ({setup}), *\"increasing the weight decay reduces the "
+               "empirical Lipschitz bound and improves test accuracy\"* (wd <= 0.01 against 0.05-1.0, run by run: "
+               + "; ".join(parts) + "; read as lower by more than a factor 1.5 and 10 %):"),
+               f"Table II ({setup}): weight decay lowers Emp. L and the test error",
+               f"{sum(flags)} of {len(flags)} readings (test MSE, Emp. L) over {len(parts)} "
+               f"run{'s' * (len(parts) > 1)}")
 
 
 def _also(sims: dict[str, dict], keys: list[str], what: str) -> str:
@@ -750,10 +792,7 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> Verdicts:
                    "Fig. 4: the MLP's field is not smooth",
                    f"Emp. L MLP / P1 {min(rough.values()):.2f}–{max(rough.values()):.2f} (non-smooth read as > 2)")
     for prefix, (setup, _text) in T2_SETUPS.items():
-        line = _weight_decay_claim(recs, T2_ROWS[prefix], setup)
-        if line:
-            out.append(line, f"Table II ({setup}): weight decay lowers Emp. L and the test error",
-                       line[line.index("(best test MSE") + 1:line.index("; read as")])
+        _weight_decay_claim(recs, prefix, setup, out)
     per_run = {k: [(data, net, _test_mse(recs, name) / _test_mse(recs, p1)) for (data, net, name), (_d, _n, p1)
                    in zip(_runs(k), _runs(lip)) if name in recs and p1 in recs] for k in ("mlp", "mlp_paper")}
     if any(len(v) > 1 for v in per_run.values()):
@@ -767,19 +806,14 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> Verdicts:
     rivals = ("p1_sandwich", "p2_sandwich_0.1", "p3_sandwich_0.1")
     if all(k in recs for k in rivals):
         # every run (data seed, network seed) with a P1 row and at least one rival, judged run by run
-        per_run: dict[tuple[int, int], dict[str, float]] = {}
-        for k in rivals:
-            for data, net, name in _runs(k):
-                if name in recs:
-                    per_run.setdefault((data, net), {})[k] = _test_mse(recs, name)
-        per_run = {run: got for run, got in per_run.items() if "p1_sandwich" in got and len(got) > 1}
+        per_run = {run: {k: r["test"]["mse"] for k, r in got.items()} for run, got in _by_run(recs, rivals).items()
+                   if "p1_sandwich" in got and len(got) > 1}
         wins = [min(got, key=got.get) == "p1_sandwich" for got in per_run.values()]
         counts = {k: sum(1 for g in per_run.values() if k in g) for k in rivals}
         means = {k: sum(g[k] for g in per_run.values() if k in g) / counts[k] for k in rivals if counts[k]}
-        label = lambda run: f"data {run[0]}, net {run[1]}"  # noqa: E731
         out.append("- " + _verdict(agreement(wins), "*\"P1 achieves the best overall performance\"* (test MSE per "
                    "run, data seed and network seed: " + "; ".join(
-                       f"{label(run)}: " + ", ".join(f"{k} {v:.2e}" for k, v in got.items())
+                       f"{_run_label(run)}: " + ", ".join(f"{k} {v:.2e}" for k, v in got.items())
                        for run, got in per_run.items())
                    + "; mean over the runs " + ", ".join(f"{k} {v:.2e}" for k, v in means.items())
                    + "; judged run by run):"),
@@ -789,61 +823,128 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> Verdicts:
                        f", {k.split('_')[0].upper()} {v:.2e}"
                        + ("" if counts[k] == len(per_run) else f" ({counts[k]} run{'s' * (counts[k] > 1)})")
                        for k, v in means.items() if k != "p1_sandwich"))
-    layers = {k: recs[k]["certify"] for k in ("p1_sandwich", "p1_orthogonal", "p1_spectral") if k in recs}
-    if len(layers) == 3:
-        # the reading the paper's own Table III supports: the certificate (Cert. / L_data) and the fit
-        # of the training data (train MSE) rank Sandwich, Orthogonal, Spectral; on test MSE the
-        # paper's own spectral row (7.2e-4) beats its Sandwich one (1.2e-3), so test MSE is shown, not judged
-        order = ["p1_sandwich", "p1_orthogonal", "p1_spectral"]
-        cert = {k: r["lipschitz"]["certified_upper"] / r["lipschitz"]["data"] for k, r in layers.items()}
-        train = {k: r["train"]["mse"] for k, r in layers.items()}
-        test = {k: r["test"]["mse"] for k, r in layers.items()}
-        best = [min(cert, key=cert.get) == order[0], min(train, key=train.get) == order[0]]
-        second = [sorted(cert, key=cert.get)[1] == order[1], sorted(train, key=train.get)[1] == order[1]]
-        seeded = [(s, recs[f"p1_sandwich_seed{s}"]["certify"], recs[f"p1_orthogonal_seed{s}"]["certify"])
-                  for s in NET_SEEDS if f"p1_sandwich_seed{s}" in recs and f"p1_orthogonal_seed{s}" in recs]
-        ratio = lambda r: r["lipschitz"]["certified_upper"] / r["lipschitz"]["data"]  # noqa: E731
-        for _s, sw, og in seeded:  # further network seeds: Sandwich ahead of Orthogonal on both readings
-            best += [ratio(sw) < ratio(og), sw["train"]["mse"] < og["train"]["mse"]]
-        also = "".join(f"; network seed {s}: Cert. / L_data Sandwich {ratio(sw):.3f}, Orthogonal {ratio(og):.3f}, "
-                       f"train MSE {sw['train']['mse']:.2e} and {og['train']['mse']:.2e}" for s, sw, og in seeded)
-        out.append("- " + _verdict(agreement(best), "Table III, *\"Sandwich layers produce tightest Lipschitz "
-                   "bounds and best approximation accuracy\"* (P1; accuracy read as the fit of the training data, "
-                   "the reading under which the paper's own table holds: Cert. / L_data " + ", ".join(
-                       f"{k} {v:.3f}" for k, v in cert.items()) + "; train MSE " + ", ".join(
-                       f"{k} {v:.2e}" for k, v in train.items()) + "; test MSE, not judged (the paper's spectral "
-                   "row beats its Sandwich one there) " + ", ".join(f"{k} {v:.2e}" for k, v in test.items())
-                   + also + "):"),
-                   "Table III: Sandwich layers give the tightest bounds and the best accuracy",
-                   f"Sandwich first on {sum(best)} of {len(best)} (Cert. / L_data, train MSE"
-                   + (f"; network seeds 0, {', '.join(str(s) for s, _a, _b in seeded)}" if seeded else "") + ")")
-        out.append("- " + _verdict(agreement(second), "Table III, *\"closely followed by Orthogonal\"* (Orthogonal "
-                   "second by Cert. / L_data and by train MSE on network seed 0, the one seed with all three layers):"),
-                   "Table III: closely followed by Orthogonal", f"Orthogonal second on {sum(second)} of 2")
+    _layer_claims(recs, out)
     _more_claims(recs, sims, out)
     return out
+
+
+LAYERS = ("sandwich", "orthogonal", "spectral")
+LAYER_ROWS = {"P1": "p1_{}", "P2": "p2_{}_0.1", "P3": "p3_{}_0.1"}  # Table III's row of each method and layer
+
+
+def _layer_runs(recs: dict[str, dict]) -> dict[tuple[int, int], dict[str, dict[str, dict]]]:
+    """{run: {method: {layer: certify row}}} of Table III's rows over every recorded run."""
+    runs: dict[tuple[int, int], dict[str, dict[str, dict]]] = {}
+    for method, row in LAYER_ROWS.items():
+        for run, got in _by_run(recs, [row.format(layer) for layer in LAYERS]).items():
+            runs.setdefault(run, {})[method] = {layer: got[row.format(layer)] for layer in LAYERS
+                                                if row.format(layer) in got}
+    return runs
+
+
+def _layer_claims(recs: dict[str, dict], out: Verdicts) -> None:
+    """Table III's claims, run by run (data seed, network seed), under the reading the paper's own
+    table supports: the certificate (P1's Cert. / L_data; P2 and P3 fix it at 1.1 L_data by
+    construction) and the fit of the training data (each method's train MSE). Test MSE is shown,
+    not judged: there the paper's own spectral P1 row (7.2e-4) beats its Sandwich one (1.2e-3)."""
+    cert = lambda r: r["lipschitz"]["certified_upper"] / r["lipschitz"]["data"]  # noqa: E731
+    first, second, parts = [], [], []
+    for run, methods in _layer_runs(recs).items():
+        readings = [("P1 Cert. / L_data", {k: cert(r) for k, r in methods.get("P1", {}).items()}, ".3f")]
+        readings += [(f"{m} train MSE", {k: r["train"]["mse"] for k, r in layers.items()}, ".1e")
+                     for m, layers in methods.items()]
+        readings = [(what, vals, fmt) for what, vals, fmt in readings if len(vals) > 1]
+        for _what, vals, _fmt in readings:
+            order = sorted(vals, key=vals.get)
+            first.append(order[0] == "sandwich")
+            if len(order) == 3:
+                second.append(order[1] == "orthogonal")
+        test = {k: r["test"]["mse"] for k, r in methods.get("P1", {}).items() if r.get("test")}
+        if readings:
+            parts.append(f"{_run_label(run)}: " + "; ".join(
+                f"{what} " + ", ".join(f"{k} {format(v, fmt)}" for k, v in vals.items()) for what, vals, fmt in readings)
+                + ("; P1 test MSE, not judged, " + ", ".join(f"{k} {v:.2e}" for k, v in test.items()) if len(test) > 1
+                   else ""))
+    if first:
+        out.append("- " + _verdict(agreement(first), "Table III, *\"Sandwich layers produce tightest Lipschitz "
+                   "bounds and best approximation accuracy\"* (accuracy read as the fit of the training data, the "
+                   "reading under which the paper's own table holds; Sandwich lowest, run by run: "
+                   + " | ".join(parts) + "):"),
+                   "Table III: Sandwich layers give the tightest bounds and the best accuracy",
+                   f"Sandwich first on {sum(first)} of {len(first)} (P1's Cert. / L_data, each method's train MSE; "
+                   f"{len(parts)} run{'s' * (len(parts) > 1)})")
+    if second:
+        out.append("- " + _verdict(agreement(second), "Table III, *\"closely followed by Orthogonal\"* (Orthogonal "
+                   "second by the same readings, in every run and method with all three layers, figures above):"),
+                   "Table III: closely followed by Orthogonal", f"Orthogonal second on {sum(second)} of {len(second)}")
+
+
+def _spectral_claim(recs: dict[str, dict], out: Verdicts) -> None:
+    """Table III's spectral rows against the Sandwich row of the same method and run: worse read as
+    a train MSE more than 10x or a certificate more than 1.2x the Sandwich one."""
+    ok, parts = [], []
+    for run, methods in _layer_runs(recs).items():
+        for m, layers in methods.items():
+            if "spectral" in layers and "sandwich" in layers:
+                sp, sw = layers["spectral"], layers["sandwich"]
+                ratio = sp["lipschitz"]["certified_upper"] / sw["lipschitz"]["certified_upper"]
+                ok.append(sp["train"]["mse"] > 10 * sw["train"]["mse"] or ratio > 1.2)
+                parts.append(f"{m} {_run_label(run)} train MSE {sp['train']['mse']:.1e} vs {sw['train']['mse']:.1e}, "
+                             f"Cert. {ratio:.2f}x")
+    if ok:
+        out.append("- " + _verdict(agreement(ok), "Table III, *\"performance was significantly worse with the "
+                   "spectral layer\"* (against the Sandwich row of the same method and run; read as a train MSE more "
+                   "than 10x or a certificate more than 1.2x the Sandwich one: " + "; ".join(parts) + "):"),
+                   "Table III: spectral layers are significantly worse",
+                   f"{sum(ok)} of {len(ok)} (method, run) pairs")
+
+
+def _decay_cost_claim(recs: dict[str, dict], prefix: str, setup: str, out: Verdicts) -> None:
+    """Table II's cost of weight decay on one setup, in every run with wd 0.001 and 1.0 recorded: the
+    train MSE at 1.0 more than 100x the one at 0.001; beside it the a-posteriori certificates."""
+    costs, certs = {}, []
+    for run, wd in _decay_runs(recs, prefix).items():
+        rows = dict(wd)
+        if 0.001 in rows and 1.0 in rows:
+            costs[run] = rows[1.0]["train"]["mse"] / max(rows[0.001]["train"]["mse"], 1e-300)
+        certs += [r["lipschitz"]["certified_upper"] / r["lipschitz"]["data"] for _w, r in wd
+                  if r["lipschitz"]["certified_upper"]]
+    if not costs:
+        return
+    out.append("- " + _verdict(agreement(c > 100 for c in costs.values()), f"Table II ({setup}), *\"does not yield "
+               "certified Lipschitz bounds and comes at the cost of significantly worse interpolation performance\"* "
+               "(train MSE at wd 1.0 / at wd 0.001, run by run: " + ", ".join(
+                   f"{_run_label(run)} {c:.3g}" for run, c in costs.items()) + "; costs read as more than 100x; no "
+               "certificate comes from the training, the a-posteriori bounds of `certify` are at "
+               + _span(certs, ".1f") + " L_data):"),
+               f"Table II ({setup}): weight decay costs interpolation",
+               f"train MSE x{_span(list(costs.values()), '.3g')} from wd 0.001 to 1.0 over {len(costs)} "
+               f"run{'s' * (len(costs) > 1)}")
 
 
 def _validation_claim(recs: dict[str, dict], out: Verdicts) -> None:
     """Weight decay needs a validation set to choose its coefficient, Lipschitz-minimal interpolation
     only the training data: read as P1 (no hyperparameter) within a factor 1.5 of the best test MSE
-    of each Table II setup (the decay a validation set would pick at best)."""
-    p1 = _test_mse(recs, "p1_sandwich")
-    rows = {setup: {k: _test_mse(recs, k) for k in T2_ROWS[prefix] if k in recs}
-            for prefix, (setup, _t) in T2_SETUPS.items()}
-    rows = {setup: r for setup, r in rows.items() if len(r) >= 3}
-    if p1 is None or not rows:
+    of each Table II setup (the decay a validation set would pick at best), run by run (P1 of the
+    same data and network seed), in every run with three or more of the setup's decays recorded."""
+    p1 = {run: got["p1_sandwich"]["test"]["mse"] for run, got in _by_run(recs, ["p1_sandwich"]).items()}
+    ok, parts = [], []
+    for prefix, (setup, _t) in T2_SETUPS.items():
+        for run, wd in _decay_runs(recs, prefix).items():
+            tests = [r["test"]["mse"] for _w, r in wd if r.get("test")]
+            if run not in p1 or len(tests) < 3:
+                continue
+            ok.append(p1[run] <= 1.5 * min(tests))
+            parts.append(f"{setup}, {_run_label(run)}: P1 {p1[run]:.2e}, best {min(tests):.2e}, worst "
+                         f"{max(tests):.2e} over {len(tests)} decays")
+    if not ok:
         return
-    best = {setup: min(r.values()) for setup, r in rows.items()}
-    ok = [p1 <= 1.5 * b for b in best.values()]
     out.append("- " + _verdict(agreement(ok), "*\"choosing the right regularization hyperparameter requires a "
                "separate validation data set, whereas Lipschitz-minimal interpolation can be applied with access only "
                "to training data\"* (read as LipNet-P1, with no hyperparameter, within a factor 1.5 of the best "
-               f"weight decay of each Table II setup: P1's test MSE {p1:.2e}; " + "; ".join(
-                   f"{setup}: best {best[setup]:.2e}, worst {max(r.values()):.2e} over {len(r)} decays"
-                   for setup, r in rows.items()) + "):"),
+               "weight decay of each Table II setup, run by run: " + "; ".join(parts) + "):"),
                "weight decay needs a validation set; Lipschitz-minimal interpolation only the training data",
-               f"P1 within 1.5x of the best decay in {sum(ok)} of {len(ok)} Table II setups")
+               f"P1 within 1.5x of the best decay in {sum(ok)} of {len(ok)} (Table II setup, run) pairs")
 
 
 def _recorded_runs(recs: dict[str, dict], base: str) -> list[str]:
@@ -885,33 +986,9 @@ def _more_claims(recs: dict[str, dict], sims: dict[str, dict], out: Verdicts) ->
                    + "; smooth read as at most 1.5):"),
                    "Fig. 4: the LipNet's field is smooth", f"P1 Emp. L / L_data {_span(list(r.values()), '.2f')}")
     for prefix, (setup, _text) in T2_SETUPS.items():
-        rows = [k for k in T2_ROWS[prefix] if k in recs]
-        low, high = f"{prefix}_0.001", f"{prefix}_1.0"
-        if low in rows and high in rows:
-            cost = _train(recs, high, "mse") / max(_train(recs, low, "mse"), 1e-300)
-            certs = [recs[k]["certify"]["lipschitz"]["certified_upper"] for k in rows]
-            out.append("- " + _verdict(cost > 100, f"Table II ({setup}), *\"does not yield certified Lipschitz "
-                       f"bounds and comes at the cost of significantly worse interpolation performance\"* (train MSE at wd 1.0 / at wd 0.001: {cost:.3g}, costs read as more "
-                       "than 100x; no certificate comes from the training, the a-posteriori bounds of `certify` are "
-                       "at " + _span([c / recs[k]["certify"]["lipschitz"]["data"] for c, k in zip(certs, rows) if c],
-                                     ".1f") + " L_data):"),
-                       f"Table II ({setup}): weight decay costs interpolation", f"train MSE x{cost:.3g} from wd 0.001 to 1.0")
+        _decay_cost_claim(recs, prefix, setup, out)
     _validation_claim(recs, out)
-    spec = [k for k in ("p1_spectral", "p2_spectral_0.1", "p3_spectral_0.1") if k in recs]
-    sand = {"p1_spectral": "p1_sandwich", "p2_spectral_0.1": "p2_sandwich_0.1", "p3_spectral_0.1": "p3_sandwich_0.1"}
-    pairs = [(k, sand[k]) for k in spec if sand[k] in recs]
-    if pairs:
-        def worse(k: str, base: str) -> bool:
-            ratio = (recs[k]["certify"]["lipschitz"]["certified_upper"] / recs[base]["certify"]["lipschitz"]["certified_upper"])
-            return _train(recs, k, "mse") > 10 * _train(recs, base, "mse") or ratio > 1.2
-        ok = [worse(k, b) for k, b in pairs]
-        out.append("- " + _verdict(agreement(ok), "Table III, *\"performance was significantly worse with the "
-                   "spectral layer\"* (against the Sandwich row of the same method; read as a train MSE more than 10x or a "
-                   "certificate more than 1.2x the Sandwich one: " + ", ".join(
-                       f"{k} train MSE {_train(recs, k, 'mse'):.1e} vs {_train(recs, b, 'mse'):.1e}, Cert. "
-                       f"{recs[k]['certify']['lipschitz']['certified_upper'] / recs[b]['certify']['lipschitz']['certified_upper']:.2f}x"
-                       for k, b in pairs) + "):"),
-                   "Table III: spectral layers are significantly worse", f"{sum(ok)} of {len(ok)} methods")
+    _spectral_claim(recs, out)
 
 
 COMMANDS = {
