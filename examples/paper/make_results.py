@@ -5,7 +5,11 @@ Usage (called by report.sh):
     python make_results.py record-simulation SIM_JSON > results/sim_NAME.json
     python make_results.py record-bound BOUND_JSON > results/bound_NAME.json
     python make_results.py page RESULTS_DIR > RESULTS.md
-    python make_results.py names models|plotted|simulated    (the lists report.sh works through)
+    python make_results.py names models|plotted|simulated|bounded    (the lists report.sh works through)
+
+The page's parts: page_rows.py (the paper's rows and the experiments: which rows, on which draws and
+network seeds), page_claims.py (the verdicts on the paper's claims), page_theory.py (the theory
+sections); this file records the runs and writes the tables and the explanations of the differences.
 """
 
 from __future__ import annotations
@@ -19,89 +23,42 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # this folder's page sections, run or imported
+from page_claims import claims, summary_table  # noqa: E402
+from page_rows import (  # noqa: E402
+    BOUNDED,
+    DRAW_ROWS,
+    DRAWN,
+    DRAWS,
+    LONG_ROWS,
+    MODELS,
+    NET_SEEDS,
+    PAPER_L_DATA,
+    PAPER_T1,
+    PAPER_T2,
+    PAPER_T3,
+    PLOTTED,
+    SEEDED,
+    SIM_ROWS,
+    SIMULATED,
+    T2_ALL,
+    T2_ROWS,
+    T2_SETUPS,
+    cell,
+    cert_ratio,
+    draws_of,
+    mse_on_test,
+    runs_of,
+    seeds_of,
+    span,
+    train_fig,
+)
 from page_theory import (  # noqa: E402
-    WORD,
-    agreement,
     corollary1_section,
     load,
     proposition1_section,
     theorem2_section,
     theory_section,
 )
-
-# The paper's reported rows: (train MSE, train Max, test MSE, test Max, Emp. L, Cert. L)
-PAPER_T1 = {
-    "mlp": (1.0e-9, 9.8e-4, 2.8e-1, 2.95, 76.1062, None),
-    "mlp_relu": (1.0e-9, 9.8e-4, 2.8e-1, 2.95, 76.1062, None),  # the paper does not name its activation
-    # the paper-like setup (examples/presets/mlp-paper.yaml), tanh and ReLU, beside the same paper row
-    "mlp_paper": (1.0e-9, 9.8e-4, 2.8e-1, 2.95, 76.1062, None),
-    "mlp_paper_relu": (1.0e-9, 9.8e-4, 2.8e-1, 2.95, 76.1062, None),
-    "p1_sandwich": (1.0e-10, 6.7e-5, 1.2e-3, 0.34, 4.6021, 5.3692),
-    "p2_sandwich_0.1": (3.1e-10, 2.0e-4, 1.4e-3, 0.42, 4.5207, 4.7608),
-    "p2_sandwich_0.05": (3.4e-10, 3.2e-4, 1.9e-3, 0.46, 4.4233, 4.5446),
-    "p2_sandwich_0": (9.3e-9, 2.5e-3, 3.6e-3, 0.54, 4.2966, 4.3282),
-    "p3_sandwich_0.1": (4.9e-10, 5.0e-4, 2.2e-3, 0.54, 4.4519, 4.7610),
-    "p3_sandwich_0.05": (6.4e-10, 6.8e-4, 2.4e-3, 0.54, 4.4111, 4.5446),
-    "p3_sandwich_0": (4.3e-7, 1.4e-2, 3.3e-3, 0.61, 4.3000, 4.3282),
-}
-PAPER_T2 = {
-    "0.001": (9.4e-10, 8.6e-4, 2.1e-1, 2.72, 54.3703), "0.005": (1.2e-8, 3.2e-3, 1.0e-1, 1.69, 24.3221),
-    "0.01": (1.5e-8, 3.8e-3, 8.2e-2, 2.13, 17.4451), "0.05": (3.2e-7, 1.0e-2, 2.4e-2, 1.19, 11.1999),
-    "0.1": (1.0e-5, 3.5e-2, 1.1e-2, 0.72, 7.5957), "0.5": (6.6e-5, 5.6e-2, 3.9e-3, 0.38, 5.6107),
-    "1.0": (2.5e-4, 1.4e-1, 4.2e-3, 0.36, 4.8761), "5.0": (7.6e-1, 4.26, 2.42, 4.33, 11.4525),
-}
-PAPER_T3 = {
-    "p1_sandwich": PAPER_T1["p1_sandwich"], "p1_orthogonal": (3.7e-10, 3.1e-4, 1.3e-3, 0.37, 4.5591, 5.7713),
-    "p1_spectral": (4.9e-8, 1.7e-3, 7.2e-4, 0.29, 5.0955, 8.0437),
-    "p2_sandwich_0.1": PAPER_T1["p2_sandwich_0.1"], "p2_orthogonal_0.1": (4.8e-8, 5.1e-4, 2.9e-3, 0.47, 4.3528, 4.7610),
-    "p2_spectral_0.1": (8.9e-5, 9.0e-2, 2.1e-3, 0.42, 4.3554, 4.7614),
-    "p3_sandwich_0.1": PAPER_T1["p3_sandwich_0.1"], "p3_orthogonal_0.1": (9.1e-6, 5.8e-2, 3.1e-3, 0.49, 4.3251, 4.7610),
-    "p3_spectral_0.1": (1.0e-4, 1.8e-1, 2.1e-3, 0.41, 4.2927, 4.7610),
-}
-
-
-# Table II's MLP setups, each fitted at the paper's eight decays: row-name prefix -> (the setup's
-# name in the claims, the sentence above its table)
-T2_SETUPS = {
-    "mlp_wd": ("lipfit's MLP setup, tanh", "lipfit's MLP setup with AdamW's decoupled weight decay: 6,000 Adam "
-               "steps, no polish (a polish of the plain MSE would undo the decay)."),
-    "mlp_paper_wd": ("the paper-like setup, tanh", "The paper-like setup (`examples/presets/mlp-paper.yaml`, tanh, "
-                     "100,000 Adam steps with the cosine schedule) with the same decoupled weight decay."),
-    "mlp_wd_relu": ("lipfit's MLP setup, ReLU", "lipfit's MLP setup with ReLU (`--activation relu`), otherwise as "
-                    "above: 6,000 AdamW steps, no polish."),
-    "mlp_paper_wd_relu": ("the paper-like setup, ReLU", "The paper-like setup with ReLU (the preset with "
-                          "`--activation relu`), otherwise as above."),
-}
-T2_ROWS = {prefix: {f"{prefix}_{k}": v + (None,) for k, v in PAPER_T2.items()} for prefix in T2_SETUPS}
-T2_ALL = {key: p for rows in T2_ROWS.values() for key, p in rows.items()}  # every Table II row
-PAPER_L_DATA = 4.3282  # L_data of the paper's draw
-# simulated with their figures (Figs. 2-4); the rest of SIM_ROWS are simulated and tabled
-SIMULATED = ("p1_sandwich", "p2_sandwich_0.1", "p3_sandwich_0.1", "mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu")
-DRAWS = (2, 3)  # data seeds of the further draws of the paper's recipe (0 is data.h5, 1 the test set)
-NET_SEEDS = (1,)  # network seeds beside seed 0 of the compared rows, on draw 0
-HEADLINE = ("p1_sandwich", "p2_sandwich_0.1", "p3_sandwich_0.1", "mlp", "mlp_paper", "kirszbraun")
-T3_LAYERS = tuple(k for k in PAPER_T3 if k not in PAPER_T1)  # Table III's orthogonal and spectral rows
-# every row a comparison rests on is run on each further draw (network seed 0) and, the networks, with
-# each further network seed (draw 0): the runs of a row are _runs(row)
-DRAWN = (*HEADLINE, *T3_LAYERS)
-DRAW_ROWS = tuple(f"{m}_data{k}" for m in DRAWN for k in DRAWS)
-SEEDED = tuple(m for m in DRAWN if m != "kirszbraun")  # the exact extension has no network seed
-SEED_ROWS = tuple(f"{m}_seed{s}" for m in SEEDED for s in NET_SEEDS)
-T2_REPLICAS = {prefix: tuple(f"{k}_{run}" for run in (*(f"data{d}" for d in DRAWS), *(f"seed{s}" for s in NET_SEEDS))
-                             for k in T2_ROWS[prefix]) for prefix in T2_SETUPS}  # Table II's further runs
-LONG_ROWS = {"p2_sandwich_0_long": "p2_sandwich_0", "p3_sandwich_0_long": "p3_sandwich_0"}  # 3x the main phase
-PLOTTED = (*SIMULATED, *T2_ALL)  # simulated with figures kept
-# every simulated network: the plotted ones and the further runs of the simulated rows (Figs. 2-4's)
-SIM_ROWS = (*PLOTTED, *(k for k in (*DRAW_ROWS, *SEED_ROWS) if k.rsplit("_", 1)[0] in SIMULATED))
-# `lipfit bound --check` on these (Corollary 1, Theorem 2's terms, Proposition 1's simulation curves)
-BOUNDED = ("p1_sandwich", *(k for k in SEED_ROWS if "sandwich" in k))
-MODELS = (*PAPER_T1, "kirszbraun", *T2_ROWS["mlp_wd"], *T2_ROWS["mlp_paper_wd"], *T3_LAYERS, *DRAW_ROWS,
-          *SEED_ROWS, *LONG_ROWS, *T2_ROWS["mlp_wd_relu"], *T2_ROWS["mlp_paper_wd_relu"],
-          *(k for rows in T2_REPLICAS.values() for k in rows))  # the models full.sh fits
-
-
-def _f(v, fmt=".1e"):
-    return "–" if v is None else format(v, fmt)
 
 
 def _fit_seconds(out: Path, name: str) -> tuple[int | None, int | None]:
@@ -182,7 +139,7 @@ def _machine() -> str:
 
 
 def _pair(ours, theirs, fmt=".1e") -> str:
-    return f"{_f(ours, fmt)} ({_f(theirs, fmt)})" if theirs is not None else _f(ours, fmt)
+    return f"{cell(ours, fmt)} ({cell(theirs, fmt)})" if theirs is not None else cell(ours, fmt)
 
 
 def far_off(ours: float | None, theirs: float | None, factor: float = 100.0) -> bool:
@@ -228,21 +185,6 @@ def _spread(values: list[float], fmt: str) -> str:
     return f"{format(sum(values) / len(values), fmt)} [{format(min(values), fmt)}, {format(max(values), fmt)}]"
 
 
-def _draws(base: str) -> list[tuple[int, str]]:
-    """(data seed, record name) of BASE on every draw: seed 0 is the unsuffixed row."""
-    return [(0, base)] + [(k, f"{base}_data{k}") for k in DRAWS]
-
-
-def _seeds(base: str) -> list[tuple[int, str]]:
-    """(network seed, record name) of BASE on draw 0: seed 0 is the unsuffixed row."""
-    return [(0, base)] + [(s, f"{base}_seed{s}") for s in NET_SEEDS]
-
-
-def _runs(base: str) -> list[tuple[int, int, str]]:
-    """(data seed, network seed, record name) of BASE over every draw and network seed."""
-    return [(k, 0, name) for k, name in _draws(base)] + [(0, s, name) for s, name in _seeds(base)[1:]]
-
-
 def spread_table(recs: dict[str, dict], sims: dict[str, dict] | None, groups: dict[str, list[tuple[object, str]]],
                  label: str) -> str:
     """One line per group (base name: its (run label, record name)s): mean [min, max] of each figure
@@ -285,8 +227,8 @@ def sims_table(sims: dict[str, dict], keys, figs: Path) -> str:
         method = sim["method"] + (f", dt = {sim['dt']:g}" if sim.get("dt") else "")
         links = ", ".join(f"[{fig}]({figs.name}/{key}_{fig}.png)" for fig in FIGURES
                           if (figs / f"{key}_{fig}.png").exists()) or "–"
-        lines.append(f"| {key} | {method} | {_f(sim['mse_max'])} | {_f(sim['mse_end'])} | {sim['left_domain']} | "
-                     f"{sim['blown_up']} | {_f(sim.get('integration_error_estimate'))} | {links} |")
+        lines.append(f"| {key} | {method} | {cell(sim['mse_max'])} | {cell(sim['mse_end'])} | {sim['left_domain']} | "
+                     f"{sim['blown_up']} | {cell(sim.get('integration_error_estimate'))} | {links} |")
     return "\n".join(lines)
 
 
@@ -333,7 +275,7 @@ def page(records: Path) -> None:
     lipnets = [k for k in recs if k.startswith(("p1_", "p2_", "p3_")) and k not in DRAW_ROWS]
     theorem2, row2 = _captured(theorem2_section, recs, lipnets, load(records, "bound_p1_sandwich"))
     prop1, row1 = _captured(proposition1_section, records, BOUNDED)
-    theory, rows0 = _captured(theory_section, records, _test_mse(recs, "p1_sandwich"))
+    theory, rows0 = _captured(theory_section, records, mse_on_test(recs, "p1_sandwich"))
     verdicts.summary.extend(r for r in (*rows0, row2, row1) if r is not None)
     if verdicts.summary:
         print("## Summary: the paper's claims\n")
@@ -352,16 +294,16 @@ def page(records: Path) -> None:
           "the mean over the draws recorded so far, with the smallest and largest in brackets; the Lipschitz "
           "columns are ratios to each draw's own L_data, the simulations are 500 test initial conditions over "
           "10 s as below.\n")
-    print(spread_table(recs, sims, {b: _draws(b) for b in DRAWN}, "data seeds"))
+    print(spread_table(recs, sims, {b: draws_of(b) for b in DRAWN}, "data seeds"))
     print("\n## The compared rows over network seeds\n")
     print(f"Draw 0 with network seeds 0 and {', '.join(map(str, NET_SEEDS))} (the initialisation and the order of "
           "the random choices in training): the spread the seed alone gives, cells as above.\n")
-    print(spread_table(recs, sims, {b: _seeds(b) for b in SEEDED}, "network seeds"))
+    print(spread_table(recs, sims, {b: seeds_of(b) for b in SEEDED}, "network seeds"))
     print("\n## Table II over the draws and network seeds\n")
     print("Each weight decay of each setup on draws 0, " + ", ".join(map(str, DRAWS)) + " (network seed 0) and "
           "with network seed" + "s" * (len(NET_SEEDS) > 1) + " " + ", ".join(map(str, NET_SEEDS)) + " (draw 0); "
           "the runs column names each recorded run as data seed/network seed, cells as above.\n")
-    print(spread_table(recs, None, {k: [(f"{d}/{n}", name) for d, n, name in _runs(k)] for k in T2_ALL}, "runs"))
+    print(spread_table(recs, None, {k: [(f"{d}/{n}", name) for d, n, name in runs_of(k)] for k in T2_ALL}, "runs"))
     long_rows = long_table(recs)
     if long_rows:
         print("\n## P2 and P3 at rho = 0 with three times the budget\n")
@@ -389,9 +331,9 @@ def page(records: Path) -> None:
             continue
         est = sim.get("integration_error_estimate")
         print(f"- {key}: {sim['n']} test initial conditions over {sim['t_final']:g} s ({sim['method']}, dt = "
-              f"{sim['dt']:g}); MSE at the end {_f(sim['mse_end'])}, largest MSE over time {_f(sim['mse_max'])}; "
+              f"{sim['dt']:g}); MSE at the end {cell(sim['mse_end'])}, largest MSE over time {cell(sim['mse_max'])}; "
               f"{sim['left_domain']} trajectories left D, {sim['blown_up']} blew up"
-              + ("." if est is None else f"; integration error (estimate, against a dt/2 solve) {_f(est)}."))
+              + ("." if est is None else f"; integration error (estimate, against a dt/2 solve) {cell(est)}."))
         for fig in FIGURES:
             if (records.parent / "figs" / f"{key}_{fig}.png").exists():
                 print(f"  ![{key} {fig}](figs/{key}_{fig}.png)")
@@ -423,7 +365,7 @@ def long_table(recs: dict[str, dict]) -> str:
             r, t = rec["certify"], rec.get("fit_seconds")
             lip = r["lipschitz"]
             lines.append(f"| {key} | {budget} | {r['train']['mse']:.1e} | {r['train']['max']:.1e} | "
-                         f"{_f((r['test'] or {}).get('mse'))} | {lip['certified_upper'] / lip['data']:.3f} | "
+                         f"{cell((r['test'] or {}).get('mse'))} | {lip['certified_upper'] / lip['data']:.3f} | "
                          f"{'–' if t is None else f'{t / 60:.1f} min'} |")
     return "\n".join(lines) if any(k in recs for k in LONG_ROWS) else ""
 
@@ -542,11 +484,11 @@ def differences(recs: dict[str, dict], paper: dict) -> list[str]:
     for family, rows in groups.items():
         title, why = WHY.get(family, (family, ""))
         members = [recs[k] for k in recs if k in paper and _family(k) == family and _row_notes(recs[k], paper[k])]
-        why = why.replace("{emp_over_cert}", _span([r["certify"]["lipschitz"]["empirical_lower"]
+        why = why.replace("{emp_over_cert}", span([r["certify"]["lipschitz"]["empirical_lower"]
                                                      / r["certify"]["lipschitz"]["certified_upper"]
                                                      for r in members if r["certify"]["lipschitz"]["certified_upper"]],
                                                     ".2f"))
-        why = why.replace("{train_mse}", _span([r["certify"]["train"]["mse"] for r in members], ".1e"))
+        why = why.replace("{train_mse}", span([r["certify"]["train"]["mse"] for r in members], ".1e"))
         why = _fill(why, recs, paper)
         if "{minutes}" in why:  # the fit times of the rows below, from their records
             t = sorted(seconds.get(family, []))
@@ -570,8 +512,8 @@ def _selected(spec: str, pool) -> list[str]:
     PREFIX with a weight decay from LO to HI)."""
     if "@" not in spec:
         return [k for k in spec.split(",") if k in pool]
-    prefix, span = spec.split("@")
-    lo, hi = (float(v) for v in span.split("-"))
+    prefix, interval = spec.split("@")
+    lo, hi = (float(v) for v in interval.split("-"))
     return [f"{prefix}_{w}" for w in PAPER_T2 if lo <= float(w) <= hi and f"{prefix}_{w}" in pool]
 
 
@@ -588,20 +530,15 @@ def _fill(text: str, recs: dict[str, dict], paper: dict) -> str:
         theirs = field.startswith("paper_")
         get, column, fmt = FIELDS[field.removeprefix("paper_")]
         if theirs:
-            return _span([paper[k][column] for k in _selected(spec, paper) if paper[k][column] is not None], fmt)
-        return _span([v for k in _selected(spec, recs) if (v := get(recs[k]["certify"])) is not None], fmt)
+            return span([paper[k][column] for k in _selected(spec, paper) if paper[k][column] is not None], fmt)
+        return span([v for k in _selected(spec, recs) if (v := get(recs[k]["certify"])) is not None], fmt)
 
     return re.sub(r"\{(\w+):([^}]+)\}", one, text)
 
 
-def _cert_ratio(rec: dict) -> float:
-    lip = rec["certify"]["lipschitz"]
-    return lip["certified_upper"] / lip["data"]
-
-
 def _seed_sentence(recs: dict[str, dict], base: str) -> str:
     """BASE's Cert. / L_data over the network seeds recorded, against the paper's, and what follows."""
-    got = [(s, _cert_ratio(recs[name])) for s, name in _seeds(base) if name in recs]
+    got = [(s, cert_ratio(recs[name])) for s, name in seeds_of(base) if name in recs]
     theirs = (PAPER_T1.get(base) or PAPER_T3.get(base) or (None,) * 6)[5]
     if len(got) < 2 or theirs is None:
         return "a seed study (further network seeds) is not recorded yet"
@@ -621,7 +558,7 @@ def _longer_sentence(recs: dict[str, dict], base: str) -> str:
     long = next((k for k, b in LONG_ROWS.items() if b == base), None)
     if long is None or long not in recs or base not in recs:
         return f"a run with three times the budget (full.sh's {long or base + '_long'}) is not recorded yet"
-    a, b = _train(recs, base), _train(recs, long)
+    a, b = train_fig(recs, base), train_fig(recs, long)
     t = recs[long].get("fit_seconds")
     paper = (PAPER_T1.get(base) or (None,) * 6)[1]
     verdict = ("so the budget is a cause: the worst residual still falls with more steps" if b < a / 1.5 else
@@ -632,363 +569,6 @@ def _longer_sentence(recs: dict[str, dict], base: str) -> str:
     return (f"with three times the main phase ({long}{'' if t is None else f', {t / 60:.1f} min'}) the train Max at "
             f"rho = 0 goes from {a:.1e} to {b:.1e}" + ("" if paper is None else f" (paper {paper:.1e})")
             + (" (the two fits ran on different machines)" if apart else "") + f", {verdict}")
-
-
-def _span(values: list[float], fmt: str) -> str:
-    """"a–b" (or "a") of VALUES, "–" when there are none."""
-    if not values:
-        return "–"
-    lo, hi = format(min(values), fmt), format(max(values), fmt)
-    return lo if lo == hi else f"{lo}–{hi}"
-
-
-def _test_mse(recs: dict[str, dict], key: str) -> float | None:
-    rec = recs.get(key)
-    return None if rec is None or rec["certify"].get("test") is None else rec["certify"]["test"]["mse"]
-
-
-def _emp_ratio(recs: dict[str, dict], key: str) -> float | None:
-    rec = recs.get(key)
-    if rec is None:
-        return None
-    lip = rec["certify"]["lipschitz"]
-    return lip["empirical_lower"] / lip["data"]
-
-
-def _verdict(holds: bool | None, text: str) -> str:
-    return f"{text} **{WORD[holds]}** here"
-
-
-def _by_run(recs: dict[str, dict], bases) -> dict[tuple[int, int], dict[str, dict]]:
-    """{(data seed, network seed): {base: certify row}} over the recorded runs of BASES (see _runs)."""
-    out: dict[tuple[int, int], dict[str, dict]] = {}
-    for base in bases:
-        for data, net, name in _runs(base):
-            if name in recs:
-                out.setdefault((data, net), {})[base] = recs[name]["certify"]
-    return out
-
-
-def _run_label(run: tuple[int, int]) -> str:
-    return f"data {run[0]}, net {run[1]}"
-
-
-def _decay_runs(recs: dict[str, dict], prefix: str) -> dict[tuple[int, int], list[tuple[float, dict]]]:
-    """{run: [(weight decay, certify row), ...]} of one Table II setup, the decays in Table II's order."""
-    return {run: [(float(k[len(prefix) + 1:]), r) for k, r in rows.items()]
-            for run, rows in _by_run(recs, T2_ROWS[prefix]).items()}
-
-
-def _weight_decay_claim(recs: dict[str, dict], prefix: str, setup: str, out: Verdicts) -> None:
-    """Table II's trend on one MLP setup, judged in every run with three or more decays recorded
-    (at least one at wd <= 0.01 and one at 0.05-1.0): the best test MSE and the least Emp. L of the
-    larger decays lower than the small decays' by more than the page's noise thresholds (a factor
-    1.5 and 10 %)."""
-    flags, parts = [], []
-    for run, wd in _decay_runs(recs, prefix).items():
-        small = [r for w, r in wd if w <= 0.01]
-        mid = [r for w, r in wd if 0.05 <= w <= 1.0]
-        if len(wd) < 3 or not small or not mid:
-            continue
-        t_small, t_mid = (min(r["test"]["mse"] for r in rows) for rows in (small, mid))
-        e_small, e_mid = (min(r["lipschitz"]["empirical_lower"] for r in rows) for rows in (small, mid))
-        flags += [t_mid < t_small / 1.5, e_mid < e_small / 1.1]
-        parts.append(f"{_run_label(run)}: best test MSE {t_small:.1e} and {t_mid:.1e}, least Emp. L {e_small:.3f} "
-                     f"and {e_mid:.3f}")
-    if not flags:
-        return
-    out.append("- " + _verdict(agreement(flags), f"Table II ({setup}), *\"increasing the weight decay reduces the "
-               "empirical Lipschitz bound and improves test accuracy\"* (wd <= 0.01 against 0.05-1.0, run by run: "
-               + "; ".join(parts) + "; read as lower by more than a factor 1.5 and 10 %):"),
-               f"Table II ({setup}): weight decay lowers Emp. L and the test error",
-               f"{sum(flags)} of {len(flags)} readings (test MSE, Emp. L) over {len(parts)} "
-               f"run{'s' * (len(parts) > 1)}")
-
-
-def _also(sims: dict[str, dict], keys: list[str], what: str) -> str:
-    """"; N WHAT: largest MSE at 10 s V (key)" for the simulations of KEYS, or nothing."""
-    if not keys:
-        return ""
-    worst = max(keys, key=lambda k: sims[k]["mse_end"] or 0.0)
-    peak = max(keys, key=lambda k: sims[k]["mse_max"] or 0.0)
-    return (f"; {len(keys)} {what}: largest MSE at 10 s {_f(sims[worst]['mse_end'])} ({worst}), over time "
-            f"{_f(sims[peak]['mse_max'])} ({peak})")
-
-
-class Verdicts(list):
-    """The verdict lines of :func:`claims`, each also kept as (claim, verdict, evidence) for the
-    page's summary table."""
-
-    def __init__(self):
-        super().__init__()
-        self.summary: list[tuple[str, bool | None, str]] = []
-
-    def append(self, line: str, claim: str = "", evidence: str = "") -> None:  # type: ignore[override]
-        super().append(line)
-        holds = (True if line.endswith("**holds** here") else False if line.endswith("**does not hold** here")
-                 else None)
-        self.summary.append((claim, holds, evidence))
-
-
-def summary_table(verdicts: Verdicts) -> str:
-    """One row a claim: the claim, the verdict, the evidence in a few words."""
-    rows = ["| claim | verdict | evidence |", "|---|---|---|"]
-    rows += [f"| {c} | **{WORD[h]}** | {e} |" for c, h, e in verdicts.summary]
-    return "\n".join(rows)
-
-
-def claims(recs: dict[str, dict], sims: dict[str, dict]) -> Verdicts:
-    """A verdict line for each of the paper's figures and claims that the records can check."""
-    out = Verdicts()
-    lip, mlps = "p1_sandwich", [k for k in ("mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu") if k in recs]
-    if lip in recs and mlps:
-        worse = {k: _test_mse(recs, k) / _test_mse(recs, lip) for k in mlps}
-        holds = agreement(v > 10 for v in worse.values())
-        out.append("- " + _verdict(holds, "*\"The test error of the MLP is significantly larger\"* (than LipNet-P1's; "
-                   "test MSE ratio MLP / P1: " + ", ".join(f"{k} {v:.3g}" for k, v in worse.items()) +
-                   "; *significantly* read as more than 10x):"), "the MLP's test error is significantly larger than P1's",
-                   f"MLP / P1 test MSE {min(worse.values()):.3g}–{max(worse.values()):.3g} over {len(worse)} MLP setups")
-        big = {name: _emp_ratio(recs, name) for k in mlps for name in _recorded_runs(recs, k)}
-        holds = agreement(v > 2 for v in big.values())
-        out.append("- " + _verdict(holds, "*\"consistent with its large Lipschitz bound\"* (Emp. L / L_data over "
-                   f"every draw and seed, paper {76.1062 / PAPER_L_DATA:.1f}: " + ", ".join(
-                       f"{k} {v:.2f}" for k, v in big.items()) + "; LipNet-P1 " + _span(
-                       [_emp_ratio(recs, n) for n in _recorded_runs(recs, lip)], ".2f") + "; large read as more than 2):"),
-                   "consistent with the MLP's large Lipschitz bound",
-                   f"Emp. L / L_data {min(big.values()):.2f}–{max(big.values()):.2f} (paper {76.1062 / PAPER_L_DATA:.1f})")
-    # Figs. 2-3 are about the interpolating networks: Table I's and the further draws' (the Table II
-    # MLPs, regularised away from interpolation, are reported beside the verdict, not in it)
-    drawn = [k for k in (*DRAW_ROWS, *SEED_ROWS) if k in sims]  # the further draws and network seeds
-    trail = lambda keys: ", ".join(f"{k}: largest {_f(sims[k]['mse_max'])}, at 10 s {_f(sims[k]['mse_end'])}"  # noqa: E731
-                                   for k in keys)
-    lipnets = [k for k in SIMULATED if not k.startswith("mlp") and k in sims]
-    if lipnets:
-        judged = lipnets + [k for k in drawn if not k.startswith("mlp")]
-        ok = [sims[k]["mse_max"] is not None and sims[k]["mse_max"] < 1e-3 and sims[k]["mse_end"] < sims[k]["mse_max"]
-              for k in judged]
-        out.append("- " + _verdict(agreement(ok),
-                   "Fig. 2, *\"the MSE simulation error of LipNet remains below 1e-3 and decreases\"* ("
-                   + trail(lipnets) + _also(sims, judged[len(lipnets):], "further draws and seeds") + "):"),
-                   "Fig. 2: LipNet's simulation MSE stays below 1e-3 and decreases",
-                   f"{sum(ok)} of {len(ok)} LipNet simulations")
-    sim_mlps = [k for k in SIMULATED if k.startswith("mlp") and k in sims]
-    if sim_mlps:
-        judged = sim_mlps + [k for k in drawn if k.startswith("mlp")]
-        ok = [sims[k]["mse_end"] is not None and sims[k]["mse_end"] >= 0.1 for k in judged]
-        decayed = [k for k in T2_ALL if k in sims]
-        out.append("- " + _verdict(agreement(ok),
-                   "Figs. 2-3, *\"the MSE simulation error of MLP quickly increases to 0.1 and remains above\"* ("
-                   + trail(sim_mlps) + _also(sims, judged[len(sim_mlps):], "further draws and seeds")
-                   + _also(sims, decayed, "Table II MLPs, not in the verdict (weight decay)") + "):"),
-                   "Figs. 2-3: the MLP's simulation MSE rises to 0.1 and stays above",
-                   f"{sum(ok)} of {len(ok)} interpolating MLP simulations")
-    if lip in recs and mlps:
-        rough = {name: _emp_ratio(recs, name) / _emp_ratio(recs, p1) for k in mlps
-                 for name, p1 in _paired_runs(recs, k, lip)}
-        holds = agreement(v > 2 for v in rough.values())
-        out.append("- " + _verdict(holds, "Fig. 4, *\"the MLP produces a non-smooth field\"* (read from the "
-                   "empirical Lipschitz constant on D, MLP / LipNet-P1 of the same draw and seed: " + ", ".join(
-                       f"{k} {v:.2f}" for k, v in rough.items()) + "; the field plots are in the figures below):"),
-                   "Fig. 4: the MLP's field is not smooth",
-                   f"Emp. L MLP / P1 {min(rough.values()):.2f}–{max(rough.values()):.2f} (non-smooth read as > 2)")
-    for prefix, (setup, _text) in T2_SETUPS.items():
-        _weight_decay_claim(recs, prefix, setup, out)
-    per_run = {k: [(data, net, _test_mse(recs, name) / _test_mse(recs, p1)) for (data, net, name), (_d, _n, p1)
-                   in zip(_runs(k), _runs(lip)) if name in recs and p1 in recs] for k in ("mlp", "mlp_paper")}
-    if any(len(v) > 1 for v in per_run.values()):
-        flags = [r > 10 for v in per_run.values() for _d, _n, r in v]
-        out.append("- " + _verdict(agreement(flags), "Over the data draws and network seeds, *\"the test error of "
-                   "the MLP is significantly larger\"* (test MSE ratio MLP / P1 per run, the same data and network "
-                   "seed for both: " + "; ".join(f"{k} " + ", ".join(f"data {d}, net {n}: {r:.3g}" for d, n, r in v)
-                                                 for k, v in per_run.items() if v)
-                   + "):"), "over the data draws and network seeds, the MLP's test error is significantly larger",
-                   f"{sum(flags)} of {len(flags)} (setup, run) pairs above 10x")
-    rivals = ("p1_sandwich", "p2_sandwich_0.1", "p3_sandwich_0.1")
-    if all(k in recs for k in rivals):
-        # every run (data seed, network seed) with a P1 row and at least one rival, judged run by run
-        per_run = {run: {k: r["test"]["mse"] for k, r in got.items()} for run, got in _by_run(recs, rivals).items()
-                   if "p1_sandwich" in got and len(got) > 1}
-        wins = [min(got, key=got.get) == "p1_sandwich" for got in per_run.values()]
-        counts = {k: sum(1 for g in per_run.values() if k in g) for k in rivals}
-        means = {k: sum(g[k] for g in per_run.values() if k in g) / counts[k] for k in rivals if counts[k]}
-        out.append("- " + _verdict(agreement(wins), "*\"P1 achieves the best overall performance\"* (test MSE per "
-                   "run, data seed and network seed: " + "; ".join(
-                       f"{_run_label(run)}: " + ", ".join(f"{k} {v:.2e}" for k, v in got.items())
-                       for run, got in per_run.items())
-                   + "; mean over the runs " + ", ".join(f"{k} {v:.2e}" for k, v in means.items())
-                   + "; judged run by run):"),
-                   "P1 achieves the best overall performance",
-                   f"P1 lowest test MSE in {sum(wins)} of {len(wins)} runs (data and network seeds); mean P1 "
-                   f"{means['p1_sandwich']:.2e}" + "".join(
-                       f", {k.split('_')[0].upper()} {v:.2e}"
-                       + ("" if counts[k] == len(per_run) else f" ({counts[k]} run{'s' * (counts[k] > 1)})")
-                       for k, v in means.items() if k != "p1_sandwich"))
-    _layer_claims(recs, out)
-    _more_claims(recs, sims, out)
-    return out
-
-
-LAYERS = ("sandwich", "orthogonal", "spectral")
-LAYER_ROWS = {"P1": "p1_{}", "P2": "p2_{}_0.1", "P3": "p3_{}_0.1"}  # Table III's row of each method and layer
-
-
-def _layer_runs(recs: dict[str, dict]) -> dict[tuple[int, int], dict[str, dict[str, dict]]]:
-    """{run: {method: {layer: certify row}}} of Table III's rows over every recorded run."""
-    runs: dict[tuple[int, int], dict[str, dict[str, dict]]] = {}
-    for method, row in LAYER_ROWS.items():
-        for run, got in _by_run(recs, [row.format(layer) for layer in LAYERS]).items():
-            runs.setdefault(run, {})[method] = {layer: got[row.format(layer)] for layer in LAYERS
-                                                if row.format(layer) in got}
-    return runs
-
-
-def _layer_claims(recs: dict[str, dict], out: Verdicts) -> None:
-    """Table III's claims, run by run (data seed, network seed), under the reading the paper's own
-    table supports: the certificate (P1's Cert. / L_data; P2 and P3 fix it at 1.1 L_data by
-    construction) and the fit of the training data (each method's train MSE). Test MSE is shown,
-    not judged: there the paper's own spectral P1 row (7.2e-4) beats its Sandwich one (1.2e-3)."""
-    cert = lambda r: r["lipschitz"]["certified_upper"] / r["lipschitz"]["data"]  # noqa: E731
-    first, second, parts = [], [], []
-    for run, methods in _layer_runs(recs).items():
-        readings = [("P1 Cert. / L_data", {k: cert(r) for k, r in methods.get("P1", {}).items()}, ".3f")]
-        readings += [(f"{m} train MSE", {k: r["train"]["mse"] for k, r in layers.items()}, ".1e")
-                     for m, layers in methods.items()]
-        readings = [(what, vals, fmt) for what, vals, fmt in readings if len(vals) > 1]
-        for _what, vals, _fmt in readings:
-            order = sorted(vals, key=vals.get)
-            first.append(order[0] == "sandwich")
-            if len(order) == 3:
-                second.append(order[1] == "orthogonal")
-        test = {k: r["test"]["mse"] for k, r in methods.get("P1", {}).items() if r.get("test")}
-        if readings:
-            parts.append(f"{_run_label(run)}: " + "; ".join(
-                f"{what} " + ", ".join(f"{k} {format(v, fmt)}" for k, v in vals.items()) for what, vals, fmt in readings)
-                + ("; P1 test MSE, not judged, " + ", ".join(f"{k} {v:.2e}" for k, v in test.items()) if len(test) > 1
-                   else ""))
-    if first:
-        out.append("- " + _verdict(agreement(first), "Table III, *\"Sandwich layers produce tightest Lipschitz "
-                   "bounds and best approximation accuracy\"* (accuracy read as the fit of the training data, the "
-                   "reading under which the paper's own table holds; Sandwich lowest, run by run: "
-                   + " | ".join(parts) + "):"),
-                   "Table III: Sandwich layers give the tightest bounds and the best accuracy",
-                   f"Sandwich first on {sum(first)} of {len(first)} (P1's Cert. / L_data, each method's train MSE; "
-                   f"{len(parts)} run{'s' * (len(parts) > 1)})")
-    if second:
-        out.append("- " + _verdict(agreement(second), "Table III, *\"closely followed by Orthogonal\"* (Orthogonal "
-                   "second by the same readings, in every run and method with all three layers, figures above):"),
-                   "Table III: closely followed by Orthogonal", f"Orthogonal second on {sum(second)} of {len(second)}")
-
-
-def _spectral_claim(recs: dict[str, dict], out: Verdicts) -> None:
-    """Table III's spectral rows against the Sandwich row of the same method and run: worse read as
-    a train MSE more than 10x or a certificate more than 1.2x the Sandwich one."""
-    ok, parts = [], []
-    for run, methods in _layer_runs(recs).items():
-        for m, layers in methods.items():
-            if "spectral" in layers and "sandwich" in layers:
-                sp, sw = layers["spectral"], layers["sandwich"]
-                ratio = sp["lipschitz"]["certified_upper"] / sw["lipschitz"]["certified_upper"]
-                ok.append(sp["train"]["mse"] > 10 * sw["train"]["mse"] or ratio > 1.2)
-                parts.append(f"{m} {_run_label(run)} train MSE {sp['train']['mse']:.1e} vs {sw['train']['mse']:.1e}, "
-                             f"Cert. {ratio:.2f}x")
-    if ok:
-        out.append("- " + _verdict(agreement(ok), "Table III, *\"performance was significantly worse with the "
-                   "spectral layer\"* (against the Sandwich row of the same method and run; read as a train MSE more "
-                   "than 10x or a certificate more than 1.2x the Sandwich one: " + "; ".join(parts) + "):"),
-                   "Table III: spectral layers are significantly worse",
-                   f"{sum(ok)} of {len(ok)} (method, run) pairs")
-
-
-def _decay_cost_claim(recs: dict[str, dict], prefix: str, setup: str, out: Verdicts) -> None:
-    """Table II's cost of weight decay on one setup, in every run with wd 0.001 and 1.0 recorded: the
-    train MSE at 1.0 more than 100x the one at 0.001; beside it the a-posteriori certificates."""
-    costs, certs = {}, []
-    for run, wd in _decay_runs(recs, prefix).items():
-        rows = dict(wd)
-        if 0.001 in rows and 1.0 in rows:
-            costs[run] = rows[1.0]["train"]["mse"] / max(rows[0.001]["train"]["mse"], 1e-300)
-        certs += [r["lipschitz"]["certified_upper"] / r["lipschitz"]["data"] for _w, r in wd
-                  if r["lipschitz"]["certified_upper"]]
-    if not costs:
-        return
-    out.append("- " + _verdict(agreement(c > 100 for c in costs.values()), f"Table II ({setup}), *\"does not yield "
-               "certified Lipschitz bounds and comes at the cost of significantly worse interpolation performance\"* "
-               "(train MSE at wd 1.0 / at wd 0.001, run by run: " + ", ".join(
-                   f"{_run_label(run)} {c:.3g}" for run, c in costs.items()) + "; costs read as more than 100x; no "
-               "certificate comes from the training, the a-posteriori bounds of `certify` are at "
-               + _span(certs, ".1f") + " L_data):"),
-               f"Table II ({setup}): weight decay costs interpolation",
-               f"train MSE x{_span(list(costs.values()), '.3g')} from wd 0.001 to 1.0 over {len(costs)} "
-               f"run{'s' * (len(costs) > 1)}")
-
-
-def _validation_claim(recs: dict[str, dict], out: Verdicts) -> None:
-    """Weight decay needs a validation set to choose its coefficient, Lipschitz-minimal interpolation
-    only the training data: read as P1 (no hyperparameter) within a factor 1.5 of the best test MSE
-    of each Table II setup (the decay a validation set would pick at best), run by run (P1 of the
-    same data and network seed), in every run with three or more of the setup's decays recorded."""
-    p1 = {run: got["p1_sandwich"]["test"]["mse"] for run, got in _by_run(recs, ["p1_sandwich"]).items()}
-    ok, parts = [], []
-    for prefix, (setup, _t) in T2_SETUPS.items():
-        for run, wd in _decay_runs(recs, prefix).items():
-            tests = [r["test"]["mse"] for _w, r in wd if r.get("test")]
-            if run not in p1 or len(tests) < 3:
-                continue
-            ok.append(p1[run] <= 1.5 * min(tests))
-            parts.append(f"{setup}, {_run_label(run)}: P1 {p1[run]:.2e}, best {min(tests):.2e}, worst "
-                         f"{max(tests):.2e} over {len(tests)} decays")
-    if not ok:
-        return
-    out.append("- " + _verdict(agreement(ok), "*\"choosing the right regularization hyperparameter requires a "
-               "separate validation data set, whereas Lipschitz-minimal interpolation can be applied with access only "
-               "to training data\"* (read as LipNet-P1, with no hyperparameter, within a factor 1.5 of the best "
-               "weight decay of each Table II setup, run by run: " + "; ".join(parts) + "):"),
-               "weight decay needs a validation set; Lipschitz-minimal interpolation only the training data",
-               f"P1 within 1.5x of the best decay in {sum(ok)} of {len(ok)} (Table II setup, run) pairs")
-
-
-def _recorded_runs(recs: dict[str, dict], base: str) -> list[str]:
-    """BASE's records over every draw and network seed (see _runs)."""
-    return [name for _d, _n, name in _runs(base) if name in recs]
-
-
-def _paired_runs(recs: dict[str, dict], base: str, other: str) -> list[tuple[str, str]]:
-    """(BASE's record, OTHER's record) of every run (data seed, network seed) that has both."""
-    return [(a, b) for (_d, _n, a), (_e, _m, b) in zip(_runs(base), _runs(other)) if a in recs and b in recs]
-
-
-def _train(recs: dict[str, dict], key: str, what: str = "max") -> float:
-    return recs[key]["certify"]["train"][what]
-
-
-def _more_claims(recs: dict[str, dict], sims: dict[str, dict], out: Verdicts) -> None:
-    """The claims of the paper's text beyond its tables' headline comparisons, each under a stated reading."""
-    nets = [n for k in ("p1_sandwich", "mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu") for n in _recorded_runs(recs, k)]
-    if "p1_sandwich" in nets and len(nets) > 1:
-        ok = [_train(recs, k) <= 1e-3 for k in nets]
-        out.append("- " + _verdict(agreement(ok), "*\"the dataset can be interpolated by both models\"* (LipNet-P1 and the MLPs; "
-                   f"read as train Max <= 1e-3, the paper's MLP {PAPER_T1['mlp'][1]:.1e}: " + ", ".join(
-                       f"{k} {_train(recs, k):.1e}" for k in nets) + "):"),
-                   "LipNet-P1 and the MLP both interpolate", f"train Max <= 1e-3 for {sum(ok)} of {len(ok)}")
-    mlps = [n for k in ("mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu") for _d, _n, n in _runs(k) if n in sims]
-    if mlps:
-        ok = [(sims[k]["mse_end"] or 0.0) > 1e-2 for k in mlps]
-        out.append("- " + _verdict(agreement(ok), "Fig. 3, *\"The MLP model converges to a different equilibrium point\"* "
-                   "(read as a simulation MSE above 1e-2 at 10 s, where the true trajectories have settled: "
-                   + ", ".join(f"{k} {_f(sims[k]['mse_end'])}" for k in mlps) + "):"),
-                   "Fig. 3: the MLP converges to a different equilibrium",
-                   f"MSE at 10 s above 1e-2 for {sum(ok)} of {len(ok)} MLP runs (setups, draws, seeds)")
-    if "p1_sandwich" in recs:
-        r = {n: _emp_ratio(recs, n) for n in _recorded_runs(recs, "p1_sandwich")}
-        out.append("- " + _verdict(agreement(v <= 1.5 for v in r.values()), "Fig. 4, *\"LipNet preserves the smooth "
-                   "structure across different x2\"* (read from the empirical Lipschitz constant on D: P1's Emp. L / "
-                   "L_data over every draw and seed " + ", ".join(f"{k} {v:.2f}" for k, v in r.items())
-                   + "; smooth read as at most 1.5):"),
-                   "Fig. 4: the LipNet's field is smooth", f"P1 Emp. L / L_data {_span(list(r.values()), '.2f')}")
-    for prefix, (setup, _text) in T2_SETUPS.items():
-        _decay_cost_claim(recs, prefix, setup, out)
-    _validation_claim(recs, out)
-    _spectral_claim(recs, out)
 
 
 COMMANDS = {

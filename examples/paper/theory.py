@@ -50,7 +50,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from make_results import BOUNDED  # this folder's page writer and its sections: one reading of the records
+from page_rows import BOUNDED  # this folder's page modules: one reading of the records
 from page_theory import proposition1_records, rate_records, rate_shape
 from scipy.spatial import cKDTree
 
