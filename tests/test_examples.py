@@ -69,11 +69,13 @@ def test_paper_pipeline_full_writes_results(tmp_path):
     assert "| p3_spectral_0.1 |" in text
     assert "| p1_sandwich | 0, 2, 3 |" in text and "| kirszbraun | 0, 2, 3 |" in text  # every draw fitted
     assert (results.parent / "figs" / "p1_sandwich_error.png").exists()
-    # models, simulations (Table I, Table II with both setups and activations, the network rows of two
-    # more draws and of the network seeds), bounds
+    # models (Tables I-III, and the compared rows and Table II on two more draws and a second network
+    # seed), simulations (Table I's networks, Table II with both setups and activations, the simulated
+    # network rows of the two more draws and of the network seed), bounds
     mr = _make_results()
     records = [p for p in (results.parent / "results").glob("*.json") if not p.name.startswith("theory_")]
-    assert len(records) == len(mr.MODELS) + len(mr.SIM_ROWS) + len(mr.BOUNDED) == 70 + (7 + 32 + 10 + 6) + 4
+    assert len(records) == len(mr.MODELS) + len(mr.SIM_ROWS) + len(mr.BOUNDED) == 183 + (7 + 32 + 10 + 5) + 4
+    assert "| mlp_paper_wd_relu_5.0 | 0/0, 2/0, 3/0, 0/1 |" in text  # Table II over every run
     # the theory section: the rate and the noise rows at the quick sizes and the sample plan, with its figure
     assert {p.name for p in (results.parent / "results").glob("theory_*.json")} == {
         "theory_rate_midpoint_100.json", "theory_rate_midpoint_300.json", "theory_noise_1_100.json",
