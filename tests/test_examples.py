@@ -255,6 +255,9 @@ def test_results_page_judges_table_ii_and_iii_run_by_run(tmp_path, capsys):
     # Sandwich first on both runs: P1's Cert. and train MSE, P2's train MSE (2 runs x 3 readings)
     assert "**holds**" in row("tightest bounds") and "6 of 6" in row("tightest bounds")
     assert "**partly holds**" in row("closely followed") and "3 of 4" in row("closely followed")
+    # the reading that breaks the order is named, ranked (certificates / L_data = 4.0)
+    assert "not on data 0, net 1, P1 Cert. / L_data sandwich 1.200 < spectral 1.500 < orthogonal 1.750" in \
+        row("closely followed")
     spectral = row("spectral layers are significantly worse")
     assert "**partly holds**" in spectral and "3 of 4 (method, run) pairs" in spectral
     claims = text[text.index("## The paper's claims, checked"):]

@@ -207,16 +207,22 @@ def _layer_claims(recs: dict[str, dict], out: Verdicts) -> None:
     not judged: there the paper's own spectral P1 row (7.2e-4) beats its Sandwich one (1.2e-3)."""
     cert = lambda r: r["lipschitz"]["certified_upper"] / r["lipschitz"]["data"]  # noqa: E731
     first, second, parts = [], [], []
+    misses: dict[str, list[str]] = {"first": [], "second": []}  # the readings where the order differs
     for run, methods in _layer_runs(recs).items():
         readings = [("P1 Cert. / L_data", {k: cert(r) for k, r in methods.get("P1", {}).items()}, ".3f")]
         readings += [(f"{m} train MSE", {k: r["train"]["mse"] for k, r in layers.items()}, ".1e")
                      for m, layers in methods.items()]
         readings = [(what, vals, fmt) for what, vals, fmt in readings if len(vals) > 1]
-        for _what, vals, _fmt in readings:
+        for what, vals, fmt in readings:
             order = sorted(vals, key=vals.get)
             first.append(order[0] == "sandwich")
             if len(order) == 3:
                 second.append(order[1] == "orthogonal")
+            ranked = f"{run_label(run)}, {what} " + " < ".join(f"{k} {format(vals[k], fmt)}" for k in order)
+            if order[0] != "sandwich":
+                misses["first"].append(ranked)
+            if len(order) == 3 and order[1] != "orthogonal":
+                misses["second"].append(ranked)
         test = {k: r["test"]["mse"] for k, r in methods.get("P1", {}).items() if r.get("test")}
         if readings:
             parts.append(f"{run_label(run)}: " + "; ".join(
@@ -230,11 +236,12 @@ def _layer_claims(recs: dict[str, dict], out: Verdicts) -> None:
                    + " | ".join(parts) + "):"),
                    "Table III: Sandwich layers give the tightest bounds and the best accuracy",
                    f"Sandwich first on {sum(first)} of {len(first)} (P1's Cert. / L_data, each method's train MSE; "
-                   f"{len(parts)} run{'s' * (len(parts) > 1)})")
+                   f"{len(parts)} run{'s' * (len(parts) > 1)})" + "".join(f"; not on {m}" for m in misses["first"]))
     if second:
         out.append("- " + _verdict(agreement(second), "Table III, *\"closely followed by Orthogonal\"* (Orthogonal "
                    "second by the same readings, in every run and method with all three layers, figures above):"),
-                   "Table III: closely followed by Orthogonal", f"Orthogonal second on {sum(second)} of {len(second)}")
+                   "Table III: closely followed by Orthogonal", f"Orthogonal second on {sum(second)} of {len(second)}"
+                   + "".join(f"; not on {m}" for m in misses["second"]))
 
 
 def _spectral_claim(recs: dict[str, dict], out: Verdicts) -> None:
