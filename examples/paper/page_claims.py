@@ -27,52 +27,6 @@ from page_rows import (
 from page_theory import WORD, agreement
 
 
-def _verdict(holds: bool | None, text: str) -> str:
-    return f"{text} **{WORD[holds]}** here"
-
-
-def _decay_runs(recs: dict[str, dict], prefix: str) -> dict[tuple[int, int], list[tuple[float, dict]]]:
-    """{run: [(weight decay, certify row), ...]} of one Table II setup, the decays in Table II's order."""
-    return {run: [(float(k[len(prefix) + 1:]), r) for k, r in rows.items()]
-            for run, rows in by_run(recs, T2_ROWS[prefix]).items()}
-
-
-def _weight_decay_claim(recs: dict[str, dict], prefix: str, setup: str, out: Verdicts) -> None:
-    """Table II's trend on one MLP setup, judged in every run with three or more decays recorded
-    (at least one at wd <= 0.01 and one at 0.05-1.0): the best test MSE and the least Emp. L of the
-    larger decays lower than the small decays' by more than the page's noise thresholds (a factor
-    1.5 and 10 %)."""
-    flags, parts = [], []
-    for run, wd in _decay_runs(recs, prefix).items():
-        small = [r for w, r in wd if w <= 0.01]
-        mid = [r for w, r in wd if 0.05 <= w <= 1.0]
-        if len(wd) < 3 or not small or not mid:
-            continue
-        t_small, t_mid = (min(r["test"]["mse"] for r in rows) for rows in (small, mid))
-        e_small, e_mid = (min(r["lipschitz"]["empirical_lower"] for r in rows) for rows in (small, mid))
-        flags += [t_mid < t_small / 1.5, e_mid < e_small / 1.1]
-        parts.append(f"{run_label(run)}: best test MSE {t_small:.1e} and {t_mid:.1e}, least Emp. L {e_small:.3f} "
-                     f"and {e_mid:.3f}")
-    if not flags:
-        return
-    out.append("- " + _verdict(agreement(flags), f"Table II ({setup}), *\"increasing the weight decay reduces the "
-               "empirical Lipschitz bound and improves test accuracy\"* (wd <= 0.01 against 0.05-1.0, run by run: "
-               + "; ".join(parts) + "; read as lower by more than a factor 1.5 and 10 %):"),
-               f"Table II ({setup}): weight decay lowers Emp. L and the test error",
-               f"{sum(flags)} of {len(flags)} readings (test MSE, Emp. L) over {len(parts)} "
-               f"run{'s' * (len(parts) > 1)}")
-
-
-def _also(sims: dict[str, dict], keys: list[str], what: str) -> str:
-    """"; N WHAT: largest MSE at 10 s V (key)" for the simulations of KEYS, or nothing."""
-    if not keys:
-        return ""
-    worst = max(keys, key=lambda k: sims[k]["mse_end"] or 0.0)
-    peak = max(keys, key=lambda k: sims[k]["mse_max"] or 0.0)
-    return (f"; {len(keys)} {what}: largest MSE at 10 s {cell(sims[worst]['mse_end'])} ({worst}), over time "
-            f"{cell(sims[peak]['mse_max'])} ({peak})")
-
-
 class Verdicts(list):
     """The verdict lines of :func:`claims`, each also kept as (claim, verdict, evidence) for the
     page's summary table."""
@@ -93,6 +47,20 @@ def summary_table(verdicts: Verdicts) -> str:
     rows = ["| claim | verdict | evidence |", "|---|---|---|"]
     rows += [f"| {c} | **{WORD[h]}** | {e} |" for c, h, e in verdicts.summary]
     return "\n".join(rows)
+
+
+def _verdict(holds: bool | None, text: str) -> str:
+    return f"{text} **{WORD[holds]}** here"
+
+
+def _also(sims: dict[str, dict], keys: list[str], what: str) -> str:
+    """"; N WHAT: largest MSE at 10 s V (key)" for the simulations of KEYS, or nothing."""
+    if not keys:
+        return ""
+    worst = max(keys, key=lambda k: sims[k]["mse_end"] or 0.0)
+    peak = max(keys, key=lambda k: sims[k]["mse_max"] or 0.0)
+    return (f"; {len(keys)} {what}: largest MSE at 10 s {cell(sims[worst]['mse_end'])} ({worst}), over time "
+            f"{cell(sims[peak]['mse_max'])} ({peak})")
 
 
 def claims(recs: dict[str, dict], sims: dict[str, dict]) -> Verdicts:
@@ -186,6 +154,116 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> Verdicts:
     return out
 
 
+def _more_claims(recs: dict[str, dict], sims: dict[str, dict], out: Verdicts) -> None:
+    """The claims of the paper's text beyond its tables' headline comparisons, each under a stated reading."""
+    nets = [n for k in ("p1_sandwich", "mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu") for n in recorded_runs(recs, k)]
+    if "p1_sandwich" in nets and len(nets) > 1:
+        ok = [train_fig(recs, k) <= 1e-3 for k in nets]
+        out.append("- " + _verdict(agreement(ok), "*\"the dataset can be interpolated by both models\"* (LipNet-P1 and the MLPs; "
+                   f"read as train Max <= 1e-3, the paper's MLP {PAPER_T1['mlp'][1]:.1e}: " + ", ".join(
+                       f"{k} {train_fig(recs, k):.1e}" for k in nets) + "):"),
+                   "LipNet-P1 and the MLP both interpolate", f"train Max <= 1e-3 for {sum(ok)} of {len(ok)}")
+    mlps = [n for k in ("mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu") for _d, _n, n in runs_of(k) if n in sims]
+    if mlps:
+        ok = [(sims[k]["mse_end"] or 0.0) > 1e-2 for k in mlps]
+        out.append("- " + _verdict(agreement(ok), "Fig. 3, *\"The MLP model converges to a different equilibrium point\"* "
+                   "(read as a simulation MSE above 1e-2 at 10 s, where the true trajectories have settled: "
+                   + ", ".join(f"{k} {cell(sims[k]['mse_end'])}" for k in mlps) + "):"),
+                   "Fig. 3: the MLP converges to a different equilibrium",
+                   f"MSE at 10 s above 1e-2 for {sum(ok)} of {len(ok)} MLP runs (setups, draws, seeds)")
+    if "p1_sandwich" in recs:
+        r = {n: emp_ratio(recs, n) for n in recorded_runs(recs, "p1_sandwich")}
+        out.append("- " + _verdict(agreement(v <= 1.5 for v in r.values()), "Fig. 4, *\"LipNet preserves the smooth "
+                   "structure across different x2\"* (read from the empirical Lipschitz constant on D: P1's Emp. L / "
+                   "L_data over every draw and seed " + ", ".join(f"{k} {v:.2f}" for k, v in r.items())
+                   + "; smooth read as at most 1.5):"),
+                   "Fig. 4: the LipNet's field is smooth", f"P1 Emp. L / L_data {span(list(r.values()), '.2f')}")
+    for prefix, (setup, _text) in T2_SETUPS.items():
+        _decay_cost_claim(recs, prefix, setup, out)
+    _validation_claim(recs, out)
+    _spectral_claim(recs, out)
+
+
+def _decay_runs(recs: dict[str, dict], prefix: str) -> dict[tuple[int, int], list[tuple[float, dict]]]:
+    """{run: [(weight decay, certify row), ...]} of one Table II setup, the decays in Table II's order."""
+    return {run: [(float(k[len(prefix) + 1:]), r) for k, r in rows.items()]
+            for run, rows in by_run(recs, T2_ROWS[prefix]).items()}
+
+
+def _weight_decay_claim(recs: dict[str, dict], prefix: str, setup: str, out: Verdicts) -> None:
+    """Table II's trend on one MLP setup, judged in every run with three or more decays recorded
+    (at least one at wd <= 0.01 and one at 0.05-1.0): the best test MSE and the least Emp. L of the
+    larger decays lower than the small decays' by more than the page's noise thresholds (a factor
+    1.5 and 10 %)."""
+    flags, parts = [], []
+    for run, wd in _decay_runs(recs, prefix).items():
+        small = [r for w, r in wd if w <= 0.01]
+        mid = [r for w, r in wd if 0.05 <= w <= 1.0]
+        if len(wd) < 3 or not small or not mid:
+            continue
+        t_small, t_mid = (min(r["test"]["mse"] for r in rows) for rows in (small, mid))
+        e_small, e_mid = (min(r["lipschitz"]["empirical_lower"] for r in rows) for rows in (small, mid))
+        flags += [t_mid < t_small / 1.5, e_mid < e_small / 1.1]
+        parts.append(f"{run_label(run)}: best test MSE {t_small:.1e} and {t_mid:.1e}, least Emp. L {e_small:.3f} "
+                     f"and {e_mid:.3f}")
+    if not flags:
+        return
+    out.append("- " + _verdict(agreement(flags), f"Table II ({setup}), *\"increasing the weight decay reduces the "
+               "empirical Lipschitz bound and improves test accuracy\"* (wd <= 0.01 against 0.05-1.0, run by run: "
+               + "; ".join(parts) + "; read as lower by more than a factor 1.5 and 10 %):"),
+               f"Table II ({setup}): weight decay lowers Emp. L and the test error",
+               f"{sum(flags)} of {len(flags)} readings (test MSE, Emp. L) over {len(parts)} "
+               f"run{'s' * (len(parts) > 1)}")
+
+
+def _decay_cost_claim(recs: dict[str, dict], prefix: str, setup: str, out: Verdicts) -> None:
+    """Table II's cost of weight decay on one setup, in every run with wd 0.001 and 1.0 recorded: the
+    train MSE at 1.0 more than 100x the one at 0.001; beside it the a-posteriori certificates."""
+    costs, certs = {}, []
+    for run, wd in _decay_runs(recs, prefix).items():
+        rows = dict(wd)
+        if 0.001 in rows and 1.0 in rows:
+            costs[run] = rows[1.0]["train"]["mse"] / max(rows[0.001]["train"]["mse"], 1e-300)
+        certs += [r["lipschitz"]["certified_upper"] / r["lipschitz"]["data"] for _w, r in wd
+                  if r["lipschitz"]["certified_upper"]]
+    if not costs:
+        return
+    out.append("- " + _verdict(agreement(c > 100 for c in costs.values()), f"Table II ({setup}), *\"does not yield "
+               "certified Lipschitz bounds and comes at the cost of significantly worse interpolation performance\"* "
+               "(train MSE at wd 1.0 / at wd 0.001, run by run: " + ", ".join(
+                   f"{run_label(run)} {c:.3g}" for run, c in costs.items()) + "; costs read as more than 100x; no "
+               "certificate comes from the training, the a-posteriori bounds of `certify` are at "
+               + span(certs, ".1f") + " L_data):"),
+               f"Table II ({setup}): weight decay costs interpolation",
+               f"train MSE x{span(list(costs.values()), '.3g')} from wd 0.001 to 1.0 over {len(costs)} "
+               f"run{'s' * (len(costs) > 1)}")
+
+
+def _validation_claim(recs: dict[str, dict], out: Verdicts) -> None:
+    """Weight decay needs a validation set to choose its coefficient, Lipschitz-minimal interpolation
+    only the training data: read as P1 (no hyperparameter) within a factor 1.5 of the best test MSE
+    of each Table II setup (the decay a validation set would pick at best), run by run (P1 of the
+    same data and network seed), in every run with three or more of the setup's decays recorded."""
+    p1 = {run: got["p1_sandwich"]["test"]["mse"] for run, got in by_run(recs, ["p1_sandwich"]).items()}
+    ok, parts = [], []
+    for prefix, (setup, _t) in T2_SETUPS.items():
+        for run, wd in _decay_runs(recs, prefix).items():
+            tests = [r["test"]["mse"] for _w, r in wd if r.get("test")]
+            if run not in p1 or len(tests) < 3:
+                continue
+            ok.append(p1[run] <= 1.5 * min(tests))
+            parts.append(f"{setup}, {run_label(run)}: P1 {p1[run]:.2e}, best {min(tests):.2e}, worst "
+                         f"{max(tests):.2e} over {len(tests)} decays")
+    if not ok:
+        return
+    out.append("- " + _verdict(agreement(ok), "*\"choosing the right regularization hyperparameter requires a "
+               "separate validation data set, whereas Lipschitz-minimal interpolation can be applied with access only "
+               "to training data\"* (read as LipNet-P1, with no hyperparameter, within a factor 1.5 of the best "
+               "weight decay of each Table II setup, run by run: " + "; ".join(parts) + "):"),
+               "weight decay needs a validation set; Lipschitz-minimal interpolation only the training data",
+               f"P1 within 1.5x of the best decay in {sum(ok)} of {len(ok)} (Table II setup, run) pairs")
+
+
 LAYERS = ("sandwich", "orthogonal", "spectral")
 LAYER_ROWS = {"P1": "p1_{}", "P2": "p2_{}_0.1", "P3": "p3_{}_0.1"}  # Table III's row of each method and layer
 
@@ -262,81 +340,3 @@ def _spectral_claim(recs: dict[str, dict], out: Verdicts) -> None:
                    "than 10x or a certificate more than 1.2x the Sandwich one: " + "; ".join(parts) + "):"),
                    "Table III: spectral layers are significantly worse",
                    f"{sum(ok)} of {len(ok)} (method, run) pairs")
-
-
-def _decay_cost_claim(recs: dict[str, dict], prefix: str, setup: str, out: Verdicts) -> None:
-    """Table II's cost of weight decay on one setup, in every run with wd 0.001 and 1.0 recorded: the
-    train MSE at 1.0 more than 100x the one at 0.001; beside it the a-posteriori certificates."""
-    costs, certs = {}, []
-    for run, wd in _decay_runs(recs, prefix).items():
-        rows = dict(wd)
-        if 0.001 in rows and 1.0 in rows:
-            costs[run] = rows[1.0]["train"]["mse"] / max(rows[0.001]["train"]["mse"], 1e-300)
-        certs += [r["lipschitz"]["certified_upper"] / r["lipschitz"]["data"] for _w, r in wd
-                  if r["lipschitz"]["certified_upper"]]
-    if not costs:
-        return
-    out.append("- " + _verdict(agreement(c > 100 for c in costs.values()), f"Table II ({setup}), *\"does not yield "
-               "certified Lipschitz bounds and comes at the cost of significantly worse interpolation performance\"* "
-               "(train MSE at wd 1.0 / at wd 0.001, run by run: " + ", ".join(
-                   f"{run_label(run)} {c:.3g}" for run, c in costs.items()) + "; costs read as more than 100x; no "
-               "certificate comes from the training, the a-posteriori bounds of `certify` are at "
-               + span(certs, ".1f") + " L_data):"),
-               f"Table II ({setup}): weight decay costs interpolation",
-               f"train MSE x{span(list(costs.values()), '.3g')} from wd 0.001 to 1.0 over {len(costs)} "
-               f"run{'s' * (len(costs) > 1)}")
-
-
-def _validation_claim(recs: dict[str, dict], out: Verdicts) -> None:
-    """Weight decay needs a validation set to choose its coefficient, Lipschitz-minimal interpolation
-    only the training data: read as P1 (no hyperparameter) within a factor 1.5 of the best test MSE
-    of each Table II setup (the decay a validation set would pick at best), run by run (P1 of the
-    same data and network seed), in every run with three or more of the setup's decays recorded."""
-    p1 = {run: got["p1_sandwich"]["test"]["mse"] for run, got in by_run(recs, ["p1_sandwich"]).items()}
-    ok, parts = [], []
-    for prefix, (setup, _t) in T2_SETUPS.items():
-        for run, wd in _decay_runs(recs, prefix).items():
-            tests = [r["test"]["mse"] for _w, r in wd if r.get("test")]
-            if run not in p1 or len(tests) < 3:
-                continue
-            ok.append(p1[run] <= 1.5 * min(tests))
-            parts.append(f"{setup}, {run_label(run)}: P1 {p1[run]:.2e}, best {min(tests):.2e}, worst "
-                         f"{max(tests):.2e} over {len(tests)} decays")
-    if not ok:
-        return
-    out.append("- " + _verdict(agreement(ok), "*\"choosing the right regularization hyperparameter requires a "
-               "separate validation data set, whereas Lipschitz-minimal interpolation can be applied with access only "
-               "to training data\"* (read as LipNet-P1, with no hyperparameter, within a factor 1.5 of the best "
-               "weight decay of each Table II setup, run by run: " + "; ".join(parts) + "):"),
-               "weight decay needs a validation set; Lipschitz-minimal interpolation only the training data",
-               f"P1 within 1.5x of the best decay in {sum(ok)} of {len(ok)} (Table II setup, run) pairs")
-
-
-def _more_claims(recs: dict[str, dict], sims: dict[str, dict], out: Verdicts) -> None:
-    """The claims of the paper's text beyond its tables' headline comparisons, each under a stated reading."""
-    nets = [n for k in ("p1_sandwich", "mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu") for n in recorded_runs(recs, k)]
-    if "p1_sandwich" in nets and len(nets) > 1:
-        ok = [train_fig(recs, k) <= 1e-3 for k in nets]
-        out.append("- " + _verdict(agreement(ok), "*\"the dataset can be interpolated by both models\"* (LipNet-P1 and the MLPs; "
-                   f"read as train Max <= 1e-3, the paper's MLP {PAPER_T1['mlp'][1]:.1e}: " + ", ".join(
-                       f"{k} {train_fig(recs, k):.1e}" for k in nets) + "):"),
-                   "LipNet-P1 and the MLP both interpolate", f"train Max <= 1e-3 for {sum(ok)} of {len(ok)}")
-    mlps = [n for k in ("mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu") for _d, _n, n in runs_of(k) if n in sims]
-    if mlps:
-        ok = [(sims[k]["mse_end"] or 0.0) > 1e-2 for k in mlps]
-        out.append("- " + _verdict(agreement(ok), "Fig. 3, *\"The MLP model converges to a different equilibrium point\"* "
-                   "(read as a simulation MSE above 1e-2 at 10 s, where the true trajectories have settled: "
-                   + ", ".join(f"{k} {cell(sims[k]['mse_end'])}" for k in mlps) + "):"),
-                   "Fig. 3: the MLP converges to a different equilibrium",
-                   f"MSE at 10 s above 1e-2 for {sum(ok)} of {len(ok)} MLP runs (setups, draws, seeds)")
-    if "p1_sandwich" in recs:
-        r = {n: emp_ratio(recs, n) for n in recorded_runs(recs, "p1_sandwich")}
-        out.append("- " + _verdict(agreement(v <= 1.5 for v in r.values()), "Fig. 4, *\"LipNet preserves the smooth "
-                   "structure across different x2\"* (read from the empirical Lipschitz constant on D: P1's Emp. L / "
-                   "L_data over every draw and seed " + ", ".join(f"{k} {v:.2f}" for k, v in r.items())
-                   + "; smooth read as at most 1.5):"),
-                   "Fig. 4: the LipNet's field is smooth", f"P1 Emp. L / L_data {span(list(r.values()), '.2f')}")
-    for prefix, (setup, _text) in T2_SETUPS.items():
-        _decay_cost_claim(recs, prefix, setup, out)
-    _validation_claim(recs, out)
-    _spectral_claim(recs, out)
