@@ -123,7 +123,8 @@ def record_bound(b: dict) -> dict:
             "train_residual", "evaluation_error")
     data = b.get("sup_error_bound_data")
     sim = b.get("simulation") or {}
-    curves = {k: {"values": c["values"], "certified": c["certified"], "not_certified_because": c["not_certified_because"]}
+    curves = {k: {"values": c["values"], "certified": c["certified"],
+                  "not_certified_because": c["not_certified_because"]}
               for k, c in (sim.get("curves") or {}).items()}
     return {**{k: b.get(k) for k in keep}, "sup_error_bound_data": None if data is None else data["upper"],
             "observed_sup_error": b["check"]["observed_sup_error"],
@@ -192,7 +193,8 @@ def spread_table(recs: dict[str, dict], sims: dict[str, dict] | None, groups: di
     simulation columns unless SIMS is None."""
     cols = 10 if sims is not None else 8
     lines = [f"| model | {label} | L_data | train MSE | train Max | test MSE | Emp. L / L_data | Cert. / L_data | "
-             + ("simulation MSE, largest | simulation MSE at the end |" if sims is not None else ""), "|---" * cols + "|"]
+             + ("simulation MSE, largest | simulation MSE at the end |" if sims is not None else ""),
+             "|---" * cols + "|"]
     for base, members in groups.items():
         got = [(k, recs[name]["certify"], (sims or {}).get(name)) for k, name in members if name in recs]
         if not got:
@@ -208,7 +210,8 @@ def spread_table(recs: dict[str, dict], sims: dict[str, dict] | None, groups: di
                      f"{_spread(col(lambda r: r['train']['max']), '.1e')} | "
                      f"{_spread(col(lambda r: (r['test'] or {}).get('mse')), '.1e')} | "
                      f"{_spread(ratio('empirical_lower'), '.3f')} | {_spread(ratio('certified_upper'), '.3f')} |"
-                     + ("" if sims is None else f" {_spread(sim('mse_max'), '.1e')} | {_spread(sim('mse_end'), '.1e')} |"))
+                     + ("" if sims is None else
+                        f" {_spread(sim('mse_max'), '.1e')} | {_spread(sim('mse_end'), '.1e')} |"))
     return "\n".join(lines)
 
 
@@ -265,8 +268,8 @@ def page(records: Path) -> None:
              ", two fits at a time (full.sh's default)") + "; they are as run, not benchmarks "
           "(`benchmarks/bench_fit.py` times a fit alone).\n")
     print("Each cell is lipfit's figure with the paper's in parentheses. The Lipschitz columns are ratios to "
-          f"each draw's L_data (the paper's divided by its {PAPER_L_DATA}), so the two draws compare; ⚑ marks a train MSE "
-          "more than 100x off the paper's. `mlp` and `mlp_relu` are lipfit's MLP setup (Adam, then a "
+          f"each draw's L_data (the paper's divided by its {PAPER_L_DATA}), so the two draws compare; ⚑ marks a "
+          "train MSE more than 100x off the paper's. `mlp` and `mlp_relu` are lipfit's MLP setup (Adam, then a "
           "Levenberg-Marquardt or L-BFGS polish); `mlp_paper` and `mlp_paper_relu` the paper-like one "
           "(`examples/presets/mlp-paper.yaml`: Adam only, float32, until train MSE 1e-9 or 100,000 steps); all "
           "four sit beside the paper's one MLP row.\n")
@@ -372,7 +375,8 @@ def long_table(recs: dict[str, dict]) -> str:
 
 WHY = {  # (title, the likely reason) for each kind of difference; the figures are in the row lines
     "mlp": ("lipfit's MLP setup, tanh", "Adam, then a Levenberg-Marquardt polish, trains far past the paper's "
-            "train error (train MSE {train_mse:mlp} against the paper's {paper_train_mse:mlp}). That polish is the minimum-norm correction of the linearised "
+            "train error (train MSE {train_mse:mlp} against the paper's {paper_train_mse:mlp}). That polish is the "
+            "minimum-norm correction of the linearised "
             "network, a kernel fit of the residuals that favours smooth functions, and the result generalises "
             "far better than the paper's MLP and than every LipNet. The paper names no optimiser; the "
             "paper-like rows show what first-order training to the paper's train error gives instead."),
@@ -387,7 +391,8 @@ WHY = {  # (title, the likely reason) for each kind of difference; the figures a
     "mlp_wd": ("Weight decay (Table II, lipfit's MLP setup)", "AdamW's decoupled decay during 6,000 Adam steps, "
                "with no polish after it (a polish of the plain MSE would undo the decay). Like the paper's, the "
                "train error grows with the decay, but the short Adam phase stops at train MSE "
-               "{train_mse:mlp_wd@0.001-0.1} where the paper's training reached {paper_train_mse:mlp_wd@0.001-0.1} at wd "
+               "{train_mse:mlp_wd@0.001-0.1} where the paper's training reached {paper_train_mse:mlp_wd@0.001-0.1} at "
+               "wd "
                "<= 0.1, and this MLP setup did not overfit in the "
                "first place, so the decay has no test error to win back (the paper-like rows show the paper's "
                "trend)."),
@@ -395,22 +400,29 @@ WHY = {  # (title, the likely reason) for each kind of difference; the figures a
                      "on the cosine schedule) with AdamW's decoupled decay. Its rows follow the paper's trend: "
                      "the train error grows with the decay while the empirical Lipschitz constant and the test "
                      "error fall. Both stay below the paper's at small decay because this setup's MLP overfits "
-                     "less to begin with (Table I: test MSE {test_mse:mlp_paper} here, {paper_test_mse:mlp_paper} in the paper), so the rows differ "
+                     "less to begin with (Table I: test MSE {test_mse:mlp_paper} here, {paper_test_mse:mlp_paper} in "
+                     "the paper), so the rows differ "
                      "from the paper's in level, not in direction."),
     "mlp_wd_relu": ("Weight decay (Table II, lipfit's MLP setup, ReLU)", "As with tanh, 6,000 AdamW steps and no "
                     "polish; with ReLU they end at train MSE {train_mse:mlp_wd_relu@0.001-0.1} and Emp. L / L_data "
-                    "{emp:mlp_wd_relu@0.001-0.1} at every decay up to 0.1, so the decay changes neither the train error nor the Lipschitz constant "
+                    "{emp:mlp_wd_relu@0.001-0.1} at every decay up to 0.1, so the decay changes neither the train "
+                    "error nor the Lipschitz constant "
                     "measurably (the short Adam phase, not the decay, sets the fit); above it the decay underfits "
                     "(train MSE {train_mse:mlp_wd_relu_0.5} at 0.5 to {train_mse:mlp_wd_relu_5.0} at 5)."),
     "mlp_paper_wd_relu": ("Weight decay (Table II, the paper-like setup, ReLU)", "100,000 AdamW steps on the "
                           "cosine schedule: the train error grows with the decay as in the paper (MSE "
-                          "{train_mse:mlp_paper_wd_relu_0.001} at wd 0.001 to {train_mse:mlp_paper_wd_relu_5.0} at 5, paper "
-                          "{paper_train_mse:mlp_paper_wd_relu_0.001} to {paper_train_mse:mlp_paper_wd_relu_5.0}), but the ReLU MLP trained this way "
-                          "does not overfit to begin with (Table I's mlp_paper_relu: Emp. L / L_data {emp:mlp_paper_relu} where the "
+                          "{train_mse:mlp_paper_wd_relu_0.001} at wd 0.001 to {train_mse:mlp_paper_wd_relu_5.0} at 5, "
+                          "paper "
+                          "{paper_train_mse:mlp_paper_wd_relu_0.001} to {paper_train_mse:mlp_paper_wd_relu_5.0}), but "
+                          "the ReLU MLP trained this way "
+                          "does not overfit to begin with (Table I's mlp_paper_relu: Emp. L / L_data "
+                          "{emp:mlp_paper_relu} where the "
                           "tanh one has {emp:mlp_paper}), so the decay has little to remove: the test MSE stays at "
-                          "{test_mse:mlp_paper_wd_relu@0.001-0.5} up to wd 0.5 and is {test_mse:mlp_paper_wd_relu_5.0} at 5, "
+                          "{test_mse:mlp_paper_wd_relu@0.001-0.5} up to wd 0.5 and is {test_mse:mlp_paper_wd_relu_5.0} "
+                          "at 5, "
                           "Emp. L / L_data from {emp:mlp_paper_wd_relu@0.001-0.1} below wd 0.5 to "
-                          "{emp:mlp_paper_wd_relu@0.5-5.0} from it. At wd 5 this network still fits the data (train MSE "
+                          "{emp:mlp_paper_wd_relu@0.5-5.0} from it. At wd 5 this network still fits the data (train "
+                          "MSE "
                           "{train_mse:mlp_paper_wd_relu_5.0}), where the paper's ReLU network had "
                           "{paper_train_mse:mlp_paper_wd_relu_5.0} and lipfit's setup {train_mse:mlp_wd_relu_5.0}."),
     "p1": ("P1", "P1 minimises max(eta, L_data) subject to interpolation, a non-convex problem: with another "
@@ -424,12 +436,14 @@ WHY = {  # (title, the likely reason) for each kind of difference; the figures a
            "300 L-BFGS steps on the 8-th power mean, {minutes} here) and its worst residuals stay above the "
            "paper's at rho <= 0.05; {longer:p3_sandwich_0}."),
     "orthogonal": ("Orthogonal layers", "Each Cayley layer has norm 1 exactly, so the certificate is eta itself: "
-                   "P1 ends at a larger eta than the paper's ({seeds:p1_orthogonal}), and at P2/P3's eta = 1.1 L_data the fit is looser than with Sandwich layers, more "
+                   "P1 ends at a larger eta than the paper's ({seeds:p1_orthogonal}), and at P2/P3's eta = 1.1 L_data "
+                   "the fit is looser than with Sandwich layers, more "
                    "so than in the paper."),
     "spectral": ("Spectral layers", "Each layer is divided by its largest singular value, so the certificate "
                  "is eta times a product of norms that are 1; in these rows the empirical constant found on D "
                  "is {emp_over_cert} of the certificate and the train MSE {train_mse}, where the paper reports "
-                 "{paper_train_mse:p2_spectral_0.1,p3_spectral_0.1} at P2/P3's eta = 1.1 L_data; P1, which may raise eta, interpolates better and generalises "
+                 "{paper_train_mse:p2_spectral_0.1,p3_spectral_0.1} at P2/P3's eta = 1.1 L_data; P1, which may raise "
+                 "eta, interpolates better and generalises "
                  "as well as the paper's."),
 }
 
@@ -549,7 +563,8 @@ def _seed_sentence(recs: dict[str, dict], base: str) -> str:
             f"{', '.join(f'{v:.3f}' for _s, v in got)} against the paper's {paper:.3f}: the seed alone moves it by "
             f"{(hi - lo) / lo * 100:.0f} %, " + ("and the paper's value lies inside that spread, so another "
                                                 "initialisation is enough to explain it" if inside else
-                                                "and the paper's value lies outside that spread, so the seed alone does "
+                                                "and the paper's value lies outside that spread, so the seed alone "
+                                                "does "
                                                 "not explain the difference"))
 
 

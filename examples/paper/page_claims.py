@@ -72,21 +72,25 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> Verdicts:
         holds = agreement(v > 10 for v in worse.values())
         out.append("- " + _verdict(holds, "*\"The test error of the MLP is significantly larger\"* (than LipNet-P1's; "
                    "test MSE ratio MLP / P1: " + ", ".join(f"{k} {v:.3g}" for k, v in worse.items()) +
-                   "; *significantly* read as more than 10x):"), "the MLP's test error is significantly larger than P1's",
-                   f"MLP / P1 test MSE {min(worse.values()):.3g}–{max(worse.values()):.3g} over {len(worse)} MLP setups")
+                   "; *significantly* read as more than 10x):"),
+                   "the MLP's test error is significantly larger than P1's",
+                   f"MLP / P1 test MSE {min(worse.values()):.3g}–{max(worse.values()):.3g} over {len(worse)} "
+                   "MLP setups")
         big = {name: emp_ratio(recs, name) for k in mlps for name in recorded_runs(recs, k)}
         holds = agreement(v > 2 for v in big.values())
         out.append("- " + _verdict(holds, "*\"consistent with its large Lipschitz bound\"* (Emp. L / L_data over "
                    f"every draw and seed, paper {76.1062 / PAPER_L_DATA:.1f}: " + ", ".join(
                        f"{k} {v:.2f}" for k, v in big.items()) + "; LipNet-P1 " + span(
-                       [emp_ratio(recs, n) for n in recorded_runs(recs, lip)], ".2f") + "; large read as more than 2):"),
+                       [emp_ratio(recs, n) for n in recorded_runs(recs, lip)], ".2f")
+                   + "; large read as more than 2):"),
                    "consistent with the MLP's large Lipschitz bound",
-                   f"Emp. L / L_data {min(big.values()):.2f}–{max(big.values()):.2f} (paper {76.1062 / PAPER_L_DATA:.1f})")
+                   f"Emp. L / L_data {min(big.values()):.2f}–{max(big.values()):.2f} "
+                   f"(paper {76.1062 / PAPER_L_DATA:.1f})")
     # Figs. 2-3 are about the interpolating networks: Table I's and the further draws' (the Table II
     # MLPs, regularised away from interpolation, are reported beside the verdict, not in it)
     drawn = [k for k in (*DRAW_ROWS, *SEED_ROWS) if k in sims]  # the further draws and network seeds
-    trail = lambda keys: ", ".join(f"{k}: largest {cell(sims[k]['mse_max'])}, at 10 s {cell(sims[k]['mse_end'])}"  # noqa: E731
-                                   for k in keys)
+    trail = lambda keys: ", ".join(  # noqa: E731
+        f"{k}: largest {cell(sims[k]['mse_max'])}, at 10 s {cell(sims[k]['mse_end'])}" for k in keys)
     lipnets = [k for k in SIMULATED if not k.startswith("mlp") and k in sims]
     if lipnets:
         judged = lipnets + [k for k in drawn if not k.startswith("mlp")]
@@ -156,18 +160,19 @@ def claims(recs: dict[str, dict], sims: dict[str, dict]) -> Verdicts:
 
 def _more_claims(recs: dict[str, dict], sims: dict[str, dict], out: Verdicts) -> None:
     """The claims of the paper's text beyond its tables' headline comparisons, each under a stated reading."""
-    nets = [n for k in ("p1_sandwich", "mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu") for n in recorded_runs(recs, k)]
+    nets = [n for k in ("p1_sandwich", "mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu")
+            for n in recorded_runs(recs, k)]
     if "p1_sandwich" in nets and len(nets) > 1:
         ok = [train_fig(recs, k) <= 1e-3 for k in nets]
-        out.append("- " + _verdict(agreement(ok), "*\"the dataset can be interpolated by both models\"* (LipNet-P1 and the MLPs; "
-                   f"read as train Max <= 1e-3, the paper's MLP {PAPER_T1['mlp'][1]:.1e}: " + ", ".join(
+        out.append("- " + _verdict(agreement(ok), "*\"the dataset can be interpolated by both models\"* (LipNet-P1 "
+                   f"and the MLPs; read as train Max <= 1e-3, the paper's MLP {PAPER_T1['mlp'][1]:.1e}: " + ", ".join(
                        f"{k} {train_fig(recs, k):.1e}" for k in nets) + "):"),
                    "LipNet-P1 and the MLP both interpolate", f"train Max <= 1e-3 for {sum(ok)} of {len(ok)}")
     mlps = [n for k in ("mlp", "mlp_relu", "mlp_paper", "mlp_paper_relu") for _d, _n, n in runs_of(k) if n in sims]
     if mlps:
         ok = [(sims[k]["mse_end"] or 0.0) > 1e-2 for k in mlps]
-        out.append("- " + _verdict(agreement(ok), "Fig. 3, *\"The MLP model converges to a different equilibrium point\"* "
-                   "(read as a simulation MSE above 1e-2 at 10 s, where the true trajectories have settled: "
+        out.append("- " + _verdict(agreement(ok), "Fig. 3, *\"The MLP model converges to a different equilibrium "
+                   "point\"* (read as a simulation MSE above 1e-2 at 10 s, where the true trajectories have settled: "
                    + ", ".join(f"{k} {cell(sims[k]['mse_end'])}" for k in mlps) + "):"),
                    "Fig. 3: the MLP converges to a different equilibrium",
                    f"MSE at 10 s above 1e-2 for {sum(ok)} of {len(ok)} MLP runs (setups, draws, seeds)")
@@ -304,7 +309,8 @@ def _layer_claims(recs: dict[str, dict], out: Verdicts) -> None:
         test = {k: r["test"]["mse"] for k, r in methods.get("P1", {}).items() if r.get("test")}
         if readings:
             parts.append(f"{run_label(run)}: " + "; ".join(
-                f"{what} " + ", ".join(f"{k} {format(v, fmt)}" for k, v in vals.items()) for what, vals, fmt in readings)
+                f"{what} " + ", ".join(f"{k} {format(v, fmt)}" for k, v in vals.items())
+                for what, vals, fmt in readings)
                 + ("; P1 test MSE, not judged, " + ", ".join(f"{k} {v:.2e}" for k, v in test.items()) if len(test) > 1
                    else ""))
     if first:

@@ -68,9 +68,10 @@ def noise_section(records: Path) -> tuple[str, bool | None, str] | None:
     for delta, rows in noisy.items():
         for r in rows:
             c = clean.get(r["n"])
+            clean_err = "–" if c is None else format(c["observed_sup_error"], ".3f")
+            cost = "–" if c is None else format(r["observed_sup_error"] / c["observed_sup_error"], ".2f")
             lines.append(f"| {delta:g} | {r['n']:,} | {r['l_f']:.3f} | {r['corollary_1']:.3f} | "
-                         f"{r['observed_sup_error']:.3f} | {'–' if c is None else format(c['observed_sup_error'], '.3f')} | "
-                         f"{'–' if c is None else format(r['observed_sup_error'] / c['observed_sup_error'], '.2f')} |")
+                         f"{r['observed_sup_error']:.3f} | {clean_err} | {cost} |")
         both = [r for r in rows if r["n"] in clean]
         if len(both) > 1:
             a, b = both[0], both[-1]
@@ -331,7 +332,8 @@ def proposition1_section(records: Path, names) -> tuple[str, bool | None, str] |
         names_ = [c for c in CURVES if c in s["curves"]]
         head = ["t", "observed (largest)", *(f"{c} ({'certified' if s['curves'][c]['certified'] else 'not certified'})"
                                           for c in names_), "contraction, delta observed (estimate)"]
-        lines = [f"**{k}** (delta = {s['delta']:.3f}; {sim['n']} initial conditions):\n", "| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
+        lines = [f"**{k}** (delta = {s['delta']:.3f}; {sim['n']} initial conditions):\n",
+                 "| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
         emp = s.get("empirical") or [None] * len(t)
         for i, ti in enumerate(t):
             vals = [s["curves"][c]["values"][i] for c in names_]
