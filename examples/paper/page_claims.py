@@ -15,6 +15,7 @@ from page_rows import (
     T2_SETUPS,
     by_run,
     cell,
+    cert_over_data,
     emp_ratio,
     mse_on_test,
     paired_runs,
@@ -229,7 +230,7 @@ def _decay_cost_claim(recs: dict[str, dict], prefix: str, setup: str, out: Verdi
         rows = dict(wd)
         if 0.001 in rows and 1.0 in rows:
             costs[run] = rows[1.0]["train"]["mse"] / max(rows[0.001]["train"]["mse"], 1e-300)
-        certs += [r["lipschitz"]["certified_upper"] / r["lipschitz"]["data"] for _w, r in wd
+        certs += [cert_over_data(r) for _w, r in wd
                   if r["lipschitz"]["certified_upper"]]
     if not costs:
         return
@@ -288,11 +289,10 @@ def _layer_claims(recs: dict[str, dict], out: Verdicts) -> None:
     table supports: the certificate (P1's Cert. / L_data; P2 and P3 fix it at 1.1 L_data by
     construction) and the fit of the training data (each method's train MSE). Test MSE is shown,
     not judged: there the paper's own spectral P1 row (7.2e-4) beats its Sandwich one (1.2e-3)."""
-    cert = lambda r: r["lipschitz"]["certified_upper"] / r["lipschitz"]["data"]  # noqa: E731
     first, second, parts = [], [], []
     misses: dict[str, list[str]] = {"first": [], "second": []}  # the readings where the order differs
     for run, methods in _layer_runs(recs).items():
-        readings = [("P1 Cert. / L_data", {k: cert(r) for k, r in methods.get("P1", {}).items()}, ".3f")]
+        readings = [("P1 Cert. / L_data", {k: cert_over_data(r) for k, r in methods.get("P1", {}).items()}, ".3f")]
         readings += [(f"{m} train MSE", {k: r["train"]["mse"] for k, r in layers.items()}, ".1e")
                      for m, layers in methods.items()]
         readings = [(what, vals, fmt) for what, vals, fmt in readings if len(vals) > 1]

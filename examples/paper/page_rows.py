@@ -98,10 +98,14 @@ def runs_of(base: str) -> list[tuple[int, int, str]]:
     return [(k, 0, name) for k, name in draws_of(base)] + [(0, s, name) for s, name in seeds_of(base)[1:]]
 
 
+def cert_over_data(row: dict) -> float:
+    """A certify row's certificate as a ratio to its draw's L_data."""
+    return row["lipschitz"]["certified_upper"] / row["lipschitz"]["data"]
+
+
 def cert_ratio(rec: dict) -> float:
     """A record's certificate as a ratio to its draw's L_data."""
-    lip = rec["certify"]["lipschitz"]
-    return lip["certified_upper"] / lip["data"]
+    return cert_over_data(rec["certify"])
 
 
 def span(values: list[float], fmt: str) -> str:
