@@ -69,13 +69,16 @@ def test_paper_pipeline_full_writes_results(tmp_path):
     assert "| p3_spectral_0.1 |" in text
     assert "| p1_sandwich | 0, 2, 3 |" in text and "| kirszbraun | 0, 2, 3 |" in text  # every draw fitted
     assert (results.parent / "figs" / "p1_sandwich_error.png").exists()
-    # models (Tables I-III, and the compared rows and Table II on two more draws and a second network
-    # seed), simulations (Table I's networks, Table II with both setups and activations, the simulated
+    # models (Tables I-III, and the compared rows and Table II, the paper-like setups at three decays, on
+    # two more draws and a second network seed), simulations (Table I's networks, Table II with both setups and activations, the simulated
     # network rows of the two more draws and of the network seed), bounds
     mr = _make_results()
     records = [p for p in (results.parent / "results").glob("*.json") if not p.name.startswith("theory_")]
-    assert len(records) == len(mr.MODELS) + len(mr.SIM_ROWS) + len(mr.BOUNDED) == 183 + (7 + 32 + 10 + 5) + 4
-    assert "| mlp_paper_wd_relu_5.0 | 0/0, 2/0, 3/0, 0/1 |" in text  # Table II over every run
+    assert len(records) == len(mr.MODELS) + len(mr.SIM_ROWS) + len(mr.BOUNDED) == 153 + (7 + 32 + 10 + 5) + 4
+    start = text.index("## Table II over the draws")  # lipfit's setups at every decay, the paper-like ones at
+    over_runs = text[start:text.index("\n## ", start)]  # the three decays the claims read
+    assert "| mlp_wd_relu_5.0 | 0/0, 2/0, 3/0, 0/1 |" in over_runs
+    assert "| mlp_paper_wd_relu_1.0 | 0/0, 2/0, 3/0, 0/1 |" in over_runs and "| mlp_paper_wd_5.0 |" not in over_runs
     # the theory section: the rate and the noise rows at the quick sizes and the sample plan, with its figure
     assert {p.name for p in (results.parent / "results").glob("theory_*.json")} == {
         "theory_rate_midpoint_100.json", "theory_rate_midpoint_300.json", "theory_noise_1_100.json",
@@ -262,6 +265,7 @@ def test_results_page_judges_table_ii_and_iii_run_by_run(tmp_path, capsys):
     assert "**partly holds**" in spectral and "3 of 4 (method, run) pairs" in spectral
     claims = text[text.index("## The paper's claims, checked"):]
     assert "P2 data 0, net 1 train MSE 1.0e-04 vs 1.0e-06, Cert. 1.00x" in claims
+    assert "data 2, net 0 (wd 0.001, 0.01, 1.0): best test MSE 1.0e-03 and 3.0e-03" in claims  # fewer than 8 decays
     # the Table II runs table: the decay's rows over draws 0 and 2
     assert next(ln for ln in text.splitlines() if ln.startswith("| mlp_paper_wd_0.001 | 0/0, 2/0 |"))
 
@@ -561,7 +565,7 @@ def test_full_sh_fits_exactly_the_models_the_page_lists():
     page marks *not run* is one `make full` fits, and every fit gets a row."""
     script = ROOT / "examples/paper/full.sh"
     listed = subprocess.run(
-        ["bash", "-c", f'here=/x preset=/p.yaml; eval "$(sed -n "/^decays=/p;/^experiments() {{/,/^}}/p;/^replicate() {{/,/^}}/p" {script})"; '
+        ["bash", "-c", f'here=/x preset=/p.yaml; eval "$(sed -n "/^[a-z_]*decays=/p;/^experiments() {{/,/^}}/p;/^replicate() {{/,/^}}/p" {script})"; '
                        "experiments | cut -d' ' -f1"], capture_output=True, text=True, check=True).stdout.split()
     assert len(listed) == len(set(listed))
     assert set(listed) == set(_make_results().MODELS)

@@ -15,6 +15,7 @@ cd "$out"
 # One experiment per line: model name, then its `lipfit fit` options.  Table I first (and what
 # Figs. 2-4 need), then Table III, then Table II (tanh, then ReLU).
 decays="0.001 0.005 0.01 0.05 0.1 0.5 1.0 5.0"  # Table II's weight decays (make_results.py's PAPER_T2)
+paper_like_decays="0.001 0.01 1.0"  # the paper-like setups' decays on the further runs (PAPER_LIKE_DECAYS)
 experiments() {
   echo "kirszbraun --method kirszbraun"
   echo "p1_sandwich --method p1 --layer sandwich --seed 0"
@@ -62,13 +63,13 @@ experiments() {
     echo "mlp_wd_relu_$wd --method mse --activation relu --weight-decay $wd --seed 0"
     echo "mlp_paper_wd_relu_$wd --method mse --config $preset --activation relu --weight-decay $wd --seed 0"
   done
-  # Table II on the further draws and network seeds, lipfit's setup (minutes a fit) before the
-  # paper-like one (10-40 minutes a fit)
+  # Table II on the further draws and network seeds: lipfit's setup (minutes a fit) at every decay,
+  # then the paper-like one (10-40 minutes a fit) at the three decays the claims read
   for wd in $decays; do
     replicate "mlp_wd_$wd" --method mse --weight-decay "$wd"
     replicate "mlp_wd_relu_$wd" --method mse --activation relu --weight-decay "$wd"
   done
-  for wd in $decays; do
+  for wd in $paper_like_decays; do
     replicate "mlp_paper_wd_$wd" --method mse --config "$preset" --weight-decay "$wd"
     replicate "mlp_paper_wd_relu_$wd" --method mse --config "$preset" --activation relu --weight-decay "$wd"
   done

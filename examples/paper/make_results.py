@@ -33,10 +33,12 @@ from page_rows import (  # noqa: E402
     MODELS,
     NET_SEEDS,
     PAPER_L_DATA,
+    PAPER_LIKE_DECAYS,
     PAPER_T1,
     PAPER_T2,
     PAPER_T3,
     PLOTTED,
+    REPLICA_DECAYS,
     SEEDED,
     SIM_ROWS,
     SIMULATED,
@@ -303,10 +305,14 @@ def page(records: Path) -> None:
           "the random choices in training): the spread the seed alone gives, cells as above.\n")
     print(spread_table(recs, sims, {b: seeds_of(b) for b in SEEDED}, "network seeds"))
     print("\n## Table II over the draws and network seeds\n")
-    print("Each weight decay of each setup on draws 0, " + ", ".join(map(str, DRAWS)) + " (network seed 0) and "
-          "with network seed" + "s" * (len(NET_SEEDS) > 1) + " " + ", ".join(map(str, NET_SEEDS)) + " (draw 0); "
-          "the runs column names each recorded run as data seed/network seed, cells as above.\n")
-    print(spread_table(recs, None, {k: [(f"{d}/{n}", name) for d, n, name in runs_of(k)] for k in T2_ALL}, "runs"))
+    print("Each weight decay of lipfit's setups, and wd " + ", ".join(PAPER_LIKE_DECAYS[:-1]) + " and "
+          + PAPER_LIKE_DECAYS[-1] + " of the paper-like ones (10-40 minutes a fit; the decays the claims read), on "
+          "draws 0, " + ", ".join(map(str, DRAWS)) + " (network seed 0) and with network seed"
+          + "s" * (len(NET_SEEDS) > 1) + " " + ", ".join(map(str, NET_SEEDS)) + " (draw 0); the runs column names "
+          "each recorded run as data seed/network seed, cells as above.\n")
+    replicated = [f"{prefix}_{wd}" for prefix, decays in REPLICA_DECAYS.items() for wd in decays]
+    print(spread_table(recs, None, {k: [(f"{d}/{n}", name) for d, n, name in runs_of(k)] for k in replicated},
+                       "runs"))
     long_rows = long_table(recs)
     if long_rows:
         print("\n## P2 and P3 at rho = 0 with three times the budget\n")

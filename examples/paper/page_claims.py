@@ -200,7 +200,7 @@ def _weight_decay_claim(recs: dict[str, dict], prefix: str, setup: str, out: Ver
     """Table II's trend on one MLP setup, judged in every run with three or more decays recorded
     (at least one at wd <= 0.01 and one at 0.05-1.0): the best test MSE and the least Emp. L of the
     larger decays lower than the small decays' by more than the page's noise thresholds (a factor
-    1.5 and 10 %)."""
+    1.5 and 10 %). A run with fewer decays than Table II's names the ones it read."""
     flags, parts = [], []
     for run, wd in _decay_runs(recs, prefix).items():
         small = [r for w, r in wd if w <= 0.01]
@@ -210,8 +210,9 @@ def _weight_decay_claim(recs: dict[str, dict], prefix: str, setup: str, out: Ver
         t_small, t_mid = (min(r["test"]["mse"] for r in rows) for rows in (small, mid))
         e_small, e_mid = (min(r["lipschitz"]["empirical_lower"] for r in rows) for rows in (small, mid))
         flags += [t_mid < t_small / 1.5, e_mid < e_small / 1.1]
-        parts.append(f"{run_label(run)}: best test MSE {t_small:.1e} and {t_mid:.1e}, least Emp. L {e_small:.3f} "
-                     f"and {e_mid:.3f}")
+        read = "" if len(wd) == len(T2_ROWS[prefix]) else " (wd " + ", ".join(str(w) for w, _r in wd) + ")"
+        parts.append(f"{run_label(run)}{read}: best test MSE {t_small:.1e} and {t_mid:.1e}, least Emp. L "
+                     f"{e_small:.3f} and {e_mid:.3f}")
     if not flags:
         return
     out.append("- " + _verdict(agreement(flags), f"Table II ({setup}), *\"increasing the weight decay reduces the "

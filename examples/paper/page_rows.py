@@ -65,8 +65,16 @@ DRAWN = (*HEADLINE, *T3_LAYERS)
 DRAW_ROWS = tuple(f"{m}_data{k}" for m in DRAWN for k in DRAWS)
 SEEDED = tuple(m for m in DRAWN if m != "kirszbraun")  # the exact extension has no network seed
 SEED_ROWS = tuple(f"{m}_seed{s}" for m in SEEDED for s in NET_SEEDS)
-T2_REPLICAS = {prefix: tuple(f"{k}_{run}" for run in (*(f"data{d}" for d in DRAWS), *(f"seed{s}" for s in NET_SEEDS))
-                             for k in T2_ROWS[prefix]) for prefix in T2_SETUPS}  # Table II's further runs
+# the decays each Table II setup is fitted at on the further runs: lipfit's setups (minutes a fit) at
+# all eight, the paper-like ones (10-40 minutes a fit) at the three every Table II claim reads (0.001
+# and 1.0 for the cost of the decay; 0.001 and 0.01 against 1.0 for the trend; three decays for the
+# validation-set claim). full.sh's $decays and $paper_like_decays
+PAPER_LIKE_DECAYS = ("0.001", "0.01", "1.0")
+REPLICA_DECAYS = {prefix: PAPER_LIKE_DECAYS if prefix.startswith("mlp_paper") else tuple(PAPER_T2)
+                  for prefix in T2_SETUPS}
+T2_REPLICAS = {prefix: tuple(f"{prefix}_{wd}_{run}" for run in (*(f"data{d}" for d in DRAWS),
+                                                               *(f"seed{s}" for s in NET_SEEDS))
+                             for wd in decays) for prefix, decays in REPLICA_DECAYS.items()}  # Table II's further runs
 LONG_ROWS = {"p2_sandwich_0_long": "p2_sandwich_0", "p3_sandwich_0_long": "p3_sandwich_0"}  # 3x the main phase
 PLOTTED = (*SIMULATED, *T2_ALL)  # simulated with figures kept
 # every simulated network: the plotted ones and the further runs of the simulated rows (Figs. 2-4's)
