@@ -113,13 +113,15 @@ def test_results_page_reports_records_and_marks_the_rest_not_run(tmp_path, capsy
     records.mkdir()
     (records / "p1_sandwich.json").write_text(json.dumps(_record("p1_sandwich", 2.5e-4, 1.3e-3, 4.9)))
     (records / "p2_sandwich_0.1.json").write_text(json.dumps(_record("p2_sandwich_0.1", 0.07, 9e-3, 4.4)))
-    (records / "p1_orthogonal.json").write_text(json.dumps(_record("p1_orthogonal", 3e-4, 1.3e-3, 8.0)))
+    (records / "p1_orthogonal.json").write_text(json.dumps({**_record("p1_orthogonal", 3e-4, 1.3e-3, 8.0),
+                                                             "fit_options": {"seed": 0}, "commit": "c0ffee"}))
     (records / "bound_p1_sandwich.json").write_text(json.dumps(
         {"l_f": 4.9, "l_g": 5.3, "l_g_source": "system", "covering_radius": {"lower": 1.4, "upper": 1.5},
          "sup_error_bound": 0.5, "sup_error_bound_tight": 0.4, "observed_sup_error": 0.6, "machine": "m"}))
     mr.page(records)
     text = capsys.readouterr().out
     assert f"3 of {len(mr.MODELS)} models have been fitted" in text
+    assert "1 of 3 records keep the fit's resolved options and the commit it ran at; the other 2 (lipfit 0.1.0)" in text
     p1 = next(line for line in text.splitlines() if line.startswith("| p1_sandwich |"))
     assert "2.5e-04" in p1 and "1.3e-03" in p1 and "1.225" in p1 and "10.0 min" in p1  # 4.9 / 4.0; 600 s
     t2 = text[text.index("## Table II (MLP"):text.index("## Table III")]

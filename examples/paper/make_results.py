@@ -237,6 +237,20 @@ def sims_table(sims: dict[str, dict], keys, figs: Path) -> str:
     return "\n".join(lines)
 
 
+def _provenance(recs: dict[str, dict]) -> str:
+    """A sentence saying how many records keep the fit's resolved options and commit (empty when none are
+    recorded)."""
+    if not recs:
+        return ""
+    bare = [k for k, r in recs.items() if not (r.get("fit_options") and r.get("commit"))]
+    if not bare:
+        return " Every record keeps the fit's resolved options and the commit it ran at."
+    old = sorted({str(recs[k].get("lipfit_version")) for k in bare})
+    return (f" {len(recs) - len(bare)} of {len(recs)} records keep the fit's resolved options and the commit it ran "
+            f"at; the other {len(bare)} (lipfit {', '.join(old)}) keep only the command that ran the fit "
+            "(`lipfit sweep sweep.yaml` for a sweep's), not the options it resolved.")
+
+
 def page(records: Path) -> None:
     """Print RESULTS.md from the records in RECORDS."""
     recs = {k: rec for k in MODELS if (rec := load(records, k)) is not None}
@@ -251,7 +265,8 @@ def page(records: Path) -> None:
                if len(recs) < total else f"All {total} models were fitted.")
     print(f"Written by `examples/paper/report.sh` (run by `make full`) from the records in `{records.name}/` "
           f"(one JSON file per model: its `lipfit certify --json` row, fit time, command line and library "
-          f"versions). Machine: {'; '.join(machines) or '–'}; lipfit {', '.join(versions) or '–'}. {missing}\n")
+          f"versions). Machine: {'; '.join(machines) or '–'}; lipfit {', '.join(versions) or '–'}. {missing}"
+          + _provenance(recs) + "\n")
     if l_data is not None:
         print(f"L_data of this draw (seed 0): {l_data:.4f}; the paper's draw had {PAPER_L_DATA}. The draws differ, so "
               "figures that scale with L_data (the Lipschitz columns) differ too; compare the ratio "
