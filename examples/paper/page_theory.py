@@ -194,9 +194,8 @@ def theory_section(records: Path, p1_test_mse: float | None = None) -> list[tupl
                   "field's. The theorem bounds both by the same (l_f + l_g) h; what separates their errors is how "
                   "well the slopes between the data match g.")
             if p1_test_mse is not None:
-                print(f"(The three models are fitted again for this measurement: P1's test MSE here is "
-                      f"{p1['test_mse']:.2e}, Table I's record {p1_test_mse:.2e}; a LipNet fit differs between "
-                      "machines.)")
+                print(f"(The three models are fitted again for this measurement, outside the sweep that fitted "
+                      f"Table I: P1's test MSE here is {p1['test_mse']:.2e}, Table I's record {p1_test_mse:.2e}.)")
     if plan_path.exists():
         p = json.loads(plan_path.read_text())
         ok = p["observed_sup_error"] <= p["theorem_3"] and p["theorem_3"] <= p["target"]
