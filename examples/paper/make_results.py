@@ -38,11 +38,11 @@ from page_rows import (  # noqa: E402
     PAPER_T2,
     PAPER_T3,
     PLOTTED,
-    REPLICA_DECAYS,
     SEEDED,
     SIM_ROWS,
     SIMULATED,
     T2_ALL,
+    T2_REPLICATED,
     T2_ROWS,
     T2_SETUPS,
     cell,
@@ -325,7 +325,7 @@ def page(records: Path) -> None:
           "draws 0, " + ", ".join(map(str, DRAWS)) + " (network seed 0) and with network seed"
           + "s" * (len(NET_SEEDS) > 1) + " " + ", ".join(map(str, NET_SEEDS)) + " (draw 0); the runs column names "
           "each recorded run as data seed/network seed, cells as above.\n")
-    replicated = [f"{prefix}_{wd}" for prefix, decays in REPLICA_DECAYS.items() for wd in decays]
+    replicated = [k for rows in T2_REPLICATED.values() for k in rows]
     print(spread_table(recs, None, {k: [(f"{d}/{n}", name) for d, n, name in runs_of(k)] for k in replicated},
                        "runs"))
     long_rows = long_table(recs)

@@ -72,9 +72,9 @@ SEED_ROWS = tuple(f"{m}_seed{s}" for m in SEEDED for s in NET_SEEDS)
 PAPER_LIKE_DECAYS = ("0.001", "0.01", "1.0")
 REPLICA_DECAYS = {prefix: PAPER_LIKE_DECAYS if prefix.startswith("mlp_paper") else tuple(PAPER_T2)
                   for prefix in T2_SETUPS}
-T2_REPLICAS = {prefix: tuple(f"{prefix}_{wd}_{run}" for run in (*(f"data{d}" for d in DRAWS),
-                                                               *(f"seed{s}" for s in NET_SEEDS))
-                             for wd in decays) for prefix, decays in REPLICA_DECAYS.items()}  # Table II's further runs
+T2_REPLICATED = {prefix: tuple(f"{prefix}_{wd}" for wd in decays) for prefix, decays in REPLICA_DECAYS.items()}
+T2_REPLICAS = {prefix: tuple(f"{k}_{run}" for run in (*(f"data{d}" for d in DRAWS), *(f"seed{s}" for s in NET_SEEDS))
+                             for k in rows) for prefix, rows in T2_REPLICATED.items()}  # Table II's further runs
 LONG_ROWS = {"p2_sandwich_0_long": "p2_sandwich_0", "p3_sandwich_0_long": "p3_sandwich_0"}  # 3x the main phase
 PLOTTED = (*SIMULATED, *T2_ALL)  # simulated with figures kept
 # every simulated network: the plotted ones and the further runs of the simulated rows (Figs. 2-4's)
