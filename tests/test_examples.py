@@ -56,9 +56,21 @@ def test_paper_pipeline_short(tmp_path):
 
 @pytest.mark.slow
 def test_paper_pipeline_full_writes_results(tmp_path):
+    """`run.sh --full` fits every experiment of the paper from nothing and writes the page; the further
+    draws and network seeds (the same fits on other data or seeds: 101 of the 153) keep their committed
+    records, as after an earlier run (test_paper_pipeline_full_keeps_recorded_fits fits such rows)."""
     results = tmp_path / "doc" / "RESULTS.md"
-    results.parent.mkdir()
-    _run([str(ROOT / "examples/paper/run.sh"), "--full", "--quick"], tmp_path / "out", RESULTS=str(results))
+    (results.parent / "results").mkdir(parents=True)
+    mr = _make_results()
+    committed = ROOT / "examples/paper/results"
+    replicas = [m for m in mr.MODELS if re.search(r"_(data\d+|seed\d+)$", m)]
+    assert len(replicas) == 101
+    for m in replicas:
+        for name in (m, f"sim_{m}", f"bound_{m}"):
+            if (committed / f"{name}.json").exists():
+                shutil.copy(committed / f"{name}.json", results.parent / "results")
+    r = _run([str(ROOT / "examples/paper/run.sh"), "--full", "--quick"], tmp_path / "out", RESULTS=str(results))
+    assert f"== lipfit sweep: {len(mr.MODELS) - len(replicas)} fits" in r.stdout
     text = results.read_text()
     for heading in ("## Table I", "## Table II", "## Table III", "## Simulation", "## A-priori bound"):
         assert heading in text
@@ -70,9 +82,9 @@ def test_paper_pipeline_full_writes_results(tmp_path):
     assert "| p1_sandwich | 0, 2, 3 |" in text and "| kirszbraun | 0, 2, 3 |" in text  # every draw fitted
     assert (results.parent / "figs" / "p1_sandwich_error.png").exists()
     # models (Tables I-III, and the compared rows and Table II, the paper-like setups at three decays, on
-    # two more draws and a second network seed), simulations (Table I's networks, Table II with both setups and activations, the simulated
-    # network rows of the two more draws and of the network seed), bounds
-    mr = _make_results()
+    # two more draws and a second network seed), simulations (Table I's networks, Table II with both
+    # setups and activations, the simulated network rows of the two more draws and of the network
+    # seed), bounds
     records = [p for p in (results.parent / "results").glob("*.json") if not p.name.startswith("theory_")]
     assert len(records) == len(mr.MODELS) + len(mr.SIM_ROWS) + len(mr.BOUNDED) == 153 + (7 + 32 + 10 + 5) + 4
     start = text.index("## Table II over the draws")  # lipfit's setups at every decay, the paper-like ones at
@@ -86,7 +98,6 @@ def test_paper_pipeline_full_writes_results(tmp_path):
     assert "## Theory" in text and (results.parent / "figs" / "theory_rate.png").exists()
     assert (results.parent / "figs" / "mlp_paper_relu_error.png").exists()
     assert (results.parent / "figs" / "mlp_paper_wd_0.1_field_mid.png").exists()  # Table II's figures are kept
-    assert not list((results.parent / "figs").glob("*_data2*"))  # the further draws' are not
     assert "[error](figs/mlp_wd_5.0_error.png)" in text and "[error](figs/mlp_paper_wd_relu_5.0_error.png)" in text
 
 
@@ -187,7 +198,8 @@ def test_results_page_summarises_the_draws_and_both_weight_decay_setups(tmp_path
         recs[f"mlp_paper_wd_relu_{k}"] = _record(f"mlp_paper_wd_relu_{k}", 1e-3, t_p, None, emp=e_l)
     for name, rec in recs.items():
         (records / f"{name}.json").write_text(json.dumps(rec))
-    for name, end in (("p1_sandwich", 1e-8), ("p1_sandwich_data3", 3e-8), ("mlp_paper", 0.3), ("mlp_paper_wd_0.1", 1e-8)):
+    ends = (("p1_sandwich", 1e-8), ("p1_sandwich_data3", 3e-8), ("mlp_paper", 0.3), ("mlp_paper_wd_0.1", 1e-8))
+    for name, end in ends:
         (records / f"sim_{name}.json").write_text(json.dumps(
             {"n": 500, "t_final": 10.0, "method": "rk4", "dt": 0.01, "mse_end": end, "mse_max": 1e-3,
              "left_domain": 0, "blown_up": 0, "integration_error_estimate": 1e-9, "machine": "m"}))
@@ -198,9 +210,10 @@ def test_results_page_summarises_the_draws_and_both_weight_decay_setups(tmp_path
     draws = "## The compared rows over three draws"
     # mean [min, max] over the draws; the certificate as a ratio to each draw's L_data (4.0)
     # (the simulations: draws 0 and 3 only)
-    assert row("p1_sandwich", draws) == ("| p1_sandwich | 0, 2, 3 | 4.000 [4.000, 4.000] | 1.0e-08 [1.0e-08, 1.0e-08] | "
-                                         "2.0e-04 [1.0e-04, 3.0e-04] | 2.0e-03 [1.0e-03, 3.0e-03] | 1.000 [1.000, 1.000] | "
-                                         "1.250 [1.200, 1.300] | 1.0e-03 [1.0e-03, 1.0e-03] | 2.0e-08 [1.0e-08, 3.0e-08] |")
+    assert row("p1_sandwich", draws) == (
+        "| p1_sandwich | 0, 2, 3 | 4.000 [4.000, 4.000] | 1.0e-08 [1.0e-08, 1.0e-08] | "
+        "2.0e-04 [1.0e-04, 3.0e-04] | 2.0e-03 [1.0e-03, 3.0e-03] | 1.000 [1.000, 1.000] | "
+        "1.250 [1.200, 1.300] | 1.0e-03 [1.0e-03, 1.0e-03] | 2.0e-08 [1.0e-08, 3.0e-08] |")
     assert row("kirszbraun", draws) == "| kirszbraun | not run | | | | | | | | |"
     assert row("mlp_paper", draws).split(" | ")[1] == "0, 2"
     claims = text[text.index("## The paper's claims, checked"):]
@@ -299,8 +312,8 @@ def test_sweep_collect_links_models_and_keeps_the_sweeps_certificates(tmp_path):
         {"task": "p1_sandwich", "model": str(sweep / "m.h5"), "fit_seconds": 61.6, "status": "done",
          "certify": {**row, "model": "p1_sandwich"}}))
     (sweep / "records" / "mlp.json").write_text(json.dumps({"task": "mlp", "status": "failed"}))
-    subprocess.run([sys.executable, str(ROOT / "examples/paper/sweep_io.py"), "collect", str(sweep), str(tmp_path), "2"],
-                   check=True)
+    subprocess.run([sys.executable, str(ROOT / "examples/paper/sweep_io.py"), "collect", str(sweep), str(tmp_path),
+                    "2"], check=True)
     assert (tmp_path / "p1_sandwich.h5").read_bytes() == b"model" and not (tmp_path / "mlp.h5").exists()
     assert json.loads((tmp_path / "certify_p1_sandwich.json").read_text()) == [row]  # named like the CLI's
     assert (tmp_path / "fit_times.tsv").read_text() == "p1_sandwich\t62\t2\n"
@@ -322,12 +335,16 @@ def test_paper_pipeline_full_keeps_recorded_fits(tmp_path):
     r = _run([str(ROOT / "examples/paper/run.sh"), "--full", "--quick"], out, RESULTS=str(doc / "RESULTS.md"))
     assert "== p1_sandwich: recorded by an earlier run" in r.stdout
     assert not (out / "p1_sandwich.h5").exists() and not (out / "p2_orthogonal_0.1.h5").exists()
-    assert sorted(p.stem for p in out.glob("*.h5") if not p.stem.startswith(("data", "test", "traj_"))) == sorted(fitted)
+    models = [p.stem for p in out.glob("*.h5") if not p.stem.startswith(("data", "test", "traj_"))]
+    assert sorted(models) == sorted(fitted)
     for name in kept:  # records of earlier runs are left as they were
         assert (doc / "results" / f"{name}.json").read_bytes() == \
             (committed / f"{name}.json").read_bytes()
     text = (doc / "RESULTS.md").read_text()
     assert f"All {len(_make_results().MODELS)} models were fitted." in text and "| not run |" not in text
+    # a further draw's network is simulated (a fresh record), its figures not kept beside the page
+    assert "sim_p3_sandwich_0.1_data2" not in kept and (doc / "results" / "sim_p3_sandwich_0.1_data2.json").exists()
+    assert not list((doc / "figs").glob("*_data2*"))
     assert "## Theorem 2 for the LipNet rows" in text and "## Proposition 1: the simulation error" in text
 
 
@@ -420,7 +437,8 @@ def test_results_page_theory_section_from_its_records(tmp_path, capsys):
     mr.page(records)
     text = capsys.readouterr().out
     theory = text[text.index("## Theory"):]
-    assert "(L_data + l_g) h = (4.1000 + 5.3000) x 1.5000" in theory and "14.200 (certified); observed 3.000: the bound holds" in theory
+    assert "(L_data + l_g) h = (4.1000 + 5.3000) x 1.5000" in theory
+    assert "14.200 (certified); observed 3.000: the bound holds" in theory
     assert "falls like N^-0.283, the theorem's shape like N^-0.283" in theory and "**holds** here" in theory
     assert "test MSE is 200–200x P1's" in theory and "off by 1.40 against P1's 0.050 (28x" in theory
     assert "| Theorem 3: the sup error bound shrinks" in text
@@ -455,7 +473,11 @@ def test_a_record_keeps_the_resolved_options_and_the_commit(tmp_path):
     write_model(str(tmp_path / "m.h5"), rec, {"command": "fit", "options": {"method": "midpoint", "lipschitz": 9.0},
                                               "seed": None, "argv": ["lipfit", "fit"]})
     (tmp_path / "certify_m.json").write_text(json.dumps({"model": "m.h5"}))
-    out = mr.record(tmp_path, "m", tmp_path / "certify_m.json")
+    (tmp_path / "results").mkdir()
+    subprocess.run([sys.executable, str(ROOT / "examples/paper/make_results.py"), "record", str(tmp_path),
+                    str(tmp_path / "results"), "m"], check=True)
+    assert [p.name for p in (tmp_path / "results").iterdir()] == ["m.json"]  # written whole, nothing left beside
+    out = json.loads((tmp_path / "results" / "m.json").read_text())
     assert out["fit_options"] == {"method": "midpoint", "lipschitz": 9.0}
     assert out["commit"] is None or len(out["commit"]) == 40
 
@@ -498,7 +520,8 @@ def _bound_with_simulation(contraction: list[float], certified: bool) -> dict:
             "sup_error_bound": 15.2, "sup_error_bound_tight": 15.1, "observed_sup_error": 0.4, "machine": "m",
             "simulation": {"t": t, "delta": 15.2, "empirical": [v / 10 for v in contraction], "curves": {
                 "contraction": {"values": contraction, "certified": certified, "not_certified_because": why},
-                "gronwall": {"values": [10.0 ** i for i in range(11)], "certified": True, "not_certified_because": None}}}}
+                "gronwall": {"values": [10.0 ** i for i in range(11)], "certified": True,
+                             "not_certified_because": None}}}}
 
 
 def test_results_page_proposition1_judges_the_observed_error_against_certified_curves(tmp_path, capsys):
@@ -567,8 +590,9 @@ def test_full_sh_fits_exactly_the_models_the_page_lists():
     page marks *not run* is one `make full` fits, and every fit gets a row."""
     script = ROOT / "examples/paper/full.sh"
     listed = subprocess.run(
-        ["bash", "-c", f'here=/x preset=/p.yaml; eval "$(sed -n "/^[a-z_]*decays=/p;/^experiments() {{/,/^}}/p;/^replicate() {{/,/^}}/p" {script})"; '
-                       "experiments | cut -d' ' -f1"], capture_output=True, text=True, check=True).stdout.split()
+        ["bash", "-c", 'here=/x preset=/p.yaml; eval "$(sed -n "/^[a-z_]*decays=/p;/^experiments() {/,/^}/p;'
+                       f'/^replicate() {{/,/^}}/p" {script})"; experiments | cut -d" " -f1'],
+        capture_output=True, text=True, check=True).stdout.split()
     assert len(listed) == len(set(listed))
     assert set(listed) == set(_make_results().MODELS)
 
@@ -604,7 +628,8 @@ def test_results_page_noise_against_data_from_theory_records(tmp_path, capsys):
         base = {"n": n, "method": "midpoint", "lipschitz_data": 4.0, "l_f": 4.1, "covering_radius": {"upper": 1.0},
                 "corollary_1": 20.0, "theorem_3": 30.0, "seconds": 1}
         (records / f"theory_rate_midpoint_{n}.json").write_text(json.dumps({**base, "observed_sup_error": clean}))
-        (records / f"theory_noise_1_{n}.json").write_text(json.dumps({**base, "noise": 1.0, "observed_sup_error": noisy}))
+        noise = {**base, "noise": 1.0, "observed_sup_error": noisy}
+        (records / f"theory_noise_1_{n}.json").write_text(json.dumps(noise))
     mr.page(records)
     text = capsys.readouterr().out
     # gains 6.6 / 3.0 = 2.20x against 3.00x; costs 1.10x at N = 100 and 1.50x at N = 10,000

@@ -1,7 +1,7 @@
 """Write RESULTS.md: lipfit's measured numbers beside the paper's (Tables I-III, Figs. 2-4).
 
 Usage (called by report.sh):
-    python make_results.py record OUT NAME CERTIFY_JSON > results/NAME.json
+    python make_results.py record OUT RESULTS_DIR NAME...     (RESULTS_DIR/NAME.json from OUT/certify_NAME.json)
     python make_results.py record-simulation SIM_JSON > results/sim_NAME.json
     python make_results.py record-bound BOUND_JSON > results/bound_NAME.json
     python make_results.py page RESULTS_DIR > RESULTS.md
@@ -15,6 +15,7 @@ sections); this file records the runs and writes the tables and the explanations
 from __future__ import annotations
 
 import contextlib
+import functools
 import io
 import json
 import platform
@@ -90,6 +91,16 @@ def record(out: Path, name: str, certify_json: Path) -> dict:
             "libraries": prov.get("libraries"), "machine": _machine()}
 
 
+def record_all(out: Path, records: Path, names: list[str]) -> None:
+    """Write RECORDS/NAME.json (NAME's record, from OUT/certify_NAME.json) for each NAME, each file
+    whole or not at all (written beside, then renamed)."""
+    for name in names:
+        tmp = records / f"{name}.json.tmp"
+        tmp.write_text(_dumps(record(out, name, out / f"certify_{name}.json")))
+        tmp.replace(records / f"{name}.json")
+
+
+@functools.cache
 def _commit() -> str | None:
     """The git commit of the checkout this script belongs to (None outside a git checkout)."""
     import subprocess
@@ -135,6 +146,7 @@ def record_bound(b: dict) -> dict:
             "machine": _machine()}
 
 
+@functools.cache
 def _machine() -> str:
     from lipfit.files.provenance import cpu_description
 
@@ -608,7 +620,7 @@ def _longer_sentence(recs: dict[str, dict], base: str) -> str:
 
 
 COMMANDS = {
-    "record": lambda out, name, certify_json: _dump(record(Path(out), name, Path(certify_json))),
+    "record": lambda out, records, *names: record_all(Path(out), Path(records), list(names)),
     "record-simulation": lambda sim_json: _dump(record_simulation(json.loads(Path(sim_json).read_text()))),
     "record-bound": lambda bound_json: _dump(record_bound(json.loads(Path(bound_json).read_text()))),
     "page": lambda records: page(Path(records)),
@@ -618,8 +630,13 @@ COMMANDS = {
 }
 
 
+def _dumps(obj: dict) -> str:
+    """A record's file text (what the committed records hold, byte for byte)."""
+    return json.dumps(obj, indent=1, sort_keys=True) + "\n"
+
+
 def _dump(obj: dict) -> None:
-    print(json.dumps(obj, indent=1, sort_keys=True))
+    sys.stdout.write(_dumps(obj))
 
 
 if __name__ == "__main__":

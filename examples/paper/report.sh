@@ -24,6 +24,7 @@ names() {  # names VAR LIST: make_results.py's model list LIST into the array VA
 }
 names models models
 stale() { [ -f "$1" ] && { [ ! -f "$2" ] || [ "$1" -nt "$2" ]; }; }  # stale SOURCE RECORD
+to_record=()
 for m in "${models[@]}"; do
   if stale "$m.h5" "$records/$m.json"; then
     echo "== record $m"
@@ -32,10 +33,31 @@ for m in "${models[@]}"; do
       lipfit certify "$m.h5" --test test.h5 ${CERTIFY_EXTRA:-} --json > "certify_$m.json.tmp"
       mv "certify_$m.json.tmp" "certify_$m.json"
     fi
-    python "$here/make_results.py" record "$out" "$m" "certify_$m.json" > "$records/$m.json.tmp"
-    mv "$records/$m.json.tmp" "$records/$m.json"
+    to_record+=("$m")
   fi
 done
+# one process writes every record (each whole or not at all)
+[ "${#to_record[@]}" = 0 ] || python "$here/make_results.py" record "$out" "$records" "${to_record[@]}"
+
+# FULL_JOBS simulations or bounds at a time (one a core, one torch thread each, as the sweep's fits)
+jobs="${FULL_JOBS:-2}"
+running=0
+spawn() {  # spawn WHAT CMD...: CMD in the background once fewer than $jobs run; a failure stops the report
+  local what="$1"
+  shift
+  if [ "$running" -ge "$jobs" ]; then
+    wait -n || { echo "== a $what failed" >&2; exit 1; }
+    running=$((running - 1))
+  fi
+  "$@" &
+  running=$((running + 1))
+}
+drain() {  # drain WHAT: wait for every spawned command
+  while [ "$running" -gt 0 ]; do
+    wait -n || { echo "== a $1 failed" >&2; exit 1; }
+    running=$((running - 1))
+  done
+}
 
 # Figs. 2-4: 500 test initial conditions over 10 s, for the networks of Tables I and II with their
 # figures (kept beside RESULTS.md), then for the networks of the further draws (figures not kept)
@@ -53,34 +75,27 @@ simulate_one() {  # simulate_one NAME: one simulation, its record and its figure
   mv "$records/sim_$m.json.tmp" "$records/sim_$m.json"
   [ "${#plot[@]}" = 0 ] || cp "figs/$m"_*.png "$figs/"
 }
-# FULL_JOBS simulations at a time (one a core, one torch thread each, as the sweep's fits)
-jobs="${FULL_JOBS:-2}"
-running=0
 for m in "${simulated[@]}"; do
   if stale "$m.h5" "$records/sim_$m.json"; then
     echo "== simulate $m"
-    if [ "$running" -ge "$jobs" ]; then
-      wait -n || { echo "== a simulation failed" >&2; exit 1; }
-      running=$((running - 1))
-    fi
-    simulate_one "$m" &
-    running=$((running + 1))
+    spawn simulation simulate_one "$m"
   fi
 done
-while [ "$running" -gt 0 ]; do
-  wait -n || { echo "== a simulation failed" >&2; exit 1; }
-  running=$((running - 1))
-done
+drain simulation
 # the a-priori bounds (Corollary 1, and Proposition 1's simulation curves) of the bounded LipNets
+bound_one() {  # bound_one NAME: `bound --check` and its record
+  lipfit bound "$1.h5" --check --t-final "$t_final" --json > "bound_$1.json"
+  python "$here/make_results.py" record-bound "bound_$1.json" > "$records/bound_$1.json.tmp"
+  mv "$records/bound_$1.json.tmp" "$records/bound_$1.json"
+}
 names bounded bounded
 for m in "${bounded[@]}"; do
   if stale "$m.h5" "$records/bound_$m.json"; then
     echo "== bound $m"
-    lipfit bound "$m.h5" --check --t-final "$t_final" --json > "bound_$m.json"
-    python "$here/make_results.py" record-bound "bound_$m.json" > "$records/bound_$m.json.tmp"
-    mv "$records/bound_$m.json.tmp" "$records/bound_$m.json"
+    spawn bound bound_one "$m"
   fi
 done
+drain bound
 # The paper's theory measured (theory.py): the sup error's rate in N, the exact extension at every N
 # and LipNet-P1 at a few, the noise's share at a few N, and Theorem 3's sample plan checked; each
 # record is kept once written
