@@ -589,10 +589,11 @@ def test_full_sh_fits_exactly_the_models_the_page_lists():
     """full.sh's experiments and make_results.py's MODELS name the same models, so every row the
     page marks *not run* is one `make full` fits, and every fit gets a row."""
     script = ROOT / "examples/paper/full.sh"
+    lists = r'/^listed() /p;/^[a-z_]*="$(listed /p;/^experiments() {/,/^}/p;/^replicate() {/,/^}/p'
     listed = subprocess.run(
-        ["bash", "-c", 'here=/x preset=/p.yaml; eval "$(sed -n "/^[a-z_]*decays=/p;/^experiments() {/,/^}/p;'
-                       f'/^replicate() {{/,/^}}/p" {script})"; experiments | cut -d" " -f1'],
-        capture_output=True, text=True, check=True).stdout.split()
+        ["bash", "-c", f"here={script.parent} preset=/p.yaml; eval \"$(sed -n '{lists}' {script})\"; "
+                       "experiments | cut -d' ' -f1"],
+        capture_output=True, text=True, check=True, env=ENV).stdout.split()
     assert len(listed) == len(set(listed))
     assert set(listed) == set(_make_results().MODELS)
 

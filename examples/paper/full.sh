@@ -14,8 +14,14 @@ cd "$out"
 
 # One experiment per line: model name, then its `lipfit fit` options.  Table I first (and what
 # Figs. 2-4 need), then Table III, then Table II (tanh, then ReLU).
-decays="0.001 0.005 0.01 0.05 0.1 0.5 1.0 5.0"  # Table II's weight decays (make_results.py's PAPER_T2)
-paper_like_decays="0.001 0.01 1.0"  # the paper-like setups' decays on the further runs (PAPER_LIKE_DECAYS)
+# The lists come from make_results.py (page_rows.py), the page's one source: Table II's weight
+# decays (PAPER_T2), the paper-like setups' decays on the further runs (PAPER_LIKE_DECAYS), the
+# data seeds of the further draws (DRAWS) and the further network seeds (NET_SEEDS).
+listed() { python "$here/make_results.py" names "$1" | tr '\n' ' '; }
+decays="$(listed decays)"
+paper_like_decays="$(listed paper-like-decays)"
+draws="$(listed draws)"
+net_seeds="$(listed net-seeds)"
 experiments() {
   echo "kirszbraun --method kirszbraun"
   echo "p1_sandwich --method p1 --layer sandwich --seed 0"
@@ -39,7 +45,7 @@ experiments() {
   # the rows the page's comparisons rest on, on two more draws of the paper's recipe (data seeds 2
   # and 3; seed 1 is the test set) with network seed 0, and on draw 0 with network seed 1
   # (make_results.py's DRAWN, DRAWS and NET_SEEDS): the headline rows, then Table III's other layers
-  for k in 2 3; do
+  for k in $draws; do
     echo "kirszbraun_data$k --method kirszbraun --data data$k.h5"
   done
   replicate p1_sandwich --method p1 --layer sandwich
@@ -77,16 +83,16 @@ experiments() {
 replicate() {  # replicate NAME OPTIONS...: NAME's fit on each further draw and with each further network seed
   local name="$1"
   shift
-  for k in 2 3; do
+  for k in $draws; do
     echo "${name}_data$k $* --seed 0 --data data$k.h5"
   done
-  for s in 1; do
+  for s in $net_seeds; do
     echo "${name}_seed$s $* --seed $s"
   done
 }
 
 records="$(dirname "${RESULTS:-$here/RESULTS.md}")/results"  # report.sh's records of earlier runs
-for k in 2 3; do  # the further draws of the training data (data.h5, seed 0, is run.sh's)
+for k in $draws; do  # the further draws of the training data (data.h5, seed 0, is run.sh's)
   [ -f "data$k.h5" ] || lipfit sample --domain "$here/../box.yaml" --grid 3 --n 500 --seed "$k" -o "data$k.h5"
 done
 

@@ -5,7 +5,8 @@ Usage (called by report.sh):
     python make_results.py record-simulation SIM_JSON > results/sim_NAME.json
     python make_results.py record-bound BOUND_JSON > results/bound_NAME.json
     python make_results.py page RESULTS_DIR > RESULTS.md
-    python make_results.py names models|plotted|simulated|bounded    (the lists report.sh works through)
+    python make_results.py names LIST    (one item a line; LIST: models, plotted, simulated, bounded,
+                                          decays, paper-like-decays, draws, net-seeds)
 
 The page's parts: page_rows.py (the paper's rows and the experiments: which rows, on which draws and
 network seeds), page_claims.py (the verdicts on the paper's claims), page_theory.py (the theory
@@ -619,15 +620,24 @@ def _longer_sentence(recs: dict[str, dict], base: str) -> str:
             + (" (the two fits ran on different machines)" if apart else "") + f", {verdict}")
 
 
+# the lists report.sh works through and full.sh builds its experiments from (this file is their one
+# source), for `names LIST`: one item a line
+LISTS = {"models": MODELS, "plotted": PLOTTED, "simulated": SIM_ROWS, "bounded": BOUNDED, "decays": tuple(PAPER_T2),
+         "paper-like-decays": PAPER_LIKE_DECAYS, "draws": DRAWS, "net-seeds": NET_SEEDS}
+
 COMMANDS = {
     "record": lambda out, records, *names: record_all(Path(out), Path(records), list(names)),
     "record-simulation": lambda sim_json: _dump(record_simulation(json.loads(Path(sim_json).read_text()))),
     "record-bound": lambda bound_json: _dump(record_bound(json.loads(Path(bound_json).read_text()))),
     "page": lambda records: page(Path(records)),
-    # the model lists report.sh works through, one name a line (this file is their one source)
-    "names": lambda which: print("\n".join({"models": MODELS, "plotted": PLOTTED, "simulated": SIM_ROWS,
-                                                       "bounded": BOUNDED}[which])),
+    "names": lambda which: print("\n".join(map(str, _listed(which)))),
 }
+
+
+def _listed(which: str) -> tuple:
+    if which not in LISTS:
+        sys.exit(f"make_results.py names: no list {which!r} (choose from {', '.join(LISTS)})")
+    return tuple(LISTS[which])
 
 
 def _dumps(obj: dict) -> str:
