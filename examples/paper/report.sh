@@ -42,21 +42,19 @@ done
 # FULL_JOBS simulations or bounds at a time (one a core, one torch thread each, as the sweep's fits)
 jobs="${FULL_JOBS:-2}"
 running=0
-spawn() {  # spawn WHAT CMD...: CMD in the background once fewer than $jobs run; a failure stops the report
+reap() {  # reap WHAT: wait for one spawned command; a failure stops the report
+  wait -n || { echo "== a $1 failed" >&2; exit 1; }
+  running=$((running - 1))
+}
+spawn() {  # spawn WHAT CMD...: CMD in the background once fewer than $jobs run
   local what="$1"
   shift
-  if [ "$running" -ge "$jobs" ]; then
-    wait -n || { echo "== a $what failed" >&2; exit 1; }
-    running=$((running - 1))
-  fi
+  [ "$running" -lt "$jobs" ] || reap "$what"
   "$@" &
   running=$((running + 1))
 }
 drain() {  # drain WHAT: wait for every spawned command
-  while [ "$running" -gt 0 ]; do
-    wait -n || { echo "== a $1 failed" >&2; exit 1; }
-    running=$((running - 1))
-  done
+  while [ "$running" -gt 0 ]; do reap "$1"; done
 }
 
 # Figs. 2-4: 500 test initial conditions over 10 s, for the networks of Tables I and II with their
