@@ -1,5 +1,7 @@
 """lipfit sweep: 8 short LipNet fits on a LocalCluster of 2 workers against the same 8 tasks run one
-after another in this process (one torch thread each way), in one run.
+after another in this process (one torch thread each way), in one run; the sweep runs twice under
+lipfit's cluster settings (`lipfit.runtime.cluster.LOCAL_CLUSTER_CONFIG`) and twice under Dask's
+defaults, alternately.
 
     python benchmarks/bench_sweep.py
 """
@@ -16,6 +18,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import torch  # noqa: E402
 from _common import cpu_description  # noqa: E402
 
+from lipfit.runtime import cluster  # noqa: E402
 from lipfit.sweep.run import _data_paths, _make_datasets, _payload, execute_task, run_sweep  # noqa: E402
 from lipfit.sweep.spec import load_spec  # noqa: E402
 
@@ -49,12 +52,19 @@ def main() -> None:
             execute_task(_payload(plan, task, serial, _data_paths(plan, serial)))
         t_serial = time.perf_counter() - t0
         print(f"8 fits one after another: {t_serial:.1f} s", flush=True)
-        t0 = time.perf_counter()
-        records = run_sweep(plan, str(Path(tmp) / "sweep"), workers=2)
-        t_sweep = time.perf_counter() - t0
-        assert all(r["status"] == "done" for r in records)
-        print(f"8 fits by lipfit sweep on 2 workers (LocalCluster start included): {t_sweep:.1f} s", flush=True)
-        print(f"speed-up: {t_serial / t_sweep:.2f}x", flush=True)
+        lean = dict(cluster.LOCAL_CLUSTER_CONFIG)
+        times: dict[str, list[float]] = {"Dask's defaults": [], "lipfit's settings": []}
+        for i, (how, config) in enumerate([("Dask's defaults", {}), ("lipfit's settings", lean)] * 2):
+            cluster.LOCAL_CLUSTER_CONFIG = config
+            t0, c0 = time.perf_counter(), time.process_time()
+            records = run_sweep(plan, str(Path(tmp) / f"sweep{i}"), workers=2)
+            times[how].append(time.perf_counter() - t0)
+            busy = (time.process_time() - c0) / times[how][-1]
+            assert all(r["status"] == "done" for r in records)
+            print(f"8 fits by lipfit sweep on 2 workers, {how} (LocalCluster start included): "
+                  f"{times[how][-1]:.1f} s; the client and scheduler's process used {busy:.0%} of a core", flush=True)
+        for how, ts in times.items():
+            print(f"speed-up, {how}: {t_serial / min(ts):.2f}x (best of {len(ts)})", flush=True)
 
 
 if __name__ == "__main__":

@@ -78,13 +78,11 @@ def lipfit_script() -> str:
 
 @pytest.fixture(scope="session")
 def dask_client():
-    """A real Dask LocalCluster of two worker processes (one thread each), shared by the tests."""
+    """lipfit's own Dask LocalCluster of two worker processes (one thread each), shared by the tests."""
     pytest.importorskip("distributed")
-    from dask.distributed import Client, LocalCluster
+    from lipfit.runtime.cluster import connect
 
-    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                           scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})  # a free port per xdist worker
-    client = Client(cluster)
+    client, cluster = connect(None, 2)
     yield client
     client.close()
     cluster.close()

@@ -47,6 +47,17 @@ def client(dask_client):
     return dask_client
 
 
+def test_lipfits_local_cluster_runs_without_the_profiler_and_ticks_once_a_second(client):
+    import dask
+
+    assert set(client.run(lambda: dask.config.get("distributed.worker.profile.enabled")).values()) == {False}
+    assert set(client.run(lambda dask_worker: dask_worker._tick_interval).values()) == {1.0}
+    assert client.run_on_scheduler(lambda dask_scheduler: dask_scheduler._tick_interval) == 1.0
+    # only the cluster's servers: this process keeps Dask's settings
+    assert dask.config.get("distributed.worker.profile.enabled") is True
+    assert dask.config.get("distributed.admin.tick.interval") == "20ms"
+
+
 @pytest.mark.slow  # a long end-to-end run: make test-slow
 def test_sweep_fits_certifies_and_resumes(client, tmp_path):
     plan = load_spec(_spec(tmp_path))
