@@ -116,7 +116,7 @@ def test_a_worker_killed_mid_task_still_completes(client, tmp_path):
 
 @pytest.mark.slow
 def test_cli_sweep_killed_and_run_again_finishes_what_is_missing(tmp_path):
-    spec = _spec(tmp_path, steps=1500)
+    spec = _spec(tmp_path, steps=400)  # the LipNet task outlasts the first record: the kill lands mid-sweep
     out = tmp_path / "out"
     cmd = [lipfit_script(), "sweep", spec, "-o", str(out), "--workers", "2", "--json"]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
