@@ -46,15 +46,11 @@ def test_own_data_csv_is_what_its_script_makes(tmp_path):
         assert (tmp_path / name).read_bytes() == (src / name).read_bytes()
 
 
+# The slow tests run in collection order on two workers (--dist worksteal: each takes half of the
+# list and an idle one steals from the other's queue, which always keeps its running test and the
+# next). The longest (the full pipeline, ~6 min) comes first and the shortest (the resume test)
+# second, so the other slow tests, the short pipeline last, end up beside it, not behind it.
 @pytest.mark.slow  # a long end-to-end run: make test-slow
-def test_paper_pipeline_short(tmp_path):
-    r = _run([str(ROOT / "examples/paper/run.sh"), "--quick"], tmp_path)
-    assert "sup error bound" in r.stdout and "kirszbraun.h5" in r.stdout
-    for name in ("p1_error.png", "p1_trajectory.png", "mlp_field_mid.png"):
-        assert (tmp_path / "figs" / name).stat().st_size > 10_000
-
-
-@pytest.mark.slow
 def test_paper_pipeline_full_writes_results(tmp_path):
     """`run.sh --full` fits every experiment of the paper from nothing and writes the page; the further
     draws and network seeds (the same fits on other data or seeds: 101 of the 153) keep their committed
@@ -657,3 +653,11 @@ def test_a_bound_record_keeps_the_simulation_curves_and_why_one_is_not_certified
     assert rec["simulation"]["curves"]["contraction"] == {
         "values": [0.0, 1.0, 2.0], "certified": False, "not_certified_because": "learned trajectories leave D"}
     assert rec["simulation"]["empirical"] == [0.0, 0.1, 0.2] and rec["simulation"]["delta"] == 10.5
+
+
+@pytest.mark.slow  # after the full pipeline's tests: see the note above them
+def test_paper_pipeline_short(tmp_path):
+    r = _run([str(ROOT / "examples/paper/run.sh"), "--quick"], tmp_path)
+    assert "sup error bound" in r.stdout and "kirszbraun.h5" in r.stdout
+    for name in ("p1_error.png", "p1_trajectory.png", "mlp_field_mid.png"):
+        assert (tmp_path / "figs" / name).stat().st_size > 10_000
