@@ -196,6 +196,40 @@ def test_contraction_metric_is_verified_and_bounds_perturbed_trajectories():
     assert np.all(err <= delta * c.curve(t) + 1e-12)
 
 
+def test_rates_at_or_above_the_vertex_jacobians_decay_are_never_verified():
+    from lipfit.bounds.contraction import _best_metric, contraction_metric
+    from lipfit.systems.library import paper_jacobian
+
+    box = registered_systems()["paper"].domain
+    jacs = paper_jacobian(box.vertices())
+    decay = -max(np.linalg.eigvals(j).real.max() for j in jacs)
+    c = contraction_metric(paper_jacobian, box)
+    assert 0 < c.rate < decay
+    assert _best_metric(jacs, decay) is None and _best_metric(jacs, 1.2 * decay) is None  # the search cannot succeed
+    for name in ("lorenz", "linear"):  # an unstable vertex Jacobian: no rate is searched
+        s = registered_systems()[name]
+        assert max(np.linalg.eigvals(j).real.max() for j in s.jacobian(s.domain.vertices())) > 0
+        assert contraction_metric(s.jacobian, s.domain) is None
+
+
+def test_contraction_constraint_gradients_match_finite_differences():
+    from scipy.optimize import approx_fprime
+
+    from lipfit.bounds.contraction import _eigen_constraint, _Identity, _Lyapunov
+    from lipfit.systems.library import paper_jacobian
+
+    iu = np.triu_indices(3)
+    diag = np.flatnonzero(iu[0] == iu[1])
+    rng = np.random.default_rng(3)
+    a = rng.standard_normal((3, 3))
+    v = np.append((a @ a.T + np.eye(3))[iu], 5.0)  # a P with simple eigenvalues, and t
+    j = paper_jacobian(np.array([[3.0, 8.0, 1.5]]))[0]
+    for lin, sign, t_coeff in [(_Identity(), 1.0, 0.0), (_Identity(), -1.0, 1.0), (_Lyapunov(j, 0.5), -1.0, -1e-9)]:
+        con = _eigen_constraint(lin, sign, t_coeff, 0.3, iu, diag)
+        fd = approx_fprime(v, con["fun"], 1e-7)
+        assert np.allclose(con["jac"](v), fd, rtol=1e-5, atol=1e-5 * np.abs(fd).max())
+
+
 @pytest.mark.parametrize("method", ["p3", "mse"])
 def test_bounds_for_network_backends(method):
     ds = sample(plan_sample(None, "pendulum", False, None, 60, "uniform", None, 0))

@@ -67,26 +67,83 @@ def proven_condition_number(p: np.ndarray) -> float:
     return float(top / bottom) * (1 + 2 * UNIT_ROUNDOFF)
 
 
+def _symmetric(v: np.ndarray, iu: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """The symmetric P whose upper triangle (row by row) is v[:-1]; v[-1] is t."""
+    n = int(iu[0].max()) + 1
+    p = np.zeros((n, n))
+    p[iu] = v[:-1]
+    return p + np.triu(p, 1).T
+
+
+def _eigen_constraint(lin, sign: float, t_coeff: float, shift: float, iu, diag):
+    """SLSQP's constraint ``sign * lambda(M(v)) + t_coeff * t + shift >= 0`` and its gradient, for
+    M(v) = lin(P(v)) linear in P and lambda the smallest eigenvalue (sign +1) or the largest
+    (sign -1).  A simple eigenvalue with unit eigenvector u moves at d lambda = u^T dM u, and
+    u^T lin(E) u = <E, sym(u s^T)> / 2 for the s that ``lin`` gives with u (so the gradient in the
+    upper-triangular coordinates of P is exact, where a finite difference costs n(n+1)/2 more
+    eigendecompositions per step)."""
+
+    def pick(v):
+        w, u = np.linalg.eigh(lin.matrix(_symmetric(v, iu)))
+        k = 0 if sign > 0 else -1
+        return w[k], u[:, k]
+
+    def fun(v):
+        return sign * pick(v)[0] + t_coeff * v[-1] + shift
+
+    def jac(v):
+        _, u = pick(v)
+        s = lin.direction(u)
+        g = np.outer(u, s)
+        g = (g + g.T)[iu]
+        g[diag] /= 2  # a diagonal coordinate of P enters M once, an off-diagonal one twice
+        return np.append(sign * g, t_coeff)
+
+    return {"type": "ineq", "fun": fun, "jac": jac}
+
+
+@dataclass(frozen=True)
+class _Identity:
+    """M = P: u^T E u = <E, sym(u u^T)> / 2, so s = u."""
+
+    def matrix(self, p: np.ndarray) -> np.ndarray:
+        return p
+
+    def direction(self, u: np.ndarray) -> np.ndarray:
+        return u
+
+
+@dataclass(frozen=True)
+class _Lyapunov:
+    """M = J^T P + P J + 2 c P: u^T (J^T E + E J + 2 c E) u = <E, sym(u s^T)> / 2 with s = 2 (J u + c u)."""
+
+    j: np.ndarray
+    c: float
+
+    def matrix(self, p: np.ndarray) -> np.ndarray:
+        return self.j.T @ p + p @ self.j + 2 * self.c * p
+
+    def direction(self, u: np.ndarray) -> np.ndarray:
+        return 2 * (self.j @ u + self.c * u)
+
+
 def _best_metric(jacs: np.ndarray, c: float) -> np.ndarray | None:
-    """min t s.t. I <= P <= t I and J_v^T P + P J_v + 2 c P <= 0 (SLSQP on the eigenvalues)."""
+    """min t s.t. I <= P <= t I and J_v^T P + P J_v + 2 c P <= 0 (SLSQP on the eigenvalues, with
+    their exact gradients)."""
     n = jacs.shape[1]
     iu = np.triu_indices(n)
-
-    def mat(v):
-        p = np.zeros((n, n))
-        p[iu] = v[:-1]
-        return p + np.triu(p, 1).T
-
-    cons = [{"type": "ineq", "fun": lambda v: np.linalg.eigvalsh(mat(v))[0] - 1.0},
-            {"type": "ineq", "fun": lambda v: v[-1] - np.linalg.eigvalsh(mat(v))[-1]}]
-    for j in jacs:
-        cons.append({"type": "ineq", "fun": lambda v, j=j: -np.linalg.eigvalsh(
-            j.T @ mat(v) + mat(v) @ j + 2 * c * mat(v))[-1] - 1e-9 * v[-1]})
+    diag = np.flatnonzero(iu[0] == iu[1])
+    cons = [_eigen_constraint(_Identity(), 1.0, 0.0, -1.0, iu, diag),       # lambda_min(P) >= 1
+            _eigen_constraint(_Identity(), -1.0, 1.0, 0.0, iu, diag)]       # lambda_max(P) <= t
+    cons += [_eigen_constraint(_Lyapunov(j, c), -1.0, -1e-9, 0.0, iu, diag)  # lambda_max(M) <= -1e-9 t
+             for j in jacs]
+    last = np.zeros(iu[0].size + 1)
+    last[-1] = 1.0
     for scale in (1.0, 10.0, 100.0):  # restarts only when a start fails
         v0 = np.append((scale * np.eye(n))[iu], 2 * scale)
-        res = minimize(lambda v: v[-1], v0, method="SLSQP", constraints=cons,
+        res = minimize(lambda v: v[-1], v0, jac=lambda v: last, method="SLSQP", constraints=cons,
                        options={"maxiter": 300, "ftol": 1e-10})
-        p = mat(res.x)
+        p = _symmetric(res.x, iu)
         if verified(jacs, p, c):
             return p
     return None
@@ -94,13 +151,22 @@ def _best_metric(jacs: np.ndarray, c: float) -> np.ndarray | None:
 
 def contraction_metric(jacobian, box: Box, rates: np.ndarray | None = None) -> Contraction | None:
     """The verified contraction (rate, metric) with the smallest gain sqrt(kappa)/c: a coarse
-    grid of rates, then a bounded scalar search around the best one."""
+    grid of rates, then a bounded scalar search around the best one.
+
+    A rate c can only be verified when every vertex Jacobian J has all its eigenvalues' real
+    parts below -c (P > 0 with (J + cI)^T P + P (J + cI) < 0 makes J + cI Hurwitz: Lyapunov),
+    so rates at or above that decay are not searched; a system with an unstable vertex
+    Jacobian (Lorenz, a linear map with eigenvalues in the right half-plane) is answered at once.
+    This only skips searches that could not succeed; a returned metric is still verified."""
     from scipy.optimize import minimize_scalar
 
     jacs = jacobian(box.vertices())
     found: dict[float, Contraction] = {}
+    decay = -max(float(np.linalg.eigvals(j).real.max()) for j in jacs)
 
     def gain(c: float) -> float:
+        if not c < decay:
+            return np.inf
         p = _best_metric(jacs, float(c))
         if p is None:
             return np.inf
