@@ -16,14 +16,13 @@ from lipfit.bounds import contraction
 from lipfit.bounds.contraction import contraction_metric
 from lipfit.systems.registry import registered_systems
 
+exact = contraction._eigen_constraint
+
 
 def _without_gradients(*args, **kwargs):
     con = exact(*args, **kwargs)
     del con["jac"]  # SLSQP then differentiates the eigenvalue constraints by finite differences
     return con
-
-
-exact = contraction._eigen_constraint
 
 
 def main() -> None:

@@ -219,13 +219,12 @@ def test_contraction_constraint_gradients_match_finite_differences():
     from lipfit.systems.library import paper_jacobian
 
     iu = np.triu_indices(3)
-    diag = np.flatnonzero(iu[0] == iu[1])
     rng = np.random.default_rng(3)
     a = rng.standard_normal((3, 3))
     v = np.append((a @ a.T + np.eye(3))[iu], 5.0)  # a P with simple eigenvalues, and t
     j = paper_jacobian(np.array([[3.0, 8.0, 1.5]]))[0]
     for lin, sign, t_coeff in [(_Identity(), 1.0, 0.0), (_Identity(), -1.0, 1.0), (_Lyapunov(j, 0.5), -1.0, -1e-9)]:
-        con = _eigen_constraint(lin, sign, t_coeff, 0.3, iu, diag)
+        con = _eigen_constraint(lin, sign, t_coeff, 0.3, iu)
         fd = approx_fprime(v, con["fun"], 1e-7)
         assert np.allclose(con["jac"](v), fd, rtol=1e-5, atol=1e-5 * np.abs(fd).max())
 

@@ -94,11 +94,12 @@ def record(out: Path, name: str, certify_json: Path) -> dict:
 
 def record_all(out: Path, records: Path, names: list[str]) -> None:
     """Write RECORDS/NAME.json (NAME's record, from OUT/certify_NAME.json) for each NAME, each file
-    whole or not at all (written beside, then renamed)."""
+    whole or not at all (:func:`lipfit.files.atomic.atomic_path`)."""
+    from lipfit.files.atomic import atomic_path
+
     for name in names:
-        tmp = records / f"{name}.json.tmp"
-        tmp.write_text(_dumps(record(out, name, out / f"certify_{name}.json")))
-        tmp.replace(records / f"{name}.json")
+        with atomic_path(records / f"{name}.json") as tmp:
+            Path(tmp).write_text(_dumps(record(out, name, out / f"certify_{name}.json")))
 
 
 @functools.cache
@@ -622,7 +623,7 @@ def _longer_sentence(recs: dict[str, dict], base: str) -> str:
 
 # the lists report.sh works through and full.sh builds its experiments from (this file is their one
 # source), for `names LIST`: one item a line
-LISTS = {"models": MODELS, "plotted": PLOTTED, "simulated": SIM_ROWS, "bounded": BOUNDED, "decays": tuple(PAPER_T2),
+LISTS = {"models": MODELS, "plotted": PLOTTED, "simulated": SIM_ROWS, "bounded": BOUNDED, "decays": PAPER_T2,
          "paper-like-decays": PAPER_LIKE_DECAYS, "draws": DRAWS, "net-seeds": NET_SEEDS}
 
 COMMANDS = {
@@ -634,10 +635,10 @@ COMMANDS = {
 }
 
 
-def _listed(which: str) -> tuple:
+def _listed(which: str):
     if which not in LISTS:
         sys.exit(f"make_results.py names: no list {which!r} (choose from {', '.join(LISTS)})")
-    return tuple(LISTS[which])
+    return LISTS[which]
 
 
 def _dumps(obj: dict) -> str:

@@ -75,13 +75,14 @@ def _symmetric(v: np.ndarray, iu: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
     return p + np.triu(p, 1).T
 
 
-def _eigen_constraint(lin, sign: float, t_coeff: float, shift: float, iu, diag):
+def _eigen_constraint(lin, sign: float, t_coeff: float, shift: float, iu: tuple[np.ndarray, np.ndarray]):
     """SLSQP's constraint ``sign * lambda(M(v)) + t_coeff * t + shift >= 0`` and its gradient, for
     M(v) = lin(P(v)) linear in P and lambda the smallest eigenvalue (sign +1) or the largest
     (sign -1).  A simple eigenvalue with unit eigenvector u moves at d lambda = u^T dM u, and
     u^T lin(E) u = <E, sym(u s^T)> / 2 for the s that ``lin`` gives with u (so the gradient in the
     upper-triangular coordinates of P is exact, where a finite difference costs n(n+1)/2 more
     eigendecompositions per step)."""
+    diag = np.flatnonzero(iu[0] == iu[1])
 
     def pick(v):
         w, u = np.linalg.eigh(lin.matrix(_symmetric(v, iu)))
@@ -132,10 +133,9 @@ def _best_metric(jacs: np.ndarray, c: float) -> np.ndarray | None:
     their exact gradients)."""
     n = jacs.shape[1]
     iu = np.triu_indices(n)
-    diag = np.flatnonzero(iu[0] == iu[1])
-    cons = [_eigen_constraint(_Identity(), 1.0, 0.0, -1.0, iu, diag),       # lambda_min(P) >= 1
-            _eigen_constraint(_Identity(), -1.0, 1.0, 0.0, iu, diag)]       # lambda_max(P) <= t
-    cons += [_eigen_constraint(_Lyapunov(j, c), -1.0, -1e-9, 0.0, iu, diag)  # lambda_max(M) <= -1e-9 t
+    cons = [_eigen_constraint(_Identity(), 1.0, 0.0, -1.0, iu),       # lambda_min(P) >= 1
+            _eigen_constraint(_Identity(), -1.0, 1.0, 0.0, iu)]       # lambda_max(P) <= t
+    cons += [_eigen_constraint(_Lyapunov(j, c), -1.0, -1e-9, 0.0, iu)  # lambda_max(M) <= -1e-9 t
              for j in jacs]
     last = np.zeros(iu[0].size + 1)
     last[-1] = 1.0
