@@ -19,8 +19,9 @@ a warning; ``lg_units="inputs"`` declares that ``lg`` is already in the scaled u
 **Metrics.** ``metric`` (``"l2"``, ``"l1"``, ``"linf"``) and ``input_weights`` (``"none"``,
 ``"std"``, ``"auto"`` or one weight per input) choose the norm ||diag(w) x||_p that every constant
 is in, as ``lipfit fit --metric --input-weights``; ``GridSearchCV`` can search them.  ``lg`` is
-a constant in that metric, or a vector of per-input constants l_j (|g(x) - g(x')| <=
-sum_j l_j |x_j - x'_j| in the units of X), converted exactly to the metric.
+a constant in the Euclidean norm of X (as ``--lg`` everywhere), or a vector of per-input
+constants l_j (|g(x) - g(x')| <= sum_j l_j |x_j - x'_j| in the units of X); either is converted
+to the metric, rounded up.
 
 After ``fit``: ``model_`` (a :class:`lipfit.Model`, in the scaled coordinates when the estimator
 scales), ``certified_lipschitz_`` (a proven global Lipschitz bound of the fitted function of

@@ -89,7 +89,7 @@ def test_adaptive_sampling_stops_at_max_n_and_says_so(cli, tmp_path):
     out = tmp_path / "capped.h5"
     r = cli("sample", "--adaptive", "--target", "0.001", "--generator", "paper", "--batch", "10", "--max-n", "36",
             "--seed", "1", "-o", str(out))
-    assert r.exit_code == 0 and "target NOT reached" in r.stderr
+    assert r.exit_code == 0 and "NOT reached: --max-n 36 points reached" in r.stderr
     ds, _ = read_dataset(str(out))
     assert ds.n_points == 36 and ds.design["adaptive"]["target_reached"] is False
 

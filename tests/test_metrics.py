@@ -205,13 +205,20 @@ def irrelevant():
     return lipfit.from_arrays(x, _sensitive(x), domain=_box(4), noise_bound=0.0), rng.uniform(-1, 1, (2000, 4))
 
 
-def test_a_vector_lg_and_the_scalar_it_becomes_give_the_same_bars(irrelevant):
+def test_a_scalar_lg_is_euclidean_and_converted_to_the_models_metric(irrelevant):
     ds, q = irrelevant
     model = lipfit.fit(ds, "midpoint", metric="l1", input_weights="3,0.5,0.01,0.01")
-    scalar = Metric("l1", (3, 0.5, 0.01, 0.01)).lipschitz_of_per_input(LG)
+    l2_true = float(np.hypot(3, 0.5)) * (1 + 1e-12)  # g's constant in the Euclidean norm of the raw inputs
     _, b_vec, c_vec = model.predict(q, return_bound=True, lg=LG)
-    _, b_sca, _ = model.predict(q, return_bound=True, lg=scalar)
-    assert np.array_equal(b_vec, b_sca) and c_vec.all()
+    _, b_sca, c_sca = model.predict(q, return_bound=True, lg=l2_true)
+    assert c_vec.all() and c_sca.all()
+    # per-input constants say more than one Euclidean constant: never wider bars
+    assert np.all(b_vec <= b_sca) and np.median(b_vec) < np.median(b_sca)
+    truth = _sensitive(q)[:, 0]
+    assert np.all(np.abs(model.predict(q)[:, 0] - truth) <= b_sca)
+    doc = model.bound(lg=l2_true, tolerance=0.05)
+    m = Metric("l1", (3, 0.5, 0.01, 0.01))
+    assert doc["l_g_norm"] == "weighted l1" and doc["l_g"] >= l2_true * m.to_l2(4) * (1 - 1e-15)
 
 
 def test_per_input_bars_hold_and_are_narrower_than_isotropic(irrelevant):

@@ -15,6 +15,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -50,6 +51,56 @@ def _neighbour_pairs(x: np.ndarray, k: int, metric: Metric) -> tuple[np.ndarray,
     k = min(k + 1, x.shape[0])
     _, nb = cKDTree(metric.scaled(x)).query(metric.scaled(x), k=k, p=metric.kdtree_p)
     return np.repeat(np.arange(x.shape[0]), k - 1), np.asarray(nb)[:, 1:].ravel()
+
+
+#: up to this many points the data's lower bound on l_g behind a refutation is over every pair
+#: (O(N^2)); above, over each point's nearest neighbours and the L_data pair (still a lower bound)
+REFUTATION_EXACT_POINTS = 3000
+
+
+@dataclass(frozen=True)
+class DataLower:
+    """A lower bound on l_g that the data prove (under their noise bound), for refuting a given
+    l_g: ``value`` (rounded down, in the dataset's metric) and ``what`` it is, for messages."""
+
+    value: float
+    what: str
+
+
+def data_lower_bound(ds) -> DataLower:
+    """The largest lower bound on the truth's Lipschitz constant (in ``ds.metric``) that lipfit
+    proves cheaply from the data: noise-free, L_data itself (its attaining pair re-evaluated and
+    rounded down, so a tampered attribute cannot raise it); with noise, the noise-corrected
+    slopes of :func:`certified_lower_bound` (every pair up to :data:`REFUTATION_EXACT_POINTS`
+    points, nearest neighbours and the L_data pair above).  Every value is at most the true
+    constant of any g within the noise bounds of the data, so an l_g below it is false."""
+    n = ds.n_points
+    if n < 2:
+        return DataLower(0.0, "no pair of data")
+    noise = ds.site_noise
+    i, j = (int(v) for v in ds.lipschitz_pair)
+    best = 0.0
+    if 0 <= i < n and 0 <= j < n and i != j:
+        dy = np.linalg.norm(ds.y[i] - ds.y[j])
+        dx = ds.metric.dist_sqsum(ds.x[i:i + 1], ds.x[j:j + 1])
+        e = noise if np.ndim(noise) == 0 else np.nextafter((noise[i] + noise[j]) / 2, np.inf)
+        if dx[0] > 0:
+            best = float(noisy_slopes(np.array([dy]), dx, e, ds.n_in, ds.n_out, round_down=True)[0])
+    noisy = np.any(np.asarray(noise) > 0)
+    if noisy or best == 0.0:
+        if n <= REFUTATION_EXACT_POINTS:
+            best = max(best, tolerant_lower_bound(ds.x, ds.y, noise, round_down=True, metric=ds.metric))
+        else:
+            a, b = _neighbour_pairs(ds.x, 16, ds.metric)
+            d = ds.metric.dist_sqsum(ds.x[a], ds.x[b])
+            ok = d > 0
+            dy = np.linalg.norm(ds.y[a] - ds.y[b], axis=1)[ok]
+            e = noise if np.ndim(noise) == 0 else np.nextafter((noise[a] + noise[b])[ok] / 2, np.inf)
+            best = max(best, float(noisy_slopes(dy, d[ok], e, ds.n_in, ds.n_out, round_down=True).max(initial=0.0)))
+    if not noisy:
+        return DataLower(best, f"L_data = {best:.6g}, which the data prove")
+    return DataLower(best, f"the lower bound {best:.6g} on l_g that the data prove under their noise bound "
+                           f"(largest {ds.noise_bound:g})")
 
 
 def lower_bound_summary(ds) -> dict[str, Any]:

@@ -25,7 +25,9 @@ choice inside the hull, where the bound is sharp for g = (M/2)||x||^2) for up to
 the hull, the barycentric coordinates of x in a simplex at its nearest data point (some
 negative, still valid); above 4 inputs, a linear program over the nearest points minimising
 sum_i |w_i| (eps_i + (M/2) r_i^2).  Where no weights exist (degenerate data) the second-order bar is
-infinite and the first-order one stands.  The bars are pointwise: no certified sup over D is
+infinite and the first-order one stands.  M is declared on D: a row uses the second-order bar
+only when the query and its weights' data points lie in D (each Taylor segment is then in the
+convex D), unless M is declared global (``--hessian-global``); elsewhere the first-order bar stands.  The bars are pointwise: no certified sup over D is
 claimed for them.
 
 The data also bound M from below: leave-one-out weights w for x_j give
@@ -189,6 +191,17 @@ def second_order_bars(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.ndarra
     return np.where(weights.ok & np.isfinite(first_order) & np.isfinite(bar), bar, np.inf)
 
 
+def taylor_rows(q: np.ndarray, weights: Weights, box, data_inside: np.ndarray, declared_global: bool) -> np.ndarray:
+    """Rows whose second-order bar may be used: Taylor's remainder along the segment from q to
+    each weighted data point needs M there, so with M declared on D only (the default) q and
+    every one of its weights' points must lie in the convex D (then each segment does); with M
+    declared global (``declared_global``, ``--hessian-global``) every row.  ``data_inside``:
+    ``box.contains`` of the data's inputs."""
+    if declared_global:
+        return np.ones(q.shape[0], dtype=bool)
+    return box.contains(q) & np.all(data_inside[weights.index], axis=1)
+
+
 @dataclass(frozen=True)
 class CurvatureLower:
     """The data's lower bound on M, where it is attained, and the leave-one-out ratios (for the estimate)."""
@@ -296,8 +309,9 @@ def summary(predict: Any, ds: Any, curv: Curvature, lg: float, base: list[Assump
     first = pointwise_data_bound(q, fq, ds.x, ds.y, lg, ds.noise_bound)
     finder = WeightFinder(ds.x)
     m, noise = curv.value, ds.noise_bound
-    second = second_order_bars(q, fq, ds.x, ds.y, finder.weights(q, lambda r2: noise + 0.5 * m * r2), m, noise, lg,
-                               first)
+    weights = finder.weights(q, lambda r2: noise + 0.5 * m * r2)
+    second = second_order_bars(q, fq, ds.x, ds.y, weights, m, noise, lg, first)
+    second = np.where(taylor_rows(q, weights, ds.box, ds.box.contains(ds.x), False), second, np.inf)
     best = np.minimum(first, second)
     out: dict[str, Any] = {**curv.to_json(), "points": n,
                            "median_bar_first_order": float(np.median(first)),

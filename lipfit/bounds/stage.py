@@ -23,7 +23,7 @@ when all of them hold.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Any
 
@@ -45,7 +45,7 @@ from lipfit.bounds.contraction import contraction_metric
 from lipfit.bounds.covering import covering_radius, weighted_covering
 from lipfit.bounds.data_bound import certified_sup, data_bound_summary
 from lipfit.bounds.invariance import box_invariance
-from lipfit.bounds.lg_estimate import ESTIMATOR, estimate, lower_bound_summary
+from lipfit.bounds.lg_estimate import ESTIMATOR, data_lower_bound, estimate, lower_bound_summary
 from lipfit.bounds.second_order import parse_hessian_bound
 from lipfit.certify.certificates import best_certificate
 from lipfit.certify.truth import check_bound, true_function
@@ -60,17 +60,35 @@ from lipfit.systems.registry import evaluate, registered_systems, resolve_genera
 
 @dataclass(frozen=True)
 class GeneratorConstant:
+    """l_g as a bound uses it (in the model's metric), where it came from, and ``refuted``: why
+    the data prove it false ('' when they do not)."""
+
     value: float
     source: str  # user | system | estimated | data
     note: str = ""
+    refuted: str = ""
+    norm: str = "l2"
+    """The input norm ``value`` is a constant in (the model's metric)."""
 
     @property
     def proven(self) -> bool:
-        return self.source in ("user", "system")
+        """Given or proven, and not refuted by the data."""
+        return self.source in ("user", "system") and not self.refuted
+
+    def assumption(self) -> Assumption:
+        """The bound's assumption on l_g: ``violated`` (with both values) when the data refute it."""
+        a = lipschitz_of_truth(self.value, self.source, self.note)
+        return Assumption(a.key, a.text, "violated", self.refuted) if self.refuted else a
+
+    def to_json(self) -> dict[str, Any]:
+        """The JSON fields every document with an l_g carries."""
+        return {"l_g": self.value, "l_g_source": self.source, "l_g_note": self.note,
+                "l_g_refuted": self.refuted or None, "l_g_norm": self.norm}
 
 
 def parse_lg(value: Any) -> float | str | tuple[float, ...] | None:
-    """``--lg``: a number >= 0 (in the model's metric), ``estimate``, per-input constants
+    """``--lg``: a number >= 0 (a constant in the Euclidean norm of the raw inputs, whatever the
+    model's metric: :func:`generator_constant` converts it), ``estimate``, per-input constants
     l_1,...,l_n (|g(x) - g(x')| <= sum_j l_j |x_j - x'_j|, in the user's units), or None."""
     vector = parse_lg_vector(value)
     if vector is not None:
@@ -80,6 +98,23 @@ def parse_lg(value: Any) -> float | str | tuple[float, ...] | None:
 
 def generator_constant(lg: float | str | tuple[float, ...] | None, generator, box: Box, l_data: float,
                        seed: int = 0, data=None) -> GeneratorConstant:
+    """:func:`resolve_constant`, checked against the data: a given or proven l_g below the lower
+    bound the data prove (:func:`lipfit.bounds.lg_estimate.data_lower_bound`: L_data without noise)
+    is false, so it comes back ``refuted`` and every bound built on it is not certified."""
+    gc = resolve_constant(lg, generator, box, l_data, seed, data)
+    if data is not None:
+        gc = replace(gc, norm=data.metric.label)
+    if data is None or gc.source not in ("user", "system"):
+        return gc
+    low = data_lower_bound(data)
+    if gc.value < low.value:
+        where = "" if data.metric.euclidean else f" (in the {data.metric.label} metric)"
+        return replace(gc, refuted=f"l_g = {gc.value:.6g}{where} is below {low.what}")
+    return gc
+
+
+def resolve_constant(lg: float | str | tuple[float, ...] | None, generator, box: Box, l_data: float,
+                     seed: int = 0, data=None) -> GeneratorConstant:
     """l_g from the user, a proven system constant, an estimate (max Jacobian norm on D, or with
     ``lg="estimate"`` the statistical estimate of :mod:`lipfit.bounds.lg_estimate` from ``data``), or
     L_data (a lower bound on l_g only: the resulting bound is then not certified); for a dataset made
@@ -111,7 +146,11 @@ def generator_constant(lg: float | str | tuple[float, ...] | None, generator, bo
     if lg is not None:
         if not lg >= 0:
             raise UsageError(f"--lg must be >= 0, got {lg}")
-        return GeneratorConstant(float(lg), "user", "given with --lg" + suffix)
+        if metric.euclidean:
+            return GeneratorConstant(float(lg), "user", "given with --lg (Euclidean norm of the raw inputs)")
+        return GeneratorConstant(_from_euclidean(float(lg), metric, n), "user",
+                                 f"given with --lg as {float(lg):g} in the Euclidean norm of the raw inputs, converted "
+                                 f"to the {metric.label} metric: x ||I||_(M->2) = {metric.to_l2(n):.6g}, rounded up")
     traj = (data.design or {}).get("trajectories") if data is not None else None
     if traj and traj.get("lg_source") == "given":
         return GeneratorConstant(_from_euclidean(float(traj["lg"]), metric, n), "user",
@@ -331,7 +370,7 @@ def _sup_bounds(pred, ds, residuals: np.ndarray, l_f: float, gc: GeneratorConsta
     evaluation-error charge, for the bounds built on them)."""
     lo, hi = np.minimum(ds.box.lo, ds.x.min(axis=0)), np.maximum(ds.box.hi, ds.x.max(axis=0))
     e_eval = evaluation_error(pred, lo, hi)
-    base = [lipschitz_of_model(l_f), lipschitz_of_truth(gc.value, gc.source, gc.note), noise_bound(ds),
+    base = [lipschitz_of_model(l_f), gc.assumption(), noise_bound(ds),
             evaluation_accuracy(e_eval)]
     charge = 0.0 if e_eval is None else e_eval
     # the certified function's residuals: the float ones rounded up, plus the evaluation error
@@ -368,7 +407,7 @@ def certified_sup_bound(rec, lg: float | str | None = None, seed: int = 0, toler
     residuals = np.linalg.norm(pred.predict(ds.x) - ds.y, axis=1)
     out, _, _, _ = _sup_bounds(pred, ds, residuals, cert["value"], gc, tolerance, data_tolerance, data_cells,
                                data_bound)
-    return {"l_f": cert["value"], "l_g": gc.value, "l_g_source": gc.source, **out}
+    return {"l_f": cert["value"], **gc.to_json(), **out}
 
 
 def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: float = 1e-3,
@@ -409,7 +448,7 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
     l_f = None if cert is None else cert["value"]
     out: dict[str, Any] = {
         "l_f": l_f, "l_f_method": None if cert is None else cert["method"],
-        "l_g": gc.value, "l_g_source": gc.source, "l_g_note": gc.note, "metric": ds.metric.to_json(),
+        **gc.to_json(), "metric": ds.metric.to_json(),
         "noise": ds.noise_bound, "noise_source": ds.noise_source, "train_residual": float(residuals.max()),
     }
     if lg == "estimate":
@@ -422,7 +461,7 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
         truth = (lambda q: evaluate(system, q)) if (check and system is not None) else None
         out["second_order"] = second_order.summary(
             pred.predict, ds, second_order.curvature(m, ds.x, ds.y, ds.noise_bound, gc.value, seed), gc.value,
-            [lipschitz_of_truth(gc.value, gc.source, gc.note), noise_bound(ds)], seed, truth=truth)
+            [gc.assumption(), noise_bound(ds)], seed, truth=truth)
     if l_f is None:
         h = covering_radius(ds.x, ds.box, tolerance, metric=ds.metric)
         out.update({"covering_radius": {"lower": h.lower, "upper": h.upper, "argmax": list(h.argmax)},

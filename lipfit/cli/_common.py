@@ -30,6 +30,10 @@ app = typer.Typer(
 
 stderr = Console(stderr=True, highlight=False, soft_wrap=True)
 
+#: how every command reads --lg (one convention; lipfit converts to the model's metric)
+LG_NORM = ("in the Euclidean norm of the raw inputs (outputs Euclidean; lipfit converts it to the model's metric "
+           "and says so), or per-input constants l1,...,ln (|g(x)-g(x')| <= sum_j l_j |x_j - x'_j|)")
+
 
 def _show_flags_as_flags() -> None:
     """Typer's rich help (0.2x) labels boolean flags ``<bool>`` as if they took a value; a flag

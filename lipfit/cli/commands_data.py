@@ -6,7 +6,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from lipfit.cli._common import command, only_with, print_json, stderr, stdout
+from lipfit.cli._common import LG_NORM, command, only_with, print_json, stderr, stdout
 
 Out = Annotated[Optional[str], typer.Option("-o", "--output", help="Output file (default: stdout, if not a terminal).")]
 
@@ -28,7 +28,7 @@ def sample(
     scheduler: Annotated[Optional[str], typer.Option(help="Address of a Dask scheduler whose workers compute L_data (tile-pair tasks); with --adaptive, they evaluate the generator.")] = None,
     adaptive: Annotated[bool, typer.Option("--adaptive", help="Measure where the certified bound is largest until it is <= --target (--n/--grid/--scheme: the starting design, default 2^(n+1) Sobol points).")] = False,
     target: Annotated[Optional[float], typer.Option(help="With --adaptive: the certified sup error bound to reach.")] = None,
-    lg: Annotated[Optional[str], typer.Option(help="With --adaptive: Lipschitz constant l_g of the true function (default: the generator's known one); with --from-trajectories: a bound on it, or 'estimate' (not certified).")] = None,
+    lg: Annotated[Optional[str], typer.Option(help="Lipschitz constant l_g of the true function " + LG_NORM + ". With --adaptive: default the generator's known one; with --from-trajectories: a number (on a convex set holding the paths), or 'estimate' (not certified).")] = None,
     batch: Annotated[int, typer.Option(help="With --adaptive: points measured per round.")] = 16,
     method: Annotated[str, typer.Option(help="With --adaptive: the method refitted each round.")] = "midpoint",
     max_n: Annotated[int, typer.Option(help="With --adaptive: stop at this many points.")] = 10_000,
@@ -110,9 +110,10 @@ def _adaptive(domain, generator, grid, n, scheme, noise, seed, scheduler, target
     last = info["history"][-1]
     label = ("certified sup error bound" if last["certified"]
              else f"sup error bound (NOT certified: {last.get('not_certified_because')})")
-    stderr.print(f"{ds.n_points} points, {label} {last['bound']:.6g} "
-                 + ("<=" if info["target_reached"] else "> (target NOT reached at --max-n)")
-                 + f" {target:g} after {len(info['history'])} fits; wrote {where}", markup=False)
+    outcome = (f"<= {target:g}" if info["target_reached"]
+               else f"(target {target:g} NOT reached: {info['not_reached_because']})")
+    stderr.print(f"{ds.n_points} points, {label} {last['bound']:.6g} {outcome} after {len(info['history'])} fits; "
+                 f"wrote {where}", markup=False)
     if as_json:
         print_json(info)
 
@@ -121,7 +122,7 @@ def _adaptive(domain, generator, grid, n, scheme, noise, seed, scheduler, target
 def next_command(
     source: Annotated[Optional[str], typer.Argument(help="A model file (the data-driven bound) or a dataset file (the covering radius); default: stdin.")] = None,
     k: Annotated[int, typer.Option("--k", help="How many new inputs.")] = 10,
-    lg: Annotated[Optional[str], typer.Option(help="With a model: Lipschitz constant l_g of the true function (default: the generator's known one).")] = None,
+    lg: Annotated[Optional[str], typer.Option(help="With a model: Lipschitz constant l_g of the true function " + LG_NORM + " (default: the generator's known one).")] = None,
     seed: Annotated[int, typer.Option(help="Seed of the candidate points.")] = 0,
     as_json: Annotated[bool, typer.Option("--json", help="Print the points and the certified sup bound before and the predicted one after as JSON.")] = False,
     output: Annotated[Optional[str], typer.Option("-o", "--output", help="The points: .csv, .npy or .h5 (default: CSV on stdout unless --json).")] = None,
@@ -136,10 +137,7 @@ def next_command(
         where = write_points(output, result.points_table(), prov)
         if where != "-":
             stderr.print(f"wrote {result.next.points.shape[0]} points to {where}", markup=False)
-    before, after = result.next.sup_values()
-    stderr.print(f"{result.next.kind}: certified sup {before:.6g} now, {after:.6g} "
-                 + ("predicted " if "predicted" in result.next.sup_after else "")
-                 + f"with the {result.next.points.shape[0]} points", markup=False)
+    stderr.print(result.next.message(), markup=False)
     if as_json:
         print_json(result.next.to_json())
 

@@ -7,7 +7,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from lipfit.cli._common import command, only_with, stderr
+from lipfit.cli._common import LG_NORM, command, only_with, stderr
 from lipfit.fitting.options import CLI_OPTIONS, help_for
 
 HESSIAN_HELP = ("Lipschitz constant M of the true function's derivative (trusted): second-order bars where "
@@ -113,7 +113,7 @@ def simulate(
     states: Annotated[Optional[str], typer.Option(help="With --against: the state columns.")] = None,
     trajectory: Annotated[Optional[str], typer.Option(help="With --against: the trajectory id column.")] = None,
     noise: Annotated[Optional[float], typer.Option(help="With --against: the sensor's noise bound (default: the training trajectories').")] = None,
-    lg: Annotated[Optional[str], typer.Option(help="With --against: l_g for the certified bound (default: as bound chooses it).")] = None,
+    lg: Annotated[Optional[str], typer.Option(help="With --against: l_g for the certified bound " + LG_NORM + " (default: as bound chooses it).")] = None,
 ) -> None:
     """Integrate the learned and the true vector field from the same initial conditions; or, with
     --against, the learned field from measured trajectories' first states, compared with them.
@@ -186,7 +186,7 @@ def _against(model, path, time, states, trajectory, noise, lg, method, dt, rtol,
 @command(example="lipfit bound p1.h5 --check --json")
 def bound(
     model: Annotated[Optional[str], typer.Argument(help="Model file (default: stdin).")] = None,
-    lg: Annotated[Optional[str], typer.Option(help="Lipschitz constant l_g of the true function (trusted) in the model's metric, per-input constants l1,...,ln (sum_j l_j |x_j - x'_j|, converted exactly), or 'estimate' (from the data; not certified).")] = None,
+    lg: Annotated[Optional[str], typer.Option(help="Lipschitz constant l_g of the true function (trusted) " + LG_NORM + ", or 'estimate' (from the data; not certified).")] = None,
     delta: Annotated[float, typer.Option(help="Failure probability for the random-sampling bound.")] = 0.05,
     tolerance: Annotated[float, typer.Option(help="Relative width of the covering-radius bracket.")] = 1e-3,
     check: Annotated[bool, typer.Option("--check", help="Compare with the observed sup error (known generator).")] = False,
@@ -226,9 +226,10 @@ def predict(
     model: Annotated[str, typer.Argument(help="Model file.")],
     points: Annotated[str, typer.Argument(help="Points: .csv, .npy or .h5.")],
     with_bound: Annotated[bool, typer.Option("--with-bound", help="Add certified pointwise error bars.")] = False,
-    lg: Annotated[Optional[str], typer.Option(help="Lipschitz constant l_g of the true function in the model's metric, or per-input constants l1,...,ln (|g(x)-g(x')| <= sum_j l_j |x_j - x'_j|).")] = None,
+    lg: Annotated[Optional[str], typer.Option(help="Lipschitz constant l_g of the true function " + LG_NORM + ".")] = None,
     lg_global: Annotated[bool, typer.Option("--lg-global", help="Declare --lg valid outside D too (bars outside D are otherwise not certified).")] = False,
     hessian_bound: Annotated[Optional[str], typer.Option(help=HESSIAN_HELP)] = None,
+    hessian_global: Annotated[bool, typer.Option("--hessian-global", help="Declare --hessian-bound valid outside D too (outside D the bars are otherwise first-order; the 'order' column says which).")] = False,
     output: Annotated[Optional[str], typer.Option("-o", "--output", help="Output: .csv, .npy or .h5; '-' or none: CSV on stdout.")] = None,
     chunk: Annotated[int, typer.Option(help="Rows read, predicted and written at a time (memory is bounded by it).")] = 100_000,
     scheduler: Annotated[Optional[str], typer.Option(help="Address of a Dask scheduler whose workers predict the chunks.")] = None,
@@ -245,13 +246,13 @@ def predict(
 
     def prov() -> dict:
         return make_provenance("predict", {"with_bound": with_bound, "lg": lg, "lg_global": lg_global,
-                                           "hessian_bound": hessian_bound}, None,
+                                           "hessian_bound": hessian_bound, "hessian_global": hessian_global}, None,
                                {model: digest, points: sha256_file(points)})
 
     if hessian_bound is not None and not with_bound:
         raise UsageError("--hessian-bound applies to the error bars: add --with-bound")
     totals = stream_predict(rec, points, output, with_bound, lg, lg_global, prov, chunk, scheduler, (model, digest),
-                            hessian_bound)
+                            hessian_bound, hessian_global)
     if with_bound:
         stderr.print(bound_note(totals), markup=False)
     if totals["files"]:

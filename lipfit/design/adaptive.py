@@ -2,8 +2,9 @@
 
 From a small design (``n`` points of ``scheme``, default 2^(n_in + 1) Sobol points), repeat: fit
 (default the midpoint extension, any method allowed), compute the least certified bound on
-sup_D ||f - g|| (:func:`lipfit.bounds.stage.certified_sup_bound`), stop once it is at most the
-``target`` E or ``max_n`` points are used, else choose ``batch`` new inputs
+sup_D ||f - g|| (:func:`lipfit.bounds.stage.certified_sup_bound`), stop once it is certified and
+at most the ``target`` E (``target_reached``), or it is at most E but not certified, or the data
+refute l_g, or ``max_n`` points are used (then ``not_reached_because`` says which), else choose ``batch`` new inputs
 (:func:`lipfit.design.next.next_points`), evaluate the generator there (with bounded noise if
 asked; on a Dask cluster with ``scheduler``) and go on.  The result is an ordinary dataset whose
 ``design`` records the history (N and the certified bound after each fit) and whether the
@@ -79,10 +80,29 @@ def _measure(req: SampleRequest, x: np.ndarray, rng: np.random.Generator, client
     return y
 
 
+def stop_reason(b: dict[str, Any], target: float, n: int, max_n: int) -> str | None:
+    """Whether the loop stops after a fit whose certified sup bound document is ``b``: None to go
+    on, ``""`` when the target is reached (a *certified* bound at most ``target``), else why it
+    stops without reaching it: a bound at most the target that is not certified (more points
+    cannot certify it), an l_g the data refute (more data only raise their lower bound), or
+    ``max_n``."""
+    bound = b["sup_error_bound_best"]
+    if bound <= target and b["certified"]:
+        return ""
+    if bound <= target:
+        return f"the bound {bound:.6g} is at most the target but NOT certified: {b['not_certified_because']}"
+    if b.get("l_g_refuted"):
+        return f"l_g is refuted by the data, so no bound is certified: {b['l_g_refuted']}"
+    if n >= max_n:
+        return f"--max-n {max_n} points reached with the bound at {bound:.6g}"
+    return None
+
+
 def _dataset(req: SampleRequest, x: np.ndarray, y: np.ndarray, history: list[dict[str, Any]], plan: AdaptivePlan,
-             reached: bool | None, names: tuple[str, ...]) -> Dataset:
+             reached: bool | None, names: tuple[str, ...], why_not: str | None = None) -> Dataset:
     design = {"adaptive": {"target": plan.target, "method": plan.method, "batch": plan.batch, "max_n": plan.max_n,
-                           "lg": plan.lg, "history": history, "target_reached": reached}, "seed": req.seed}
+                           "lg": plan.lg, "history": history, "target_reached": reached,
+                           "not_reached_because": why_not}, "seed": req.seed}
     return make_dataset(x, y, req.box, names, req.noise, req.system.name, req.domain_source, design=design,
                         noise_source="sampled")
 
@@ -110,8 +130,9 @@ def adaptive_sample(req: SampleRequest, plan: AdaptivePlan,
             history.append({"n": ds.n_points, "bound": b["sup_error_bound_best"], "certified": b["certified"],
                             **({} if b["certified"] else {"not_certified_because": b["not_certified_because"]})})
             report({"step": ds.n_points, "total": plan.max_n, "n": ds.n_points, "bound": b["sup_error_bound_best"]})
-            if b["sup_error_bound_best"] <= plan.target or ds.n_points >= plan.max_n:
-                done = _dataset(req, ds.x, ds.y, history, plan, b["sup_error_bound_best"] <= plan.target, names)
+            why = stop_reason(b, plan.target, ds.n_points, plan.max_n)
+            if why is not None:
+                done = _dataset(req, ds.x, ds.y, history, plan, why == "", names, why or None)
                 return with_provenance(done, make_provenance("sample", _options(req, plan), req.seed, {}))
             k = min(plan.batch, plan.max_n - ds.n_points)
             argmax = b["sup_error_bound_data"].get("argmax")
@@ -119,7 +140,7 @@ def adaptive_sample(req: SampleRequest, plan: AdaptivePlan,
             try:
                 y_new = _measure(req, new, rng, client)
             except LipfitError as exc:
-                partial = _dataset(req, ds.x, ds.y, history, plan, False, names)
+                partial = _dataset(req, ds.x, ds.y, history, plan, False, names, f"the generator failed: {exc}")
                 raise AdaptiveStopped(f"{exc} (after {ds.n_points} measured points)",
                                       with_provenance(partial, make_provenance("sample", _options(req, plan),
                                                                                req.seed, {}))) from None

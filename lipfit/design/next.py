@@ -50,6 +50,11 @@ from lipfit.fitting.backend import load_predictor
 from lipfit.fitting.record import ModelRecord, model_from_file
 from lipfit.metric import EUCLIDEAN, Metric
 
+#: what ``sup_after`` carries with a model: a prediction, never a certificate
+PREDICTION = {"certified": False, "predicted": "assuming each new measurement equals the model's value there",
+              "not_certified_because": "a prediction: it assumes each new measurement equals the model's value there "
+                                       "(the measurements will differ)"}
+
 #: candidate points per chosen one (at least 8,192, at most 2^18)
 CANDIDATES_PER_POINT = 64
 
@@ -65,11 +70,26 @@ class NextPoints:
     """``data-driven bound b(x)`` (a model) or ``covering radius`` (a dataset)."""
 
     def sup_values(self) -> tuple[float, float]:
-        """The certified sup before and the one after (predicted, with a model), as numbers."""
+        """The sup before and the one after (predicted, with a model), as numbers."""
         def value(d: dict[str, Any]) -> float:
             return d["sup_error_bound"] if "sup_error_bound" in d else d["covering_radius"]["upper"]
 
         return value(self.sup_before), value(self.sup_after)
+
+    def message(self) -> str:
+        """The one-line summary, worded as the JSON labels the two sups (certified or not,
+        predicted or not)."""
+        before, after = self.sup_values()
+
+        def label(d: dict[str, Any], value: float) -> str:
+            if "predicted" in d:
+                return f"predicted sup {value:.6g} (not certified: a prediction)"
+            if d.get("certified"):
+                return f"certified sup {value:.6g}"
+            return f"sup {value:.6g} (NOT certified: {d.get('not_certified_because')})"
+
+        return (f"{self.kind}: {label(self.sup_before, before)} now, {label(self.sup_after, after)} "
+                f"with the {self.points.shape[0]} points")
 
     def to_json(self) -> dict[str, Any]:
         return {"k": int(self.points.shape[0]), "bound": self.kind, "points": self.points.tolist(),
@@ -158,7 +178,7 @@ def _with_model(rec: ModelRecord, k: int, lg, seed: int, sups: bool = True, incl
                            ds.noise_bound, ds.generator, ds.domain_source, noise_source=ds.noise_source,
                            noise_bounds=per_sample)
     after = _sup_json(rec, pred, lg, seed, virtual)
-    after["predicted"] = "assuming each new measurement equals the model's value there"
+    after.update(PREDICTION)
     return NextPoints(pts, removes, before, after, "data-driven bound b(x)")
 
 

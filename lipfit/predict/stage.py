@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from lipfit.bounds.assumptions import labelled, lipschitz_of_truth, noise_bound
+from lipfit.bounds.assumptions import labelled, noise_bound
 from lipfit.bounds.data_bound import pointwise_data_bound
 from lipfit.bounds.second_order import (
     Curvature,
@@ -26,6 +26,7 @@ from lipfit.bounds.second_order import (
     curvature,
     parse_hessian_bound,
     second_order_bars,
+    taylor_rows,
 )
 from lipfit.bounds.stage import generator_constant, parse_lg
 from lipfit.errors import LipfitError, UsageError
@@ -66,34 +67,43 @@ class PredictContext:
     curvature: Curvature | None = None
     """M of the second-order bars (None: first-order bars only)."""
     finder: WeightFinder | None = None
+    hessian_global: bool = False
+    """M declared valid outside D too (else the second-order bar is used only inside D)."""
+    data_inside: np.ndarray | None = None
 
 
 def prepare_predictions(rec, with_bound: bool, lg: float | str | tuple[float, ...] | None = None,
                         lg_global: bool = False,
-                        pred: Any = None, hessian_bound: float | str | None = None) -> PredictContext:
-
+                        pred: Any = None, hessian_bound: float | str | None = None,
+                        hessian_global: bool = False) -> PredictContext:
+    """What every chunk shares (:class:`PredictContext`), the options checked once."""
     if lg_global and lg is None:
         raise UsageError("--lg-global declares a user's --lg valid outside D; give --lg L with it")
+    if hessian_global and hessian_bound is None:
+        raise UsageError("--hessian-global declares a user's --hessian-bound valid outside D; give --hessian-bound M "
+                         "with it")
     pred = pred if pred is not None else load_predictor(rec)
     if not with_bound:
         return PredictContext(rec, pred, False)
     ds = rec.dataset
     gc = generator_constant(parse_lg(lg), ds.generator, ds.box, ds.lipschitz_data, data=ds)
-    assumptions = [lipschitz_of_truth(gc.value, gc.source, gc.note), noise_bound(ds)]
+    assumptions = [gc.assumption(), noise_bound(ds)]
     m = parse_hessian_bound(hessian_bound)
     if m is None:
         return PredictContext(rec, pred, True, lg_global, gc, labelled(assumptions))
     check_metric(ds.metric)
+    if hessian_global and m == "estimate":
+        raise UsageError("--hessian-global declares a given M valid outside D; an estimated M cannot be declared")
     curv = curvature(m, ds.x, ds.y, ds.noise_bound, gc.value)
     return PredictContext(rec, pred, True, lg_global, gc, labelled([*assumptions, curv.assumption()]), curv,
-                          WeightFinder(ds.x))
+                          WeightFinder(ds.x), hessian_global, ds.box.contains(ds.x))
 
 
 def evaluate_points(ctx: PredictContext, x: np.ndarray) -> dict[str, Any]:
     """Predictions (and bars, and per-row certified flags) at the rows of x."""
 
     y = ctx.pred.predict(x)
-    out: dict[str, Any] = {"y": y, "bound": None, "certified_rows": None}
+    out: dict[str, Any] = {"y": y, "bound": None, "certified_rows": None, "order": None}
     if not ctx.with_bound:
         return out
     rec, gc = ctx.rec, ctx.gc
@@ -104,24 +114,29 @@ def evaluate_points(ctx: PredictContext, x: np.ndarray) -> dict[str, Any]:
         b = band_bound(x, gc.value)
         if b is not None:
             bar = np.minimum(bar, b)
-    second = 0
+    second, order = 0, None
     if ctx.curvature is not None and ctx.finder is not None:
         m, noise = ctx.curvature.value, ds.noise_bound
         weights = ctx.finder.weights(x, lambda r2: noise + 0.5 * m * r2)
         b2 = second_order_bars(x, y, ds.x, ds.y, weights, m, noise, gc.value, bar)
-        second = int((b2 < bar).sum())
+        b2 = np.where(taylor_rows(x, weights, ds.box, ctx.data_inside, ctx.hessian_global), b2, np.inf)
+        used = b2 < bar
+        second = int(used.sum())
+        order = np.where(used, 2, 1).astype(np.int8)
         bar = np.minimum(bar, b2)
     inside = ds.box.contains(x)
     rows = np.full(x.shape[0], ctx.labels["certified"]) & (inside | ctx.lg_global)
     out.update(bound=bar, certified_rows=rows, l_g=gc.value, l_g_source=gc.source,
                certified=ctx.labels["certified"], reason=ctx.labels["not_certified_because"],
-               outside=int((~inside).sum()), lg_global=ctx.lg_global, second_order=second,
+               outside=int((~inside).sum()), lg_global=ctx.lg_global, second_order=second, order=order,
+               hessian_global=ctx.hessian_global,
                hessian=None if ctx.curvature is None else ctx.curvature.to_json())
     return out
 
 
 def predict_with_bound(rec, x: np.ndarray, with_bound: bool, lg: float | None,
-                       lg_global: bool = False, hessian_bound: float | str | None = None) -> dict[str, Any]:
+                       lg_global: bool = False, hessian_bound: float | str | None = None,
+                       hessian_global: bool = False) -> dict[str, Any]:
     """Predictions at the rows of x and, with ``with_bound``, an error bar per row and whether it
     is certified.
 
@@ -131,8 +146,11 @@ def predict_with_bound(rec, x: np.ndarray, with_bound: bool, lg: float | None,
     the bound's assumptions hold (:mod:`lipfit.bounds.assumptions`: l_g proven or given, the noise bound
     given) and the row lies in D, where l_g is known to hold, unless ``lg_global`` declares l_g
     valid everywhere (only with a user-given ``lg``).  ``hessian_bound`` (M, or ``"estimate"``)
-    adds the second-order bar where it is smaller, with its assumption in the labels."""
-    return evaluate_points(prepare_predictions(rec, with_bound, lg, lg_global, hessian_bound=hessian_bound), x)
+    adds the second-order bar where it is smaller and Taylor's segments stay in D (everywhere with
+    ``hessian_global``), with its assumption in the labels; ``order`` says which bar each row
+    carries (1 or 2)."""
+    return evaluate_points(prepare_predictions(rec, with_bound, lg, lg_global, hessian_bound=hessian_bound,
+                                               hessian_global=hessian_global), x)
 
 
 def bound_note(res: dict[str, Any]) -> str:
@@ -153,14 +171,21 @@ def bound_note(res: dict[str, Any]) -> str:
     return text
 
 
-def table_header(in_names, out_names, with_bound: bool) -> list[str]:
-    return list(in_names) + list(out_names) + (["bound", "certified"] if with_bound else [])
+def table_header(in_names, out_names, with_bound: bool, with_order: bool = False) -> list[str]:
+    """CSV columns: inputs, outputs, then ``bound`` and ``certified`` with bars, and ``order``
+    (1: first-order bar, 2: second-order) with second-order bars."""
+    return (list(in_names) + list(out_names) + (["bound", "certified"] if with_bound else [])
+            + (["order"] if with_bound and with_order else []))
 
 
-def table_rows(x: np.ndarray, y: np.ndarray, bound: np.ndarray | None, certified_rows: np.ndarray | None) -> list:
+def table_rows(x: np.ndarray, y: np.ndarray, bound: np.ndarray | None, certified_rows: np.ndarray | None,
+               order: np.ndarray | None = None) -> list:
     cols = [x, y] + ([bound[:, None]] if bound is not None else [])
     rows = np.hstack(cols).tolist()
     if bound is not None and certified_rows is not None:
         for row, ok in zip(rows, certified_rows):
             row.append(int(ok))
+        if order is not None:
+            for row, k in zip(rows, order):
+                row.append(int(k))
     return rows

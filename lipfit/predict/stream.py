@@ -143,14 +143,15 @@ _LOADED: dict[str, Any] = {}
 
 
 def _remote_chunk(model_path: str, digest: str, with_bound: bool, lg, lg_global: bool, hessian_bound,
-                  x: np.ndarray) -> dict:
+                  hessian_global: bool, x: np.ndarray) -> dict:
     """A chunk's predictions on a Dask worker: the model is read and prepared once per worker."""
-    key = f"{digest}:{with_bound}:{lg}:{lg_global}:{hessian_bound}"
+    key = f"{digest}:{with_bound}:{lg}:{lg_global}:{hessian_bound}:{hessian_global}"
     if key not in _LOADED:
         rec, _ = read_model(model_path)
-        _LOADED[key] = prepare_predictions(rec, with_bound, lg, lg_global, hessian_bound=hessian_bound)
+        _LOADED[key] = prepare_predictions(rec, with_bound, lg, lg_global, hessian_bound=hessian_bound,
+                                           hessian_global=hessian_global)
     res = evaluate_points(_LOADED[key], x)
-    return {k: v for k, v in res.items() if k in ("y", "bound", "certified_rows", "outside", "second_order")}
+    return {k: v for k, v in res.items() if k in ("y", "bound", "certified_rows", "outside", "second_order", "order")}
 
 
 def _results(ctx, blocks: Iterator[np.ndarray], client, model: tuple[str, str] | None,
@@ -163,8 +164,8 @@ def _results(ctx, blocks: Iterator[np.ndarray], client, model: tuple[str, str] |
 
     queue: deque = deque()
     for x in blocks:
-        queue.append((x, client.submit(_remote_chunk, *model, ctx.with_bound, lg, ctx.lg_global, hessian_bound, x,
-                                        pure=False)))
+        queue.append((x, client.submit(_remote_chunk, *model, ctx.with_bound, lg, ctx.lg_global, hessian_bound,
+                                        ctx.hessian_global, x, pure=False)))
         if len(queue) >= window:
             x0, fut = queue.popleft()
             yield x0, fut.result()
@@ -177,7 +178,7 @@ def _results(ctx, blocks: Iterator[np.ndarray], client, model: tuple[str, str] |
 def stream_predict(rec, points: str, output: str | None, with_bound: bool, lg: float | None = None,
                    lg_global: bool = False, prov=None, chunk: int = CHUNK,
                    scheduler: str | None = None, model_file: tuple[str, str] | None = None,
-                   hessian_bound: float | str | None = None) -> dict[str, Any]:
+                   hessian_bound: float | str | None = None, hessian_global: bool = False) -> dict[str, Any]:
     """Predict every row of ``points`` into ``output`` (None or '-': CSV on stdout); returns the
     files written and the totals for the bar note (rows, certified rows, outside D, rows whose
     bar is second-order).  ``prov`` is a function giving the provenance of an output file
@@ -191,7 +192,8 @@ def stream_predict(rec, points: str, output: str | None, with_bound: bool, lg: f
         raise UsageError(f"'{output}': unknown output format '{target.suffix.lower()}'; valid: .csv, .npy, .h5")
     if scheduler is not None and model_file is None:
         raise UsageError("--scheduler needs the model as a file the workers can read")
-    ctx = prepare_predictions(rec, with_bound, lg, lg_global, hessian_bound=hessian_bound)
+    ctx = prepare_predictions(rec, with_bound, lg, lg_global, hessian_bound=hessian_bound,
+                              hessian_global=hessian_global)
     totals = {"rows": 0, "certified": 0, "outside": 0, "second_order": 0, "files": []}
     client = None
     with ExitStack() as stack:
@@ -204,7 +206,7 @@ def stream_predict(rec, points: str, output: str | None, with_bound: bool, lg: f
             window = 1
         results = _results(ctx, blocks, client, model_file, lg, hessian_bound, window)
         sink = _Sink(stack, target, n_rows, in_names, out_names, with_bound,
-                     prov() if (prov is not None and target is not None) else {})
+                     prov() if (prov is not None and target is not None) else {}, ctx.curvature is not None)
         for x, res in results:
             sink.write(x, res)
             totals["rows"] += x.shape[0]
@@ -217,6 +219,7 @@ def stream_predict(rec, points: str, output: str | None, with_bound: bool, lg: f
         totals.update(l_g=ctx.gc.value, l_g_source=ctx.gc.source, metric=ctx.rec.dataset.metric.label,
                       certified_all=ctx.labels["certified"],
                       reason=ctx.labels["not_certified_because"], lg_global=lg_global,
+                      hessian_global=hessian_global,
                       hessian=None if ctx.curvature is None else ctx.curvature.to_json())
     return totals
 
@@ -225,13 +228,14 @@ class _Sink:
     """Where the chunks go, by the output's kind; temporary files are renamed by ``finish``."""
 
     def __init__(self, stack: ExitStack, target: Path | None, n_rows: int, in_names, out_names,
-                 with_bound: bool, prov: dict):
+                 with_bound: bool, prov: dict, with_order: bool = False):
 
         self.target, self.with_bound, self.row = target, with_bound, 0
+        self.with_order = with_bound and with_order
         self.kind = "stdout" if target is None else target.suffix.lower()
         self.in_names, self.out_names = tuple(in_names), tuple(out_names)
         m = len(out_names)
-        header = table_header(in_names, out_names, with_bound)
+        header = table_header(in_names, out_names, with_bound, self.with_order)
         if self.kind == "stdout":
             self.fh = sys.stdout
             csv.writer(self.fh, lineterminator="\n").writerow(header)
@@ -242,6 +246,7 @@ class _Sink:
         elif self.kind == ".npy":
             paths = [target] + ([target.with_name(target.stem + ".bound.npy"),
                                  target.with_name(target.stem + ".certified.npy")] if with_bound else [])
+            paths += [target.with_name(target.stem + ".order.npy")] if self.with_order else []
             self.written = [str(q) for q in paths]
             tmps = [stack.enter_context(atomic_path(q)) for q in paths]
             fmt = np.lib.format
@@ -249,6 +254,8 @@ class _Sink:
             if with_bound:
                 self.arrays += [fmt.open_memmap(tmps[1], mode="w+", dtype=np.float64, shape=(n_rows,)),
                                 fmt.open_memmap(tmps[2], mode="w+", dtype=np.bool_, shape=(n_rows,))]
+            if self.with_order:
+                self.arrays.append(fmt.open_memmap(tmps[3], mode="w+", dtype=np.int8, shape=(n_rows,)))
         else:
             import h5py
 
@@ -262,6 +269,8 @@ class _Sink:
             if with_bound:
                 f.create_dataset("bound", shape=(n_rows,), dtype=np.float64)
                 f.create_dataset("certified", shape=(n_rows,), dtype=np.int8)
+            if self.with_order:
+                f.create_dataset("order", shape=(n_rows,), dtype=np.int8)
             f.attrs["input_names"] = list(in_names)
             f.attrs["output_names"] = list(out_names)
             write_provenance(f, prov)
@@ -271,19 +280,23 @@ class _Sink:
         s, e = self.row, self.row + x.shape[0]
         if self.kind in ("stdout", ".csv"):
             buf = io.StringIO()
-            csv.writer(buf, lineterminator="\n").writerows(table_rows(x, y, bound, rows))
+            csv.writer(buf, lineterminator="\n").writerows(table_rows(x, y, bound, rows, res.get("order")))
             self.fh.write(buf.getvalue())
         elif self.kind == ".npy":
             self.arrays[0][s:e] = y
             if self.with_bound:
                 self.arrays[1][s:e] = bound
                 self.arrays[2][s:e] = rows
+            if self.with_order:
+                self.arrays[3][s:e] = res["order"]
         else:
             self.h5["x"][s:e] = x
             self.h5["y"][s:e] = y
             if self.with_bound:
                 self.h5["bound"][s:e] = bound
                 self.h5["certified"][s:e] = rows.astype(np.int8)
+            if self.with_order:
+                self.h5["order"][s:e] = res["order"]
         self.row = e
 
     def finish(self) -> list[str]:
@@ -299,6 +312,8 @@ class _Sink:
             dims = {"x": ("point", "input"), "y": ("point", "output")}
             if self.with_bound:
                 dims.update(bound=("point",), certified=("point",))
+            if self.with_order:
+                dims.update(order=("point",))
             label_dimensions(self.h5, {"point": np.arange(self.row), "input": list(self.in_names),
                                        "output": list(self.out_names)}, dims)
         return [str(self.target)]
