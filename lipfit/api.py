@@ -39,7 +39,7 @@ def sample(domain: Any = None, *, n: int = 0, grid: int | None = None, generator
            target: float | None = None, lg: float | str | None = None, batch: int = 16,
            method: str = DEFAULT_ADAPTIVE_METHOD, max_n: int = 10_000, progress=None,
            from_trajectories: str | None = None, time: str | None = None, states: str | None = None,
-           trajectory: str | None = None, stride: int | str = "auto") -> Dataset:
+           trajectory: str | None = None, stride: int | str = "auto", time_error: float = 0.0) -> Dataset:
     """``lipfit sample`` as a function: a grid of ``grid`` points per axis and/or ``n`` points of
     ``scheme`` on the domain (a YAML path, a :class:`Box` or a mapping like the YAML file; by
     default the generator's own domain), or measurements imported with ``from_file``.
@@ -52,8 +52,9 @@ def sample(domain: Any = None, *, n: int = 0, grid: int | None = None, generator
 
     With ``from_trajectories`` (``sample --from-trajectories``): measured trajectories (columns
     ``time``, ``states``, ``trajectory``) into states and chords with proven per-sample derivative
-    bounds (:mod:`lipfit.data.chords`) for sensor noise ``noise`` and ``lg`` (a number, or
-    ``"estimate"``: not certified); ``domain`` a YAML path or None (the states' bounding box).
+    bounds (:mod:`lipfit.data.chords`) for sensor noise ``noise``, time stamps within
+    ``time_error`` of the true times, and ``lg`` (a number, or ``"estimate"``: not certified);
+    ``domain`` a YAML path or None (the states' bounding box).
 
     A :class:`~lipfit.data.sampling.SampleRequest` (from :func:`lipfit.plan_sample`) is also accepted
     as the only argument.  The seed used (drawn when None) is in ``ds.provenance["seed"]``."""
@@ -61,7 +62,8 @@ def sample(domain: Any = None, *, n: int = 0, grid: int | None = None, generator
         return sample_request(domain)
     if from_trajectories is not None:
         return trajectories_stage(from_trajectories, time, states, trajectory, noise, lg, stride,
-                                  as_domain_spec(domain), time_limit, 0 if seed is None else seed).dataset
+                                  as_domain_spec(domain), time_limit, 0 if seed is None else seed,
+                                  time_error).dataset
     if adaptive or target is not None:
         if not adaptive or target is None:
             raise UsageError("adaptive sampling needs adaptive=True and target=E (the certified sup error bound)")

@@ -72,9 +72,12 @@ def noise_bound(ds) -> Assumption:
                           "assuming noise 0: the data came with no noise bound (give --noise when importing)")
     if ds.noise_source == "trajectories":
         how = ds.design.get("trajectories", {})
-        derived = (f"derivative bounds proven from trajectories with sensor noise {how.get('noise', 0):g} "
-                   f"and l_g = {how.get('lg', float('nan')):.6g} (g that Lipschitz on a convex set holding the "
-                   "paths and the measurements)")
+        tau = float(how.get("time_error", 0.0))
+        stamps = (f"time stamps within {tau:g} of the true times" if tau > 0
+                  else "time stamps exact (no --time-error budget was given)")
+        derived = (f"derivative bounds proven from trajectories with sensor noise {how.get('noise', 0):g}, "
+                   f"{stamps}, and l_g = {how.get('lg', float('nan')):.6g} (g that Lipschitz on a convex set "
+                   "holding the paths and the measurements)")
         if how.get("lg_source") != "given":
             return Assumption("noise", text, "unknown", f"{derived}, but l_g was estimated, not given")
         return Assumption("noise", text, "given", f"{derived} (given with sample --from-trajectories)")

@@ -333,6 +333,25 @@ def _finite(values: np.ndarray) -> list[float | None]:
     return [float(v) if np.isfinite(v) else None for v in np.asarray(values, dtype=float)]
 
 
+def metric_chosen_before_draw(rec) -> Assumption:
+    """Theorem 3's probability is over the draw of the points, so the metric its covering radius
+    is measured in must not depend on them: input weights chosen from the same data (``std``,
+    ``auto``, or unrecorded) make every probability statement conditional on the metric the draw
+    chose, so not certified."""
+    text = "the input metric was fixed before the points were drawn"
+    metric = rec.dataset.metric
+    source = (rec.config or {}).get("input_weights_source")
+    if metric.weights is None or source == "given":
+        return Assumption("metric_fixed", text, "given", "no input weights" if metric.weights is None
+                          else "input weights given with --input-weights")
+    how = {"std": "the inputs' standard deviations", "auto": "cross-validation"}.get(
+        source, "a rule the file does not record")
+    return Assumption("metric_fixed", text, "violated",
+                      f"the input weights were chosen from these same points ({how}), so the probability is "
+                      "conditional on the metric the draw chose, not over the draw; give the weights with "
+                      "--input-weights W1,...,Wn fixed in advance (or chosen on other data)")
+
+
 def _uniform_count(rec_dataset) -> int | None:
     """How many of the dataset's points were drawn i.i.d. uniformly (from its design record)."""
     d = rec_dataset.design or {}
@@ -475,6 +494,7 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
     out.update(sups)
     if not out["certified"]:
         out["reason"] = out["not_certified_because"]
+    metric_fixed = metric_chosen_before_draw(rec)
     n_uni = _uniform_count(ds)
     if n_uni:
         p = probable_covering_radius(ds.box, n_uni, delta, ds.metric)
@@ -482,7 +502,9 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
                                        + float(exact_res.max()) + charge, 5)
         p.update(labelled(base + [Assumption(
             "uniform", f"the dataset's {n_uni} uniform points are i.i.d. uniform on D; the bound then holds "
-            f"with probability >= {1 - delta:g} over their draw", "given", "recorded by lipfit's sampler")]))
+            f"with probability >= {1 - delta:g} over their draw", "given", "recorded by lipfit's sampler"),
+            metric_fixed]))
+        p["conditional"] = not metric_fixed.holds
         out["probability"] = p
     else:
         out["probability"] = None
@@ -520,5 +542,7 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
             "minimum": _finite(_minimum(sim_emp))}
     if target is not None:
         budget = target - out["noise"] - out["train_residual"]
-        out["plan"] = {"target": target, **plan_samples(ds.box, l_f + out["l_g"], budget, delta, ds.metric)}
+        out["plan"] = {"target": target, **plan_samples(ds.box, l_f + out["l_g"], budget, delta, ds.metric),
+                       **labelled(base + [metric_fixed])}
+        out["plan"]["conditional"] = not metric_fixed.holds
     return out

@@ -38,6 +38,7 @@ def sample(
     states: Annotated[Optional[str], typer.Option(help="With --from-trajectories: the state columns (default: all others).")] = None,
     trajectory: Annotated[Optional[str], typer.Option(help="With --from-trajectories: the trajectory id column (default: one trajectory).")] = None,
     stride: Annotated[str, typer.Option(help="With --from-trajectories: chord half-width in samples, or 'auto' (per sample, the least bound).")] = "auto",
+    time_error: Annotated[Optional[float], typer.Option(help="With --from-trajectories: a bound on every time stamp's error (the derivative bounds charge it; default 0: stamps taken as exact).")] = None,
     output: Out = None,
 ) -> None:
     """Sample a generator on a box (grid and/or a design), or import measurements, into a dataset;
@@ -50,10 +51,11 @@ def sample(
     refuse_terminal(output)
     if from_trajectories is not None:
         _from_trajectories(from_trajectories, time, states, trajectory, noise, lg, stride, domain, time_limit, seed,
-                           (generator, grid, n or None, from_file, inputs, outputs, adaptive or None, target), output)
+                           (generator, grid, n or None, from_file, inputs, outputs, adaptive or None, target), output,
+                           time_error or 0.0)
         return
     only_with("--from-trajectories", {"--time": time, "--states": states, "--trajectory": trajectory,
-                                       "--stride": None if stride == "auto" else stride})
+                                       "--stride": None if stride == "auto" else stride, "--time-error": time_error})
     if adaptive or target is not None:
         if not adaptive or target is None:
             raise UsageError("--adaptive needs --target E (the certified sup error bound to reach), and --target --adaptive")
@@ -76,16 +78,16 @@ def sample(
 
 
 def _from_trajectories(path, time, states, trajectory, noise, lg, stride, domain, time_limit, seed, others,
-                       output) -> None:
+                       output, time_error: float = 0.0) -> None:
     from lipfit.data.dataset import write_dataset
     from lipfit.dynamics.measured import trajectories_stage
     from lipfit.errors import UsageError
 
     if any(v is not None and v is not False for v in others):
-        raise UsageError("--from-trajectories takes --time, --states, --trajectory, --noise, --lg, --stride, --domain "
-                         "and --time-limit; not --generator, --grid, --n, --from, --inputs, --outputs or --adaptive")
+        raise UsageError("--from-trajectories takes --time, --states, --trajectory, --noise, --lg, --stride, "
+                         "--time-error, --domain and --time-limit; not --generator, --grid, --n, --from, --inputs, --outputs or --adaptive")
     done = trajectories_stage(path, time, states, trajectory, noise, lg, stride, domain, time_limit,
-                              0 if seed is None else seed)
+                              0 if seed is None else seed, time_error)
     stderr.print(done.note, markup=False)
     where = write_dataset(output, done.dataset, done.dataset.provenance)
     stderr.print(f"wrote {where}", markup=False)

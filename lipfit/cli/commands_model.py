@@ -114,6 +114,7 @@ def simulate(
     trajectory: Annotated[Optional[str], typer.Option(help="With --against: the trajectory id column.")] = None,
     noise: Annotated[Optional[float], typer.Option(help="With --against: the sensor's noise bound (default: the training trajectories').")] = None,
     lg: Annotated[Optional[str], typer.Option(help="With --against: l_g for the certified bound " + LG_NORM + " (default: as bound chooses it).")] = None,
+    time_error: Annotated[Optional[float], typer.Option(help="With --against: a bound on every time stamp's error (charged to the bound; default 0: stamps taken as exact).")] = None,
 ) -> None:
     """Integrate the learned and the true vector field from the same initial conditions; or, with
     --against, the learned field from measured trajectories' first states, compared with them.
@@ -127,10 +128,10 @@ def simulate(
 
     if against is not None:
         _against(model, against, time, states, trajectory, noise, lg, method, dt, rtol, atol, seed, plot, as_json,
-                 {"--generator": generator, "--initial": initial, "--n": n, "-o": output})
+                 {"--generator": generator, "--initial": initial, "--n": n, "-o": output}, time_error or 0.0)
         return
     only_with("--against", {"--time": time, "--states": states, "--trajectory": trajectory, "--noise": noise,
-                            "--lg": lg})
+                            "--lg": lg, "--time-error": time_error})
     if output is None and not as_json and plot is None:
         from lipfit.files.hdf5 import refuse_terminal
 
@@ -150,7 +151,7 @@ def simulate(
 
 
 def _against(model, path, time, states, trajectory, noise, lg, method, dt, rtol, atol, seed, plot, as_json,
-             others) -> None:
+             others, time_error: float = 0.0) -> None:
     from lipfit.cli._common import print_json, show_table
     from lipfit.data.trajectories import read_trajectories
     from lipfit.dynamics.against import check_dimensions, compare
@@ -166,7 +167,7 @@ def _against(model, path, time, states, trajectory, noise, lg, method, dt, rtol,
     if given:
         raise UsageError(f"--against compares with measurements; it cannot be combined with {', '.join(given)} "
                          "(its output is the table, --json and --plot)")
-    cmp = compare(rec, measured, noise, lg, method, dt, rtol, atol, seed)
+    cmp = compare(rec, measured, noise, lg, method, dt, rtol, atol, seed, time_error)
     summary = cmp.summary()
     if plot:
         from lipfit.render.simulation_figures import against_figure
@@ -175,7 +176,8 @@ def _against(model, path, time, states, trajectory, noise, lg, method, dt, rtol,
     label = summary["bound"]
     stderr.print(f"{summary['n_trajectories']} measured trajectories: MSE {summary['mse']:.4g}, max error "
                  f"{summary['max_error']:.4g}; bound "
-                 + ("certified" if label["certified"] else f"NOT certified ({label['not_certified_because']})"),
+                 + ("certified" if label["certified"] else f"NOT certified ({label['not_certified_because']})")
+                 + f"; the comparison is an estimate (numerical integration, error ~{summary['integration_error_estimate']:.2g})",
                  markup=False)
     if as_json:
         print_json(summary)

@@ -19,10 +19,19 @@ each candidate's bound holds, so their minimum does (the search stops after two 
 row that improve no sample).  Samples with phi >= 1 for every stride have
 no bound and are dropped.
 
+Time stamps with an error budget tau (every |t~_k - t_k| <= tau, ``time_error``): the chord is
+taken over the stamped span H~ = t~_{k+b} - t~_{k-a}, whose true span H is within 2 tau of it, so
+with d = Delta x / H = g(x(t_k)) + r (||r|| <= v phi, phi from the true offsets),
+
+    ||d~ - g(x~_k)|| <= v (phi (1 + j) + j) + 2 delta / H~ + l_g delta,   j = 2 tau / H~,
+
+where phi is evaluated at the offsets widened by 2 tau over the span shortened by 2 tau (psi
+grows with h), and v <= (||d~|| + 2 delta / H~) H~ / ((H~ - 2 tau)(1 - phi)).  Spans H~ <= 2 tau
+give no bound.  With tau = 0 (the default: stamps taken as exact) this is the bound above.
+
 Every float64 step is charged: the time differences are widened outward, psi is evaluated by
 its series (l_g h < 1/2, truncation bounded) or through expm1, the chord's own rounding
-(||fl(d) - d|| <= gamma_6 ||fl(d)||) is added, and eps_k is rounded upwards.  The time stamps are
-taken as exact (timing jitter is not modelled).
+(||fl(d) - d|| <= gamma_6 ||fl(d)||) is added, and eps_k is rounded upwards.
 """
 
 from __future__ import annotations
@@ -96,11 +105,15 @@ def stride_candidates(longest: int, stride: int | str) -> list[int]:
 
 
 def chord_samples(times: list[np.ndarray], states: list[np.ndarray], delta: float, lg: float,
-                  stride: int | str = "auto") -> Chords:
+                  stride: int | str = "auto", time_error: float = 0.0) -> Chords:
     """Every measured state of every trajectory with its chord and proven bound (module docstring).
-    ``times[j]`` (K_j,) strictly increasing, ``states[j]`` (K_j, n), K_j >= 2."""
+    ``times[j]`` (K_j,) strictly increasing, ``states[j]`` (K_j, n), K_j >= 2; ``time_error``:
+    the budget tau of every time stamp's error (0: exact stamps)."""
     if not (delta >= 0 and np.isfinite(delta)):
         raise UsageError(f"--noise must be a finite number >= 0, got {delta}")
+    if not (time_error >= 0 and np.isfinite(time_error)):
+        raise UsageError(f"--time-error must be a finite number >= 0, got {time_error}")
+    two_tau = float(inflate_array(2.0 * time_error, 0))
     if not (lg >= 0 and np.isfinite(lg)):
         raise UsageError(f"--lg must be a finite number >= 0, got {lg}")
     t = np.concatenate([np.asarray(a, dtype=np.float64) for a in times])
@@ -121,18 +134,24 @@ def chord_samples(times: list[np.ndarray], states: list[np.ndarray], delta: floa
         b = np.minimum(s, last - k)
         lo, hi = k - a, k + b
         span = t[hi] - t[lo]
-        h_low = deflate_array(span, 1)                    # H, rounded down
-        h_minus = np.where(a > 0, inflate_array(t[k] - t[lo], 1), 0.0)
-        h_plus = np.where(b > 0, inflate_array(t[hi] - t[k], 1), 0.0)
-        phi = inflate_array((psi_upper(h_minus, lg) + psi_upper(h_plus, lg)) / h_low, 2)
+        h_low = deflate_array(span, 1)                    # H~, rounded down
+        true_low = deflate_array(h_low - two_tau, 1)      # the true span H >= H~ - 2 tau
+        h_minus = np.where(a > 0, inflate_array(inflate_array(t[k] - t[lo], 1) + two_tau, 1), 0.0)
+        h_plus = np.where(b > 0, inflate_array(inflate_array(t[hi] - t[k], 1) + two_tau, 1), 0.0)
         sensor = inflate_array(two_delta / h_low, 1)
         d = (x[hi] - x[lo]) / span[:, None]
         d_norm = inflate_array(np.sqrt((d * d).sum(axis=1)), n + 2)
         d_norm = d_norm + inflate_array(gamma(6) * d_norm, 2)   # ||d|| <= ||fl(d)|| + its rounding
         rounding = inflate_array(gamma(6) * d_norm, 2)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            v = inflate_array((d_norm + sensor) / deflate_array(1.0 - phi, 1), 2)
-            eps = np.where(phi < 1, inflate_array(v * phi + sensor + l_delta + rounding, 4), np.inf)
+            usable = true_low > 0
+            phi = np.where(usable, inflate_array((psi_upper(h_minus, lg) + psi_upper(h_plus, lg)) / true_low, 2),
+                           np.inf)
+            jitter = inflate_array(two_tau / h_low, 1)
+            stretch = inflate_array(h_low / true_low, 1) if two_tau > 0 else 1.0
+            v = inflate_array(stretch * (d_norm + sensor) / deflate_array(1.0 - phi, 1), 3)
+            dyn = inflate_array(v * (inflate_array(phi * inflate_array(1.0 + jitter, 1), 1) + jitter), 2)
+            eps = np.where(usable & (phi < 1), inflate_array(dyn + sensor + l_delta + rounding, 4), np.inf)
         better = eps < best_eps
         stale = 0 if better.any() else stale + 1
         if stale == 2:  # two strides in a row improved no sample: wider ones only add dynamics' error

@@ -97,11 +97,11 @@ def read_trajectories(path: str, time: str | None = None, states: str | None = N
 
 def chord_dataset(measured: Measured, delta: float, lg: float, stride: int | str, box: Box | None,
                   lg_source: str, domain_source: str, time_limit: float | None = None,
-                  extra: dict[str, Any] | None = None) -> tuple[Dataset, dict[str, int]]:
+                  extra: dict[str, Any] | None = None, time_error: float = 0.0) -> tuple[Dataset, dict[str, int]]:
     """The dataset of (x~_k, d_k) with per-sample bounds eps_k (:mod:`lipfit.data.chords`);
     samples outside ``box`` (None: the measurements' bounding box) are dropped, and of samples
     at one repeated state the one with the least eps_k is kept.  Returns it and the drop counts."""
-    ch = chord_samples(measured.times, measured.states, delta, lg, stride)
+    ch = chord_samples(measured.times, measured.states, delta, lg, stride, time_error)
     dropped = {"phi_at_least_1": ch.dropped_phi, "outside_domain": 0, "repeated_state": 0}
     if ch.x.shape[0] == 0:
         raise LipfitError("no sample has a derivative bound (phi >= 1 at every stride): the steps are too long "
@@ -119,7 +119,7 @@ def chord_dataset(measured: Measured, delta: float, lg: float, stride: int | str
     eps = ch.eps
     design = {"trajectories": {
         "n_trajectories": len(measured.times), "n_measured": measured.n_samples, "noise": float(delta),
-        "lg": float(lg), "lg_source": lg_source, "stride": stride if stride == "auto" else int(stride),
+        "lg": float(lg), "lg_source": lg_source, "time_error": float(time_error), "stride": stride if stride == "auto" else int(stride),
         "dropped": dropped, "time": measured.time_name, **(extra or {}),
         "eps": {"max": float(eps.max()), "median": float(np.median(eps)), "min": float(eps.min()),
                 "argmax": {"trajectory": measured.ids[int(ch.trajectory[int(np.argmax(eps))])],

@@ -52,11 +52,12 @@ def estimate_lg(measured: Measured, delta: float, seed: int = 0) -> dict[str, An
 def trajectories_stage(path: str, time: str | None = None, states: str | None = None, trajectory: str | None = None,
                        noise: float | None = None, lg: float | str | None = None, stride: Any = "auto",
                        domain: str | DomainSpec | None = None, time_limit: float | None = None,
-                       seed: int = 0) -> Sampled:
+                       seed: int = 0, time_error: float = 0.0) -> Sampled:
     """Read the trajectory file (:func:`lipfit.data.trajectories.read_trajectories`) and make the
     dataset of (x~_k, d_k) with the proven bound of each sample, for sensor noise ``noise`` (delta:
     every ||x~_k - x(t_k)|| <= it) and ``lg`` (l_g, a bound on g's Lipschitz constant; ``estimate``:
-    estimated from the data, and the bounds are then not certified)."""
+    estimated from the data, and the bounds are then not certified); ``time_error``: a bound on
+    every time stamp's error (0: the stamps are taken as exact, a premise the dataset records)."""
     if noise is None:
         raise UsageError("--from-trajectories needs --noise DELTA: the sensor's bound on ||measured - true state|| "
                          "(0 if the states are exact)")
@@ -78,10 +79,13 @@ def trajectories_stage(path: str, time: str | None = None, states: str | None = 
         lg_num, lg_source = float(lg_value), "given"
     box = spec.box if spec is not None else None
     source = "domain file" if spec is not None else "bounding box of the measured states"
-    ds, dropped = chord_dataset(measured, float(noise), lg_num, stride_value, box, lg_source, source, time_limit, extra)
+    if not (time_error >= 0 and np.isfinite(time_error)):
+        raise UsageError(f"--time-error must be a finite number >= 0, got {time_error}")
+    ds, dropped = chord_dataset(measured, float(noise), lg_num, stride_value, box, lg_source, source, time_limit, extra,
+                                float(time_error))
     options = {"from_trajectories": path, "time": time, "states": states, "trajectory": trajectory, "noise": noise,
                "lg": lg, "stride": stride_value, "domain": domain if isinstance(domain, str) else None,
-               "time_limit": time_limit}
+               "time_limit": time_limit, "time_error": time_error}
     hashes = {path: sha256_file(path)}
     if isinstance(domain, str):
         hashes[domain] = sha256_file(domain)
@@ -93,6 +97,8 @@ def _note(ds: Dataset, measured: Measured, dropped: dict[str, int], lg: float, l
     info = ds.design["trajectories"]["eps"]
     gone = ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in dropped.items() if v)
     lg_text = f"l_g = {lg:.6g} " + ("given" if lg_source == "given" else "ESTIMATED: the bounds are NOT certified")
+    tau = ds.design["trajectories"].get("time_error", 0.0)
+    lg_text += f"; time stamps within {tau:g}" if tau > 0 else "; time stamps taken as exact (--time-error T charges jitter)"
     return (f"{ds.n_points} derivative samples from {len(measured.times)} trajectories ({measured.n_samples} "
             f"measured states{'; dropped ' + gone if gone else ''}); proven bounds eps_k: median "
             f"{info['median']:.3g}, max {info['max']:.3g} ({lg_text})")

@@ -127,7 +127,8 @@ def fit(
         if rec.dataset.metric != metric:
             raise LipfitError(f"backend '{owner}' returned a model in the {rec.dataset.metric.label} metric, "
                               f"not the {metric.label} one asked for")
-        rec.config = {**rec.config, "metric": metric.to_json(),
+        source = "auto" if auto_weights else "std" if weights == "std" else "none" if weights == "none" else "given"
+        rec.config = {**rec.config, "metric": metric.to_json(), "input_weights_source": source,
                       **({"input_weights_auto": chosen.to_json()} if chosen is not None else {})}
         return rec
 

@@ -159,11 +159,12 @@ def render_bound(b: dict[str, Any], console: Console) -> None:
     p = b.get("probability")
     if p:
         table.add_row(f"h w.p. >= {1 - p['delta']:g}", fmt(p["covering_radius"]), f"{p['n_uniform']} i.i.d. uniform points, grid {p['grid']}")
-        table.add_row("sup error w.p.", fmt(p["sup_error_bound"]), "the same bound with that h")
+        table.add_row("sup error w.p.", fmt(p["sup_error_bound"]), "the same bound with that h; "
+                      + _certified_label(p))
     sim = b.get("simulation")
     if sim:
         for name, c in sim["curves"].items():
-            label = "certified" if c["certified"] else "NOT certified: " + (c["not_certified_because"] or "")
+            label = _certified_label(c)
             table.add_row(f"simulation: {name}", f"{fmt(c['values'][-1])} at t = {sim['t'][-1]:g}", label)
     c = b.get("check")
     if c:
@@ -172,7 +173,7 @@ def render_bound(b: dict[str, Any], console: Console) -> None:
                       + ("below the best bound" if c.get("within_best_bound", True) else "ABOVE the best bound"))
     so = b.get("second_order")
     if so:
-        label = "certified" if so["certified"] else "NOT certified: " + (so["not_certified_because"] or "")
+        label = _certified_label(so)
         table.add_row("M (derivative's constant)", f"{fmt(so['value'])} ({so['source']})",
                       f"the data imply M >= {fmt(so['lower_from_data']['value'])}"
                       + ("; CONTRADICTED by the data" if so["contradicted"] else ""))
@@ -183,5 +184,15 @@ def render_bound(b: dict[str, Any], console: Console) -> None:
             table.add_row("bars violated", str(so["check_violations"]), "against the true function at those points")
     if b.get("plan"):
         pl = b["plan"]
-        table.add_row("plan: samples N", str(pl["n"]), f"for sup error <= {pl['target']:g} w.p. >= {1 - pl['delta']:g}")
+        table.add_row("plan: samples N", str(pl["n"]), f"for sup error <= {pl['target']:g} w.p. >= {1 - pl['delta']:g}; "
+                      + _certified_label(pl))
     console.print(table)
+
+
+def _certified_label(doc: dict) -> str:
+    """'certified', or 'NOT certified: why' (``doc``: a labelled JSON part; ``conditional`` ones
+    say so)."""
+    if doc.get("certified", True):
+        return "certified"
+    head = "CONDITIONAL, NOT certified: " if doc.get("conditional") else "NOT certified: "
+    return head + (doc.get("not_certified_because") or "")
