@@ -78,21 +78,22 @@ class Model:
 
     # --- the stages -------------------------------------------------------------------------
     def predict(self, x: Any, return_bound: bool = False, lg: float | None = None,
-                lg_global: bool = False, hessian_bound: float | str | None = None):
+                lg_global: bool = False, hessian_bound: float | str | None = None, hessian_global: bool = False):
         """Outputs at the rows of ``x`` ((N, n) or, for one point, (n,)), as an (N, m) array.
 
         With ``return_bound=True``: ``(y, bound, certified)``, the pointwise error bar of
         ``lipfit predict --with-bound`` and whether each row's bar is certified (it needs l_g:
         ``lg``, or a generator with a known constant; outside D only with ``lg_global``).
         ``hessian_bound`` (M, the Lipschitz constant of the truth's derivative, or
-        ``"estimate"``) adds the second-order bar where it is tighter."""
+        ``"estimate"``) adds the second-order bar where it is tighter, inside D (everywhere with
+        ``hessian_global``, which declares M valid outside D too)."""
 
         pts = check_points(x, self.dataset.n_in)
         if not return_bound:
-            if lg is not None or lg_global or hessian_bound is not None:
+            if lg is not None or lg_global or hessian_bound is not None or hessian_global:
                 raise UsageError("lg, lg_global and hessian_bound apply to the error bars: pass return_bound=True")
             return self.predictor.predict(pts)
-        res = predict_with_bound(self.record, pts, True, lg, lg_global, hessian_bound)
+        res = predict_with_bound(self.record, pts, True, lg, lg_global, hessian_bound, hessian_global)
         return res["y"], res["bound"], res["certified_rows"]
 
     def certify(self, test: Dataset | None = None, seed: int = 0, effort: str = "normal",

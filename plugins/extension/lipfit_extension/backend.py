@@ -19,6 +19,7 @@ import numpy as np
 
 from lipfit.plugin import (
     EUCLIDEAN,
+    UNIT_ROUNDOFF,
     Certificate,
     ConeEnvelope,
     Dataset,
@@ -217,13 +218,23 @@ class ExtensionPredictor:
         gap, :mod:`.kirszbraun_error`)."""
         if self.method == "kirszbraun":
             corners = self.metric.scaled(np.stack([lo, hi]))
-            radius = float(np.sqrt((np.abs(corners).max(axis=0) ** 2).sum()))
-            return self._kirszbraun.budget(inflate(radius, 2 * lo.size + 2))
+            radius = inflate(float(np.sqrt((np.abs(corners).max(axis=0) ** 2).sum())), 2 * lo.size + 2)
+            return inflate(self._kirszbraun.budget(radius) + self._scaling_error(radius), 1)
         if not self.metric.euclidean:
             return _envelope_error(self.metric, self._x, self._params, self._constants, lo, hi)
         from lipfit.plugin import graph_evaluation_error
 
         return graph_evaluation_error(self.export_graph(), lo, hi)
+
+    def _scaling_error(self, radius: float) -> float:
+        """In a weighted l2 metric the extension is built on the float points fl(w x_i) and
+        evaluated at fl(w q); the certified function is K(w q), K the exact extension of those
+        points, so each delivered value (and each training residual) is off by at most
+        L ||fl(w q) - w q|| <= L u ||w q|| (one rounded product per coordinate), with ||w q|| <=
+        ``radius``.  0 without weights (no scaling is done)."""
+        if self.metric.weights is None or self._kirszbraun.constant is not None:
+            return 0.0
+        return inflate(self._kirszbraun.L * UNIT_ROUNDOFF * radius, 3)
 
     def band_bound(self, x: np.ndarray, l_g: float) -> np.ndarray | None:
         """A certified bound on ||f(x) - g(x)|| for every g with component constants at most
