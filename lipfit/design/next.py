@@ -150,7 +150,7 @@ def _with_dataset(ds: Dataset, k: int, seed: int) -> NextPoints:
 def _sup_json(rec: ModelRecord, pred: Any, lg, seed: int, data: Dataset | None = None) -> dict[str, Any]:
     b = certified_sup_bound(rec, lg, seed, data=data, pred=pred)
     return {"sup_error_bound": b["sup_error_bound_best"], "certified": b["certified"],
-            "not_certified_because": b["not_certified_because"], "l_g": b["l_g"],
+            "not_certified_because": b["not_certified_because"], "l_g": b["l_g"], "l_g_norm": b["l_g_norm"],
             "argmax": b["sup_error_bound_data"].get("argmax")}
 
 

@@ -126,7 +126,7 @@ def evaluate_points(ctx: PredictContext, x: np.ndarray) -> dict[str, Any]:
         bar = np.minimum(bar, b2)
     inside = ds.box.contains(x)
     rows = np.full(x.shape[0], ctx.labels["certified"]) & (inside | ctx.lg_global)
-    out.update(bound=bar, certified_rows=rows, l_g=gc.value, l_g_source=gc.source,
+    out.update(bound=bar, certified_rows=rows, l_g=gc.value, l_g_source=gc.source, l_g_norm=gc.norm,
                certified=ctx.labels["certified"], reason=ctx.labels["not_certified_because"],
                outside=int((~inside).sum()), lg_global=ctx.lg_global, second_order=second, order=order,
                hessian_global=ctx.hessian_global,
