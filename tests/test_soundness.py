@@ -271,3 +271,14 @@ def test_weighted_kirszbraun_charges_the_scaling_rounding():
     assert charged >= qp_only + pred._kirszbraun.L * UNIT_ROUNDOFF * radius
     plain = lipfit.fit(lipfit.from_arrays(x, y, noise_bound=0.0), "kirszbraun").predictor
     assert plain._scaling_error(radius) == 0.0  # no weights: no scaling, nothing to charge
+
+
+def test_per_input_constants_are_checked_input_by_input():
+    """g = x2 is 1-Lipschitz, so the scalar that (1, 0) converts to holds; the claim that g does
+    not depend on x2 is what the data refute."""
+    rng = np.random.default_rng(3)
+    x = rng.uniform(-1, 1, (50, 2))
+    model = lipfit.fit(lipfit.from_arrays(x, x[:, 1:], noise_bound=0.0), "midpoint")
+    b = model.bound(lg="1,0", tolerance=0.05)
+    assert not b["certified"] and "per-input constants (1, 0)" in b["l_g_refuted"]
+    assert model.bound(lg="0,1", tolerance=0.05)["l_g_refuted"] is None

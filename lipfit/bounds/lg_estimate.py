@@ -67,32 +67,36 @@ class DataLower:
     what: str
 
 
-def data_lower_bound(ds) -> DataLower:
+def data_lower_bound(ds, metric: Metric | None = None) -> DataLower:
     """The largest lower bound on the truth's Lipschitz constant (in ``ds.metric``) that lipfit
     proves cheaply from the data: noise-free, L_data itself (its attaining pair re-evaluated and
     rounded down, so a tampered attribute cannot raise it); with noise, the noise-corrected
     slopes of :func:`certified_lower_bound` (every pair up to :data:`REFUTATION_EXACT_POINTS`
     points, nearest neighbours and the L_data pair above).  Every value is at most the true
-    constant of any g within the noise bounds of the data, so an l_g below it is false."""
+    constant of any g within the noise bounds of the data, so an l_g below it is false.
+    ``metric`` (default the dataset's) is the input norm of the slopes; in another one than the
+    dataset's, L_data's pair is not the largest, so the search runs as with noise."""
     n = ds.n_points
     if n < 2:
         return DataLower(0.0, "no pair of data")
+    own = metric is None or metric == ds.metric
+    metric = ds.metric if metric is None else metric
     noise = ds.site_noise
     i, j = (int(v) for v in ds.lipschitz_pair)
     best = 0.0
     if 0 <= i < n and 0 <= j < n and i != j:
         dy = np.linalg.norm(ds.y[i] - ds.y[j])
-        dx = ds.metric.dist_sqsum(ds.x[i:i + 1], ds.x[j:j + 1])
+        dx = metric.dist_sqsum(ds.x[i:i + 1], ds.x[j:j + 1])
         e = noise if np.ndim(noise) == 0 else np.nextafter((noise[i] + noise[j]) / 2, np.inf)
         if dx[0] > 0:
             best = float(noisy_slopes(np.array([dy]), dx, e, ds.n_in, ds.n_out, round_down=True)[0])
     noisy = np.any(np.asarray(noise) > 0)
-    if noisy or best == 0.0:
+    if noisy or best == 0.0 or not own:
         if n <= REFUTATION_EXACT_POINTS:
-            best = max(best, tolerant_lower_bound(ds.x, ds.y, noise, round_down=True, metric=ds.metric))
+            best = max(best, tolerant_lower_bound(ds.x, ds.y, noise, round_down=True, metric=metric))
         else:
-            a, b = _neighbour_pairs(ds.x, 16, ds.metric)
-            d = ds.metric.dist_sqsum(ds.x[a], ds.x[b])
+            a, b = _neighbour_pairs(ds.x, 16, metric)
+            d = metric.dist_sqsum(ds.x[a], ds.x[b])
             ok = d > 0
             dy = np.linalg.norm(ds.y[a] - ds.y[b], axis=1)[ok]
             e = noise if np.ndim(noise) == 0 else np.nextafter((noise[a] + noise[b])[ok] / 2, np.inf)

@@ -106,6 +106,11 @@ def generator_constant(lg: float | str | tuple[float, ...] | None, generator, bo
         gc = replace(gc, norm=data.metric.label)
     if data is None or gc.source not in ("user", "system"):
         return gc
+    if isinstance(lg, tuple):  # the per-input claim itself: no pair may rise faster than sum_j l_j |dx_j|
+        ratio = data_lower_bound(data, Metric("l1", tuple(max(v, np.finfo(float).tiny) for v in lg))).value
+        if ratio > 1.0:
+            return replace(gc, refuted=f"the per-input constants ({', '.join(f'{v:g}' for v in lg)}) are below what "
+                                       f"the data prove: a pair's slope against sum_j l_j |x_j - x'_j| is {ratio:.6g} > 1")
     low = data_lower_bound(data)
     if gc.value < low.value:
         where = "" if data.metric.euclidean else f" (in the {data.metric.label} metric)"
