@@ -29,14 +29,15 @@ ESTIMATOR = "reverse-Weibull fit to batch maxima of nearest-neighbour slopes (af
 
 
 def certified_lower_bound(x: np.ndarray, y: np.ndarray, noise: float | np.ndarray,
-                          metric: Metric = EUCLIDEAN) -> float:
+                          metric: Metric = EUCLIDEAN, exact_limit: int = 20_000) -> float:
     """max (||y_i - y_j|| - 2 eps-bar)_+ / ||x_i - x_j|| (with per-sample bounds ``noise`` (N,),
     eps_i + eps_j in place of 2 eps-bar), every pair's rounding charged before the noise is taken
     off (:func:`lipfit.data.lipdata.noisy_slopes`): at most l_g *if* every ||y_i - g(x_i)|| <= eps_i;
-    a lower bound on l_g only under that noise bound.  Distances in ``metric``."""
+    a lower bound on l_g only under that noise bound.  Distances in ``metric``.  Above
+    ``exact_limit`` points, each point's 16 nearest neighbours only (still a lower bound)."""
     if x.shape[0] < 2:
         return 0.0
-    if x.shape[0] > 20_000:  # O(N^2) is too much: nearest-neighbour pairs, still a lower bound
+    if x.shape[0] > exact_limit:  # O(N^2) is too much: nearest-neighbour pairs, still a lower bound
         i, j = _neighbour_pairs(x, 16, metric)
         d = metric.dist_sqsum(x[i], x[j])
         ok = d > 0
@@ -92,15 +93,7 @@ def data_lower_bound(ds, metric: Metric | None = None) -> DataLower:
             best = float(noisy_slopes(np.array([dy]), dx, e, ds.n_in, ds.n_out, round_down=True)[0])
     noisy = np.any(np.asarray(noise) > 0)
     if noisy or best == 0.0 or not own:
-        if n <= REFUTATION_EXACT_POINTS:
-            best = max(best, tolerant_lower_bound(ds.x, ds.y, noise, round_down=True, metric=metric))
-        else:
-            a, b = _neighbour_pairs(ds.x, 16, metric)
-            d = metric.dist_sqsum(ds.x[a], ds.x[b])
-            ok = d > 0
-            dy = np.linalg.norm(ds.y[a] - ds.y[b], axis=1)[ok]
-            e = noise if np.ndim(noise) == 0 else np.nextafter((noise[a] + noise[b])[ok] / 2, np.inf)
-            best = max(best, float(noisy_slopes(dy, d[ok], e, ds.n_in, ds.n_out, round_down=True).max(initial=0.0)))
+        best = max(best, certified_lower_bound(ds.x, ds.y, noise, metric, REFUTATION_EXACT_POINTS))
     if not noisy:
         return DataLower(best, f"L_data = {best:.6g}, which the data prove")
     return DataLower(best, f"the lower bound {best:.6g} on l_g that the data prove under their noise bound "
