@@ -4,8 +4,8 @@ From a small design (``n`` points of ``scheme``, default 2^(n_in + 1) Sobol poin
 (default the midpoint extension, any method allowed), compute the least certified bound on
 sup_D ||f - g|| (:func:`lipfit.bounds.stage.certified_sup_bound`), stop once it is certified and
 at most the ``target`` E (``target_reached``), or it is at most E but not certified, or the data
-refute l_g, or ``max_n`` points are used (then ``not_reached_because`` says which), else choose ``batch`` new inputs
-(:func:`lipfit.design.next.next_points`), evaluate the generator there (with bounded noise if
+refute l_g, or ``max_n`` points are used (then ``not_reached_because`` says which, see
+:func:`stop_reason`), else choose ``batch`` new inputs (:func:`lipfit.design.next.next_points`), evaluate the generator there (with bounded noise if
 asked; on a Dask cluster with ``scheduler``) and go on.  The result is an ordinary dataset whose
 ``design`` records the history (N and the certified bound after each fit) and whether the
 target was reached.  A generator that fails or returns NaN stops the loop with
