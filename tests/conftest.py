@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 from pathlib import Path
@@ -48,6 +49,21 @@ def paper_data(tmp_path) -> Path:
     path = tmp_path / "data.h5"
     write_dataset(str(path), ds, {"command": "test"})
     return path
+
+
+@contextlib.contextmanager
+def edit_h5(path):
+    """Open a lipfit file for editing and re-seal its checksum table on closing: the edited file is
+    one a forger (or an older tool) wrote consistently, so the readers' own checks are what a test
+    of it exercises (tests/test_durability.py covers edits that are not re-sealed)."""
+    import h5py
+
+    from lipfit.files.checksum import ATTRIBUTE, seal
+
+    with h5py.File(path, "r+") as f:
+        yield f
+        if ATTRIBUTE in f.attrs:
+            seal(f)
 
 
 def sha(path: Path) -> str:

@@ -7,14 +7,14 @@ from lipfit.errors import LipfitError
 from lipfit.files.hdf5 import write_output
 from lipfit.fitting.record import Certificate, ModelRecord, read_model, write_model
 
-from .conftest import sha
+from .conftest import edit_h5, sha
 
 
 def test_dataset_round_trip(paper_data):
     ds, digest = read_dataset(str(paper_data))
     assert digest == sha(paper_data)
     with h5py.File(paper_data) as f:  # the contract's names, with plain h5py
-        assert f.attrs["format"] == "lipfit.dataset" and f.attrs["format_version"] == "1.0"
+        assert f.attrs["format"] == "lipfit.dataset" and f.attrs["format_version"] == "1.1"
         assert f["x"].shape == (87, 3) and f["y"].shape == (87, 3)
         assert f.attrs["lipschitz_data"] == ds.lipschitz_data
         assert f.attrs["noise_bound"] == 0.0
@@ -47,7 +47,7 @@ def _copy_with(src, dst, edit):
     import shutil
 
     shutil.copy(src, dst)
-    with h5py.File(dst, "r+") as f:
+    with edit_h5(dst) as f:
         edit(f)
     return str(dst)
 

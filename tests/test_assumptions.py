@@ -1,7 +1,6 @@
 """Every bound says what it assumes: invariance of D, noise origin, l_g, per-row bars, curves that
 hold while their assumptions do, and model files whose certificates are re-derived."""
 
-import h5py
 import numpy as np
 import pytest
 
@@ -13,6 +12,8 @@ from lipfit.domain import Box
 from lipfit.dynamics.integrators import rk4
 from lipfit.fitting.stage import fit
 from lipfit.systems.registry import evaluate, registered_systems
+
+from .conftest import edit_h5
 
 
 def _invariance(name):
@@ -115,7 +116,7 @@ def test_noise_origin_is_recorded_and_read_back(tmp_path):
         write_dataset(str(path), ds, {"command": "test"})
         back, _ = read_dataset(str(path))
         assert back.noise_source == source and back.noise_assumed == (source == "defaulted")
-        with h5py.File(path, "r+") as f:  # a file from before the origin was recorded
+        with edit_h5(path) as f:  # a file from before the origin was recorded
             del f.attrs["noise_source"]
         old, _ = read_dataset(str(path))
         assert old.noise_source == ("sampled" if source == "sampled" else "unrecorded")
@@ -141,7 +142,7 @@ def test_importing_without_noise_is_labelled_assuming_noise_zero(cli, tmp_path):
 
 
 def _tamper(path, key, fn):
-    with h5py.File(path, "r+") as f:
+    with edit_h5(path) as f:
         group = f["parameters"]
         data = fn(np.asarray(group[key]))
         del group[key]
@@ -157,7 +158,7 @@ def test_extension_certificate_is_rederived_and_inconsistent_files_refused(cli, 
     ds, _ = read_dataset(str(paper_data))
     path = tmp_path / "m.h5"
     write_model(str(path), fit(ds, method), {})
-    with h5py.File(path, "r+") as f:  # a certificate attribute written by hand is not believed
+    with edit_h5(path) as f:  # a certificate attribute written by hand is not believed
         cert = f["certificate"] if "certificate" in f else f
         for k in list(cert.attrs):
             if "upper" in k:

@@ -7,11 +7,10 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-import h5py
 import numpy as np
 import pytest
 
-from .conftest import BOX, sha
+from .conftest import BOX, edit_h5, sha
 
 GOOD_YAML = BOX.read_text()
 YAML = {
@@ -55,7 +54,7 @@ CSV = {
 
 def _edit(src: Path, dst: Path, fn) -> Path:
     shutil.copy(src, dst)
-    with h5py.File(dst, "r+") as f:
+    with edit_h5(dst) as f:
         fn(f)
     return dst
 

@@ -75,11 +75,11 @@ def test_bad_yaml_leaves_input_untouched(cli, tmp_path):
 
 def test_refuses_to_write_hdf5_to_a_terminal(monkeypatch):
     from lipfit.errors import UsageError
-    from lipfit.files.hdf5 import refuse_terminal
+    from lipfit.files.hdf5 import check_output
 
     monkeypatch.setattr(sys.stdout, "isatty", lambda: True)
     with pytest.raises(UsageError, match="terminal"):
-        refuse_terminal(None)
+        check_output(None)
 
 
 def test_every_command_has_help_with_an_example(cli):

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 
-import h5py
 import numpy as np
 import pytest
 
@@ -16,6 +15,8 @@ import lipfit
 torch = pytest.importorskip("torch")
 
 from lipfit.exact.rigor import spectral_norm_upper  # noqa: E402
+
+from .conftest import edit_h5
 
 
 # --- softplus: one formula on both sides of torch's threshold ---------------------------------
@@ -124,7 +125,7 @@ def _midpoint_file(tmp_path, eps: float = 0.0):
 @pytest.mark.parametrize("eps", [0.0, 0.05])
 def test_shifted_envelope_targets_are_refused(tmp_path, cli, eps):
     path = _midpoint_file(tmp_path, eps)
-    with h5py.File(path, "r+") as f:
+    with edit_h5(path) as f:
         for key in ("upper_targets", "lower_targets"):
             f["parameters"][key][...] = f["parameters"][key][...] + 5.0
     before = path.read_bytes()
@@ -142,7 +143,7 @@ def test_kirszbraun_targets_far_from_y_are_refused(tmp_path):
     ds = lipfit.from_arrays(x, np.stack([x[:, 0], x[:, 1] ** 2], axis=1), noise_bound=0.0)
     path = tmp_path / "k.h5"
     lipfit.fit(ds, method="kirszbraun").save(str(path))
-    with h5py.File(path, "r+") as f:
+    with edit_h5(path) as f:
         f["parameters"]["targets"][...] = f["parameters"]["targets"][...] + 1.0
     with pytest.raises(lipfit.LipfitError, match="targets"):
         lipfit.load(str(path)).predict(np.zeros((1, 2)))
@@ -159,7 +160,7 @@ def test_untouched_envelope_files_still_load(tmp_path):
 def test_info_shows_the_rederived_certificate(tmp_path, cli):
     path = _midpoint_file(tmp_path)
     true_l = lipfit.load(str(path)).certified_lipschitz
-    with h5py.File(path, "r+") as f:
+    with edit_h5(path) as f:
         f["certificate"].attrs["lipschitz_upper"] = 0.001
     res = cli("info", str(path), "--json")
     assert res.exit_code == 0, res.output
@@ -172,7 +173,7 @@ def test_info_shows_the_rederived_certificate(tmp_path, cli):
 
 def test_info_labels_a_certificate_it_cannot_rederive_as_stored(tmp_path, cli):
     path = _midpoint_file(tmp_path)
-    with h5py.File(path, "r+") as f:
+    with edit_h5(path) as f:
         f.attrs["backend"] = "no_such_backend"
     res = cli("info", str(path), "--json")
     cert = json.loads(res.output)["model"]["certificate"]

@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 
 from lipfit.errors import LipfitError
 
-from .conftest import BOX
+from .conftest import BOX, edit_h5
 
 HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 
@@ -113,7 +113,7 @@ def _objects(f: h5py.File) -> list[str]:
 def test_structural_mutations_give_clean_errors(valid, tmp_path, kind, data):
     path = tmp_path / "mutated.h5"
     shutil.copy(valid[kind], path)
-    with h5py.File(path, "r+") as f:
+    with edit_h5(path) as f:
         for _ in range(data.draw(st.integers(1, 3))):
             names = _objects(f)
             target = f[data.draw(st.sampled_from(names))]
@@ -171,7 +171,7 @@ def test_every_single_mutation_gives_a_clean_error(valid, tmp_path, kind):
     for k, (name, action, arg) in enumerate(cases):
         path = tmp_path / f"m{k}.h5"
         shutil.copy(valid[kind], path)
-        with h5py.File(path, "r+") as f:
+        with edit_h5(path) as f:
             _apply(f, name, action, arg)
         try:
             _clean(str(path))
@@ -230,7 +230,7 @@ def evil_module(tmp_path, monkeypatch):
 
 
 def _plant(path: Path, canary: Path) -> None:
-    with h5py.File(path, "r+") as f:
+    with edit_h5(path) as f:
         for name in _objects(f):
             obj = f[name]
             for key in list(obj.attrs):
@@ -256,7 +256,7 @@ def test_planted_code_is_never_run_or_imported(valid, tmp_path, evil_module, kin
     path = tmp_path / f"{kind}.h5"
     shutil.copy(valid[kind], path)
     _plant(path, evil_module)
-    with h5py.File(path, "r+") as f:  # and as the generator / backend names the readers look up
+    with edit_h5(path) as f:  # and as the generator / backend names the readers look up
         for g in (f, f.get("dataset")):
             if g is not None and "generator" in g.attrs:
                 g.attrs["generator"] = "evilmod:run"

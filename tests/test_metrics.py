@@ -3,7 +3,6 @@ checked against brute force and dense sampling, and the files, CLI and estimator
 
 import itertools
 
-import h5py
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -19,7 +18,7 @@ from lipfit.errors import UsageError
 from lipfit.exact.cones import ConeEnvelope, upper_bruteforce
 from lipfit.metric import Metric
 
-from .conftest import random_data
+from .conftest import edit_h5, random_data
 
 METRICS = [Metric("l1"), Metric("linf"), Metric("l2", (0.5, 2.0, 1.5)), Metric("l1", (3.0, 0.2, 1.0)),
            Metric("linf", (0.7, 1.3, 4.0))]
@@ -276,7 +275,7 @@ def test_metric_round_trips_and_old_files_read_as_l2(data, tmp_path):
     plain = lipfit.fit(data, "midpoint")
     old = tmp_path / "old.h5"
     plain.save(str(old))
-    with h5py.File(old, "r+") as f:  # as written before metrics were recorded
+    with edit_h5(old) as f:  # as written before metrics were recorded
         del f["dataset"].attrs["metric"]
     assert lipfit.load(str(old)).record.dataset.metric == Metric()
 

@@ -19,6 +19,8 @@ from lipfit.data.trajectories import Measured
 from lipfit.domain import Box
 from lipfit.systems.registry import registered_systems
 
+from .conftest import edit_h5
+
 
 def measure(system: str, n_traj: int, n_samples: int, delta: float, seed: int, irregular: bool = True,
             t_final: float = 5.0):
@@ -132,8 +134,6 @@ def test_per_sample_bounds_in_the_data_bound_match_brute_force():
 
 
 def test_per_sample_bounds_round_trip_and_are_checked(tmp_path):
-    import h5py
-
     from lipfit.data.dataset import write_dataset
 
     rng = np.random.default_rng(0)
@@ -145,7 +145,7 @@ def test_per_sample_bounds_round_trip_and_are_checked(tmp_path):
     write_dataset(p, ds, {})
     back, _ = read_dataset(p)
     assert np.array_equal(back.noise_bounds, eps) and back.noise_bound == ds.noise_bound
-    with h5py.File(p, "r+") as f:
+    with edit_h5(p) as f:
         f.attrs["noise_bound"] = 0.1
     from lipfit.errors import LipfitError
 
@@ -301,7 +301,6 @@ def test_fit_within_each_samples_own_bound(tmp_path, pendulum_runs, method):
     """--eps data:F: every sample's residual is within F eps_i (componentwise for the envelope
     methods, Euclidean for Kirszbraun), the constant drops towards l_g, and the model file's
     targets are re-derived from the dataset's eps_i on load."""
-    import h5py
 
     from lipfit.data.trajectories import chord_dataset
     from lipfit.errors import LipfitError
@@ -328,7 +327,7 @@ def test_fit_within_each_samples_own_bound(tmp_path, pendulum_runs, method):
     path = tmp_path / "m.h5"
     write_model(str(path), rec, {"command": "test"})
     read_model(str(path))
-    with h5py.File(path, "r+") as f:  # a changed per-sample bound no longer matches the targets
+    with edit_h5(path) as f:  # a changed per-sample bound no longer matches the targets
         nb = f["dataset/noise_bounds"][()] * 0.5
         del f["dataset/noise_bounds"]
         f["dataset/noise_bounds"] = nb

@@ -46,9 +46,9 @@ def sample(
     from lipfit.data.dataset import write_dataset
     from lipfit.data.sampling import sample_stage
     from lipfit.errors import UsageError
-    from lipfit.files.hdf5 import refuse_terminal
+    from lipfit.files.hdf5 import check_output
 
-    refuse_terminal(output)
+    check_output(output)
     if from_trajectories is not None:
         _from_trajectories(from_trajectories, time, states, trajectory, noise, lg, stride, domain, time_limit, seed,
                            (generator, grid, n or None, from_file, inputs, outputs, adaptive or None, target), output,

@@ -45,11 +45,11 @@ def fit(
     given = {name: value for name, value in locals().items() if name in CLI_OPTIONS}
     from lipfit.cli._progress import progress_bar
     from lipfit.data.dataset import read_dataset
-    from lipfit.files.hdf5 import refuse_terminal
+    from lipfit.files.hdf5 import check_output
     from lipfit.fitting.record import write_model
     from lipfit.fitting.stage import fit_stage, plan_fit
 
-    refuse_terminal(output)
+    check_output(output)
     plan = plan_fit(method, backend, given, config)
     ds, digest = read_dataset(data)
     with progress_bar(f"fit {plan.method}") as update:
@@ -133,9 +133,9 @@ def simulate(
     only_with("--against", {"--time": time, "--states": states, "--trajectory": trajectory, "--noise": noise,
                             "--lg": lg, "--time-error": time_error})
     if output is None and not as_json and plot is None:
-        from lipfit.files.hdf5 import refuse_terminal
+        from lipfit.files.hdf5 import check_output
 
-        refuse_terminal(None)
+        check_output(None)
     run = simulate_files(model, generator, initial, n, seed, t_final, dt, method, rtol, atol, stop_at_boundary,
                          error_estimate, output, write=output is not None or not (as_json or plot))
     if plot:

@@ -9,7 +9,7 @@ is in the model's ``metadata_props`` (keys ``lipfit.*``, JSON values).
 from __future__ import annotations
 
 import json
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 import onnx
@@ -114,8 +114,9 @@ def build(graph: Graph, meta: dict[str, Any]) -> onnx.ModelProto:
     return model
 
 
-def write(graph: Graph, meta: dict[str, Any], path: str) -> None:
-    onnx.save_model(build(graph, meta), path)
+def write(graph: Graph, meta: dict[str, Any], out: BinaryIO) -> None:
+    """Serialise the ONNX model with the metadata into the binary stream ``out``."""
+    out.write(build(graph, meta).SerializeToString())
 
 
 def evaluate_graph(graph: Graph, meta: dict[str, Any], x: np.ndarray) -> np.ndarray:

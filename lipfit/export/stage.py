@@ -12,6 +12,8 @@ ONNX, relative to max(1, |y|)).  The file is written atomically.  Formats are a 
 
 from __future__ import annotations
 
+import io
+
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -36,7 +38,7 @@ class ExportFormat:
     suffix: str
     tolerance: float
     extra: str  # the optional extra that provides it
-    module: str  # the module with write(graph, meta, path) and evaluate_graph(graph, meta, x)
+    module: str  # the module with write(graph, meta, binary stream) and evaluate_graph(graph, meta, x)
 
     def load(self):
         from importlib import import_module
@@ -135,8 +137,10 @@ def export_model(rec, path: str, fmt: str | None = None, inputs: dict[str, str] 
     meta["provenance"] = {"model": rec.provenance,
                           "export": make_provenance("export", {"format": fmt}, None, inputs)}
     meta = json_safe(meta)
-    with atomic_path(path) as tmp:
-        writer.write(graph, meta, tmp)
+    out = io.BytesIO()  # serialised in memory, so that a refused write is Python's clean OSError
+    writer.write(graph, meta, out)
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        fh.write(out.getbuffer())
     return meta
 
 

@@ -23,10 +23,12 @@ import h5py
 import numpy as np
 
 from lipfit.errors import LipfitError, UsageError
-from lipfit.files.atomic import atomic_path
+from lipfit.files.atomic import atomic_path, check_target
+from lipfit.files.checksum import Checksum, seal, verify
+from lipfit.files.guarded import hdf5_writer, write_error
 from lipfit.files.provenance import sha256_bytes, sha256_file
 
-FORMAT_VERSION = "1.0"
+FORMAT_VERSION = "1.1"  # 1.1: every file carries a checksum table (lipfit.files.checksum)
 DATASET = "lipfit.dataset"
 MODEL = "lipfit.model"
 TRAJECTORIES = "lipfit.trajectories"
@@ -178,11 +180,13 @@ def check_format(f: h5py.File, expected: str | tuple[str, ...], where: str) -> s
 # --- reading -----------------------------------------------------------------------------------
 @dataclass
 class InputFile:
-    """An open, read-only HDF5 input and its checksum."""
+    """An open, read-only HDF5 input, the SHA-256 of its bytes, and what its checksum table
+    (every item verified on opening) covers."""
 
     name: str
     sha256: str
     file: h5py.File
+    checksum: Checksum = field(default_factory=lambda: Checksum(present=False))
     _buffer: io.BytesIO | None = field(default=None, repr=False)
 
 
@@ -198,7 +202,8 @@ def _read_stdin() -> bytes:
 @contextmanager
 def open_input(path: str | None) -> Iterator[InputFile]:
     """Open ``path`` (or stdin for None / '-') read-only, with a clear error for non-HDF5,
-    truncated or unreadable files."""
+    truncated or unreadable files, and verify every item against the file's checksum table
+    (:func:`lipfit.files.checksum.verify`: a damaged item is refused before anything reads it)."""
     if path is None or path == "-":
         data = _read_stdin()
         if not data.startswith(_HDF5_SIGNATURE):
@@ -225,7 +230,7 @@ def open_input(path: str | None) -> Iterator[InputFile]:
     except Exception as exc:
         raise LipfitError(f"'{name}': truncated or corrupt HDF5 file ({str(exc).splitlines()[0]})") from exc
     try:
-        yield InputFile(name, digest, f, buf)
+        yield InputFile(name, digest, f, verify(f, f"'{name}'"), buf)
     except (KeyError, OSError, RuntimeError, TypeError, ValueError) as exc:
         # h5py raises these for damaged or retyped objects inside an otherwise valid file
         raise LipfitError(f"'{name}': corrupt or malformed file ({str(exc).splitlines()[0]})") from exc
@@ -234,10 +239,14 @@ def open_input(path: str | None) -> Iterator[InputFile]:
 
 
 # --- writing -----------------------------------------------------------------------------------
-def refuse_terminal(target: str | None) -> None:
-    """Fail early (before any work) when HDF5 would go to a terminal."""
-    if (target is None or target == "-") and sys.stdout.isatty():
-        raise UsageError("refusing to write HDF5 to a terminal; use -o PATH or a pipe")
+def check_output(target: str | None) -> None:
+    """Fail early (before any work) when HDF5 would go to a terminal, or when the path cannot be
+    written (:func:`lipfit.files.atomic.check_target`)."""
+    if target is None or target == "-":
+        if sys.stdout.isatty():
+            raise UsageError("refusing to write HDF5 to a terminal; use -o PATH or a pipe")
+        return
+    check_target(target)
 
 
 def write_output(target: str | None, build: Callable[[h5py.File], None]) -> str:
@@ -245,18 +254,28 @@ def write_output(target: str | None, build: Callable[[h5py.File], None]) -> str:
 
     A path is written to a temporary file in the same directory, fsync'ed and renamed over the
     target, so readers see either the old complete file or the new complete file, never a part.
+    The file is sealed with its checksum table last.  A write the system refuses (no space, a
+    size limit, permissions) is one :class:`LipfitError` naming ``target``, raised after the
+    HDF5 file is closed and its temporary file removed (:mod:`lipfit.files.guarded`).
     """
+
+    def build_sealed(f: h5py.File) -> None:
+        build(f)
+        seal(f)
+
     if target is None or target == "-":
-        refuse_terminal(target)
+        check_output(target)
         buf = io.BytesIO()
         with h5py.File(buf, "w", track_order=True) as f:
-            build(f)
-        sys.stdout.buffer.write(buf.getvalue())
-        sys.stdout.buffer.flush()
+            build_sealed(f)
+        try:
+            sys.stdout.buffer.write(buf.getbuffer())
+            sys.stdout.buffer.flush()
+        except OSError as exc:
+            raise write_error(None, exc) from exc
         return "-"
-    with atomic_path(target) as tmp:
-        with h5py.File(tmp, "w", track_order=True, locking=False) as f:
-            build(f)
+    with atomic_path(target) as tmp, hdf5_writer(tmp, target, track_order=True) as f:
+        build_sealed(f)
     return str(target)
 
 

@@ -12,7 +12,9 @@ in-memory :func:`lipfit.predict.stage.predict_with_bound`.
 from __future__ import annotations
 
 import csv
+import errno
 import io
+import os
 import sys
 from collections.abc import Iterator
 from contextlib import ExitStack, contextmanager
@@ -24,6 +26,8 @@ import numpy as np
 from lipfit.data.importing import _is_number
 from lipfit.errors import LipfitError, UsageError
 from lipfit.files.atomic import atomic_path
+from lipfit.files.checksum import seal, verify
+from lipfit.files.guarded import hdf5_writer
 from lipfit.files.hdf5 import PREDICTIONS, label_dimensions, tag, write_provenance
 from lipfit.fitting.record import read_model
 from lipfit.predict.stage import FORMATS, check_points, evaluate_points, prepare_predictions, table_header, table_rows
@@ -63,6 +67,7 @@ def point_chunks(path: str, n_in: int, names: tuple[str, ...], chunk: int = CHUN
         except OSError:
             raise LipfitError(f"{where}: not an HDF5 file") from None
         with f:
+            verify(f, where)
             keys = [k for k in f if isinstance(f[k], h5py.Dataset)]
             key = "x" if "x" in f else keys[0] if len(keys) == 1 else None
             if key is None:
@@ -224,6 +229,19 @@ def stream_predict(rec, points: str, output: str | None, with_bound: bool, lg: f
     return totals
 
 
+def _memmap(tmp: str, dtype: Any, shape: tuple[int, ...]) -> np.memmap:
+    """A ``.npy`` file written through a memory map, its blocks allocated up front: a full disk
+    is then an error here, not a SIGBUS when a page is written later."""
+    arr = np.lib.format.open_memmap(tmp, mode="w+", dtype=dtype, shape=shape)
+    with open(tmp, "r+b") as fh:
+        try:
+            os.posix_fallocate(fh.fileno(), 0, os.fstat(fh.fileno()).st_size)
+        except OSError as exc:
+            if exc.errno not in (errno.EOPNOTSUPP, errno.EINVAL):  # a file system without it
+                raise
+    return arr
+
+
 class _Sink:
     """Where the chunks go, by the output's kind; temporary files are renamed by ``finish``."""
 
@@ -249,19 +267,14 @@ class _Sink:
             paths += [target.with_name(target.stem + ".order.npy")] if self.with_order else []
             self.written = [str(q) for q in paths]
             tmps = [stack.enter_context(atomic_path(q)) for q in paths]
-            fmt = np.lib.format
-            self.arrays = [fmt.open_memmap(tmps[0], mode="w+", dtype=np.float64, shape=(n_rows, m))]
+            self.arrays = [_memmap(tmps[0], np.float64, (n_rows, m))]
             if with_bound:
-                self.arrays += [fmt.open_memmap(tmps[1], mode="w+", dtype=np.float64, shape=(n_rows,)),
-                                fmt.open_memmap(tmps[2], mode="w+", dtype=np.bool_, shape=(n_rows,))]
+                self.arrays += [_memmap(tmps[1], np.float64, (n_rows,)), _memmap(tmps[2], np.bool_, (n_rows,))]
             if self.with_order:
-                self.arrays.append(fmt.open_memmap(tmps[3], mode="w+", dtype=np.int8, shape=(n_rows,)))
+                self.arrays.append(_memmap(tmps[3], np.int8, (n_rows,)))
         else:
-            import h5py
-
-
             tmp = stack.enter_context(atomic_path(target))
-            f = stack.enter_context(h5py.File(tmp, "w"))
+            f = stack.enter_context(hdf5_writer(tmp, target))
             tag(f, PREDICTIONS)
             self.h5 = f
             f.create_dataset("x", shape=(n_rows, len(in_names)), dtype=np.float64)
@@ -316,4 +329,5 @@ class _Sink:
                 dims.update(order=("point",))
             label_dimensions(self.h5, {"point": np.arange(self.row), "input": list(self.in_names),
                                        "output": list(self.out_names)}, dims)
+            seal(self.h5)
         return [str(self.target)]

@@ -21,6 +21,7 @@ from lipfit.files.hdf5 import (
     open_input,
     read_provenance,
 )
+from lipfit.files.checksum import ATTRIBUTE as CHECKSUMS
 from lipfit.files.provenance import sha256_file
 from lipfit.fitting.backend import load_predictor
 from lipfit.fitting.record import model_from_file
@@ -132,6 +133,7 @@ def describe(path: str | None) -> dict[str, Any]:
             "format": fmt,
             "format_version": get_attr(f, "format_version", str, where),
             "sha256": inp.sha256,
+            "checksum": inp.checksum.to_json(),
         }
         if fmt == DATASET:
             out["dataset"] = dataset_summary(read_dataset_group(f, where))
@@ -157,7 +159,7 @@ def describe(path: str | None) -> dict[str, Any]:
 
 def _contents(f: h5py.File) -> dict[str, Any]:
     out = {k: (f.attrs[k].item() if hasattr(f.attrs[k], "item") else f.attrs[k])
-           for k in f.attrs if k not in ("format", "format_version") and np.ndim(f.attrs[k]) == 0}
+           for k in f.attrs if k not in ("format", "format_version", CHECKSUMS) and np.ndim(f.attrs[k]) == 0}
     out["datasets"] = {k: list(v.shape) for k, v in f.items() if isinstance(v, h5py.Dataset)}
     return out
 

@@ -119,6 +119,10 @@ def render_info(summary: dict[str, Any], console: Console) -> None:
         for name, digest in (prov.get("inputs") or {}).items():
             table.add_row("input", f"{name}  sha256 {digest[:12]}…")
     table.add_row("sha256", summary["sha256"])
+    check = summary.get("checksum")
+    if check is not None:
+        table.add_row("checksum", f"sha256, {check['items_verified']} items verified" if check["present"]
+                      else "none (written before lipfit 0.4: damage cannot be detected)")
     console.print(table)
 
 

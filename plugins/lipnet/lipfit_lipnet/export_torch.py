@@ -9,7 +9,7 @@ reads with ``zipfile`` alone (nothing is unpickled or executed).
 from __future__ import annotations
 
 import json
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 import torch
@@ -79,14 +79,14 @@ def module(graph: Graph) -> GraphModule:
     return GraphModule(graph).double().eval()
 
 
-def write(graph: Graph, meta: dict[str, Any], path: str) -> None:
-    """Export the module (dynamic batch size) and save it with the metadata to ``path``."""
+def write(graph: Graph, meta: dict[str, Any], out: BinaryIO) -> None:
+    """Export the module (dynamic batch size) and save it with the metadata into the binary
+    stream ``out``."""
     mod = module(graph)
     example = torch.zeros(2, graph.n_in, dtype=torch.float64)
     batch = torch.export.Dim("batch", min=1)
     program = torch.export.export(mod, (example,), dynamic_shapes=({0: batch},))
-    with open(path, "wb") as fh:
-        torch.export.save(program, fh, extra_files={METADATA: json.dumps(meta, allow_nan=False)})
+    torch.export.save(program, out, extra_files={METADATA: json.dumps(meta, allow_nan=False)})
 
 
 def evaluate_graph(graph: Graph, meta: dict[str, Any], x: np.ndarray) -> np.ndarray:
