@@ -1,18 +1,13 @@
 """What a backend plugin imports: the one public module for writing a backend.
 
-A backend is an object with ``name``, ``version``, ``methods``, ``layers``, ``options`` (the
-fit options it takes: names from :data:`~lipfit.fitting.options.FIT_OPTIONS` or settings of its
-own), ``fit(dataset, method, options, progress) -> ModelRecord`` and
-``load(record) -> Predictor`` (:class:`Backend`).  Optionally it declares
-
-* ``tuning``: {method: :class:`Tuning`}, how ``fit --eps auto`` / ``--lipschitz auto`` search
-  that method (without it, neither applies to the method);
-* ``setup_label(record) -> str``: the "setup" column of ``certify`` (default: the method, and
-  the tolerance if any).
-
-A predictor has ``predict(x)`` and ``certified_lipschitz`` and optionally ``jacobian(x)``,
-``certificates()``, ``evaluation_error(lo, hi)`` and, for ``lipfit export``,
-``export_graph()`` and ``certify_graph(graph)`` (:class:`Predictor`).
+A backend subclasses :class:`Backend` (class attributes ``name``, ``version``, ``methods``;
+methods ``fit(dataset, method, options, progress) -> ModelRecord`` and ``load(record) ->
+Predictor``) and its models subclass :class:`Predictor` (``predict(x)``,
+``certified_lipschitz``).  Every other hook — ``layers``, ``options``, ``tuning``, ``metrics``,
+``per_sample_eps``, ``setup_label``; a predictor's ``jacobian``, ``evaluation_error``,
+``certificates``, ``band_bound``, ``export_graph``, ``certify_graph`` — has a default in the base
+class, so a backend overrides only what it offers.  A backend that misses a required member is
+refused when it is loaded, naming it.  The guide, with a complete backend: ``docs/plugins.md``.
 
 The proof helpers (:mod:`lipfit.exact.rigor`: unit round-off, gamma_k, proven norms and
 eigenvalue bounds, positive definiteness), the model graph and its proven evaluation error,
@@ -39,7 +34,7 @@ from lipfit.exact.rigor import (
                                 spectral_norm_upper,
 )
 from lipfit.export.stage import METADATA as EXPORT_METADATA
-from lipfit.fitting.backend import Backend, Predictor, Progress, Tuning
+from lipfit.fitting.sdk import Backend, Predictor, Progress, Tuning
 from lipfit.fitting.options import data_factor
 from lipfit.fitting.record import Certificate, ModelRecord, read_model
 from lipfit.metric import EUCLIDEAN, Metric

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 import lipfit
+from lipfit import plugin
 
 ROOT = Path(__file__).resolve().parents[1]
 CORE = ROOT / "lipfit"
@@ -294,17 +295,15 @@ def _line_of(rel: str, text: str) -> int:
     return next(i for i, line in enumerate((CORE / rel).read_text().splitlines(), 1) if text in line)
 
 
-class _ThirdParty:
+class _ThirdParty(plugin.Backend):
     """A backend outside lipfit: the midpoint extension under another name, declaring its own
     tuning and setup label through lipfit.plugin only."""
 
-    name, version, methods, layers = "thirdparty", "1.0", ("mid2",), ()
+    name, version, methods = "thirdparty", "1.0", ("mid2",)
     options = frozenset({"eps", "lipschitz"})
 
     def __init__(self, tuning: bool):
-        from lipfit.plugin import Tuning
-
-        self.tuning = {"mid2": Tuning("mid2", lipschitz=True)} if tuning else {}
+        self.tuning = {"mid2": plugin.Tuning("mid2", lipschitz=True)} if tuning else {}
 
     def fit(self, ds, method, options, progress):
         from dataclasses import replace
@@ -321,8 +320,7 @@ class _ThirdParty:
 
         return load_backend("extension").load(replace(rec, backend="extension", method="midpoint"))
 
-    @staticmethod
-    def setup_label(rec):
+    def setup_label(self, rec):
         return f"third party eps={rec.config.get('eps', 0):.3g}"
 
 

@@ -85,7 +85,11 @@ def test_dotted_module_names_resolve():
     groups = {"lipfit.backends", "lipfit.methods", "lipfit.layers", "lipfit.systems"}  # entry-point groups
     assert groups <= dotted
     for name in sorted(dotted - (groups - {"lipfit.systems"})):
-        importlib.import_module(name)
+        try:
+            importlib.import_module(name)
+        except ModuleNotFoundError:  # a module's attribute (`lipfit.plugin.Backend`)
+            module, _, attr = name.rpartition(".")
+            assert hasattr(importlib.import_module(module), attr), name
 
 
 def test_readme_python_example_runs(monkeypatch, capsys, tmp_path):

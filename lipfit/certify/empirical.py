@@ -26,6 +26,7 @@ import numpy as np
 
 from lipfit.data.lipdata import lipschitz_data
 from lipfit.domain import Box
+from lipfit.fitting.sdk import Predictor
 from lipfit.metric import EUCLIDEAN, Metric
 
 
@@ -59,21 +60,23 @@ def _jac_fd(predict, x: np.ndarray, box: Box) -> np.ndarray:
     return np.stack(cols, axis=2)
 
 
-def _metric(model) -> Metric:
-    return getattr(model, "metric", None) or EUCLIDEAN
+def _jacobian(model: Predictor, x: np.ndarray, box: Box) -> np.ndarray:
+    """The model's own Jacobians at the rows of x, or central differences where it offers none."""
+    j = model.jacobian(x)
+    return j if j is not None else _jac_fd(model.predict, x, box)
 
 
 def _spectral(j: np.ndarray, metric: Metric = EUCLIDEAN) -> np.ndarray:
     return np.linalg.norm(j, ord=2, axis=(1, 2)) if metric.euclidean else metric.operator_norms_lower(j)
 
 
-def _jacobian_ascent(model, box: Box, x0: np.ndarray, iters: int, rng: np.random.Generator,
+def _jacobian_ascent(model: Predictor, box: Box, x0: np.ndarray, iters: int, rng: np.random.Generator,
                      tries: int = 4) -> tuple[np.ndarray, np.ndarray]:
     """Projected random-perturbation ascent on ||J(x)||_2 (works where the Jacobian is only
     piecewise constant, as for ReLU networks): each start tries ``tries`` perturbations per
     iteration, keeps the best improvement, and grows or shrinks its radius."""
     x = x0.copy()
-    metric = _metric(model)
+    metric = model.metric
     val = _spectral(model.jacobian(x), metric)
     step = 0.05 * box.widths.min() * np.ones(len(x))
     for _ in range(iters):
@@ -89,10 +92,9 @@ def _jacobian_ascent(model, box: Box, x0: np.ndarray, iters: int, rng: np.random
     return x, val
 
 
-def _pair_ascent(model, box: Box, a: np.ndarray, b: np.ndarray, iters: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _pair_ascent(model: Predictor, box: Box, a: np.ndarray, b: np.ndarray, iters: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Projected ascent on ||f(a) - f(b)|| / ||a - b|| over both points of each pair."""
-    has_j = hasattr(model, "jacobian")
-    metric = _metric(model)
+    metric = model.metric
     fa, fb = model.predict(a), model.predict(b)
     val = _pair_ratio(fa, fb, a, b, metric)
     step = 0.1 * np.linalg.norm(a - b, axis=1) + 1e-9
@@ -101,8 +103,7 @@ def _pair_ascent(model, box: Box, a: np.ndarray, b: np.ndarray, iters: int) -> t
         dn = np.maximum(np.linalg.norm(d, axis=1), 1e-300)
         dx = a - b
         dxn = metric.dist(a, b)
-        ja = model.jacobian(a) if has_j else _jac_fd(model.predict, a, box)
-        jb = model.jacobian(b) if has_j else _jac_fd(model.predict, b, box)
+        ja, jb = _jacobian(model, a, box), _jacobian(model, b, box)
         u = d / dn[:, None]
         gx = metric.norm_gradient(dx)  # d||a - b|| / da
         ga = np.einsum("nm,nmk->nk", u, ja) / dxn[:, None] - val[:, None] * gx / dxn[:, None]
@@ -119,7 +120,7 @@ def _pair_ascent(model, box: Box, a: np.ndarray, b: np.ndarray, iters: int) -> t
     return a, b, val
 
 
-def empirical_lipschitz(model, box: Box, points: list[np.ndarray], seed: int = 0,
+def empirical_lipschitz(model: Predictor, box: Box, points: list[np.ndarray], seed: int = 0,
                         n_uniform: int = 20000, n_starts: int = 16, iters: int = 30) -> Estimate:
     """The best lower bound found by the four searches; deterministic given ``seed``."""
     rng = np.random.default_rng(seed)
@@ -127,14 +128,14 @@ def empirical_lipschitz(model, box: Box, points: list[np.ndarray], seed: int = 0
     pts = np.vstack([p for p in points if p.size])
     pts = np.unique(pts, axis=0)
     fp = model.predict(pts)
-    metric = _metric(model)
+    metric = model.metric
     ld = lipschitz_data(pts, fp, metric=metric)
     est.offer(ld.value, "pairs of data points", [pts[ld.pair[0]], pts[ld.pair[1]]])
-    has_j = hasattr(model, "jacobian")
+    u = box.lo + rng.random((n_uniform, box.dim)) * box.widths
+    jac = model.jacobian(u)
     starts: np.ndarray
-    if has_j:
-        u = box.lo + rng.random((n_uniform, box.dim)) * box.widths
-        norms = _spectral(model.jacobian(u), metric)
+    if jac is not None:  # a model that offers Jacobians: search their norm too
+        norms = _spectral(jac, metric)
         k = int(np.argmax(norms))
         est.offer(norms[k], "Jacobian norm at uniform points", [u[k]])
         starts = u[np.argsort(-norms)[:n_starts]]
@@ -144,7 +145,7 @@ def empirical_lipschitz(model, box: Box, points: list[np.ndarray], seed: int = 0
         # pairs straddling the best points along random directions
         centre = np.vstack([xa, starts])
     else:
-        centre = box.lo + rng.random((n_starts, box.dim)) * box.widths
+        centre = u[:n_starts]
     # pair starts: the best data pair, and short pairs around the centres
     i, j = ld.pair
     delta = 0.01 * box.widths.min()

@@ -18,7 +18,7 @@ from lipfit.certify.metrics import fit_metrics
 from lipfit.certify.truth import check_bound, true_function
 from lipfit.data.dataset import Dataset, read_dataset
 from lipfit.errors import LipfitError, unknown_choice
-from lipfit.fitting.backend import load_backend, load_predictor, setup_label
+from lipfit.fitting.backend import load_backend, load_predictor
 from lipfit.fitting.record import ModelRecord, read_model
 
 
@@ -61,7 +61,7 @@ def certify_record(rec: ModelRecord, test: Dataset | None = None, seed: int = 0,
         "backend": rec.backend,
         "method": rec.method,
         "layer": rec.layer,
-        "setup": setup_label(load_backend(rec.backend), rec),
+        "setup": load_backend(rec.backend).setup_label(rec),
         "status": rec.status,
         "lipschitz": {"certified_upper": upper, "empirical_lower": est.value, "data": ds.lipschitz_data,
                       "metric": ds.metric.label},

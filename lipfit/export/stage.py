@@ -97,10 +97,9 @@ def export_model(rec, path: str, fmt: str | None = None, inputs: dict[str, str] 
     spec = FORMATS[fmt]
     writer = spec.load()
     pred = load_predictor(rec)
-    make_graph = getattr(pred, "export_graph", None)
-    if not callable(make_graph):
-        raise LipfitError(f"backend '{rec.backend}' cannot export its models (its predictor has no export_graph)")
-    graph = make_graph()
+    graph = pred.export_graph()
+    if graph is None:
+        raise LipfitError(f"backend '{rec.backend}' cannot export its models (its predictor offers no export_graph)")
     cert = pred.certify_graph(graph)
     model_cert = best_certificate(pred)
     if (cert is None) != (model_cert is None) or (

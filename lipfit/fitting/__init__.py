@@ -1,4 +1,4 @@
-"""Fitting: the backend protocol and discovery, the fit stage, --eps/--lipschitz auto, model records and files."""
+"""Fitting: the backend base classes and discovery, the fit stage, --eps/--lipschitz auto, model records and files."""
 
 from lipfit._compat import package_getattr
 

@@ -35,7 +35,7 @@ import numpy as np
 
 from lipfit.data.dataset import Dataset, make_dataset
 from lipfit.errors import LipfitError, UsageError, number_or_keyword
-from lipfit.fitting.backend import Progress, Tuning, backend_for_method, discover, load_backend, tuning_of
+from lipfit.fitting.backend import Progress, Tuning, backend_for_method, discover, load_backend
 from lipfit.metric import EUCLIDEAN, Metric
 
 DEFAULT_FOLDS = 5
@@ -89,7 +89,7 @@ def check_request(method: str, options: dict[str, Any], tuning: Tuning | None) -
         return None, DEFAULT_FOLDS
     if not _searchable(tuning, param):
         valid = [m for info in discover().values() for m in info.methods
-                 if _searchable(tuning_of(_quiet_load(load_backend, info.name), m), param)]
+                 if _searchable(_declared(info.name, m), param)]
         raise UsageError(f"--{param} auto needs a method with a {'tolerance' if param == 'eps' else 'Lipschitz constant'} "
                          f"to search; method '{method}' has none (valid: {', '.join(valid)})")
     return param, fold_count(cv)
@@ -108,11 +108,10 @@ def _searchable(tuning: Tuning | None, param: str) -> bool:
     return tuning is not None and (tuning.eps_scored_by is not None if param == "eps" else tuning.lipschitz)
 
 
-def _quiet_load(load, name: str):
-    """A backend for the list of valid choices; one that fails to load offers none."""
-
+def _declared(backend: str, method: str) -> Tuning | None:
+    """A method's tuning, for the list of valid choices; a backend that fails to load offers none."""
     try:
-        return load(name)
+        return load_backend(backend).tuning_for(method)
     except LipfitError:
         return None
 
@@ -224,7 +223,7 @@ def search(ds: Dataset, method: str, options: dict[str, Any], param: str, k: int
 def _proxy_tuning(proxy: str) -> Tuning:
     """The search shape of the method that scores another one's candidates (its own backend's)."""
 
-    return tuning_of(load_backend(backend_for_method(proxy)), proxy) or Tuning()
+    return load_backend(backend_for_method(proxy)).tuning_for(proxy) or Tuning()
 
 
 def final_options(s: Search, ds: Dataset, options: dict[str, Any]) -> dict[str, Any]:

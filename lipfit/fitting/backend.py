@@ -1,11 +1,11 @@
-"""The backend protocol and plugin discovery.
+"""Plugin discovery: which backends are installed, loading one, and loading a model's.
 
 A backend is one object registered in the entry-point group ``lipfit.backends``.  So that
 ``lipfit backends`` and ``--method`` resolution need no import, a distribution also lists the
 backend's methods and layers as entry-point *names* in the groups ``lipfit.methods`` and
 ``lipfit.layers``, written ``<backend>.<name>`` (their values are never loaded).  Only the backend
 that a command uses is imported; a broken plugin warns and the others still work
-(``LIPFIT_STRICT_PLUGINS=1`` re-raises instead).
+(``LIPFIT_STRICT_PLUGINS=1`` re-raises instead).  What a backend is: :mod:`lipfit.fitting.sdk`.
 """
 
 from __future__ import annotations
@@ -13,101 +13,28 @@ from __future__ import annotations
 import os
 import sys
 import warnings
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import lru_cache
 from importlib.metadata import EntryPoint, entry_points
-from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from lipfit.errors import LipfitError, LipfitWarning, unknown_choice
+from lipfit.fitting.sdk import Backend, Predictor, Progress, Tuning, check_backend, check_predictor
 
 if TYPE_CHECKING:
-    from lipfit.data.dataset import Dataset
     from lipfit.fitting.record import ModelRecord
 
-Progress = Callable[[dict[str, Any]], None]
-"""Called by a backend during a fit with a dict of figures (e.g. {"step": 10, "eta": 4.9})."""
+__all__ = ["Backend", "BackendInfo", "Predictor", "Progress", "Tuning", "backend_for_method", "backend_rows",
+           "check_plugins", "discover", "evaluation_error", "load_backend", "load_predictor", "register_backend",
+           "unregister_backend"]
 
-
-@runtime_checkable
-class Predictor(Protocol):
-    """A loaded model: batched evaluation, and what it can prove about itself."""
-
-    n_in: int
-    n_out: int
-
-    def predict(self, x: np.ndarray) -> np.ndarray:
-        """(N, n) float64 -> (N, m) float64."""
-        ...
-
-    @property
-    def certified_lipschitz(self) -> float | None:
-        """A proven global Lipschitz upper bound (Euclidean norms), or None."""
-        ...
-
-    # Optional: ``evaluation_error(lo, hi) -> float | None``, a proven bound on
-    # sup_{x in [lo, hi]} ||predict(x) - f(x)||_2 with f the exact-arithmetic function the
-    # certificate describes (:mod:`lipfit.exact.forward_error`).  A predictor without it (or returning
-    # None) gets no certified sup error bound: its delivered values are not known to be close to
-    # the certified function (:func:`evaluation_error`).
-
-
-def evaluation_error(pred: Any, lo: np.ndarray, hi: np.ndarray) -> float | None:
+def evaluation_error(pred: Predictor, lo: np.ndarray, hi: np.ndarray) -> float | None:
     """The predictor's proven bound on its float evaluation error over the box [lo, hi], or None
     when its backend offers none."""
-    fn = getattr(pred, "evaluation_error", None)
-    if not callable(fn):
-        return None
-    value = fn(np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64))
+    value = pred.evaluation_error(np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64))
     return None if value is None or not np.isfinite(value) else float(value)
-
-
-@dataclass(frozen=True)
-class Tuning:
-    """How ``fit --eps auto`` and ``fit --lipschitz auto`` search one method (a backend declares
-    one per method that takes either, in its ``tuning`` mapping; a method without one takes
-    neither).
-
-    A candidate value is scored by the K-fold CV MSE of fits of ``eps_scored_by``: the method
-    itself, or a fast method of any backend standing in for it (a LipNet's eps is scored by the
-    midpoint extension: one fit per candidate and fold would take minutes each).  The search is
-    a log grid of ``grid`` values, widened while the best is at its top, then ``rounds``
-    refinements of ``per_round`` values between the best one's neighbours (the scoring method's
-    own declaration gives the shape); ``fold_options`` are added to every fold fit."""
-
-    eps_scored_by: str | None = None
-    """The method whose fits score a tolerance (None: ``--eps auto`` does not apply)."""
-    lipschitz: bool = False
-    """``--lipschitz auto`` applies (the method takes a Lipschitz constant)."""
-    lipschitz_through_eps: bool = False
-    """The least tolerance for a given constant has no closed form (Euclidean Kirszbraun):
-    ``--lipschitz auto`` searches the same trade-off by eps and reports the constant reached."""
-    grid: int = 13
-    rounds: int = 2
-    per_round: int = 5
-    fold_options: dict[str, Any] = field(default_factory=dict)
-    fold_keeps: tuple[str, ...] = ()
-    """The user's options that every fold fit keeps (the others are the final fit's only)."""
-
-
-class Backend(Protocol):
-    """A fitting backend (see :mod:`lipfit.plugin` for the optional ``tuning`` mapping of
-    {method: :class:`Tuning`} and ``setup_label(record)``)."""
-
-    name: str
-    methods: tuple[str, ...]
-    """The first is the default when only ``--backend`` is given."""
-    layers: tuple[str, ...]
-    options: frozenset[str]
-    """Fit options the backend understands (besides ``method``)."""
-
-    def fit(self, dataset: "Dataset", method: str, options: dict[str, Any], progress: Progress) -> "ModelRecord":
-        ...
-
-    def load(self, record: "ModelRecord") -> Predictor:
-        ...
 
 
 @dataclass(frozen=True)
@@ -130,9 +57,13 @@ _IN_PROCESS: dict[str, tuple[BackendInfo, Any]] = {}
 
 
 def register_backend(obj: Any, distribution: str = "(in-process)", version: str = "") -> None:
-    """Register a backend object directly (tests, notebooks); :func:`unregister_backend` undoes it."""
-    info = BackendInfo(obj.name, distribution, version, tuple(obj.methods), tuple(obj.layers))
-    _IN_PROCESS[obj.name] = (info, obj)
+    """Register a backend (a :class:`Backend` subclass or instance) directly, in this process
+    (tests, notebooks); it is checked now (:func:`~lipfit.fitting.sdk.check_backend`), and
+    :func:`unregister_backend` undoes it."""
+    name = getattr(obj, "name", None)
+    backend = check_backend(obj, name if isinstance(name, str) else "?")
+    info = BackendInfo(backend.name, distribution, version or backend.version, backend.methods, backend.layers)
+    _IN_PROCESS[backend.name] = (info, backend)
 
 
 def unregister_backend(name: str) -> None:
@@ -174,39 +105,35 @@ def backend_for_method(method: str) -> str:
     return owners[method]
 
 
-def load_backend(name: str) -> Backend:
-    """Import and return the backend object registered as ``name``."""
-    if name in _IN_PROCESS:
-        return _IN_PROCESS[name][1]
-    infos = discover()
-    if name not in infos:
-        raise unknown_choice("backend", name, infos)
-    ep = infos[name].entry_point
-    assert ep is not None
+@lru_cache(maxsize=None)
+def _loaded(name: str, ep: EntryPoint) -> Backend:
+    """The checked backend of an entry point (imported and checked once per process)."""
     try:
         obj = ep.load()
     except Exception as exc:
         if os.environ.get("LIPFIT_STRICT_PLUGINS") == "1":
             raise
         raise LipfitError(f"backend '{name}' failed to load: {type(exc).__name__}: {exc}") from exc
-    return obj() if isinstance(obj, type) else obj
+    return check_backend(obj, name)
 
 
-def tuning_of(impl: Any, method: str) -> Tuning | None:
-    """The :class:`Tuning` a backend declares for ``method``, or None."""
-    return (getattr(impl, "tuning", None) or {}).get(method)
-
-
-def setup_label(impl: Any, rec: "ModelRecord") -> str:
-    """The "setup" column of ``certify`` for a model: the backend's own ``setup_label(rec)``, or
-    the method and its tolerance."""
-    label = getattr(impl, "setup_label", None)
-    if callable(label):
-        return str(label(rec))
-    eps, factor = rec.config.get("eps"), rec.config.get("eps_data")
-    if factor is not None:  # per-sample tolerances (fit --eps data:F)
-        return rec.method + (" eps=data" if factor == 1 else f" eps=data:{factor:g}")
-    return rec.method + (f" eps={eps:g}" if eps else "")
+def load_backend(name: str) -> Backend:
+    """Import, check and return the backend registered as ``name``: one that does not subclass
+    :class:`Backend`, lacks a required method or attribute, or whose methods differ from those
+    its package metadata lists, is a :class:`LipfitError` naming the problem."""
+    if name in _IN_PROCESS:
+        return _IN_PROCESS[name][1]
+    infos = discover()
+    if name not in infos:
+        raise unknown_choice("backend", name, infos)
+    info = infos[name]
+    assert info.entry_point is not None
+    backend = _loaded(name, info.entry_point)
+    if set(backend.methods) != set(info.methods) or set(backend.layers) != set(info.layers):
+        raise LipfitError(f"backend '{name}' has methods ({', '.join(backend.methods)}) and layers "
+                          f"({', '.join(backend.layers)}) but its package metadata lists ({', '.join(info.methods)}) "
+                          f"and ({', '.join(info.layers)}) under lipfit.methods / lipfit.layers; make them agree")
+    return backend
 
 
 def check_plugins() -> dict[str, str]:
@@ -241,7 +168,7 @@ def load_predictor(record: "ModelRecord") -> Predictor:
         raise LipfitError(f"the model's method '{record.method}' is not a method of backend "
                           f"'{record.backend}' (it has: {', '.join(impl.methods)})")
     try:
-        return impl.load(record)
+        return check_predictor(impl.load(record), record.backend)
     except (KeyError, TypeError, ValueError, IndexError, AttributeError, RuntimeError) as exc:
         # everything load() reads comes from the file: a damaged file, not a bug, is the likely cause
         raise LipfitError(f"the model's configuration or parameters are invalid for backend "

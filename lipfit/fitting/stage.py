@@ -10,7 +10,7 @@ from lipfit.data.dataset import Dataset
 from lipfit.errors import LipfitError, UsageError, unknown_choice
 from lipfit.files.provenance import make_provenance, sha256_file
 from lipfit.fitting import autotune
-from lipfit.fitting.backend import Progress, backend_for_method, discover, load_backend, tuning_of
+from lipfit.fitting.backend import Backend, Progress, backend_for_method, discover, load_backend
 from lipfit.fitting.input_weights import search_weights
 from lipfit.fitting.options import data_factor, flag, parse_eps
 from lipfit.fitting.record import ModelRecord
@@ -77,14 +77,14 @@ def fit(
     check_metric(impl, method, metric_name, weights)
     if "eps" in opts:
         opts["eps"] = parse_eps(opts["eps"])
-        if data_factor(opts["eps"]) is not None and not getattr(impl, "per_sample_eps", False):
+        if data_factor(opts["eps"]) is not None and not impl.per_sample_eps:
             raise UsageError(f"--eps data (per-sample tolerances) does not apply to method '{method}'; give a number "
                              "or 'auto'")
     if "lipschitz" in opts:
         opts["lipschitz"] = autotune.parse_auto("lipschitz", opts["lipschitz"])
         if opts["lipschitz"] == "auto" and data_factor(opts.get("eps")) is not None:
             raise UsageError("--lipschitz auto chooses the tolerance itself; it cannot be combined with --eps data")
-    tuning = tuning_of(impl, method)
+    tuning = impl.tuning_for(method)
     auto_weights = weights == "auto"
     param, folds = autotune.check_request(
         method, {k: v for k, v in opts.items() if not (auto_weights and k == "cv")}, tuning)
@@ -133,17 +133,17 @@ def fit(
         return rec
 
 
-def check_metric(impl: Any, method: str, metric: str, weights: Any) -> None:
+def check_metric(impl: Backend, method: str, metric: str, weights: Any) -> None:
     """Refuse a metric the method cannot certify in (a backend declares per method the metrics
     it supports in ``metrics``; one that declares none fits in the plain Euclidean norm only)."""
-    supported = getattr(impl, "metrics", {}).get(method, ())
+    supported = impl.metrics.get(method, ())
     if metric == "l2" and weights == "none":
         return
     if not supported:
         raise UsageError(f"method '{method}' fits in the plain Euclidean norm only; --metric and --input-weights "
                          "do not apply to it")
     if metric not in supported:
-        why = getattr(impl, "metric_reasons", {}).get(method, "")
+        why = impl.metric_reasons.get(method, "")
         raise UsageError(f"method '{method}' does not support --metric {metric}{': ' + why if why else ''} "
                          f"(valid: {', '.join(supported)})")
 

@@ -109,11 +109,9 @@ def evaluate_points(ctx: PredictContext, x: np.ndarray) -> dict[str, Any]:
     rec, gc = ctx.rec, ctx.gc
     ds = rec.dataset
     bar = pointwise_data_bound(x, y, ds.x, ds.y, gc.value, ds.site_noise, ds.metric)
-    band_bound = getattr(ctx.pred, "band_bound", None)  # a predictor's own, tighter certified bar
-    if callable(band_bound):
-        b = band_bound(x, gc.value)
-        if b is not None:
-            bar = np.minimum(bar, b)
+    b = ctx.pred.band_bound(x, gc.value)  # a predictor's own, tighter certified bar, if it offers one
+    if b is not None:
+        bar = np.minimum(bar, b)
     second, order = 0, None
     if ctx.curvature is not None and ctx.finder is not None:
         m, noise = ctx.curvature.value, ds.noise_bound

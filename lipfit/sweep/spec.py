@@ -135,7 +135,7 @@ def parse_spec(data: Any, base: Path, source: str = "sweep spec") -> SweepPlan:
         if method not in takes:
             impl = load_backend(backend_for_method(method))
             takes[method] = frozenset(impl.options) | STAGE_OPTIONS
-            layers[method] = tuple(getattr(impl, "layers", ()))
+            layers[method] = impl.layers
         return takes[method]
 
     tasks: dict[str, Task] = {}

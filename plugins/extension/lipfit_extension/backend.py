@@ -20,12 +20,14 @@ import numpy as np
 from lipfit.plugin import (
     EUCLIDEAN,
     UNIT_ROUNDOFF,
+    Backend,
     Certificate,
     ConeEnvelope,
     Dataset,
     LipfitError,
     Metric,
     ModelRecord,
+    Predictor,
     Progress,
     Tuning,
     UsageError,
@@ -132,7 +134,7 @@ def per_sample_tolerance(ds: Dataset, factor: float) -> np.ndarray:
     return factor * np.broadcast_to(np.asarray(ds.site_noise, dtype=np.float64), (ds.n_points,))
 
 
-class ExtensionPredictor:
+class ExtensionPredictor(Predictor):
     """Evaluates a fitted extension; ``band`` gives the certified half-width (u - l)/2 of the
     set of all L-Lipschitz fits (componentwise methods)."""
 
@@ -279,7 +281,7 @@ def _envelope_error(metric: Metric, x: np.ndarray, params: dict, constants: np.n
     return inflate(float(np.sqrt((term**2).sum())), constants.size + 2)
 
 
-class ExtensionBackend:
+class ExtensionBackend(Backend):
     name = "extension"
     methods = ("mcshane", "whitney", "midpoint", "kirszbraun")
     #: the input metrics each method is exact and certified in (any weights)

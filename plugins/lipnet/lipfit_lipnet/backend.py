@@ -20,11 +20,13 @@ import torch
 
 from lipfit.plugin import (
     UNIT_ROUNDOFF,
+    Backend,
     Certificate,
     Dataset,
     LipfitError,
     Metric,
     ModelRecord,
+    Predictor,
     Progress,
     Tuning,
     UsageError,
@@ -179,7 +181,7 @@ def _run(train, st: State, time_limit: float | None) -> str:
     return "complete"
 
 
-class TorchPredictor:
+class TorchPredictor(Predictor):
     """A loaded network: batched predict and Jacobian in float64."""
 
     def __init__(self, net: torch.nn.Module, certified: float | None, factors: list[float] | None = None,
@@ -292,7 +294,7 @@ def network_dataset(ds: Dataset) -> Dataset:
                    lipschitz_pair=ld.pair, lipschitz_method=ld.method)
 
 
-class _TorchBackend:
+class _TorchBackend(Backend):
     version = __version__
     layers: tuple[str, ...] = ()
     #: any weighted l1, l2 or l-inf metric (see the module docstring)
