@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -342,21 +342,45 @@ class _TorchBackend(Backend):
                              "--input-weights")
 
 
-# each method's defaults over Settings': P3 is one Adam phase and the polish
-METHOD_SETTINGS: dict[str, dict[str, Any]] = {
-    "p1": {},
-    "p2": {},
-    "p3": {"outer": 1, "inner": 2000, "optimizer": "adam"},
-}
-# P1's initial penalty by layer, where measured better than Settings' 100: on the paper's data the
-# Sandwich AL ended at eta = 1.136 L_data with a train Max of 5.1e-4 at 100, at 1.218 L_data with
-# 1.9e-4 at 1000 (orthogonal: finite and 2.6e-4); a spectral P1 diverged at 1000 and keeps 100
-P1_MU0 = {"sandwich": 1000.0, "orthogonal": 1000.0}
+@dataclass(frozen=True)
+class LipNetMethod:
+    """What sets one of the paper's problems apart in a fit.
+
+    P1 minimises the bound eta subject to interpolation (eta learnt, no slack rho); P2 and P3
+    hold eta at the cap (1 + rho) L_ref, which their certificate must meet: P2 interpolates by an
+    augmented Lagrangian, P3 minimises the MSE (one Adam phase and the polish)."""
+
+    name: str
+    minimises_eta: bool
+    augmented_lagrangian: bool
+    settings: dict[str, Any] = field(default_factory=dict)
+    """The method's defaults over :class:`Settings`'."""
+    mu0_by_layer: dict[str, float] = field(default_factory=dict)
+    """The initial penalty by layer, where measured better than Settings' 100."""
+
+    @property
+    def takes_rho(self) -> bool:
+        return not self.minimises_eta
+
+    def initial_eta(self, settings: Settings, l_ref: float, eta_max: float) -> float:
+        return settings.eta_init * l_ref if self.minimises_eta else eta_max
+
+
+# P1's initial penalty: on the paper's data the Sandwich AL ended at eta = 1.136 L_data with a train
+# Max of 5.1e-4 at 100, at 1.218 L_data with 1.9e-4 at 1000 (orthogonal: finite and 2.6e-4); a
+# spectral P1 diverged at 1000 and keeps 100
+METHODS: dict[str, LipNetMethod] = {m.name: m for m in (
+    LipNetMethod("p1", minimises_eta=True, augmented_lagrangian=True,
+                 mu0_by_layer={"sandwich": 1000.0, "orthogonal": 1000.0}),
+    LipNetMethod("p2", minimises_eta=False, augmented_lagrangian=True),
+    LipNetMethod("p3", minimises_eta=False, augmented_lagrangian=False,
+                 settings={"outer": 1, "inner": 2000, "optimizer": "adam"}),
+)}
 
 
 class LipNetBackend(_TorchBackend):
     name = "lipnet"
-    methods = ("p1", "p2", "p3")
+    methods = tuple(METHODS)
     layers = tuple(LAYERS)
     options = frozenset({"layer", "width", "depth", "activation", "rho", "eps", "steps", "seed",
                          "device", "resume", "time_limit"} | _SETTINGS - {"weight_decay", "history_every", "precision"})
@@ -376,13 +400,14 @@ class LipNetBackend(_TorchBackend):
         return label
 
     def fit(self, given: Dataset, method: str, options: dict[str, Any], progress: Progress) -> ModelRecord:
-        if method not in self.methods:
+        if method not in METHODS:
             raise unknown_choice("method", method, self.methods)
+        m = METHODS[method]
         ds = network_dataset(given)
         l_data = float(ds.lipschitz_data_upper)
         if not (math.isfinite(l_data) and l_data > 0):
             raise LipfitError(f"L_data = {l_data}: a LipNet needs a finite, positive L_data")
-        if method == "p1" and "rho" in options:
+        if not m.takes_rho and "rho" in options:
             raise UsageError("--rho applies to p2 and p3 (P1 minimises the bound itself)")
         rho = float(options.get("rho", 0.1))
         eps = float(options.get("eps", 0.0))
@@ -392,10 +417,9 @@ class LipNetBackend(_TorchBackend):
         previous = self._resume(options, method)
         seed, device = self._common(ds, options)
         layer = previous.config["net"]["layer"] if previous is not None else options.get("layer", "sandwich")
-        defaults = dict(METHOD_SETTINGS[method])
-        if method == "p1" and layer in P1_MU0:
-            defaults["mu0"] = P1_MU0[layer]
-        settings = Settings.from_options(options, {**defaults, **_stored_settings(previous)}, al=method != "p3")
+        defaults = {**m.settings, **({"mu0": m.mu0_by_layer[layer]} if layer in m.mu0_by_layer else {})}
+        settings = Settings.from_options(options, {**defaults, **_stored_settings(previous)},
+                                         al=m.augmented_lagrangian)
         if previous is not None:
             self._same_data(previous, given)
             cfg = NetConfig(**previous.config["net"])
@@ -403,28 +427,27 @@ class LipNetBackend(_TorchBackend):
             # only P1 learns eta.  P2's objective is constant and a larger eta only enlarges the
             # set of eta-Lipschitz interpolants, so eta = eta_max loses nothing: P2 holds it
             # there, and its certificate meets the cap by construction (no clip after training)
-            cfg = _net_config(options, ds, learn_eta=method == "p1", layer_default="sandwich")
+            cfg = _net_config(options, ds, learn_eta=m.minimises_eta, layer_default="sandwich")
         # with a tolerance, the reference constant is the least an eps-fit can have (the pair
         # bound max (|y_i - y_j| - 2 eps)_+ / |x_i - x_j|), not L_data, which noise inflates
         l_ref = l_data if eps == 0 else max(tolerant_lower_bound(ds.x, ds.y, eps), 1e-9 * l_data)
         eta_max = l_ref * (1 + rho)
-        eta0 = {"p1": settings.eta_init * l_ref, "p2": eta_max, "p3": eta_max}[method]
-        net = LipNet(cfg, eta0, (ds.box.lo + ds.box.hi) / 2, ds.y.mean(axis=0)).double()
+        net = LipNet(cfg, m.initial_eta(settings, l_ref, eta_max), (ds.box.lo + ds.box.hi) / 2, ds.y.mean(axis=0)).double()
         if previous is None and settings.bias_init == "data":
             net.data_dependent_biases(torch.as_tensor(_writable(ds.x)), torch.Generator().manual_seed(seed))
         st, x, y = self._prepare(net, previous, ds, device)
         polish_solver(net, settings, y.numel())  # refuse polish_method lm before any training
         # a P2 model written before eta was held fixed has it learnt, with the cap as a constraint
-        prob = Problem(method, l_ref, eta_max if method == "p2" and cfg.learn_eta else None, eps)
-        if method == "p3":
+        prob = Problem(m.minimises_eta, l_ref, eta_max if not m.minimises_eta and cfg.learn_eta else None, eps)
+        if m.augmented_lagrangian:
+            status = _run(lambda: augmented_lagrangian(net, x, y, prob, settings, st, progress), st, time_limit)
+        else:
             status = _run(lambda: polish(net, x, y, settings, minimise_mse(net, x, y, settings, st, progress, eps),
                                          progress, eps), st, time_limit)
-        else:
-            status = _run(lambda: augmented_lagrangian(net, x, y, prob, settings, st, progress), st, time_limit)
         net.eval().cpu()
         _finite(net, settings)
         bound, factors = certify_lipnet(net)
-        if method != "p1" and status != "interrupted" and bound > eta_max:
+        if not m.minimises_eta and status != "interrupted" and bound > eta_max:
             # the layers' verification slack (~1e-8), and a spectral layer's power-iteration lag
             # behind the last step, can lift eta x factors just above (1 + rho) L_ref: scale eta
             # down by that much, so the certificate meets the bound
@@ -432,7 +455,7 @@ class LipNetBackend(_TorchBackend):
                 net.log_eta.sub_(math.log(bound / eta_max) + 1e-12)
             bound, factors = certify_lipnet(net)
         trainer, arrays = _trainer(st, status)
-        config = {"net": cfg.to_dict(), "settings": settings.to_dict(), "rho": rho if method != "p1" else None,
+        config = {"net": cfg.to_dict(), "settings": settings.to_dict(), "rho": rho if m.takes_rho else None,
                   "eps": eps, "lipschitz_reference": l_ref, "seed": seed, "eta": float(net.eta.detach()),
                   "layer_factors": factors,
                   "device": str(device), "trainer": trainer}

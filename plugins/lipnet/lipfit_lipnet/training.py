@@ -214,7 +214,7 @@ class State:
 
 @dataclass(frozen=True)
 class Problem:
-    method: str                  # p1, p2, p3 or mse
+    minimise_eta: bool           # P1: the objective is the bound eta itself
     l_data: float
     eta_max: float | None = None  # P2
     eps: float = 0.0             # tolerance on ||r_i||
@@ -291,7 +291,7 @@ def augmented_lagrangian(net, x, y, prob: Problem, s: Settings, st: State,
     def al_terms() -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         r = _residual(net, x, y)
         eta = net.eta
-        j = torch.clamp(eta, min=prob.l_data) / prob.l_data if prob.method == "p1" else eta * 0
+        j = torch.clamp(eta, min=prob.l_data) / prob.l_data if prob.minimise_eta else eta * 0
         if prob.eps > 0:  # ||r_i||^2 - eps^2 <= 0, inequality form
             g = (r**2).sum(dim=1) - prob.eps**2
             pen = (torch.clamp(st.lam + st.mu * g, min=0) ** 2 - st.lam**2).mean() / (2 * st.mu)
