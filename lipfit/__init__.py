@@ -12,7 +12,8 @@ LipNet is used)::
 
 Data from arrays: ``lipfit.from_arrays(x, y, domain=..., noise_bound=...)``; scikit-learn
 estimators: :mod:`lipfit.sklearn`; the record-level stage functions (what each command calls):
-:mod:`lipfit.stages`; what a backend plugin imports: :mod:`lipfit.plugin`.
+:mod:`lipfit.stages`; what a backend plugin imports: :mod:`lipfit.plugin`.  These four modules are
+lipfit's public surface; every other module is internal and may change between releases.
 """
 
 from __future__ import annotations
@@ -20,10 +21,7 @@ from __future__ import annotations
 from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
-from lipfit import _compat
 from lipfit._version import __version__
-
-_compat.install()  # lipfit 0.2's module paths (lipfit.model, lipfit.rigor, ...) keep working
 
 if TYPE_CHECKING:  # the same names, statically, for type checkers and IDEs
     from lipfit.api import fit, from_arrays, load, next_points, sample
@@ -47,10 +45,8 @@ __all__ = ["__version__", "sample", "fit", "load", "from_arrays", "next_points",
 def __getattr__(name: str) -> Any:
     if name in _API:
         return getattr(import_module(_API[name]), name)
-    stages = import_module("lipfit.stages")  # the record-level names lipfit 0.2 also served here
-    if name in stages.__all__:
-        return getattr(stages, name)
-    raise AttributeError(f"module 'lipfit' has no attribute '{name}'")
+    raise AttributeError(f"module 'lipfit' has no attribute '{name}' (the record-level functions are in "
+                         "lipfit.stages, the plugin SDK in lipfit.plugin)")
 
 
 def __dir__() -> list[str]:

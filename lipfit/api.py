@@ -56,7 +56,7 @@ def sample(domain: Any = None, *, n: int = 0, grid: int | None = None, generator
     ``time_error`` of the true times, and ``lg`` (a number, or ``"estimate"``: not certified);
     ``domain`` a YAML path or None (the states' bounding box).
 
-    A :class:`~lipfit.data.sampling.SampleRequest` (from :func:`lipfit.plan_sample`) is also accepted
+    A :class:`~lipfit.data.sampling.SampleRequest` (from :func:`lipfit.stages.plan_sample`) is also accepted
     as the only argument.  The seed used (drawn when None) is in ``ds.provenance["seed"]``."""
     if isinstance(domain, SampleRequest):
         return sample_request(domain)

@@ -34,14 +34,15 @@ from lipfit.exact.rigor import (
                                 spectral_norm_upper,
 )
 from lipfit.export.stage import METADATA as EXPORT_METADATA
-from lipfit.fitting.sdk import Backend, Predictor, Progress, Tuning
+from lipfit.fitting.sdk import Backend, FitOptions, Predictor, Progress, Tuning, option
 from lipfit.fitting.options import data_factor
+from lipfit.fitting.options import help_for as option_help
 from lipfit.fitting.record import Certificate, ModelRecord, read_model
 from lipfit.metric import EUCLIDEAN, Metric
 from lipfit.runtime.interrupt import check_interrupt
 
 __all__ = [
-    "Backend", "Predictor", "Progress", "Tuning", "data_factor", "ModelRecord", "Certificate", "read_model", "Dataset",
+    "Backend", "FitOptions", "option", "option_help", "Predictor", "Progress", "Tuning", "data_factor", "ModelRecord", "Certificate", "read_model", "Dataset",
     "EUCLIDEAN", "Metric", "lipschitz_data", "tolerant_lower_bound", "draw_seed", "LipfitError", "LipfitWarning", "UsageError",
     "unknown_choice", "ConeEnvelope", "graph_evaluation_error", "Graph", "Op", "activation", "affine",
     "UNIT_ROUNDOFF", "eigenvalue_upper", "gamma", "inflate", "positive_definite", "product_error",

@@ -59,6 +59,8 @@ _SCALINGS = {
 }
 LG_UNITS = ("auto", "inputs")
 
+__all__ = ["LipschitzRegressor", "LG_UNITS"]
+
 
 def _looks_standardised(x: np.ndarray) -> bool:
     """Every column has mean 0 and standard deviation 1 (to rounding): a StandardScaler's output."""

@@ -7,6 +7,7 @@ import sys
 import numpy as np
 
 import lipfit
+import lipfit.stages
 
 from .conftest import BOX
 
@@ -17,11 +18,11 @@ def test_every_export_resolves():
 
 
 def test_api_matches_cli(cli, tmp_path):
-    ds = lipfit.sample(lipfit.plan_sample(lipfit.load_domain(BOX), None, False, 3, 40, "sobol", None, 5))
+    ds = lipfit.sample(lipfit.stages.plan_sample(lipfit.stages.load_domain(BOX), None, False, 3, 40, "sobol", None, 5))
     out = tmp_path / "d.h5"
     r = cli("sample", "--domain", str(BOX), "--grid", "3", "--n", "40", "--scheme", "sobol", "--seed", "5", "-o", str(out))
     assert r.exit_code == 0
-    cli_ds, _ = lipfit.read_dataset(str(out))
+    cli_ds, _ = lipfit.stages.read_dataset(str(out))
     np.testing.assert_array_equal(ds.x, cli_ds.x)
     assert ds.lipschitz_data == cli_ds.lipschitz_data
     row = lipfit.fit(ds, "kirszbraun").certify(effort="quick")

@@ -5,10 +5,9 @@ once, and the public API visible to dir() and type checkers."""
 from __future__ import annotations
 
 import ast
+from dataclasses import dataclass
 import importlib
 import inspect
-import sys
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +21,7 @@ CORE = ROOT / "lipfit"
 
 #: low to high: a module may import its own layer and those below it
 LAYERS = [
-    ["lipfit._version", "lipfit.errors", "lipfit._compat"],
+    ["lipfit._version", "lipfit.errors"],
     ["lipfit.domain", "lipfit.metric"],
     ["lipfit.exact"],
     ["lipfit.files", "lipfit.runtime"],
@@ -163,7 +162,7 @@ def test_core_modules_import_lipfit_at_module_level_only():
     local = []
     for path in CORE.rglob("*.py"):
         name = _module_name(path)
-        if name.startswith("lipfit.cli") or name in ("lipfit", "lipfit._compat"):
+        if name.startswith("lipfit.cli") or name == "lipfit":
             continue
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
@@ -215,44 +214,22 @@ def test_the_public_api_is_visible_to_dir_and_resolves():
     assert static == set(lipfit.__all__) - {"__version__"}, "the TYPE_CHECKING re-exports match __all__"
 
 
-def test_record_level_functions_live_in_lipfit_stages_and_keep_their_0_2_top_level_names():
+def test_the_public_surface_is_four_modules_and_the_rest_is_internal():
+    """lipfit, lipfit.plugin, lipfit.stages and lipfit.sklearn declare their names; every internal
+    package exports none, and lipfit 0.2's module paths and top-level record functions are gone."""
+    for public in ("lipfit.plugin", "lipfit.stages", "lipfit.sklearn"):
+        module = importlib.import_module(public)
+        assert module.__all__ and all(hasattr(module, n) for n in module.__all__), public
+    internal = sorted(_module_name(p.parent) for p in CORE.glob("*/__init__.py"))
+    assert len(internal) >= 14
+    for name in internal:
+        assert importlib.import_module(name).__all__ == [], name
     stages = importlib.import_module("lipfit.stages")
-    for name in stages.__all__:
-        assert getattr(lipfit, name) is getattr(stages, name)
-    with pytest.raises(AttributeError):
-        lipfit.no_such_name  # noqa: B018
-
-
-@pytest.mark.parametrize("old, name, new", [
-    ("lipfit.model", "ModelRecord", "lipfit.fitting.record"),
-    ("lipfit.rigor", "spectral_norm_upper", "lipfit.exact.rigor"),
-    ("lipfit.graph", "Graph", "lipfit.exact.graph"),
-    ("lipfit.artifacts", "read_dataset", "lipfit.data.dataset"),
-    ("lipfit.artifacts", "write_output", "lipfit.files.hdf5"),
-    ("lipfit.system_library", "BUILTIN_SYSTEMS", "lipfit.systems.library"),
-])
-def test_lipfit_0_2_module_paths_still_work_with_a_deprecation_warning(old, name, new, monkeypatch):
-    monkeypatch.delitem(sys.modules, old, raising=False)
-    with pytest.warns(DeprecationWarning, match=new.replace(".", r"\.")):
-        module = importlib.import_module(old)
-        value = getattr(module, name)
-    assert value is getattr(importlib.import_module(new), name)
-
-
-@pytest.mark.parametrize("package, name, new", [
-    ("lipfit.bounds", "bound_model", "lipfit.bounds.stage"),
-    ("lipfit.certify", "best_certificate", "lipfit.certify.certificates"),
-    ("lipfit.fitting", "plan_fit", "lipfit.fitting.stage"),
-    ("lipfit.systems", "registered_systems", "lipfit.systems.registry"),
-])
-def test_lipfit_0_2_names_of_modules_that_are_packages_now(package, name, new):
-    module = importlib.import_module(package)
-    with pytest.warns(DeprecationWarning):
-        value = getattr(module, name)
-    assert value is getattr(importlib.import_module(new), name)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        importlib.import_module(f"{package}.{'stage' if package != 'lipfit.systems' else 'registry'}")
+    with pytest.raises(AttributeError, match="in lipfit.stages"):
+        getattr(lipfit, stages.__all__[0])
+    for old in ("lipfit.model", "lipfit.rigor", "lipfit._compat"):
+        with pytest.raises(ModuleNotFoundError):
+            importlib.import_module(old)
 
 
 def test_fit_options_are_declared_once():
@@ -300,7 +277,11 @@ class _ThirdParty(plugin.Backend):
     tuning and setup label through lipfit.plugin only."""
 
     name, version, methods = "thirdparty", "1.0", ("mid2",)
-    options = frozenset({"eps", "lipschitz"})
+
+    @dataclass(frozen=True)
+    class Options(plugin.FitOptions):
+        eps: float | str | None = plugin.option("Tolerance.")
+        lipschitz: float | str | None = plugin.option("Lipschitz constant.")
 
     def __init__(self, tuning: bool):
         self.tuning = {"mid2": plugin.Tuning("mid2", lipschitz=True)} if tuning else {}

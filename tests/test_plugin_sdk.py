@@ -180,3 +180,47 @@ def test_a_loader_returning_something_else_than_a_predictor_is_refused():
             load_predictor(model.record)
     finally:
         unregister_backend("wrong")
+
+
+def test_options_are_checked_by_name_and_type_before_any_work_and_arrive_typed():
+    from dataclasses import dataclass
+
+    seen = []
+
+    class Typed(_Complete):
+        name, methods = "typed", ("typed_m",)
+
+        @dataclass(frozen=True)
+        class Options(plugin.FitOptions):
+            count: int | None = plugin.option("How many.")
+            scale: float | None = plugin.option("How much.")
+
+        def fit(self, dataset, method, options, progress):
+            seen.append(options)
+            return super().fit(dataset, method, {}, progress)
+
+    register_backend(Typed())
+    try:
+        x = np.random.default_rng(0).uniform(-1, 1, (20, 2))
+        data = lipfit.from_arrays(x, x[:, :1])
+        with pytest.raises(lipfit.UsageError, match=r"option --count of method 'typed_m' \(backend typed\) must be an "
+                                                    r"integer, got '3'"):
+            lipfit.fit(data, method="typed_m", count="3")
+        with pytest.raises(lipfit.UsageError, match=r"option --cuont does not apply .* it takes --count, --scale"):
+            lipfit.fit(data, method="typed_m", cuont=3)
+        with pytest.raises(lipfit.UsageError, match="must be a number, got True"):
+            lipfit.fit(data, method="typed_m", scale=True)
+        assert seen == []  # refused before the backend was called
+        lipfit.fit(data, method="typed_m", count=3, scale=2)
+        (options,) = seen
+        assert isinstance(options, Typed.Options) and options.count == 3 and options.scale == 2
+        assert dict(options) == {"count": 3, "scale": 2} and "count" in options and options.get("other", 7) == 7
+    finally:
+        unregister_backend("typed")
+
+
+def test_declaring_options_as_a_set_of_names_is_refused():
+    with pytest.raises(TypeError, match="declare the fit options as an Options dataclass"):
+        class Old(plugin.Backend):  # noqa: F841
+            name, version, methods = "old", "1.0", ("old_m",)
+            options = frozenset({"eps"})

@@ -1,5 +1,7 @@
-"""A-priori error bounds (the paper's theorems) and what each assumes."""
+"""A-priori error bounds (the paper's theorems) and what each assumes.
 
-from lipfit._compat import package_getattr
+Internal to lipfit (its public surface: ``lipfit``, ``lipfit.plugin``, ``lipfit.stages``,
+``lipfit.sklearn``): names here may move between releases.
+"""
 
-__getattr__ = package_getattr(__name__)  # lipfit 0.2's lipfit.bounds names
+__all__: list[str] = []

@@ -1,5 +1,7 @@
-"""Certification of one model: proven Lipschitz bounds, empirical lower bounds and fit metrics."""
+"""Certification of one model: proven Lipschitz bounds, empirical lower bounds and fit metrics.
 
-from lipfit._compat import package_getattr
+Internal to lipfit (its public surface: ``lipfit``, ``lipfit.plugin``, ``lipfit.stages``,
+``lipfit.sklearn``): names here may move between releases.
+"""
 
-__getattr__ = package_getattr(__name__)  # lipfit 0.2's lipfit.certify names
+__all__: list[str] = []

@@ -1,4 +1,8 @@
-"""The `lipfit` command line: a thin layer that parses, calls library functions and renders."""
+"""The `lipfit` command line: a thin layer that parses, calls library functions and renders.
+
+Internal to lipfit (its public surface: ``lipfit``, ``lipfit.plugin``, ``lipfit.stages``,
+``lipfit.sklearn``): names here may move between releases.
+"""
 
 from __future__ import annotations
 
@@ -29,3 +33,5 @@ def _root(
 
 def main() -> None:
     app()
+
+__all__: list[str] = []

@@ -1,5 +1,7 @@
-"""Export: a model's graph as a torch archive or an ONNX file, certificate included."""
+"""Export: a model's graph as a torch archive or an ONNX file, certificate included.
 
-from lipfit._compat import package_getattr
+Internal to lipfit (its public surface: ``lipfit``, ``lipfit.plugin``, ``lipfit.stages``,
+``lipfit.sklearn``): names here may move between releases.
+"""
 
-__getattr__ = package_getattr(__name__)  # lipfit 0.2's lipfit.export names
+__all__: list[str] = []

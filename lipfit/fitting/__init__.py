@@ -1,5 +1,7 @@
-"""Fitting: the backend base classes and discovery, the fit stage, --eps/--lipschitz auto, model records and files."""
+"""Fitting: the backend base classes and discovery, the fit stage, --eps/--lipschitz auto, model records and files.
 
-from lipfit._compat import package_getattr
+Internal to lipfit (its public surface: ``lipfit``, ``lipfit.plugin``, ``lipfit.stages``,
+``lipfit.sklearn``): names here may move between releases.
+"""
 
-__getattr__ = package_getattr(__name__)  # lipfit 0.2's lipfit.fitting names
+__all__: list[str] = []

@@ -1,9 +1,9 @@
 """The fit options, declared once: their names, help and where each is offered.
 
 The CLI's ``lipfit fit`` flags take their help from here and pass exactly these names on, the
-Python API and the scikit-learn estimator accept the same names, and a backend's ``options``
-names which of them it takes, beside settings of its own (a LipNet's optimiser settings, given
-in a ``--config`` file).  Which options a *method* takes is the backend's to say.
+Python API and the scikit-learn estimator accept the same names, and a backend's ``Options``
+dataclass (:class:`~lipfit.fitting.sdk.FitOptions`) declares which of them it takes, with their
+types, beside settings of its own (a LipNet's optimiser settings, given in a ``--config`` file).  Which options a *method* takes is the backend's to say.
 """
 
 from __future__ import annotations

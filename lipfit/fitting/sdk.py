@@ -20,14 +20,17 @@ Guarantees the core relies on (and a backend must keep):
 from __future__ import annotations
 
 import inspect
+import types
+import typing
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass, field, fields
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from lipfit.errors import LipfitError
+from lipfit.errors import LipfitError, UsageError
+from lipfit.fitting.options import flag
 from lipfit.metric import EUCLIDEAN, Metric
 
 if TYPE_CHECKING:
@@ -65,6 +68,87 @@ class Tuning:
     fold_options: dict[str, Any] = field(default_factory=dict)
     fold_keeps: tuple[str, ...] = ()
     """The user's options that every fold fit keeps (the others are the final fit's only)."""
+
+
+def option(help: str, default: Any = None) -> Any:
+    """One field of a backend's :class:`FitOptions`: its help, and None (the default) for "not
+    given: the backend's own default applies"."""
+    return field(default=default, metadata={"help": help})
+
+
+@dataclass(frozen=True)
+class FitOptions(Mapping[str, Any]):
+    """The base of a backend's options: a frozen dataclass whose fields are the fit options it
+    takes, each typed, None when not given, with its help in the field's metadata
+    (:func:`option`).  The core checks every given option's name and type against it before any
+    work and passes ``fit`` an instance.  Read it by attribute (``options.eps``) or as the mapping
+    of the options given (``options.get("eps", 0.0)``, ``"rho" in options``, ``dict(options)``)."""
+
+    @classmethod
+    def names(cls) -> frozenset[str]:
+        return frozenset(f.name for f in fields(cls))
+
+    @classmethod
+    def help(cls) -> dict[str, str]:
+        return {f.name: f.metadata.get("help", "") for f in fields(cls)}
+
+    @classmethod
+    def checked(cls, given: Mapping[str, Any], what: str) -> FitOptions:
+        """An instance from ``given`` (name -> value), every name a field and every value of the
+        field's type (an int is a float too; a bool is neither); else one :class:`UsageError`
+        naming the option, what it must be and, for an unknown name, the valid ones.  ``what``
+        names the method for the message."""
+        hints = typing.get_type_hints(cls)
+        names = sorted(cls.names())
+        for key, value in given.items():
+            if key not in hints:
+                takes = ", ".join(flag(n) for n in names) or "no options"
+                raise UsageError(f"option {flag(key)} does not apply to {what}; it takes {takes}")
+            if value is not None and not _conforms(value, hints[key]):
+                raise UsageError(f"option {flag(key)} of {what} must be {_type_text(hints[key])}, "
+                                 f"got {value!r}")
+        return cls(**{k: v for k, v in given.items() if v is not None})
+
+    def _given(self) -> dict[str, Any]:
+        return {f.name: v for f in fields(self) if (v := getattr(self, f.name)) is not None}
+
+    def __getitem__(self, key: str) -> Any:
+        given = self._given()
+        if key not in given:
+            raise KeyError(key)
+        return given[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._given())
+
+    def __len__(self) -> int:
+        return len(self._given())
+
+
+def _conforms(value: Any, hint: Any) -> bool:
+    """``value`` is of the annotated type: a class, a union of them (``float | str | None``) or
+    ``Any``; an int (not a bool) counts as a float."""
+    if hint is Any:
+        return True
+    if isinstance(hint, types.UnionType) or typing.get_origin(hint) is typing.Union:
+        return any(_conforms(value, h) for h in typing.get_args(hint))
+    if hint is type(None):
+        return value is None
+    if isinstance(value, bool):
+        return hint is bool
+    if hint is float:
+        return isinstance(value, (int, float, np.integer, np.floating))
+    if hint is int:
+        return isinstance(value, (int, np.integer))
+    origin = typing.get_origin(hint)
+    return isinstance(value, origin or hint)
+
+
+def _type_text(hint: Any) -> str:
+    if isinstance(hint, types.UnionType) or typing.get_origin(hint) is typing.Union:
+        return " or ".join(_type_text(h) for h in typing.get_args(hint) if h is not type(None))
+    return {float: "a number", int: "an integer", str: "a string", bool: "true or false"}.get(
+        hint, getattr(hint, "__name__", str(hint)))
 
 
 class Predictor(ABC):
@@ -125,8 +209,9 @@ class Backend(ABC):
 
     Required: the class attributes ``name``, ``version`` and ``methods`` (the first is the default
     when only ``--backend`` is given), and :meth:`fit` and :meth:`load`.  Optional class attributes
-    (defaults: none): ``layers``; ``options``, the fit options it takes besides the method (names
-    from :data:`~lipfit.fitting.options.FIT_OPTIONS` or settings of its own); ``tuning``,
+    (defaults: none): ``layers``; ``Options``, a :class:`FitOptions` dataclass of the fit options
+    it takes besides the method (names from :data:`~lipfit.fitting.options.FIT_OPTIONS` or
+    settings of its own; ``options`` is the set of their names); ``tuning``,
     {method: :class:`Tuning`} for ``--eps auto`` / ``--lipschitz auto``; ``metrics``, {method:
     the input metrics it certifies in, of ``l2``, ``l1``, ``linf``} (a method without an entry fits
     in the plain Euclidean norm only) and ``metric_reasons``, {method: why not the others};
@@ -137,16 +222,26 @@ class Backend(ABC):
     version: ClassVar[str]
     methods: ClassVar[tuple[str, ...]]
     layers: ClassVar[tuple[str, ...]] = ()
+    Options: ClassVar[type[FitOptions]] = FitOptions
     options: ClassVar[frozenset[str]] = frozenset()
+    """The names of ``Options``' fields (set from it)."""
     tuning: ClassVar[Mapping[str, Tuning]] = {}
     metrics: ClassVar[Mapping[str, tuple[str, ...]]] = {}
     metric_reasons: ClassVar[Mapping[str, str]] = {}
     per_sample_eps: ClassVar[bool] = False
 
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if "options" in cls.__dict__:
+            raise TypeError(f"{cls.__qualname__}: declare the fit options as an Options dataclass "
+                            "(a lipfit.plugin.FitOptions), not as a set of names")
+        cls.options = cls.Options.names()
+
     @abstractmethod
-    def fit(self, dataset: Dataset, method: str, options: dict[str, Any], progress: Progress) -> ModelRecord:
-        """Fit ``dataset`` with ``method`` (one of ``methods``; ``options`` already checked to be
-        among ``options``) and return the model's record, its certificate proven."""
+    def fit(self, dataset: Dataset, method: str, options: FitOptions, progress: Progress) -> ModelRecord:
+        """Fit ``dataset`` with ``method`` (one of ``methods``; ``options`` an ``Options``
+        instance, every given value already checked for its name and type) and return the
+        model's record, its certificate proven."""
 
     @abstractmethod
     def load(self, record: ModelRecord) -> Predictor:
@@ -170,10 +265,10 @@ _REQUIRED: dict[str, Callable[[Any], bool]] = {
     "version": lambda v: isinstance(v, str),
     "methods": lambda v: isinstance(v, tuple) and bool(v) and all(isinstance(m, str) for m in v),
     "layers": lambda v: isinstance(v, tuple) and all(isinstance(m, str) for m in v),
-    "options": lambda v: isinstance(v, (set, frozenset)) and all(isinstance(m, str) for m in v),
+    "Options": lambda v: isinstance(v, type) and issubclass(v, FitOptions),
 }
 _SHAPES = {"name": "a non-empty str", "version": "a str", "methods": "a non-empty tuple of str",
-           "layers": "a tuple of str", "options": "a frozenset of str"}
+           "layers": "a tuple of str", "Options": "a lipfit.plugin.FitOptions dataclass"}
 
 
 def check_backend(obj: Any, registered_as: str) -> Backend:

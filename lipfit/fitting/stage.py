@@ -12,7 +12,7 @@ from lipfit.files.provenance import make_provenance, sha256_file
 from lipfit.fitting import autotune
 from lipfit.fitting.backend import Backend, Progress, backend_for_method, discover, load_backend
 from lipfit.fitting.input_weights import search_weights
-from lipfit.fitting.options import data_factor, flag, parse_eps
+from lipfit.fitting.options import data_factor, parse_eps
 from lipfit.fitting.record import ModelRecord
 from lipfit.metric import Metric, parse_input_weights, parse_metric, std_weights
 from lipfit.runtime.interrupt import deferred_sigint
@@ -94,13 +94,8 @@ def fit(
     search_seed = int(opts.get("seed", 0))
     if (param is not None or auto_weights) and "seed" not in impl.options:
         opts.pop("seed", None)  # the seed drew the folds; an extension itself takes none
-    unknown = sorted(set(opts) - set(impl.options))
-    if unknown:
-        takes = ", ".join(flag(o) for o in sorted(impl.options)) or "no options"
-        raise UsageError(
-            f"option {flag(unknown[0])} does not apply to method '{method}' "
-            f"(backend {owner}); it takes {takes}"
-        )
+    what = f"method '{method}' (backend {owner})"
+    impl.Options.checked(opts, what)  # every name and type, before any work
     if "layer" in opts and opts["layer"] not in impl.layers:
         raise unknown_choice("layer", str(opts["layer"]), impl.layers)
     report = progress or (lambda info: None)
@@ -118,11 +113,12 @@ def fit(
             opts["lipschitz"] = 1.0
             opts["eps"] = autotune._tolerance_for(dataset.x, dataset.y, 1.0, 0.0, metric)
         if param is None:
-            rec = impl.fit(dataset, method, opts, report)
+            rec = impl.fit(dataset, method, impl.Options.checked(opts, what), report)
         else:
             assert tuning is not None
             found = autotune.search(dataset, method, opts, param, folds, search_seed, _fit_fold, report, tuning)
-            rec = impl.fit(dataset, method, autotune.final_options(found, dataset, opts), report)
+            rec = impl.fit(dataset, method, impl.Options.checked(autotune.final_options(found, dataset, opts), what),
+                           report)
             rec.config = {**rec.config, "auto": found.to_json()}
         if rec.dataset.metric != metric:
             raise LipfitError(f"backend '{owner}' returned a model in the {rec.dataset.metric.label} metric, "
@@ -151,7 +147,8 @@ def check_metric(impl: Backend, method: str, metric: str, weights: Any) -> None:
 def _fit_fold(ds: Dataset, method: str, options: dict[str, Any]):
     """Fit one cross-validation fold; returns its predict function."""
     impl = load_backend(backend_for_method(method))
-    return impl.load(impl.fit(ds, method, options, lambda info: None)).predict
+    typed = impl.Options.checked(options, f"method '{method}'")
+    return impl.load(impl.fit(ds, method, typed, lambda info: None)).predict
 
 
 @dataclass(frozen=True)

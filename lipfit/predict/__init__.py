@@ -1,5 +1,7 @@
-"""Predictions with certified pointwise error bars, in memory or streamed in chunks."""
+"""Predictions with certified pointwise error bars, in memory or streamed in chunks.
 
-from lipfit._compat import package_getattr
+Internal to lipfit (its public surface: ``lipfit``, ``lipfit.plugin``, ``lipfit.stages``,
+``lipfit.sklearn``): names here may move between releases.
+"""
 
-__getattr__ = package_getattr(__name__)  # lipfit 0.2's lipfit.predict names
+__all__: list[str] = []

@@ -1,5 +1,7 @@
-"""Sweeps: a YAML grid of sample/fit/certify tasks run on Dask."""
+"""Sweeps: a YAML grid of sample/fit/certify tasks run on Dask.
 
-from lipfit._compat import package_getattr
+Internal to lipfit (its public surface: ``lipfit``, ``lipfit.plugin``, ``lipfit.stages``,
+``lipfit.sklearn``): names here may move between releases.
+"""
 
-__getattr__ = package_getattr(__name__)  # lipfit 0.2's lipfit.sweep names
+__all__: list[str] = []

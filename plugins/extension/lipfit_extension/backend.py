@@ -13,6 +13,7 @@ norm, so ``kirszbraun`` takes weighted l2 only.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -20,12 +21,15 @@ import numpy as np
 from lipfit.plugin import (
     Backend,
     Dataset,
+    FitOptions,
     LipfitError,
     ModelRecord,
     Progress,
     Tuning,
     UsageError,
     data_factor,
+    option,
+    option_help,
     unknown_choice,
 )
 
@@ -41,13 +45,21 @@ METHODS: dict[str, type[ExtensionModel]] = {"mcshane": McShane, "whitney": Whitn
                                             "kirszbraun": KirszbraunModel}
 
 
+@dataclass(frozen=True)
+class ExtensionOptions(FitOptions):
+    lipschitz: float | str | None = option(option_help("lipschitz"))
+    eps: float | str | None = option(option_help("eps"))
+    output_norm: str | int | None = option(option_help("output_norm"))
+    smoothing_steps: int | None = option("kirszbraun with a tolerance: iterations of the target smoothing (default 600).")
+
+
 class ExtensionBackend(Backend):
     name = "extension"
     version = __version__
     methods = tuple(METHODS)
     metrics = {m: cls.supported_metrics for m, cls in METHODS.items()}
     metric_reasons = {"kirszbraun": METRIC_REASON}
-    options = frozenset({"lipschitz", "eps", "output_norm", "smoothing_steps"})
+    Options = ExtensionOptions
     #: ``--eps data[:F]``: each sample's tolerance is F eps_i (its own noise bound)
     per_sample_eps = True
     #: every method takes --eps auto and --lipschitz auto, scored by its own fits; a Kirszbraun
@@ -59,7 +71,7 @@ class ExtensionBackend(Backend):
               "kirszbraun": Tuning("kirszbraun", lipschitz=True, lipschitz_through_eps=True, grid=7, rounds=1,
                                    per_round=3, fold_options={"smoothing_steps": 150}, fold_keeps=("output_norm",))}
 
-    def fit(self, ds: Dataset, method: str, options: dict[str, Any], progress: Progress) -> ModelRecord:
+    def fit(self, ds: Dataset, method: str, options: ExtensionOptions, progress: Progress) -> ModelRecord:
         if method not in METHODS:
             raise unknown_choice("method", method, self.methods)
         factor = data_factor(options.get("eps"))

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from abc import abstractmethod
 from dataclasses import dataclass
+from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import numpy as np
@@ -61,7 +62,7 @@ class FitRequest:
     eps: float
     output_norm: str
     lipschitz: Any
-    options: dict[str, Any]
+    options: Mapping[str, Any]
     progress: Progress
 
 

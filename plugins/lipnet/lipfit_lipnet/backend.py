@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field, replace
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -41,6 +42,7 @@ from .allocator import retain_freed_memory
 from .checkpoint import load_state, save_state
 from .layers import LAYERS
 from .network import LipNet, MLPNet, NetConfig, certify_lipnet
+from .options import LipNetOptions, MLPOptions
 from .training import (
     Problem,
     Settings,
@@ -74,14 +76,14 @@ def pick_device(name: str | None) -> torch.device:
     return torch.device(name)
 
 
-def _positive_int(options: dict[str, Any], key: str, default: int) -> int:
+def _positive_int(options: Mapping[str, Any], key: str, default: int) -> int:
     v = options.get(key, default)
     if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
         raise UsageError(f"--{key} must be a positive integer, got {v!r}")
     return int(v)
 
 
-def _net_config(options: dict[str, Any], ds: Dataset, learn_eta: bool, layer_default: str,
+def _net_config(options: Mapping[str, Any], ds: Dataset, learn_eta: bool, layer_default: str,
                 activation_default: str = _NET_DEFAULTS["activation"]) -> NetConfig:
     layer = options.get("layer", layer_default)
     if layer not in LAYERS:
@@ -93,7 +95,7 @@ def _net_config(options: dict[str, Any], ds: Dataset, learn_eta: bool, layer_def
                      _positive_int(options, "depth", 6), act, learn_eta)
 
 
-def _seed(options: dict[str, Any]) -> int:
+def _seed(options: Mapping[str, Any]) -> int:
     from lipfit.plugin import draw_seed
 
     return draw_seed(options.get("seed"))
@@ -157,7 +159,7 @@ def _stored_settings(previous: ModelRecord | None) -> dict[str, Any]:
     return {k: v for k, v in stored.items() if k in _SETTINGS} if isinstance(stored, dict) else {}
 
 
-def _time_limit(options: dict[str, Any]) -> float | None:
+def _time_limit(options: Mapping[str, Any]) -> float | None:
     """``--time-limit`` in seconds (None: no limit); it must be a positive number."""
     v = options.get("time_limit")
     if v is None:
@@ -301,13 +303,13 @@ class _TorchBackend(Backend):
     metrics = {"p1": ("l2", "l1", "linf"), "p2": ("l2", "l1", "linf"), "p3": ("l2", "l1", "linf"),
                "mse": ("l2", "l1", "linf")}
 
-    def _common(self, ds: Dataset, options: dict[str, Any]) -> tuple[int, torch.device]:
+    def _common(self, ds: Dataset, options: Mapping[str, Any]) -> tuple[int, torch.device]:
         seed = _seed(options)
         torch.manual_seed(seed)
         retain_freed_memory()  # each step's tensors reuse their pages (allocator.py)
         return seed, pick_device(options.get("device"))
 
-    def _resume(self, options: dict[str, Any], method: str) -> ModelRecord | None:
+    def _resume(self, options: Mapping[str, Any], method: str) -> ModelRecord | None:
         path = options.get("resume")
         if path is None:
             return None
@@ -382,8 +384,7 @@ class LipNetBackend(_TorchBackend):
     name = "lipnet"
     methods = tuple(METHODS)
     layers = tuple(LAYERS)
-    options = frozenset({"layer", "width", "depth", "activation", "rho", "eps", "steps", "seed",
-                         "device", "resume", "time_limit"} | _SETTINGS - {"weight_decay", "history_every", "precision"})
+    Options = LipNetOptions
     #: --eps auto: a LipNet fit per candidate and fold would take minutes, so the midpoint
     #: extension with the same tolerance scores each candidate (milliseconds a fit)
     tuning = {m: Tuning(eps_scored_by="midpoint") for m in methods}
@@ -399,7 +400,7 @@ class LipNetBackend(_TorchBackend):
             label += f" eps={c['eps']:g}"
         return label
 
-    def fit(self, given: Dataset, method: str, options: dict[str, Any], progress: Progress) -> ModelRecord:
+    def fit(self, given: Dataset, method: str, options: LipNetOptions, progress: Progress) -> ModelRecord:
         if method not in METHODS:
             raise unknown_choice("method", method, self.methods)
         m = METHODS[method]
@@ -478,15 +479,14 @@ class LipNetBackend(_TorchBackend):
 class MLPBackend(_TorchBackend):
     name = "mlp"
     methods = ("mse",)
-    options = frozenset({"width", "depth", "activation", "steps", "seed", "device", "resume",
-                         "weight_decay", "time_limit"} | (_SETTINGS - {"bias_init"}))
+    Options = MLPOptions
 
     @staticmethod
     def setup_label(rec: ModelRecord) -> str:
         """The paper's "setup" column: MLP wd=0.01."""
         return f"MLP wd={rec.config.get('weight_decay', 0):g}"
 
-    def fit(self, given: Dataset, method: str, options: dict[str, Any], progress: Progress) -> ModelRecord:
+    def fit(self, given: Dataset, method: str, options: MLPOptions, progress: Progress) -> ModelRecord:
         if method not in self.methods:
             raise unknown_choice("method", method, self.methods)
         ds = network_dataset(given)

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from contextlib import contextmanager, nullcontext
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -32,30 +32,34 @@ from lipfit.plugin import LipfitError, UsageError, check_interrupt
 from .layers import exact_spectral_norms
 
 
+def _setting(default: Any, help: str) -> Any:
+    return field(default=default, metadata={"help": help})
+
+
 @dataclass
 class Settings:
     """Optimisation settings; every field can be set with --config (and steps with --steps)."""
 
-    optimizer: str = "lbfgs"     # inner solver of the AL: lbfgs or adam (P3/MLP use adam)
-    lr: float = 5e-3             # Adam learning rate (cosine schedule to lr_final)
-    lr_final: float = 1e-5
-    outer: int = 15              # augmented-Lagrangian outer iterations
-    inner: int = 10              # inner optimiser steps per outer iteration (L-BFGS: 20 evaluations each)
-    mu0: float = 100.0           # initial penalty
-    mu_growth: float = 2.0
-    mu_max: float = 1e4
-    shrink: float = 0.7          # grow mu unless the worst residual shrank by this factor
-    tol: float = 1e-4            # stop when the worst residual ||f(x_i) - y_i|| is below this
-    eta_init: float = 1.3        # initial eta as a multiple of L_data (P1, P2)
-    warm_steps: int = 2000       # P1/P2: Adam steps on the MSE with eta fixed, before the AL
-    polish: int = 300            # P1/P2/P3/MLP: polish steps with eta fixed, after the main phase
-    polish_method: str = "auto"  # lbfgs, lm (Levenberg-Marquardt, MLP only) or auto (see polish_solver)
-    polish_power: float = 8.0    # L-BFGS polish minimises (mean ||r_i||^p)^(2/p): p = 2 is the MSE, large p the max
-    weight_decay: float = 0.0    # MLP baseline: AdamW's decoupled decay in the Adam phase
-    history_every: int = 50      # MSE methods: record every this many steps
-    bias_init: str = "data"      # LipNets: "data" puts each unit's kink at a training point, "zero" keeps b = 0
-    precision: str = "float64"   # MLP: the arithmetic of the Adam phase (float32 or float64); the rest is float64
-    stop_mse: float = 0.0        # the Adam phase after the warm start stops once the train MSE is at most this (0: never)
+    optimizer: str = _setting("lbfgs", 'inner solver of the AL: lbfgs or adam (P3/MLP use adam)')
+    lr: float = _setting(5e-3, 'Adam learning rate (cosine schedule to lr_final)')
+    lr_final: float = _setting(1e-5, 'Adam learning rate at the end of the cosine schedule')
+    outer: int = _setting(15, 'augmented-Lagrangian outer iterations')
+    inner: int = _setting(10, 'inner optimiser steps per outer iteration (L-BFGS: 20 evaluations each)')
+    mu0: float = _setting(100.0, 'initial penalty')
+    mu_growth: float = _setting(2.0, 'factor the penalty grows by when the worst residual did not shrink')
+    mu_max: float = _setting(1e4, 'largest penalty')
+    shrink: float = _setting(0.7, 'grow mu unless the worst residual shrank by this factor')
+    tol: float = _setting(1e-4, 'stop when the worst residual ||f(x_i) - y_i|| is below this')
+    eta_init: float = _setting(1.3, 'initial eta as a multiple of L_data (P1, P2)')
+    warm_steps: int = _setting(2000, 'P1/P2: Adam steps on the MSE with eta fixed, before the AL')
+    polish: int = _setting(300, 'P1/P2/P3/MLP: polish steps with eta fixed, after the main phase')
+    polish_method: str = _setting("auto", 'lbfgs, lm (Levenberg-Marquardt, MLP only) or auto (see polish_solver)')
+    polish_power: float = _setting(8.0, 'L-BFGS polish minimises (mean ||r_i||^p)^(2/p): p = 2 is the MSE, large p the max')
+    weight_decay: float = _setting(0.0, "MLP baseline: AdamW's decoupled decay in the Adam phase")
+    history_every: int = _setting(50, 'MSE methods: record every this many steps')
+    bias_init: str = _setting("data", 'LipNets: "data" puts each unit\'s kink at a training point, "zero" keeps b = 0')
+    precision: str = _setting("float64", 'MLP: the arithmetic of the Adam phase (float32 or float64); the rest is float64')
+    stop_mse: float = _setting(0.0, 'the Adam phase after the warm start stops once the train MSE is at most this (0: never)')
 
     @property
     def steps(self) -> int:
@@ -102,7 +106,7 @@ class Settings:
         return (self.warm_steps if al else 0) + self.outer * self.inner + self.polish
 
     @classmethod
-    def from_options(cls, options: dict[str, Any], defaults: dict[str, Any], al: bool = False) -> "Settings":
+    def from_options(cls, options: Mapping[str, Any], defaults: dict[str, Any], al: bool = False) -> "Settings":
         """Settings from defaults and options (a config file's values included), each checked
         for its type and range; a bad value is a :class:`UsageError` naming the setting.
         ``steps`` bounds the whole fit (see :meth:`share_steps`; ``al``: P1/P2's phases)."""
