@@ -10,7 +10,3 @@ import numpy as np
 def fit_metrics(pred: np.ndarray, y: np.ndarray) -> dict[str, Any]:
     err = np.linalg.norm(np.asarray(pred) - np.asarray(y), axis=1)
     return {"n": int(err.size), "mse": float(np.mean(err**2)), "max": float(err.max())}
-
-
-def residual_norms(pred: np.ndarray, y: np.ndarray) -> np.ndarray:
-    return np.linalg.norm(np.asarray(pred) - np.asarray(y), axis=1)

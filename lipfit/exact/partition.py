@@ -42,9 +42,3 @@ def padded_leaves(edges: np.ndarray) -> np.ndarray:
 def node_boxes(v: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per-node min and max of the (already permuted) rows of v."""
     return np.minimum.reduceat(v, edges[:-1], axis=0), np.maximum.reduceat(v, edges[:-1], axis=0)
-
-
-def box_mindist(q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """(Q, L) distances from points q to boxes [lo_k, hi_k] (0 inside)."""
-    gap = np.maximum(0.0, np.maximum(lo[None, :, :] - q[:, None, :], q[:, None, :] - hi[None, :, :]))
-    return np.sqrt(np.einsum("qlk,qlk->ql", gap, gap))

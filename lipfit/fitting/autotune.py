@@ -136,7 +136,7 @@ def least_tolerance(x: np.ndarray, y: np.ndarray, lipschitz: float, chunk: int =
     return best
 
 
-def _tolerance_for(x: np.ndarray, y: np.ndarray, lipschitz: float, given: float,
+def tolerance_for(x: np.ndarray, y: np.ndarray, lipschitz: float, given: float,
                    metric: Metric = EUCLIDEAN) -> float:
     """The tolerance of a fit with constant L: the least one L allows (raised a hair, so the
     backend's own check of it passes), and at least a ``given`` one."""
@@ -187,7 +187,7 @@ def search(ds: Dataset, method: str, options: dict[str, Any], param: str, k: int
                     opts["lipschitz"] = given_l
             else:
                 opts["lipschitz"] = v
-                opts["eps"] = _tolerance_for(sub.x, sub.y, v, given_eps, sub.metric)
+                opts["eps"] = tolerance_for(sub.x, sub.y, v, given_eps, sub.metric)
             try:
                 pred = fit_fn(sub, proxy, opts)
             except UsageError:  # e.g. a given --lipschitz below what this eps needs
@@ -235,6 +235,6 @@ def final_options(s: Search, ds: Dataset, options: dict[str, Any]) -> dict[str, 
             del out["lipschitz"]
     else:
         out["lipschitz"] = s.chosen
-        out["eps"] = _tolerance_for(ds.x, ds.y, s.chosen, out["eps"] if isinstance(out.get("eps"), float) else 0.0,
+        out["eps"] = tolerance_for(ds.x, ds.y, s.chosen, out["eps"] if isinstance(out.get("eps"), float) else 0.0,
                                     ds.metric)
     return out

@@ -111,7 +111,7 @@ def fit(
                 and tuning is not None and tuning.lipschitz and not tuning.lipschitz_through_eps):
             # the delivered fit is the one the weights were cross-validated with: constant 1
             opts["lipschitz"] = 1.0
-            opts["eps"] = autotune._tolerance_for(dataset.x, dataset.y, 1.0, 0.0, metric)
+            opts["eps"] = autotune.tolerance_for(dataset.x, dataset.y, 1.0, 0.0, metric)
         if param is None:
             rec = impl.fit(dataset, method, impl.Options.checked(opts, what), report)
         else:
