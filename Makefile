@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 # torch is pinned to the CPU build that installs from a local wheel here; see README for CUDA.
 TORCH ?= torch==2.13.0
 
-.PHONY: install demo full test test-slow bench clean
+.PHONY: install demo full test test-slow test-fast bench clean
 
 $(STAMP): pyproject.toml plugins/extension/pyproject.toml plugins/lipnet/pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -32,6 +32,11 @@ test: $(STAMP)
 
 test-slow: $(STAMP)
 	$(PYTEST) -m slow
+
+# the core and the CLI with torch hidden in every process (tests/no_torch): tests that need a
+# LipNet are marked torch and skipped; the others use the extensions or tests/fake_backend.py
+test-fast: $(STAMP)
+	LIPFIT_TEST_WITHOUT_TORCH=1 $(PYTEST) -m "not slow and not torch" tests/core tests/cli
 
 bench: $(STAMP)
 	PATH="$(CURDIR)/$(BIN):$$PATH" bash benchmarks/run_all.sh

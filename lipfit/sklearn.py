@@ -3,7 +3,7 @@
 :class:`LipschitzRegressor` fits any lipfit method — the exact extensions (``mcshane``,
 ``whitney``, ``midpoint``, ``kirszbraun``), the LipNets (``p1``, ``p2``, ``p3``) and the plain MLP
 (``mse``) — through :func:`lipfit.fit`, with the CLI's options as constructor parameters.  It
-passes scikit-learn's estimator checks (``tests/test_sklearn.py`` lists any it skips, with the
+passes scikit-learn's estimator checks (``tests/core/test_sklearn.py`` lists any it skips, with the
 reason) and works in ``Pipeline`` and ``GridSearchCV``.
 
 **Units.** ``lg`` (the true function's Lipschitz constant, for ``return_bound``) and

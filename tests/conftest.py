@@ -1,14 +1,32 @@
 from __future__ import annotations
 
-import contextlib
 import os
-import sys
+import runpy
 from pathlib import Path
 
-import numpy as np
 import pytest
 from hypothesis import settings
 from typer.testing import CliRunner
+
+from tests.helpers import BOX, ROOT
+
+if os.environ.get("LIPFIT_TEST_WITHOUT_TORCH") == "1":  # make test-fast: the core without torch
+    _hide = str(ROOT / "tests" / "no_torch")
+    os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (_hide, os.environ.get("PYTHONPATH")) if p)
+    runpy.run_path(os.path.join(_hide, "sitecustomize.py"))  # here; subprocesses run it at start-up
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests under tests/plugins/lipnet need torch (marked ``torch`` here; a core test that fits a
+    LipNet is marked by hand); without torch they are skipped."""
+    for item in items:
+        if "plugins/lipnet" in item.nodeid:
+            item.add_marker(pytest.mark.torch)
+    if os.environ.get("LIPFIT_TEST_WITHOUT_TORCH") == "1":
+        skip = pytest.mark.skip(reason="needs torch (LIPFIT_TEST_WITHOUT_TORCH=1)")
+        for item in items:
+            if "torch" in item.keywords:
+                item.add_marker(skip)
 
 # Property tests draw a fixed sequence of examples by default, so a red run always points at a
 # code change and reruns reproduce it; HYPOTHESIS_PROFILE=explore draws fresh random examples on
@@ -17,8 +35,6 @@ settings.register_profile("ci", derandomize=True, print_blob=True)
 settings.register_profile("explore", derandomize=False, print_blob=True)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
-ROOT = Path(__file__).resolve().parents[1]
-BOX = ROOT / "examples" / "box.yaml"
 
 
 @pytest.fixture
@@ -51,47 +67,6 @@ def paper_data(tmp_path) -> Path:
     return path
 
 
-@contextlib.contextmanager
-def edit_h5(path):
-    """Open a lipfit file for editing and re-seal its checksum table on closing: the edited file is
-    one a forger (or an older tool) wrote consistently, so the readers' own checks are what a test
-    of it exercises (tests/test_durability.py covers edits that are not re-sealed)."""
-    import h5py
-
-    from lipfit.files.checksum import ATTRIBUTE, seal
-
-    with h5py.File(path, "r+") as f:
-        yield f
-        if ATTRIBUTE in f.attrs:
-            seal(f)
-
-
-def sha(path: Path) -> str:
-    import hashlib
-
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
-def random_data(rng: np.random.Generator, n: int, dim: int, out: int, kind: str = "smooth"):
-    x = rng.uniform(-1, 1, (n, dim))
-    if kind == "linear":
-        y = x @ rng.normal(size=(dim, out))
-    elif kind == "noisy":
-        y = rng.normal(size=(n, out))
-    else:
-        w = rng.normal(size=(dim, out))
-        y = np.sin(x @ w) + 0.3 * (x**2) @ rng.normal(size=(dim, out))
-    return x, y
-
-
-def lipfit_script() -> str:
-    """The console script installed beside this interpreter (the real entry point, not a shim)."""
-    script = Path(sys.executable).with_name("lipfit")
-    if not script.exists():
-        raise RuntimeError(f"the lipfit console script is not installed beside {sys.executable}")
-    return str(script)
-
-
 @pytest.fixture(scope="session")
 def dask_client():
     """lipfit's own Dask LocalCluster of two worker processes (one thread each), shared by the tests."""
@@ -102,3 +77,15 @@ def dask_client():
     yield client
     client.close()
     cluster.close()
+
+
+@pytest.fixture
+def fake_backend():
+    """The in-memory backend of tests/fake_backend.py, registered for the test (method
+    ``constant``): a core test that needs some model but not a particular one uses it."""
+    from lipfit.fitting.backend import register_backend, unregister_backend
+    from tests.fake_backend import FakeBackend
+
+    register_backend(FakeBackend())
+    yield "constant"
+    unregister_backend("fake")
