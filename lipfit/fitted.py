@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from lipfit.bounds.stage import bound_model
+from lipfit.bounds.stage import BoundRequest, bound_model
 from lipfit.certify.certificates import best_certificate
 from lipfit.certify.stage import certify_record
 from lipfit.data.dataset import Dataset
@@ -111,8 +111,9 @@ class Model:
         that guarantees that sup error, as ``--plan --target``; ``hessian_bound``: M, or
         ``"estimate"``, for the ``second_order`` section)."""
 
-        return bound_model(self.record, lg, delta, tolerance, check, gain, t_final, seed,
-                           generator=generator, target=target, hessian_bound=hessian_bound)
+        return bound_model(self.record, BoundRequest(lg=lg, delta=delta, tolerance=tolerance, check=check, gain=gain,
+                                                     t_final=t_final, seed=seed, generator=generator, target=target,
+                                                     hessian_bound=hessian_bound))
 
     def simulate(self, initial: Any = None, n: int | None = None, generator: str | None = None,
                  t_final: float = 10.0, dt: float = 0.01, method: str = "rk4", rtol: float = 1e-6,

@@ -9,7 +9,7 @@ module only gathers them, so it imports every stage when it is first imported.
 from __future__ import annotations
 
 from lipfit.bounds.covering import covering_radius, weighted_covering
-from lipfit.bounds.stage import bound_model, plan_samples, pointwise_bound, probable_covering_radius
+from lipfit.bounds.stage import BoundRequest, bound_model, plan_samples, pointwise_bound, probable_covering_radius
 from lipfit.certify.empirical import empirical_lipschitz
 from lipfit.certify.stage import certify_record
 from lipfit.data.dataset import make_dataset, read_dataset, write_dataset
@@ -28,6 +28,6 @@ __all__ = [
     "lipschitz_data_reference", "read_dataset", "write_dataset", "ModelRecord", "Certificate",
     "read_model", "write_model", "discover", "load_backend", "load_predictor", "register_backend",
     "unregister_backend", "certify_record", "empirical_lipschitz", "simulate_dynamics",
-    "covering_radius", "weighted_covering", "bound_model", "pointwise_bound", "plan_samples",
+    "covering_radius", "weighted_covering", "BoundRequest", "bound_model", "pointwise_bound", "plan_samples",
     "probable_covering_radius", "predict_with_bound",
 ]

@@ -434,17 +434,10 @@ def certified_sup_bound(rec, lg: float | str | None = None, seed: int = 0, toler
     return {"l_f": cert["value"], **gc.to_json(), **out}
 
 
-def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: float = 1e-3,
-                check: bool = False, gain: float | None = None, t_final: float = 10.0,
-                seed: int = 0, data_tolerance: float = 1e-2, data_cells: int = 300_000,
-                generator: str | None = None, target: float | None = None,
-                hessian_bound: float | str | None = None) -> dict[str, Any]:
-    """The `bound --json` document for a model record (keys as in the design contract).
-
-    Besides Corollary 1 (``sup_error_bound``) and its tighter global form
-    (``sup_error_bound_tight``), ``sup_error_bound_data`` is the certified maximum of the
-    data-driven bound b(x) (:mod:`lipfit.bounds.data_bound`) and ``sup_error_bound_best`` the least of
-    the three; every bound lists what it assumes (:mod:`lipfit.bounds.assumptions`).
+@dataclass(frozen=True)
+class BoundRequest:
+    """What ``lipfit bound`` is asked (the CLI's options, the API's keywords); checked on
+    construction, so a bad value is refused before any work.
 
     ``generator`` names the true function (a registered name, ``module:function`` or
     ``file.py:function``, imported because the caller named it); by default the dataset's
@@ -453,21 +446,49 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
     ``"estimate"``) adds ``second_order``: M, the data's lower bound on it, and the pointwise
     second-order bars at uniform points of D (:func:`lipfit.bounds.second_order.summary`)."""
 
-    if not 0 < tolerance < 1:
-        raise UsageError(f"--tolerance must be in (0, 1), got {tolerance}")
-    if not (t_final > 0 and np.isfinite(t_final)):
-        raise UsageError(f"--t-final must be a finite number > 0, got {t_final}")
-    if gain is not None and not gain >= 0:
-        raise UsageError(f"--gain must be >= 0, got {gain}")
+    lg: float | str | None = None
+    delta: float = 0.05
+    tolerance: float = 1e-3
+    check: bool = False
+    gain: float | None = None
+    t_final: float = 10.0
+    seed: int = 0
+    data_tolerance: float = 1e-2
+    data_cells: int = 300_000
+    generator: str | None = None
+    target: float | None = None
+    hessian_bound: float | str | None = None
+
+    def __post_init__(self) -> None:
+        if not 0 < self.tolerance < 1:
+            raise UsageError(f"--tolerance must be in (0, 1), got {self.tolerance}")
+        if not (self.t_final > 0 and np.isfinite(self.t_final)):
+            raise UsageError(f"--t-final must be a finite number > 0, got {self.t_final}")
+        if self.gain is not None and not self.gain >= 0:
+            raise UsageError(f"--gain must be >= 0, got {self.gain}")
+        if self.target is not None and not (self.target > 0 and np.isfinite(self.target)):
+            raise UsageError(f"--target must be a finite number > 0, got {self.target}")
+
+
+def bound_model(rec, request: BoundRequest | None = None, /, **options: Any) -> dict[str, Any]:
+    """The `bound --json` document for a model record (keys as in the design contract), for a
+    :class:`BoundRequest` (or its fields as keywords).
+
+    Besides Corollary 1 (``sup_error_bound``) and its tighter global form
+    (``sup_error_bound_tight``), ``sup_error_bound_data`` is the certified maximum of the
+    data-driven bound b(x) (:mod:`lipfit.bounds.data_bound`) and ``sup_error_bound_best`` the least of
+    the three; every bound lists what it assumes (:mod:`lipfit.bounds.assumptions`)."""
+
+    if request is not None and options:
+        raise TypeError("bound_model takes a BoundRequest or its fields as keywords, not both")
+    req = request if request is not None else BoundRequest(**options)
     pred = load_predictor(rec)
     ds = rec.dataset
     residuals = np.linalg.norm(pred.predict(ds.x) - ds.y, axis=1)
-    lg = parse_lg(lg)
-    if target is not None and not (target > 0 and np.isfinite(target)):
-        raise UsageError(f"--target must be a finite number > 0, got {target}")
-    system = true_function(generator, ds.generator)
+    lg = parse_lg(req.lg)
+    system = true_function(req.generator, ds.generator)
     gc = generator_constant(lg, system if system is not None else ds.generator, ds.box, ds.lipschitz_data,
-                            seed, data=ds)
+                            req.seed, data=ds)
     cert = best_certificate(pred)
     l_f = None if cert is None else cert["value"]
     out: dict[str, Any] = {
@@ -479,75 +500,100 @@ def bound_model(rec, lg: float | None = None, delta: float = 0.05, tolerance: fl
         low = lower_bound_summary(ds)
         out["l_g_lower"] = low
         out["l_g_lower_certified"] = low["value"] if low["certified"] else None
-    m = parse_hessian_bound(hessian_bound)
+    m = parse_hessian_bound(req.hessian_bound)
     if m is not None:
-        second_order.check_metric(ds.metric)
-        truth = (lambda q: evaluate(system, q)) if (check and system is not None) else None
-        out["second_order"] = second_order.summary(
-            pred.predict, ds, second_order.curvature(m, ds.x, ds.y, ds.noise_bound, gc.value, seed), gc.value,
-            [gc.assumption(), noise_bound(ds)], seed, truth=truth)
+        out["second_order"] = _second_order(pred, ds, m, gc, system, req)
     if l_f is None:
-        h = covering_radius(ds.x, ds.box, tolerance, metric=ds.metric)
-        out.update({"covering_radius": {"lower": h.lower, "upper": h.upper, "argmax": list(h.argmax)},
-                    "certified": False, "sup_error_bound": None,
-                    "reason": "the model has no certified Lipschitz bound l_f, so no error bound follows",
-                    "probability": None, "check": None})
-        if target is not None:
+        if req.target is not None:
             raise UsageError("--plan needs a model with a certified l_f")
-        return out
-    sups, base, exact_res, charge = _sup_bounds(pred, ds, residuals, l_f, gc, tolerance, data_tolerance, data_cells)
+        return {**out, **_uncertified(ds, req.tolerance)}
+    sups, base, exact_res, charge = _sup_bounds(pred, ds, residuals, l_f, gc, req.tolerance, req.data_tolerance,
+                                                req.data_cells)
     out.update(sups)
     if not out["certified"]:
         out["reason"] = out["not_certified_because"]
     metric_fixed = metric_chosen_before_draw(rec)
+    out.update(_probability(ds, l_f, gc, (float(exact_res.max()), charge), base, metric_fixed, req.delta))
+    t = np.linspace(0, req.t_final, 11)
+    contraction, extra = _system_assumptions(ds, pred, l_f, gc, system, req.gain)
+    sim = simulation_bounds(out["sup_error_bound_best"], l_f, t, req.gain, contraction, ds.metric, ds.n_in)
+    out["simulation"] = {"t": t.tolist(), "delta": out["sup_error_bound_best"], **curve_assumptions(sim, base, extra)}
+    out["check"] = None
+    if req.check:
+        out["check"] = _checked_against_truth(pred, ds, system, out["sup_error_bound_best"], req.seed)
+        sim_emp = simulation_bounds(out["check"]["observed_sup_error"], l_f, t, req.gain, contraction, ds.metric,
+                                    ds.n_in)
+        out["simulation"]["empirical_delta"] = {
+            "delta": out["check"]["observed_sup_error"], "label": "empirical (observed sup error), not certified",
+            "minimum": _finite(_minimum(sim_emp))}
+    if req.target is not None:
+        budget = req.target - out["noise"] - out["train_residual"]
+        out["plan"] = {"target": req.target, **plan_samples(ds.box, l_f + out["l_g"], budget, req.delta, ds.metric),
+                       **labelled(base + [metric_fixed]), "conditional": not metric_fixed.holds}
+    return out
+
+
+def _second_order(pred, ds, m, gc: GeneratorConstant, system, req: BoundRequest) -> dict[str, Any]:
+    """The ``second_order`` section: M, the data's lower bound on it, and the bars it gives."""
+    second_order.check_metric(ds.metric)
+    truth = (lambda q: evaluate(system, q)) if (req.check and system is not None) else None
+    return second_order.summary(
+        pred.predict, ds, second_order.curvature(m, ds.x, ds.y, ds.noise_bound, gc.value, req.seed), gc.value,
+        [gc.assumption(), noise_bound(ds)], req.seed, truth=truth)
+
+
+def _uncertified(ds, tolerance: float) -> dict[str, Any]:
+    """The document's rest for a model without a certified l_f: the covering radius only."""
+    h = covering_radius(ds.x, ds.box, tolerance, metric=ds.metric)
+    return {"covering_radius": {"lower": h.lower, "upper": h.upper, "argmax": list(h.argmax)},
+            "certified": False, "sup_error_bound": None,
+            "reason": "the model has no certified Lipschitz bound l_f, so no error bound follows",
+            "probability": None, "check": None}
+
+
+def _probability(ds, l_f: float, gc: GeneratorConstant, residual: tuple[float, float], base: list[Assumption],
+                 metric_fixed: Assumption, delta: float) -> dict[str, Any]:
+    """Theorem 3's statement over the draw of the dataset's uniform points, if it has any
+    (``residual``: the largest exact training residual and the evaluation error's charge)."""
     n_uni = _uniform_count(ds)
-    if n_uni:
-        p = probable_covering_radius(ds.box, n_uni, delta, ds.metric)
-        p["sup_error_bound"] = inflate((l_f + gc.value) * p["covering_radius"] + ds.noise_bound
-                                       + float(exact_res.max()) + charge, 5)
-        p.update(labelled(base + [Assumption(
-            "uniform", f"the dataset's {n_uni} uniform points are i.i.d. uniform on D; the bound then holds "
-            f"with probability >= {1 - delta:g} over their draw", "given", "recorded by lipfit's sampler"),
-            metric_fixed]))
-        p["conditional"] = not metric_fixed.holds
-        out["probability"] = p
-    else:
-        out["probability"] = None
-        out["probability_note"] = "the dataset's points are not (all known to be) i.i.d. uniform"
-    t = np.linspace(0, t_final, 11)
+    if not n_uni:
+        return {"probability": None, "probability_note": "the dataset's points are not (all known to be) i.i.d. uniform"}
+    p = probable_covering_radius(ds.box, n_uni, delta, ds.metric)
+    p["sup_error_bound"] = inflate((l_f + gc.value) * p["covering_radius"] + ds.noise_bound + residual[0] + residual[1], 5)
+    p.update(labelled(base + [Assumption(
+        "uniform", f"the dataset's {n_uni} uniform points are i.i.d. uniform on D; the bound then holds "
+        f"with probability >= {1 - delta:g} over their draw", "given", "recorded by lipfit's sampler"),
+        metric_fixed]))
+    p["conditional"] = not metric_fixed.holds
+    return {"probability": p}
+
+
+def _system_assumptions(ds, pred, l_f: float, gc: GeneratorConstant, system, gain: float | None):
+    """(a verified contraction metric of the true system, or None; the simulation curves' further
+    assumptions: D's invariance, the gain, the contraction)."""
     contraction = None
     extra = _invariance_assumptions(ds, pred, l_f, gc, system)
     if gain is not None:
         extra["gain"] = Assumption("gain", f"K = {gain:g} is an incremental gain of the true system on D", "given",
                                    "given with --gain")
-    if system is not None and ds.n_in == ds.n_out:
-        if system.affine_jacobian and system.jacobian is not None:
-            contraction = _contraction(system.name, ds.box)
-            if contraction is not None:
-                extra["contraction"] = Assumption(
-                    "contraction", f"g contracts on D in a verified metric (rate {contraction.rate:.3g}, "
-                    f"gain {contraction.gain:.3g})", "proven",
-                    f"LMIs proven at the box vertices; '{system.name}' is registered with an affine Jacobian")
-    delta_fit = out["sup_error_bound_best"]
-    sim = simulation_bounds(delta_fit, l_f, t, gain, contraction, ds.metric, ds.n_in)
-    out["simulation"] = {"t": t.tolist(), "delta": delta_fit, **curve_assumptions(sim, base, extra)}
-    out["check"] = None
-    if check:
-        if system is None:
-            if ds.generator:  # user code: resolving it says to name it with --generator
+    if system is not None and ds.n_in == ds.n_out and system.affine_jacobian and system.jacobian is not None:
+        contraction = _contraction(system.name, ds.box)
+        if contraction is not None:
+            extra["contraction"] = Assumption(
+                "contraction", f"g contracts on D in a verified metric (rate {contraction.rate:.3g}, "
+                f"gain {contraction.gain:.3g})", "proven",
+                f"LMIs proven at the box vertices; '{system.name}' is registered with an affine Jacobian")
+    return contraction, extra
 
-                resolve_generator(ds.generator, allow_import=False)
-            raise UsageError("--check needs a known generator; the model's dataset records none: "
-                             "give --generator NAME")
-        out["check"] = check_bound(pred, system, ds.box, seed)
-        out["check"]["within_best_bound"] = out["check"]["observed_sup_error"] <= out["sup_error_bound_best"]
-        sim_emp = simulation_bounds(out["check"]["observed_sup_error"], l_f, t, gain, contraction, ds.metric, ds.n_in)
-        out["simulation"]["empirical_delta"] = {
-            "delta": out["check"]["observed_sup_error"], "label": "empirical (observed sup error), not certified",
-            "minimum": _finite(_minimum(sim_emp))}
-    if target is not None:
-        budget = target - out["noise"] - out["train_residual"]
-        out["plan"] = {"target": target, **plan_samples(ds.box, l_f + out["l_g"], budget, delta, ds.metric),
-                       **labelled(base + [metric_fixed])}
-        out["plan"]["conditional"] = not metric_fixed.holds
-    return out
+
+def _checked_against_truth(pred, ds, system, best: float, seed: int) -> dict[str, Any]:
+    """``--check``: the observed sup error against the true function, and whether the best bound
+    holds; refused when no true function is known."""
+    if system is None:
+        if ds.generator:  # user code: resolving it says to name it with --generator
+            resolve_generator(ds.generator, allow_import=False)
+        raise UsageError("--check needs a known generator; the model's dataset records none: "
+                         "give --generator NAME")
+    found = check_bound(pred, system, ds.box, seed)
+    found["within_best_bound"] = found["observed_sup_error"] <= best
+    return found

@@ -203,7 +203,7 @@ def bound(
 ) -> None:
     """Certified a-priori error bounds: covering radius, sup error on D, with high probability, and
     for simulations."""
-    from lipfit.bounds.stage import bound_model
+    from lipfit.bounds.stage import BoundRequest, bound_model
     from lipfit.cli._common import print_json, stdout
     from lipfit.errors import UsageError
     from lipfit.fitting.record import read_model
@@ -212,9 +212,10 @@ def bound(
         raise UsageError("--plan needs --target E (the sup error to guarantee)")
     if target is not None and not (target > 0 and math.isfinite(target)):
         raise UsageError(f"--target must be a finite number > 0, got {target}")
+    request = BoundRequest(lg=lg, delta=delta, tolerance=tolerance, check=check, gain=gain, t_final=t_final,
+                           seed=seed, generator=generator, target=target if plan else None, hessian_bound=hessian_bound)
     rec, _ = read_model(model)
-    out = bound_model(rec, lg, delta, tolerance, check, gain, t_final, seed, generator=generator,
-                      target=target if plan else None, hessian_bound=hessian_bound)
+    out = bound_model(rec, request)
     if as_json:
         print_json(out)
         return
