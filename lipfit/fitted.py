@@ -101,7 +101,7 @@ class Model:
         """The model's row of ``lipfit certify --json``: certified and empirical Lipschitz bounds,
         train (and ``test``) errors, and with ``generator`` the error against that truth."""
 
-        return certify_record(self.record, test, seed, effort, generator=generator)
+        return certify_record(self.record, test, seed, effort, generator=generator).to_json()
 
     def bound(self, lg: float | str | None = None, delta: float = 0.05, tolerance: float = 1e-3,
               check: bool = False, gain: float | None = None, t_final: float = 10.0, seed: int = 0,

@@ -11,7 +11,7 @@ from __future__ import annotations
 from lipfit.bounds.covering import covering_radius, weighted_covering
 from lipfit.bounds.stage import BoundRequest, bound_model, plan_samples, pointwise_bound, probable_covering_radius
 from lipfit.certify.empirical import empirical_lipschitz
-from lipfit.certify.stage import certify_record
+from lipfit.certify.stage import CertifyRow, certify_record
 from lipfit.data.dataset import make_dataset, read_dataset, write_dataset
 from lipfit.data.lipdata import lipschitz_data, lipschitz_data_reference
 from lipfit.data.sampling import SampleRequest, import_dataset, plan_sample
@@ -27,7 +27,7 @@ __all__ = [
     "SampleRequest", "plan_sample", "import_dataset", "make_dataset", "lipschitz_data",
     "lipschitz_data_reference", "read_dataset", "write_dataset", "ModelRecord", "Certificate",
     "read_model", "write_model", "discover", "load_backend", "load_predictor", "register_backend",
-    "unregister_backend", "certify_record", "empirical_lipschitz", "simulate_dynamics",
+    "unregister_backend", "CertifyRow", "certify_record", "empirical_lipschitz", "simulate_dynamics",
     "covering_radius", "weighted_covering", "BoundRequest", "bound_model", "pointwise_bound", "plan_samples",
     "probable_covering_radius", "predict_with_bound",
 ]

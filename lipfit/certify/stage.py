@@ -9,7 +9,7 @@ the domain D (:mod:`lipfit.certify.empirical`).  No number is called certified u
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from lipfit.certify.certificates import certified_bounds
@@ -17,6 +17,7 @@ from lipfit.certify.empirical import empirical_lipschitz, summary
 from lipfit.certify.metrics import fit_metrics
 from lipfit.certify.truth import check_bound, true_function
 from lipfit.data.dataset import Dataset, read_dataset
+from lipfit.document import Document
 from lipfit.errors import LipfitError, unknown_choice
 from lipfit.fitting.backend import load_backend, load_predictor
 from lipfit.fitting.record import ModelRecord, read_model
@@ -32,9 +33,41 @@ class Effort:
 EFFORTS = {"quick": Effort(5000, 8, 15), "normal": Effort(), "thorough": Effort(200000, 64, 100)}
 
 
+@dataclass(frozen=True)
+class CertifyRow(Document):
+    """One model's row of ``lipfit certify``: its certified Lipschitz upper bound (the least of
+    the bounds it proves, or None), the empirical lower bound (an estimate on D), L_data, and the
+    train (and test) errors; ``truth``, with a generator, the observed sup error against it."""
+
+    model: str
+    backend: str
+    method: str
+    layer: str | None
+    setup: str
+    status: str
+    certified_upper: float | None
+    empirical_lower: float
+    lipschitz_data: float
+    metric: dict[str, Any]
+    certified_bounds: list[dict[str, Any]]
+    empirical: dict[str, Any]
+    train: dict[str, Any]
+    test: dict[str, Any] | None = None
+    truth: dict[str, Any] | None = field(default=None)
+
+    def to_json(self) -> dict[str, Any]:
+        out = {"model": self.model, "backend": self.backend, "method": self.method, "layer": self.layer,
+               "setup": self.setup, "status": self.status,
+               "lipschitz": {"certified_upper": self.certified_upper, "empirical_lower": self.empirical_lower,
+                             "data": self.lipschitz_data, "metric": self.metric["label"]},
+               "metric": self.metric, "certified_bounds": self.certified_bounds, "empirical": self.empirical,
+               "train": self.train, "test": self.test}
+        return out if self.truth is None else {**out, "truth": self.truth}
+
+
 def certify_record(rec: ModelRecord, test: Dataset | None = None, seed: int = 0,
-                   effort: str = "normal", generator: str | None = None) -> dict[str, Any]:
-    """One row of the paper's tables, as a JSON-ready dict (keys as in the design contract).
+                   effort: str = "normal", generator: str | None = None) -> CertifyRow:
+    """One row of the paper's tables (:class:`CertifyRow`; its JSON keys as in the design contract).
 
     With ``generator`` (a registered name, ``module:function`` or ``file.py:function``: the true
     function, imported because it was named), ``truth`` holds the largest error against it
@@ -56,33 +89,21 @@ def certify_record(rec: ModelRecord, test: Dataset | None = None, seed: int = 0,
                               seed, e.n_uniform, e.n_starts, e.iters)
     if upper is not None and est.value > upper * (1 + 1e-9):
         raise LipfitError(f"internal inconsistency: empirical {est.value} exceeds certified {upper}")
-    row = {
-        "model": rec.name,
-        "backend": rec.backend,
-        "method": rec.method,
-        "layer": rec.layer,
-        "setup": load_backend(rec.backend).setup_label(rec),
-        "status": rec.status,
-        "lipschitz": {"certified_upper": upper, "empirical_lower": est.value, "data": ds.lipschitz_data,
-                      "metric": ds.metric.label},
-        "metric": ds.metric.to_json(),
-        "certified_bounds": bounds,
-        "empirical": summary(est),
-        "train": train,
-        "test": test_m,
-    }
+    truth = None
     if generator is not None:
         system = true_function(generator, None)
         if system.n_in is not None and system.n_in != ds.n_in:
             raise LipfitError(f"generator '{system.name}' takes {system.n_in} inputs, the model {ds.n_in}")
-        row["truth"] = {"generator": system.name, **check_bound(pred, system, ds.box, seed),
-                        "label": "observed on dense uniform points of D and a local search: a lower bound "
-                                 "on the sup error, not certified"}
-    return row
+        truth = {"generator": system.name, **check_bound(pred, system, ds.box, seed),
+                 "label": "observed on dense uniform points of D and a local search: a lower bound "
+                          "on the sup error, not certified"}
+    return CertifyRow(rec.name, rec.backend, rec.method, rec.layer, load_backend(rec.backend).setup_label(rec),
+                      rec.status, upper, est.value, ds.lipschitz_data, ds.metric.to_json(), bounds, summary(est),
+                      train, test_m, truth)
 
 
 def certify_files(models: list[str | None], test: str | None = None, seed: int = 0, effort: str = "normal",
-                  generator: str | None = None) -> list[dict[str, Any]]:
+                  generator: str | None = None) -> list[CertifyRow]:
     """The `certify` command as a function: one row (:func:`certify_record`) per model file
     (None: stdin), against the ``test`` dataset file if given."""
     test_ds = read_dataset(test)[0] if test else None

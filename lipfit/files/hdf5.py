@@ -13,7 +13,7 @@ import io
 import json
 import math
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -46,7 +46,7 @@ def set_json(obj: h5py.HLObject, key: str, value: Any) -> None:
 
 def json_safe(obj: Any) -> Any:
     """``obj`` with numpy values as Python ones and non-finite floats as None (strict JSON)."""
-    if isinstance(obj, dict):
+    if isinstance(obj, Mapping):  # a dict, or a typed result (lipfit.document.Document)
         return {str(k): json_safe(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [json_safe(v) for v in obj]

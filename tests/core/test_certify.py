@@ -5,7 +5,9 @@ import json
 import numpy as np
 import pytest
 
-from lipfit.certify.stage import certify_record
+import lipfit
+
+from lipfit.certify.stage import CertifyRow, certify_record
 from lipfit.data.dataset import make_dataset, read_dataset
 from lipfit.domain import Box
 from lipfit.fitting.backend import discover, load_predictor
@@ -55,7 +57,8 @@ def test_every_backend_certifies_consistently(method):
     assert row["train"] == {"n": 30, "mse": pytest.approx(np.mean(err**2)), "max": pytest.approx(err.max())}
     # the search finds at least what a dense brute-force pair search finds, up to 2%
     assert lip["empirical_lower"] >= 0.98 * _brute_force_slope(pred, ds.box)
-    json.dumps(row)
+    assert isinstance(row, CertifyRow) and row.certified_upper == lip["certified_upper"]
+    json.dumps(row.to_json())
 
 
 @pytest.mark.torch
@@ -93,3 +96,16 @@ def test_certify_on_paper_data(paper_data, tmp_path):
     row = certify_record(rec, None, effort="quick")
     assert row["lipschitz"]["certified_upper"] == ds.lipschitz_data
     assert row["train"]["max"] <= 1e-9
+
+
+def test_the_certify_row_is_typed_read_only_and_reads_as_its_json():
+    import dataclasses
+
+    rec = fit(_data(True), "midpoint")
+    row = certify_record(rec, None, seed=0, effort="quick")
+    assert dict(row) == row.to_json() and row["lipschitz"]["certified_upper"] == row.certified_upper
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        row.certified_upper = 0.0
+    with pytest.raises(TypeError):
+        row["model"] = "renamed"  # the mapping view is read-only too
+    assert lipfit.Model(rec).certify(seed=0, effort="quick") == row.to_json()  # the object API keeps dicts

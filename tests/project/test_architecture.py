@@ -22,7 +22,7 @@ CORE = ROOT / "lipfit"
 
 #: low to high: a module may import its own layer and those below it
 LAYERS = [
-    ["lipfit._version", "lipfit.errors"],
+    ["lipfit._version", "lipfit.errors", "lipfit.document"],
     ["lipfit.domain", "lipfit.metric"],
     ["lipfit.exact"],
     ["lipfit.files", "lipfit.runtime"],
