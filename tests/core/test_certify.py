@@ -61,10 +61,9 @@ def test_every_backend_certifies_consistently(method):
     json.dumps(row.to_json())
 
 
-@pytest.mark.torch
 def test_certify_is_deterministic_given_seed():
     ds = _data(False)
-    rec = fit(ds, "p3", options=FAST["p3"])
+    rec = fit(ds, "kirszbraun")  # vector outputs, no Jacobian: the random searches by finite differences
     a = certify_record(rec, None, seed=3, effort="quick")
     b = certify_record(rec, None, seed=3, effort="quick")
     assert a["lipschitz"] == b["lipschitz"] and a["test"] is None
