@@ -56,6 +56,23 @@ def _digest(value: Any) -> str:
     return hashlib.sha256(_encode(value)).hexdigest()
 
 
+_SLAB_BYTES = 1 << 26  # 64 MiB: a numeric dataset is hashed a slab of rows at a time
+
+
+def _dataset_digest(ds: h5py.Dataset) -> str:
+    """:func:`_digest` of the dataset's value, read a slab of rows at a time for numeric arrays
+    (their C-order bytes are the slabs' bytes in order), so memory stays bounded for files of
+    any size (``predict`` streams them)."""
+    if ds.dtype.kind in "OSU" or ds.ndim == 0 or ds.size * ds.dtype.itemsize <= _SLAB_BYTES:
+        return _digest(ds[()])
+    little = ds.dtype.newbyteorder("<")
+    h = hashlib.sha256(f"{little.str}|{ds.shape}|".encode())
+    rows = max(1, _SLAB_BYTES // max(1, (ds.size // ds.shape[0]) * ds.dtype.itemsize))
+    for start in range(0, ds.shape[0], rows):
+        h.update(np.ascontiguousarray(ds[start:start + rows], dtype=little).tobytes())
+    return h.hexdigest()
+
+
 def _items(f: h5py.File) -> dict[str, str]:
     """{item: digest} for every dataset and covered attribute of ``f``."""
     out: dict[str, str] = {}
@@ -68,7 +85,7 @@ def _items(f: h5py.File) -> dict[str, str]:
     def visit(name: str, obj: h5py.HLObject) -> None:
         path = "/" + name
         if isinstance(obj, h5py.Dataset):
-            out[path] = _digest(obj[()])
+            out[path] = _dataset_digest(obj)
         attrs(obj, path)
 
     attrs(f, "/")

@@ -286,3 +286,17 @@ def test_a_refused_permission_names_the_users_path(folder, cli, monkeypatch):
     r = cli("sample", "--n", "50", "--domain", "box.yaml", "-o", "out.h5")
     assert r.exit_code == 1 and r.stderr.strip().splitlines()[-1] == "error: cannot write 'out.h5': Permission denied"
     assert not (folder / "out.h5").exists()
+
+
+def test_the_checksum_of_a_large_array_does_not_depend_on_the_slab_it_is_read_in(tmp_path, monkeypatch):
+    """Arrays above a size are hashed a slab of rows at a time (memory stays bounded for files
+    of any size): the table is the same whether they are read whole or in slabs."""
+    from lipfit.files import checksum
+
+    path = tmp_path / "big.h5"
+    with h5py.File(path, "w") as f:
+        f["x"] = np.random.default_rng(0).normal(size=(1000, 7))
+        f["n"] = np.arange(999, dtype=">i4")
+        whole = checksum._items(f)
+        monkeypatch.setattr(checksum, "_SLAB_BYTES", 800)
+        assert checksum._items(f) == whole
