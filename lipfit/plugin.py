@@ -3,7 +3,7 @@
 A backend subclasses :class:`Backend` (class attributes ``name``, ``version``, ``methods``;
 methods ``fit(dataset, method, options, progress) -> ModelRecord`` and ``load(record) ->
 Predictor``) and its models subclass :class:`Predictor` (``predict(x)``,
-``certified_lipschitz``).  Every other hook — ``layers``, ``options``, ``tuning``, ``metrics``,
+``certified_lipschitz``).  Every other hook — ``layers``, ``Options``, ``tuning``, ``metrics``,
 ``per_sample_eps``, ``setup_label``; a predictor's ``jacobian``, ``evaluation_error``,
 ``certificates``, ``band_bound``, ``export_graph``, ``certify_graph`` — has a default in the base
 class, so a backend overrides only what it offers.  A backend that misses a required member is
@@ -42,7 +42,8 @@ from lipfit.metric import EUCLIDEAN, Metric
 from lipfit.runtime.interrupt import check_interrupt
 
 __all__ = [
-    "Backend", "FitOptions", "option", "option_help", "Predictor", "Progress", "Tuning", "data_factor", "ModelRecord", "Certificate", "read_model", "Dataset",
+    "Backend", "FitOptions", "option", "option_help", "Predictor", "Progress", "Tuning", "data_factor",
+    "ModelRecord", "Certificate", "read_model", "Dataset",
     "EUCLIDEAN", "Metric", "lipschitz_data", "tolerant_lower_bound", "draw_seed", "LipfitError", "LipfitWarning", "UsageError",
     "unknown_choice", "ConeEnvelope", "graph_evaluation_error", "Graph", "Op", "activation", "affine",
     "UNIT_ROUNDOFF", "eigenvalue_upper", "gamma", "inflate", "positive_definite", "product_error",

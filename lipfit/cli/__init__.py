@@ -34,4 +34,5 @@ def _root(
 def main() -> None:
     app()
 
+
 __all__: list[str] = []

@@ -13,7 +13,6 @@ ONNX, relative to max(1, |y|)).  The file is written atomically.  Formats are a 
 from __future__ import annotations
 
 import io
-
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any

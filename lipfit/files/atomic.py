@@ -28,7 +28,7 @@ def check_target(target: str | os.PathLike[str]) -> None:
     """Refuse, before any work, an output path that cannot be written: its folder is missing or
     is not a folder, the path is a folder, or the folder is not writable."""
     out = Path(target)
-    directory = out.parent if str(out.parent) else Path(".")
+    directory = out.parent  # Path("x.h5").parent is Path(".")
     if not directory.is_dir():
         what = "does not exist" if not directory.exists() else "is not a folder"
         raise LipfitError(f"cannot write '{target}': folder '{directory}' {what}")
@@ -51,7 +51,7 @@ def atomic_path(target: str | os.PathLike[str]) -> Iterator[str]:
     check_target(target)
     out = Path(target)
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent if str(out.parent) else ".")
+        fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
     except OSError as exc:
         raise write_error(target, exc) from exc
     os.close(fd)
