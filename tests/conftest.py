@@ -10,7 +10,9 @@ from typer.testing import CliRunner
 
 from tests.helpers import BOX, ROOT
 
-if os.environ.get("LIPFIT_TEST_WITHOUT_TORCH") == "1":  # make test-fast: the core without torch
+WITHOUT_TORCH = os.environ.get("LIPFIT_TEST_WITHOUT_TORCH") == "1"  # make test-fast: the core without torch
+
+if WITHOUT_TORCH:
     _hide = str(ROOT / "tests" / "no_torch")
     os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (_hide, os.environ.get("PYTHONPATH")) if p)
     runpy.run_path(os.path.join(_hide, "sitecustomize.py"))  # here; subprocesses run it at start-up
@@ -22,7 +24,7 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if "plugins/lipnet" in item.nodeid:
             item.add_marker(pytest.mark.torch)
-    if os.environ.get("LIPFIT_TEST_WITHOUT_TORCH") == "1":
+    if WITHOUT_TORCH:
         skip = pytest.mark.skip(reason="needs torch (LIPFIT_TEST_WITHOUT_TORCH=1)")
         for item in items:
             if "torch" in item.keywords:
