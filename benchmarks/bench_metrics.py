@@ -68,9 +68,9 @@ def relevance_section() -> None:
         bars, outside = "-", "-"
         if lg is not None:
             res = predict_with_bound(rec, xte, True, lg)
-            assert bool(res["certified_rows"].all())
-            bars = f"{float(np.median(res['bound'])):.3g}"
-            outside = str(int((np.abs(res["y"] - gte)[:, 0] > res["bound"]).sum()))
+            assert bool(res.certified_rows.all())
+            bars = f"{float(np.median(res.bound)):.3g}"
+            outside = str(int((np.abs(res.y - gte)[:, 0] > res.bound).sum()))
         w = rec.dataset.metric.weights
         chosen = "-" if w is None or "auto" not in str(opts.get("input_weights")) else \
             ", ".join(f"{v:.2g}" for v in np.asarray(w) / max(w))

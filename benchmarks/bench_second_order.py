@@ -35,13 +35,13 @@ def bars(label: str, rec, q: np.ndarray, truth: np.ndarray) -> None:
     ctx = prepare_predictions(rec, True, hessian_bound=M_PAPER)
     both = evaluate_points(ctx, q)
     dt = time.perf_counter() - t0
-    err = np.linalg.norm(both["y"] - truth, axis=1)
-    med1, med2 = float(np.median(first["bound"])), float(np.median(both["bound"]))
-    print(f"{label}: l_g {first['l_g']:.4g} ({first['l_g_source']}), M {M_PAPER:.4f} (data imply M >= "
+    err = np.linalg.norm(both.y - truth, axis=1)
+    med1, med2 = float(np.median(first.bound)), float(np.median(both.bound))
+    print(f"{label}: l_g {first.l_g:.4g} ({first.l_g_source}), M {M_PAPER:.4f} (data imply M >= "
           f"{ctx.curvature.lower.value:.4f}); median bar {med1:.4g} -> {med2:.4g} ({med1 / med2:.2f}x narrower), "
           f"median error {float(np.median(err)):.3g}; violations: first order "
-          f"{int((err > first['bound']).sum())}, with second order {int((err > both['bound']).sum())} of {q.shape[0]}; "
-          f"certified {bool(both['certified'])}; {dt:.1f} s", flush=True)
+          f"{int((err > first.bound).sum())}, with second order {int((err > both.bound).sum())} of {q.shape[0]}; "
+          f"certified {bool(both.certified)}; {dt:.1f} s", flush=True)
 
 
 def speed() -> None:

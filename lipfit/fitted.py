@@ -93,15 +93,16 @@ class Model:
             if lg is not None or lg_global or hessian_bound is not None or hessian_global:
                 raise UsageError("lg, lg_global and hessian_bound apply to the error bars: pass return_bound=True")
             return self.predictor.predict(pts)
-        res = predict_with_bound(self.record, pts, True, lg, lg_global, hessian_bound, hessian_global)
-        return res["y"], res["bound"], res["certified_rows"]
+        res = predict_with_bound(self.record, pts, True, lg, lg_global=lg_global,
+                                 hessian_bound=hessian_bound, hessian_global=hessian_global)
+        return res.y, res.bound, res.certified_rows
 
     def certify(self, test: Dataset | None = None, seed: int = 0, effort: str = "normal",
                 generator: str | None = None) -> dict[str, Any]:
         """The model's row of ``lipfit certify --json``: certified and empirical Lipschitz bounds,
         train (and ``test``) errors, and with ``generator`` the error against that truth."""
 
-        return certify_record(self.record, test, seed, effort, generator=generator).to_json()
+        return certify_record(self.record, test, seed=seed, effort=effort, generator=generator).to_json()
 
     def bound(self, lg: float | str | None = None, delta: float = 0.05, tolerance: float = 1e-3,
               check: bool = False, gain: float | None = None, t_final: float = 10.0, seed: int = 0,
@@ -113,7 +114,7 @@ class Model:
 
         return bound_model(self.record, BoundRequest(lg=lg, delta=delta, tolerance=tolerance, check=check, gain=gain,
                                                      t_final=t_final, seed=seed, generator=generator, target=target,
-                                                     hessian_bound=hessian_bound))
+                                                     hessian_bound=hessian_bound)).to_json()
 
     def simulate(self, initial: Any = None, n: int | None = None, generator: str | None = None,
                  t_final: float = 10.0, dt: float = 0.01, method: str = "rk4", rtol: float = 1e-6,
@@ -140,7 +141,7 @@ class Model:
         """``lipfit export``: a plain torch module or an ONNX graph with the certificate
         recomputed from the exported weights; returns the metadata stored with it."""
 
-        return export_model(self.record, path, format)
+        return export_model(self.record, path, format).to_json()
 
     def __call__(self, x: Any) -> np.ndarray:
         return self.predict(x)

@@ -9,6 +9,7 @@ module only gathers them, so it imports every stage when it is first imported.
 from __future__ import annotations
 
 from lipfit.bounds.covering import covering_radius, weighted_covering
+from lipfit.bounds.report import BoundReport, CoveringPlan, SamplePlan
 from lipfit.bounds.stage import BoundRequest, bound_model, plan_samples, pointwise_bound, probable_covering_radius
 from lipfit.certify.empirical import empirical_lipschitz
 from lipfit.certify.stage import CertifyRow, certify_record
@@ -17,9 +18,10 @@ from lipfit.data.lipdata import lipschitz_data, lipschitz_data_reference
 from lipfit.data.sampling import SampleRequest, import_dataset, plan_sample
 from lipfit.domain import load_domain, parse_domain
 from lipfit.dynamics.simulate import simulate as simulate_dynamics
+from lipfit.export.stage import Exported, export_model
 from lipfit.fitting.backend import discover, load_backend, load_predictor, register_backend, unregister_backend
 from lipfit.fitting.record import Certificate, ModelRecord, read_model, write_model
-from lipfit.predict.stage import predict_with_bound
+from lipfit.predict.stage import Prediction, predict_with_bound
 from lipfit.systems.registry import System, registered_systems, resolve_generator
 
 __all__ = [
@@ -28,6 +30,7 @@ __all__ = [
     "lipschitz_data_reference", "read_dataset", "write_dataset", "ModelRecord", "Certificate",
     "read_model", "write_model", "discover", "load_backend", "load_predictor", "register_backend",
     "unregister_backend", "CertifyRow", "certify_record", "empirical_lipschitz", "simulate_dynamics",
-    "covering_radius", "weighted_covering", "BoundRequest", "bound_model", "pointwise_bound", "plan_samples",
-    "probable_covering_radius", "predict_with_bound",
+    "covering_radius", "weighted_covering", "BoundRequest", "BoundReport", "bound_model", "pointwise_bound",
+    "SamplePlan", "plan_samples", "CoveringPlan", "probable_covering_radius", "Prediction", "predict_with_bound",
+    "Exported", "export_model",
 ]

@@ -83,12 +83,12 @@ def _measure(n: int, method: str, seed: int, options: dict, noise: float | None 
     # up, plus the evaluation error) and the evaluation error once more
     charge = sup["evaluation_error"] or 0.0
     residual = float(np.linalg.norm(pred.predict(ds.x) - ds.y, axis=1).max()) * (1 + gamma(ds.n_out + 3)) + charge
-    theorem3 = inflate((sup["l_f"] + sup["l_g"]) * prob["covering_radius"] + ds.noise_bound + residual + charge, 5)
+    theorem3 = inflate((sup["l_f"] + sup["l_g"]) * prob.covering_radius + ds.noise_bound + residual + charge, 5)
     return {"n": n, "method": method, "data_seed": seed, "noise": ds.noise_bound, "options": options, "l_f": sup["l_f"],
             "l_g": sup["l_g"], "l_g_source": sup["l_g_source"], "lipschitz_data": ds.lipschitz_data,
             "covering_radius": sup["covering_radius"], "corollary_1": sup["sup_error_bound"],
             "tight": sup["sup_error_bound_tight"], "theorem_3": theorem3, "theorem_3_delta": DELTA,
-            "theorem_3_covering_radius": prob["covering_radius"], "certified": sup["certified"],
+            "theorem_3_covering_radius": prob.covering_radius, "certified": sup["certified"],
             "observed_sup_error": seen["observed_sup_error"], "fit_seconds": round(fit_s, 1),
             "seconds": round(time.perf_counter() - t0, 1), "lipfit_version": lipfit.__version__}
 
@@ -131,11 +131,11 @@ def plan(results: Path, target: float, seed: int) -> None:
     box = lipfit.sample(str(BOX), n=2, seed=seed).box
     lg = generator_constant(None, "paper", box, 0.0).value
     planned = plan_samples(box, 2 * lg, target, DELTA)
-    out = _measure(planned["n"], "midpoint", seed, {})
-    out.update(target=target, planned_n=planned["n"], plan_covering_radius=planned["covering_radius"],
+    out = _measure(planned.n, "midpoint", seed, {})
+    out.update(target=target, planned_n=planned.n, plan_covering_radius=planned.covering_radius,
                plan_constant=2 * lg)
     _write(path, out)
-    print(f"plan: target {target:g} needs N = {planned['n']}; certified (Theorem 3) {out['theorem_3']:.4g}, "
+    print(f"plan: target {target:g} needs N = {planned.n}; certified (Theorem 3) {out['theorem_3']:.4g}, "
           f"observed {out['observed_sup_error']:.4g}", flush=True)
 
 

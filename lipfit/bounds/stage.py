@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from functools import lru_cache
+from functools import lru_cache, partial
 from typing import Any
 
 import numpy as np
@@ -45,6 +45,7 @@ from lipfit.bounds.contraction import contraction_metric
 from lipfit.bounds.covering import covering_radius, weighted_covering
 from lipfit.bounds.data_bound import certified_sup, data_bound_summary
 from lipfit.bounds.invariance import box_invariance
+from lipfit.bounds.report import BoundReport, CoveringPlan, SamplePlan
 from lipfit.bounds.lg_estimate import ESTIMATOR, data_lower_bound, estimate, lower_bound_summary
 from lipfit.bounds.second_order import parse_hessian_bound
 from lipfit.certify.certificates import best_certificate
@@ -227,17 +228,17 @@ def _grid_bound(widths: np.ndarray, n: int, delta: float, metric: Metric = EUCLI
     return best, best_m
 
 
-def probable_covering_radius(box: Box, n: int, delta: float, metric: Metric = EUCLIDEAN) -> dict[str, Any]:
+def probable_covering_radius(box: Box, n: int, delta: float, metric: Metric = EUCLIDEAN) -> CoveringPlan:
     """h that holds with probability >= 1 - delta for n i.i.d. uniform points in the box: if every
     one of M congruent cells holds a point, h <= the cell diameter, and
     P[some cell empty] <= M (1 - 1/M)^n (union bound)."""
     if not 0 < delta < 1:
         raise UsageError(f"--delta must be in (0, 1), got {delta}")
     h, m = _grid_bound(box.widths, n, delta, metric)
-    return {"delta": delta, "n_uniform": n, "covering_radius": h, "grid": m}
+    return CoveringPlan(delta, n, h, m)
 
 
-def plan_samples(box: Box, c: float, budget: float, delta: float, metric: Metric = EUCLIDEAN) -> dict[str, Any]:
+def plan_samples(box: Box, c: float, budget: float, delta: float, metric: Metric = EUCLIDEAN) -> SamplePlan:
     """Smallest N whose probable covering radius satisfies c * h <= budget."""
     if budget <= 0:
         raise LipfitError("the target is not above the noise and residual terms: no N can reach it")
@@ -253,7 +254,7 @@ def plan_samples(box: Box, c: float, budget: float, delta: float, metric: Metric
         else:
             lo = mid + 1
     h, m = _grid_bound(box.widths, lo, delta, metric)
-    return {"n": lo, "covering_radius": h, "grid": m, "delta": delta}
+    return SamplePlan(lo, h, m, delta)
 
 
 # --- simulation error --------------------------------------------------------------------------
@@ -470,9 +471,9 @@ class BoundRequest:
             raise UsageError(f"--target must be a finite number > 0, got {self.target}")
 
 
-def bound_model(rec, request: BoundRequest | None = None, /, **options: Any) -> dict[str, Any]:
-    """The `bound --json` document for a model record (keys as in the design contract), for a
-    :class:`BoundRequest` (or its fields as keywords).
+def bound_model(rec, request: BoundRequest | None = None, /, **options: Any) -> BoundReport:
+    """The `bound --json` report of a model record (:class:`~lipfit.bounds.report.BoundReport`;
+    its keys as in the design contract), for a :class:`BoundRequest` (or its fields as keywords).
 
     Besides Corollary 1 (``sup_error_bound``) and its tighter global form
     (``sup_error_bound_tight``), ``sup_error_bound_data`` is the certified maximum of the
@@ -491,11 +492,9 @@ def bound_model(rec, request: BoundRequest | None = None, /, **options: Any) -> 
                             req.seed, data=ds)
     cert = best_certificate(pred)
     l_f = None if cert is None else cert["value"]
-    out: dict[str, Any] = {
-        "l_f": l_f, "l_f_method": None if cert is None else cert["method"],
-        **gc.to_json(), "metric": ds.metric.to_json(),
-        "noise": ds.noise_bound, "noise_source": ds.noise_source, "train_residual": float(residuals.max()),
-    }
+    report = partial(BoundReport, l_f, None if cert is None else cert["method"], gc.to_json(), ds.metric.to_json(),
+                     ds.noise_bound, ds.noise_source, float(residuals.max()))
+    out: dict[str, Any] = {}
     if lg == "estimate":
         low = lower_bound_summary(ds)
         out["l_g_lower"] = low
@@ -506,31 +505,33 @@ def bound_model(rec, request: BoundRequest | None = None, /, **options: Any) -> 
     if l_f is None:
         if req.target is not None:
             raise UsageError("--plan needs a model with a certified l_f")
-        return {**out, **_uncertified(ds, req.tolerance)}
+        return report(False, None, reason="the model has no certified Lipschitz bound l_f, so no error bound follows",
+                      sections={**out, **_uncertified(ds, req.tolerance)})
     sups, base, exact_res, charge = _sup_bounds(pred, ds, residuals, l_f, gc, req.tolerance, req.data_tolerance,
                                                 req.data_cells)
     out.update(sups)
-    if not out["certified"]:
-        out["reason"] = out["not_certified_because"]
+    best = out.pop("sup_error_bound_best")
     metric_fixed = metric_chosen_before_draw(rec)
     out.update(_probability(ds, l_f, gc, (float(exact_res.max()), charge), base, metric_fixed, req.delta))
     t = np.linspace(0, req.t_final, 11)
     contraction, extra = _system_assumptions(ds, pred, l_f, gc, system, req.gain)
-    sim = simulation_bounds(out["sup_error_bound_best"], l_f, t, req.gain, contraction, ds.metric, ds.n_in)
-    out["simulation"] = {"t": t.tolist(), "delta": out["sup_error_bound_best"], **curve_assumptions(sim, base, extra)}
+    sim = simulation_bounds(best, l_f, t, req.gain, contraction, ds.metric, ds.n_in)
+    out["simulation"] = {"t": t.tolist(), "delta": best, **curve_assumptions(sim, base, extra)}
     out["check"] = None
     if req.check:
-        out["check"] = _checked_against_truth(pred, ds, system, out["sup_error_bound_best"], req.seed)
+        out["check"] = _checked_against_truth(pred, ds, system, best, req.seed)
         sim_emp = simulation_bounds(out["check"]["observed_sup_error"], l_f, t, req.gain, contraction, ds.metric,
                                     ds.n_in)
         out["simulation"]["empirical_delta"] = {
             "delta": out["check"]["observed_sup_error"], "label": "empirical (observed sup error), not certified",
             "minimum": _finite(_minimum(sim_emp))}
     if req.target is not None:
-        budget = req.target - out["noise"] - out["train_residual"]
-        out["plan"] = {"target": req.target, **plan_samples(ds.box, l_f + out["l_g"], budget, req.delta, ds.metric),
-                       **labelled(base + [metric_fixed]), "conditional": not metric_fixed.holds}
-    return out
+        budget = req.target - ds.noise_bound - float(residuals.max())
+        plan = plan_samples(ds.box, l_f + gc.value, budget, req.delta, ds.metric)
+        out["plan"] = {"target": req.target, **plan.to_json(), **labelled(base + [metric_fixed]),
+                       "conditional": not metric_fixed.holds}
+    ok = bool(out.pop("certified"))
+    return report(ok, out.pop("sup_error_bound"), best, None if ok else out["not_certified_because"], sections=out)
 
 
 def _second_order(pred, ds, m, gc: GeneratorConstant, system, req: BoundRequest) -> dict[str, Any]:
@@ -546,8 +547,6 @@ def _uncertified(ds, tolerance: float) -> dict[str, Any]:
     """The document's rest for a model without a certified l_f: the covering radius only."""
     h = covering_radius(ds.x, ds.box, tolerance, metric=ds.metric)
     return {"covering_radius": {"lower": h.lower, "upper": h.upper, "argmax": list(h.argmax)},
-            "certified": False, "sup_error_bound": None,
-            "reason": "the model has no certified Lipschitz bound l_f, so no error bound follows",
             "probability": None, "check": None}
 
 
@@ -558,7 +557,7 @@ def _probability(ds, l_f: float, gc: GeneratorConstant, residual: tuple[float, f
     n_uni = _uniform_count(ds)
     if not n_uni:
         return {"probability": None, "probability_note": "the dataset's points are not (all known to be) i.i.d. uniform"}
-    p = probable_covering_radius(ds.box, n_uni, delta, ds.metric)
+    p = probable_covering_radius(ds.box, n_uni, delta, ds.metric).to_json()
     p["sup_error_bound"] = inflate((l_f + gc.value) * p["covering_radius"] + ds.noise_bound + residual[0] + residual[1], 5)
     p.update(labelled(base + [Assumption(
         "uniform", f"the dataset's {n_uni} uniform points are i.i.d. uniform on D; the bound then holds "

@@ -65,7 +65,7 @@ class CertifyRow(Document):
         return out if self.truth is None else {**out, "truth": self.truth}
 
 
-def certify_record(rec: ModelRecord, test: Dataset | None = None, seed: int = 0,
+def certify_record(rec: ModelRecord, test: Dataset | None = None, *, seed: int = 0,
                    effort: str = "normal", generator: str | None = None) -> CertifyRow:
     """One row of the paper's tables (:class:`CertifyRow`; its JSON keys as in the design contract).
 
@@ -102,9 +102,9 @@ def certify_record(rec: ModelRecord, test: Dataset | None = None, seed: int = 0,
                       train, test_m, truth)
 
 
-def certify_files(models: list[str | None], test: str | None = None, seed: int = 0, effort: str = "normal",
+def certify_files(models: list[str | None], test: str | None = None, *, seed: int = 0, effort: str = "normal",
                   generator: str | None = None) -> list[CertifyRow]:
     """The `certify` command as a function: one row (:func:`certify_record`) per model file
     (None: stdin), against the ``test`` dataset file if given."""
     test_ds = read_dataset(test)[0] if test else None
-    return [certify_record(read_model(path)[0], test_ds, seed, effort, generator) for path in models]
+    return [certify_record(read_model(path)[0], test_ds, seed=seed, effort=effort, generator=generator) for path in models]

@@ -86,7 +86,7 @@ def certify(
     from lipfit.render.tabular import choose_format
 
     fmt = choose_format(as_json, markdown, csv)
-    rows = certify_files(models or [None], test, seed, effort, generator)
+    rows = certify_files(models or [None], test, seed=seed, effort=effort, generator=generator)
     show_table(fmt, rows[0] if len(rows) == 1 else rows, lambda: certify_view(rows))
 
 
@@ -274,10 +274,9 @@ def export_model(
     from lipfit.fitting.record import read_model
 
     rec, digest = read_model(model)
-    meta = run_export(rec, output, format, {model: digest})
-    cert = meta["certified_lipschitz"]
-    check = meta["check"]
-    stderr.print(f"{rec.backend}/{rec.method} as {meta['export_format']}: certified Lipschitz "
+    done = run_export(rec, output, format, {model: digest})
+    cert, check = done.certified_lipschitz, done.check
+    stderr.print(f"{rec.backend}/{rec.method} as {done.format}: certified Lipschitz "
                  f"{'none' if cert is None else f'{cert:.6g}'} (recomputed from the exported weights); outputs "
                  f"agree with the model to {check['max_relative_difference']:.2g} at {check['points']} points; "
                  f"wrote {output}", markup=False)

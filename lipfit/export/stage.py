@@ -21,6 +21,7 @@ import numpy as np
 
 from lipfit._version import __version__
 from lipfit.certify.certificates import best_certificate
+from lipfit.document import Document
 from lipfit.errors import LipfitError, UsageError, unknown_choice
 from lipfit.files.atomic import atomic_path
 from lipfit.files.hdf5 import json_safe
@@ -89,8 +90,25 @@ def agreement(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.max(np.abs(a - b)) / max(1.0, float(np.max(np.abs(b)))))
 
 
-def export_model(rec, path: str, fmt: str | None = None, inputs: dict[str, str] | None = None) -> dict[str, Any]:
-    """Export a model record to ``path``; returns the metadata stored in the file."""
+@dataclass(frozen=True)
+class Exported(Document):
+    """An export written: its ``path`` and ``format``, the Lipschitz bound ``certified_lipschitz``
+    recomputed from the exported weights (None when nothing is proven), the ``check`` of the
+    exported graph against the model, and the ``metadata`` stored in the file (its JSON)."""
+
+    path: str
+    format: str
+    certified_lipschitz: float | None
+    check: dict[str, Any]
+    metadata: dict[str, Any]
+
+    def to_json(self) -> dict[str, Any]:
+        return self.metadata
+
+
+def export_model(rec, path: str, fmt: str | None = None, inputs: dict[str, str] | None = None) -> Exported:
+    """Export a model record to ``path`` (:class:`Exported`: the certificate recomputed from the
+    exported weights, the check against the model and the metadata stored in the file)."""
 
     fmt = format_for(path, fmt)
     spec = FORMATS[fmt]
@@ -139,7 +157,7 @@ def export_model(rec, path: str, fmt: str | None = None, inputs: dict[str, str] 
     writer.write(graph, meta, out)
     with atomic_path(path) as tmp, open(tmp, "wb") as fh:
         fh.write(out.getbuffer())
-    return meta
+    return Exported(path, fmt, meta["certified_lipschitz"], meta["check"], meta)
 
 
 def read_metadata(path: str) -> dict[str, Any] | None:

@@ -29,6 +29,7 @@ from lipfit.bounds.second_order import (
     taylor_rows,
 )
 from lipfit.bounds.stage import generator_constant, parse_lg
+from lipfit.document import Document
 from lipfit.errors import LipfitError, UsageError
 from lipfit.fitting.backend import load_predictor
 
@@ -99,13 +100,48 @@ def prepare_predictions(rec, with_bound: bool, lg: float | str | tuple[float, ..
                           WeightFinder(ds.x), hessian_global, ds.box.contains(ds.x))
 
 
-def evaluate_points(ctx: PredictContext, x: np.ndarray) -> dict[str, Any]:
+@dataclass(frozen=True)
+class Prediction(Document):
+    """Predictions ``y`` (N, m) at the query rows and, with bars, each row's error ``bound``, whether
+    that bar is certified (``certified_rows``) and, with second-order bars, its ``order`` (1 or 2).
+
+    ``certified`` is whether the bars' assumptions hold (``reason``: the failing ones); a row's bar
+    is certified when they do and the row is in D (anywhere with ``lg_global``); ``outside`` counts
+    the rows outside D, ``second_order`` those whose bar is second-order; ``l_g`` (its source and
+    norm) and ``hessian`` (M) are the constants the bars use."""
+
+    y: np.ndarray
+    bound: np.ndarray | None = None
+    certified_rows: np.ndarray | None = None
+    order: np.ndarray | None = None
+    certified: bool | None = None
+    reason: str | None = None
+    outside: int = 0
+    second_order: int = 0
+    l_g: float | None = None
+    l_g_source: str | None = None
+    l_g_norm: str | None = None
+    lg_global: bool = False
+    hessian_global: bool = False
+    hessian: dict[str, Any] | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        arrays = {"y": self.y, "bound": self.bound, "certified_rows": self.certified_rows, "order": self.order}
+        out: dict[str, Any] = {k: None if v is None else v.tolist() for k, v in arrays.items()}
+        if self.bound is None:
+            return out
+        return {**out, "l_g": self.l_g, "l_g_source": self.l_g_source, "l_g_norm": self.l_g_norm,
+                "certified": self.certified, "reason": self.reason, "outside": self.outside,
+                "lg_global": self.lg_global, "second_order": self.second_order,
+                "hessian_global": self.hessian_global, "hessian": self.hessian}
+
+
+def evaluate_points(ctx: PredictContext, x: np.ndarray) -> Prediction:
     """Predictions (and bars, and per-row certified flags) at the rows of x."""
 
     y = ctx.pred.predict(x)
-    out: dict[str, Any] = {"y": y, "bound": None, "certified_rows": None, "order": None}
     if not ctx.with_bound:
-        return out
+        return Prediction(y)
     rec, gc = ctx.rec, ctx.gc
     ds = rec.dataset
     bar = pointwise_data_bound(x, y, ds.x, ds.y, gc.value, ds.site_noise, ds.metric)
@@ -124,19 +160,16 @@ def evaluate_points(ctx: PredictContext, x: np.ndarray) -> dict[str, Any]:
         bar = np.minimum(bar, b2)
     inside = ds.box.contains(x)
     rows = np.full(x.shape[0], ctx.labels["certified"]) & (inside | ctx.lg_global)
-    out.update(bound=bar, certified_rows=rows, l_g=gc.value, l_g_source=gc.source, l_g_norm=gc.norm,
-               certified=ctx.labels["certified"], reason=ctx.labels["not_certified_because"],
-               outside=int((~inside).sum()), lg_global=ctx.lg_global, second_order=second, order=order,
-               hessian_global=ctx.hessian_global,
-               hessian=None if ctx.curvature is None else ctx.curvature.to_json())
-    return out
+    return Prediction(y, bar, rows, order, ctx.labels["certified"], ctx.labels["not_certified_because"],
+                      int((~inside).sum()), second, gc.value, gc.source, gc.norm, ctx.lg_global, ctx.hessian_global,
+                      None if ctx.curvature is None else ctx.curvature.to_json())
 
 
-def predict_with_bound(rec, x: np.ndarray, with_bound: bool, lg: float | None,
-                       lg_global: bool = False, hessian_bound: float | str | None = None,
-                       hessian_global: bool = False) -> dict[str, Any]:
+def predict_with_bound(rec, x: np.ndarray, with_bound: bool = True,
+                       lg: float | str | tuple[float, ...] | None = None, *, lg_global: bool = False, hessian_bound: float | str | None = None,
+                       hessian_global: bool = False) -> Prediction:
     """Predictions at the rows of x and, with ``with_bound``, an error bar per row and whether it
-    is certified.
+    is certified (:class:`Prediction`).
 
     The bar is the lesser of the data-driven b(x) (:mod:`lipfit.bounds.data_bound`, which bounds the
     error of the delivered value, needs no l_f and is never above Lemma 1's bar) and the envelope

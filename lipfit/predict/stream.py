@@ -30,7 +30,15 @@ from lipfit.files.checksum import seal, verify
 from lipfit.files.guarded import hdf5_writer
 from lipfit.files.hdf5 import PREDICTIONS, label_dimensions, tag, write_provenance
 from lipfit.fitting.record import read_model
-from lipfit.predict.stage import FORMATS, check_points, evaluate_points, prepare_predictions, table_header, table_rows
+from lipfit.predict.stage import (
+    FORMATS,
+    Prediction,
+    check_points,
+    evaluate_points,
+    prepare_predictions,
+    table_header,
+    table_rows,
+)
 from lipfit.runtime.cluster import connect
 
 CHUNK = 100_000
@@ -148,19 +156,18 @@ _LOADED: dict[str, Any] = {}
 
 
 def _remote_chunk(model_path: str, digest: str, with_bound: bool, lg, lg_global: bool, hessian_bound,
-                  hessian_global: bool, x: np.ndarray) -> dict:
+                  hessian_global: bool, x: np.ndarray) -> Prediction:
     """A chunk's predictions on a Dask worker: the model is read and prepared once per worker."""
     key = f"{digest}:{with_bound}:{lg}:{lg_global}:{hessian_bound}:{hessian_global}"
     if key not in _LOADED:
         rec, _ = read_model(model_path)
         _LOADED[key] = prepare_predictions(rec, with_bound, lg, lg_global, hessian_bound=hessian_bound,
                                            hessian_global=hessian_global)
-    res = evaluate_points(_LOADED[key], x)
-    return {k: v for k, v in res.items() if k in ("y", "bound", "certified_rows", "outside", "second_order", "order")}
+    return evaluate_points(_LOADED[key], x)
 
 
 def _results(ctx, blocks: Iterator[np.ndarray], client, model: tuple[str, str] | None,
-             lg, hessian_bound, window: int) -> Iterator[tuple[np.ndarray, dict]]:
+             lg, hessian_bound, window: int) -> Iterator[tuple[np.ndarray, Prediction]]:
     if client is None:
         for x in blocks:
             yield x, evaluate_points(ctx, x)
@@ -216,9 +223,9 @@ def stream_predict(rec, points: str, output: str | None, with_bound: bool, lg: f
             sink.write(x, res)
             totals["rows"] += x.shape[0]
             if with_bound:
-                totals["certified"] += int(res["certified_rows"].sum())
-                totals["outside"] += int(res["outside"])
-                totals["second_order"] += int(res.get("second_order", 0))
+                totals["certified"] += int(res.certified_rows.sum())
+                totals["outside"] += res.outside
+                totals["second_order"] += res.second_order
         totals["files"] = sink.finish()
     if with_bound:
         totals.update(l_g=ctx.gc.value, l_g_source=ctx.gc.source, metric=ctx.rec.dataset.metric.label,
@@ -288,12 +295,12 @@ class _Sink:
             f.attrs["output_names"] = list(out_names)
             write_provenance(f, prov)
 
-    def write(self, x: np.ndarray, res: dict) -> None:
-        y, bound, rows = res["y"], res["bound"], res["certified_rows"]
+    def write(self, x: np.ndarray, res: Prediction) -> None:
+        y, bound, rows = res.y, res.bound, res.certified_rows
         s, e = self.row, self.row + x.shape[0]
         if self.kind in ("stdout", ".csv"):
             buf = io.StringIO()
-            csv.writer(buf, lineterminator="\n").writerows(table_rows(x, y, bound, rows, res.get("order")))
+            csv.writer(buf, lineterminator="\n").writerows(table_rows(x, y, bound, rows, res.order))
             self.fh.write(buf.getvalue())
         elif self.kind == ".npy":
             self.arrays[0][s:e] = y
@@ -301,7 +308,7 @@ class _Sink:
                 self.arrays[1][s:e] = bound
                 self.arrays[2][s:e] = rows
             if self.with_order:
-                self.arrays[3][s:e] = res["order"]
+                self.arrays[3][s:e] = res.order
         else:
             self.h5["x"][s:e] = x
             self.h5["y"][s:e] = y
@@ -309,7 +316,7 @@ class _Sink:
                 self.h5["bound"][s:e] = bound
                 self.h5["certified"][s:e] = rows.astype(np.int8)
             if self.with_order:
-                self.h5["order"][s:e] = res["order"]
+                self.h5["order"][s:e] = res.order
         self.row = e
 
     def finish(self) -> list[str]:

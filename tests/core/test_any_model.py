@@ -60,3 +60,25 @@ def test_the_model_file_round_trips(data, fake_backend, tmp_path):
     q = np.zeros((3, 2))
     np.testing.assert_array_equal(back.predict(q), model.predict(q))
     assert back.record.backend == "fake" and back.certified_lipschitz == 0.0
+
+
+def test_the_stage_functions_answer_with_typed_results(data, fake_backend):
+    """bound_model and predict_with_bound return typed reports whose JSON is the CLI's document."""
+    import json
+
+    from lipfit.stages import BoundReport, Prediction, bound_model, predict_with_bound
+
+    plain = lipfit.fit(data, method=fake_backend, certified=False)
+    report = bound_model(plain.record, lg=5.0)
+    assert isinstance(report, BoundReport) and report.l_f is None and not report.certified
+    assert report.sup_error_bound is None and report.sup_error_bound_best is None
+    assert "no certified Lipschitz bound" in report.reason
+    doc = json.loads(json.dumps(report.to_json()))
+    assert doc["reason"] == report.reason and doc["covering_radius"]["lower"] <= doc["covering_radius"]["upper"]
+    assert doc == plain.bound(lg=5.0)
+    q = np.random.default_rng(8).uniform(-1, 1, (7, 2))
+    res = predict_with_bound(plain.record, q, lg=5.0)
+    assert isinstance(res, Prediction) and res.y.shape == (7, 1) and res.bound.shape == (7,)
+    assert res.certified and res.outside == 0 and res.l_g == 5.0 and res.certified_rows.all()
+    assert json.loads(json.dumps(res.to_json()))["bound"] == res.bound.tolist()
+    assert predict_with_bound(plain.record, q, False).bound is None

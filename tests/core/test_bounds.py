@@ -66,7 +66,9 @@ def test_bound_is_never_below_the_observed_error(system, method, noise):
     assert b["covering_radius"]["lower"] <= b["covering_radius"]["upper"]
     data = b["sup_error_bound_data"]
     assert b["check"]["observed_sup_error"] <= data["upper"] <= b["sup_error_bound_tight"] * (1 + 1e-12)
-    json.dumps(b)
+    doc = json.loads(json.dumps(b.to_json()))
+    assert doc["sup_error_bound"] == b.sup_error_bound and doc["l_g"] == b.l_g == b.generator["l_g"]
+    assert b.sup_error_bound_best == min(b.sup_error_bound, data["upper"], b["sup_error_bound_tight"])
     # the pointwise bound holds at every test point
     from lipfit.fitting.backend import load_predictor
 
@@ -110,7 +112,7 @@ def test_probable_covering_radius_fails_at_most_at_rate_delta():
     The same check rejects half of h_delta, so it has the power to catch a formula too small."""
     box = Box.from_arrays([0.0, 0.0], [1.0, 2.0])
     n, delta, trials = 200, 0.2, 300
-    h = probable_covering_radius(box, n, delta)["covering_radius"]
+    h = probable_covering_radius(box, n, delta).covering_radius
     rng = np.random.default_rng(7)
     fails = halves = 0
     for _ in range(trials):
@@ -126,12 +128,13 @@ def test_probable_covering_radius_fails_at_most_at_rate_delta():
 def test_probability_and_plan():
     box = Box.from_arrays([-2, -10, -2], [2, 10, 2])
     p = probable_covering_radius(box, 527, 0.05)
-    cells = np.prod(p["grid"])
+    cells = np.prod(p.grid)
     assert cells * (1 - 1 / cells) ** 527 <= 0.05
-    assert p["covering_radius"] == pytest.approx(np.sqrt(((box.widths / p["grid"]) ** 2).sum()))
+    assert p.covering_radius == pytest.approx(np.sqrt(((box.widths / p.grid) ** 2).sum()))
+    assert p.to_json()["n_uniform"] == 527 and p["covering_radius"] == p.covering_radius
     plan = plan_samples(box, 10.0, 5.0, 0.05)
-    assert plan["covering_radius"] * 10 <= 5.0
-    smaller = probable_covering_radius(box, plan["n"] - 1, 0.05)["covering_radius"]
+    assert plan.covering_radius * 10 <= 5.0
+    smaller = probable_covering_radius(box, plan.n - 1, 0.05).covering_radius
     assert smaller * 10 > 5.0
 
 
@@ -227,26 +230,6 @@ def test_contraction_constraint_gradients_match_finite_differences():
         con = _eigen_constraint(lin, sign, t_coeff, 0.3, iu)
         fd = approx_fprime(v, con["fun"], 1e-7)
         assert np.allclose(con["jac"](v), fd, rtol=1e-5, atol=1e-5 * np.abs(fd).max())
-
-
-@pytest.mark.torch
-@pytest.mark.parametrize("method", ["p3", "mse"])
-def test_bounds_for_network_backends(method):
-    ds = sample(plan_sample(None, "pendulum", False, None, 60, "uniform", None, 0))
-    opts = {"width": 16, "depth": 2, "steps": 200, "polish": 0, "seed": 0}
-    if method == "p3":
-        opts["rho"] = 0.1
-    b = bound_model(fit(ds, method, options=opts), check=True)
-    # the MLP's bound uses its best verified constant (product / ECLipsE-Fast / LipSDP-Neuron)
-    assert b["l_f"] is not None and b["certified"]
-    if method == "mse":
-        from lipfit.certify.certificates import certified_bounds
-        from lipfit.fitting.backend import load_predictor
-
-        assert b["l_f"] == min(c["value"] for c in certified_bounds(load_predictor(fit(ds, method, options=opts))))
-    obs = b["check"]["observed_sup_error"]
-    assert obs <= b["sup_error_bound_data"]["upper"] and obs <= b["sup_error_bound_tight"]
-    assert b["sup_error_bound_best"] <= b["sup_error_bound_tight"]
 
 
 @pytest.mark.parametrize("lg", [0.3, 4.0, 80.0])

@@ -14,7 +14,6 @@ import pytest
 import lipfit
 from lipfit.data.chords import chord_samples
 from lipfit.data.trajectories import Measured
-from lipfit.domain import Box
 from lipfit.systems.registry import registered_systems
 
 
@@ -37,14 +36,14 @@ def test_second_order_bars_outside_d_fall_back_to_first_order(bent_model):
     q = np.array([[0.37], [0.81], [1.3], [1.6], [2.0]])
     res = predict_with_bound(bent_model.record, q, True, 2.0, lg_global=True, hessian_bound=0.03)
     truth = _bent(q)[:, 0]
-    err = np.abs(res["y"][:, 0] - truth)
-    assert np.all(err <= res["bound"]), (err, res["bound"])
-    assert res["certified_rows"].all()
-    assert list(res["order"][2:]) == [1, 1, 1]  # M holds on D only: first-order bars outside
-    assert res["order"][0] == 2 and res["order"][1] == 2  # inside D the curvature bar is tighter
+    err = np.abs(res.y[:, 0] - truth)
+    assert np.all(err <= res.bound), (err, res.bound)
+    assert res.certified_rows.all()
+    assert list(res.order[2:]) == [1, 1, 1]  # M holds on D only: first-order bars outside
+    assert res.order[0] == 2 and res.order[1] == 2  # inside D the curvature bar is tighter
     declared = predict_with_bound(bent_model.record, q, True, 2.0, lg_global=True, hessian_bound=0.03,
                                   hessian_global=True)
-    assert declared["order"][2] == 2  # the user's declaration is taken (and is false here)
+    assert declared.order[2] == 2  # the user's declaration is taken (and is false here)
 
 
 def test_predict_cli_writes_which_bar_each_row_carries(bent_model, cli, tmp_path):
@@ -105,8 +104,8 @@ def test_a_curvature_bound_the_data_refute_is_not_certified(bent_model):
     from lipfit.predict.stage import predict_with_bound
 
     res = predict_with_bound(bent_model.record, np.array([[0.5]]), True, 2.0, hessian_bound=1e-6)
-    assert not res["certified"] and "the data imply M >=" in res["reason"]
-    assert not res["certified_rows"].any()
+    assert not res.certified and "the data imply M >=" in res.reason
+    assert not res.certified_rows.any()
 
 
 def test_adaptive_sampling_with_a_refuted_lg_is_not_certified_and_stops():

@@ -241,14 +241,14 @@ def test_a_model_from_trajectories_has_certified_bars_that_hold(tmp_path, pendul
     q = ds.x[pick] + rng.normal(scale=0.02, size=(300, 2))
     q = np.clip(q, ds.box.lo, ds.box.hi)
     res = predict_with_bound(rec, q, True, None)
-    assert res["certified"] and res["l_g_source"] == "user", res["reason"]
-    err = np.linalg.norm(res["y"] - s.func(q), axis=1)
-    assert np.all(err <= res["bound"])
+    assert res.certified and res.l_g_source == "user", res.reason
+    err = np.linalg.norm(res.y - s.func(q), axis=1)
+    assert np.all(err <= res.bound)
     # the per-sample eps_i give tighter bars than eps-bar for every sample would
     from lipfit.bounds.data_bound import pointwise_data_bound
 
-    uniform = pointwise_data_bound(q, res["y"], ds.x, ds.y, _lg(s), ds.noise_bound)
-    assert np.median(res["bound"]) < np.median(uniform)
+    uniform = pointwise_data_bound(q, res.y, ds.x, ds.y, _lg(s), ds.noise_bound)
+    assert np.median(res.bound) < np.median(uniform)
 
 
 def test_simulate_against_measurements_with_a_certified_bound(cli, tmp_path):
