@@ -58,3 +58,18 @@ def lipfit_script() -> str:
     if not script.exists():
         raise RuntimeError(f"the lipfit console script is not installed beside {sys.executable}")
     return str(script)
+
+
+def metric_distance(m, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """||a - b|| in the weighted metric ``m``, row by row, computed directly from its definition."""
+    v = np.abs(a - b) * m.w(a.shape[-1])
+    return {1.0: v.sum(-1), 2.0: np.sqrt((v**2).sum(-1)), np.inf: v.max(-1)}[m.p]
+
+
+def pair_slopes(f, m, rng, n: int = 4000, dim: int = 3) -> float:
+    """The largest ||f(a) - f(b)|| / ||a - b|| over random and short random pairs in [-1, 1]^dim,
+    less 1e-9 relative: the certificates are the exact functions', and the float64 evaluations of
+    pairs 1e-3 apart differ from them by rounding amplified a thousandfold."""
+    a = rng.uniform(-1, 1, (n, dim))
+    b = np.vstack([rng.uniform(-1, 1, (n // 2, dim)), a[n // 2:] + 1e-3 * rng.standard_normal((n - n // 2, dim))])
+    return float((np.linalg.norm(f(a) - f(b), axis=1) / metric_distance(m, a, b)).max()) * (1 - 1e-9)

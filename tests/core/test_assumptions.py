@@ -177,27 +177,3 @@ def test_kirszbraun_certificate_names_its_theorem_and_tolerance(paper_data):
     how = fit(ds, "kirszbraun").certificate.method
     assert "Azagra" in how and "tolerance 1e-12" in how
 
-
-@pytest.mark.torch
-def test_sandwich_fused_evaluation_is_the_certified_layers_to_rounding():
-    """A Sandwich LipNet multiplies adjacent layers' matrices once; the map agrees with applying
-    the certified layers one by one to 1e-12 (the claim the docs make)."""
-    import torch
-
-    from lipfit_lipnet.network import LipNet, NetConfig
-
-    torch.manual_seed(0)
-    net = LipNet(NetConfig(3, 2, "sandwich", 16, 3, "relu", True), 2.0, np.zeros(3), np.zeros(2)).double().eval()
-    with torch.no_grad():
-        for p in net.parameters():
-            p.add_(0.3 * torch.randn_like(p))
-    x = 3 * torch.randn(500, 3, dtype=torch.float64)
-    with torch.no_grad():
-        fused = net(x)
-        s = torch.exp(0.5 * net.log_eta)
-        h = s * (x - net.x_shift)
-        for layer in net.hidden:
-            h = layer(h)
-        by_layer = s * net.out(h) + net.out_bias + net.y_shift
-    scale = float(by_layer.abs().max())
-    assert float((fused - by_layer).abs().max()) <= 1e-12 * scale

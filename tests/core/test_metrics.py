@@ -18,29 +18,15 @@ from lipfit.errors import UsageError
 from lipfit.exact.cones import ConeEnvelope, upper_bruteforce
 from lipfit.metric import Metric
 
-from tests.helpers import edit_h5, random_data
+from tests.helpers import edit_h5, metric_distance, pair_slopes, random_data
 
 METRICS = [Metric("l1"), Metric("linf"), Metric("l2", (0.5, 2.0, 1.5)), Metric("l1", (3.0, 0.2, 1.0)),
            Metric("linf", (0.7, 1.3, 4.0))]
 IDS = ["l1", "linf", "wl2", "wl1", "wlinf"]
 
 
-def _brute_dist(m: Metric, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    v = np.abs(a - b) * m.w(a.shape[-1])
-    return {1.0: v.sum(-1), 2.0: np.sqrt((v**2).sum(-1)), np.inf: v.max(-1)}[m.p]
-
-
 def _box(n: int = 3) -> Box:
     return Box.from_arrays([-1.0] * n, [1.0] * n)
-
-
-def _pair_slopes(f, m: Metric, rng, n: int = 4000, dim: int = 3) -> float:
-    """The largest ||f(a) - f(b)|| / ||a - b|| over random and short random pairs in [-1, 1]^dim,
-    less 1e-9 relative: the certificates are the exact functions', and the float64 evaluations of
-    pairs 1e-3 apart differ from them by rounding amplified a thousandfold."""
-    a = rng.uniform(-1, 1, (n, dim))
-    b = np.vstack([rng.uniform(-1, 1, (n // 2, dim)), a[n // 2:] + 1e-3 * rng.standard_normal((n - n // 2, dim))])
-    return float((np.linalg.norm(f(a) - f(b), axis=1) / _brute_dist(m, a, b)).max()) * (1 - 1e-9)
 
 
 # --- the metric itself ----------------------------------------------------------------------------
@@ -48,9 +34,9 @@ def _pair_slopes(f, m: Metric, rng, n: int = 4000, dim: int = 3) -> float:
 def test_distances_and_conversions(m):
     rng = np.random.default_rng(0)
     a, b = rng.standard_normal((500, 3)), rng.standard_normal((500, 3))
-    assert np.allclose(m.dist(a, b), _brute_dist(m, a, b), rtol=1e-14)
+    assert np.allclose(m.dist(a, b), metric_distance(m, a, b), rtol=1e-14)
     v = rng.standard_normal((20000, 3))
-    l2, mv = np.linalg.norm(v, axis=1), _brute_dist(m, v, 0 * v)
+    l2, mv = np.linalg.norm(v, axis=1), metric_distance(m, v, 0 * v)
     # ||I||_{2 -> M} and ||I||_{M -> 2}: never exceeded, and nearly attained by random directions
     assert (mv / l2).max() <= m.from_l2(3) and (mv / l2).max() >= 0.9 * m.from_l2(3)
     assert (l2 / mv).max() <= m.to_l2(3) and (l2 / mv).max() >= 0.9 * m.to_l2(3)
@@ -63,10 +49,10 @@ def test_per_input_constants_convert_exactly(m):
     L = m.lipschitz_of_per_input(l)
     rng = np.random.default_rng(1)
     dx = rng.standard_normal((20000, 3))
-    assert ((np.abs(dx) * l).sum(1) <= L * _brute_dist(m, dx, 0 * dx) * (1 + 1e-12)).all()
+    assert ((np.abs(dx) * l).sum(1) <= L * metric_distance(m, dx, 0 * dx) * (1 + 1e-12)).all()
     w = m.w(3)
     worst = {"l1": np.eye(3)[np.argmax(l / w)], "l2": l / w**2, "linf": 1 / w}[m.name]
-    assert (np.abs(worst) * l).sum() == pytest.approx(L * _brute_dist(m, worst, 0 * worst), rel=1e-12)
+    assert (np.abs(worst) * l).sum() == pytest.approx(L * metric_distance(m, worst, 0 * worst), rel=1e-12)
 
 
 def test_weights_must_be_positive_and_match_the_inputs():
@@ -93,7 +79,7 @@ def test_ldata_matches_brute_force(n, k, seed):
     m = METRICS[k]
     rng = np.random.default_rng(seed)
     x, y = random_data(rng, n, 3, 2)
-    brute = max(np.linalg.norm(y[i] - y[j]) / _brute_dist(m, x[i], x[j]) for i, j in itertools.combinations(range(n), 2))
+    brute = max(np.linalg.norm(y[i] - y[j]) / metric_distance(m, x[i], x[j]) for i, j in itertools.combinations(range(n), 2))
     assert lipschitz_data(x, y, metric=m).value == pytest.approx(brute, rel=1e-13)
 
 
@@ -113,8 +99,8 @@ def test_covering_radius_bracket_holds(m):
     x = rng.uniform(-1, 1, (60, 3))
     h = covering_radius(x, _box(), 1e-3, metric=m)
     dense = np.vstack([rng.uniform(-1, 1, (200_000 - 8, 3)), _box().vertices()])
-    seen = max(_brute_dist(m, dense[s:s + 20000, None, :], x[None]).min(axis=1).max() for s in range(0, 200_000, 20000))
-    at = _brute_dist(m, np.asarray(h.argmax)[None, None, :], x[None]).min()
+    seen = max(metric_distance(m, dense[s:s + 20000, None, :], x[None]).min(axis=1).max() for s in range(0, 200_000, 20000))
+    at = metric_distance(m, np.asarray(h.argmax)[None, None, :], x[None]).min()
     assert at == pytest.approx(h.lower, rel=1e-12) and seen <= h.upper
 
 
@@ -125,7 +111,7 @@ def test_pointwise_data_bound_tree_equals_all_pairs(m):
     q = rng.uniform(-1, 1, (300, 3))
     fq = np.sin(q[:, :2])
     fast = pointwise_data_bound(q, fq, x, y, 1.7, 0.01, m)
-    d = _brute_dist(m, q[:, None, :], x[None])
+    d = metric_distance(m, q[:, None, :], x[None])
     brute = (np.linalg.norm(fq[:, None] - y[None], axis=2) + 1.7 * d + 0.01).min(axis=1)
     assert np.all(fast >= brute) and np.allclose(fast, brute, rtol=1e-12)
 
@@ -159,7 +145,7 @@ def test_extension_certificates_hold_in_the_metric(data, method, m):
     model = lipfit.fit(data, method, metric=m.name, input_weights=",".join(map(str, m.w(3))) if m.weights else "none")
     assert model.record.dataset.metric == m
     cert = model.certified_lipschitz
-    assert _pair_slopes(model.predict, m, np.random.default_rng(7)) <= cert
+    assert pair_slopes(model.predict, m, np.random.default_rng(7)) <= cert
     assert model.record.dataset.lipschitz_data == lipschitz_data(data.x, data.y, metric=m).value
     assert np.allclose(model.predict(data.x), data.y, atol=1e-12)  # still an interpolant
 
@@ -167,26 +153,10 @@ def test_extension_certificates_hold_in_the_metric(data, method, m):
 def test_kirszbraun_in_weighted_l2(data):
     m = Metric("l2", (0.5, 2.0, 1.5))
     model = lipfit.fit(data, "kirszbraun", input_weights="0.5,2,1.5")
-    assert _pair_slopes(model.predict, m, np.random.default_rng(8), n=600) <= model.certified_lipschitz
+    assert pair_slopes(model.predict, m, np.random.default_rng(8), n=600) <= model.certified_lipschitz
     assert np.allclose(model.predict(data.x), data.y, atol=1e-7)
     with pytest.raises(UsageError, match="Hilbert"):
         lipfit.fit(data, "kirszbraun", metric="linf")
-
-
-@pytest.mark.torch
-@pytest.mark.parametrize("method", ["p1", "mse"])
-@pytest.mark.parametrize("m", [Metric("l1", (3.0, 0.2, 1.0)), Metric("linf", (0.7, 1.3, 4.0))], ids=["wl1", "wlinf"])
-def test_networks_certified_in_the_metric(data, method, m):
-    model = lipfit.fit(data, method, metric=m.name, input_weights=",".join(map(str, m.w(3))), width=16, depth=2,
-                       steps=60, seed=0)
-    from lipfit.certify.certificates import certified_bounds
-    from lipfit.fitting.backend import load_predictor
-
-    bounds = certified_bounds(load_predictor(model.record))
-    assert bounds
-    slope = _pair_slopes(model.predict, m, np.random.default_rng(9))
-    for b in bounds:
-        assert slope <= b["value"], b
 
 
 # --- bounds, bars and the per-input l_g ------------------------------------------------------------

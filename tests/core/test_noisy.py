@@ -12,6 +12,7 @@ from lipfit.data.sampling import plan_sample, sample
 from lipfit.domain import Box
 from lipfit.fitting.stage import fit
 from lipfit.systems.registry import registered_systems
+from tests.helpers import torch_available
 
 
 @pytest.mark.parametrize("system,noise", [("sine", 0.1), ("sine", 0.03), ("linear", 0.05)])
@@ -47,26 +48,17 @@ def test_lipschitz_auto_fits_within_the_tolerance_its_constant_needs():
     assert r <= rec.config["eps"] * (1 + 1e-9)
 
 
-@pytest.mark.torch
-def test_lipnet_eps_auto_is_scored_by_the_extension_and_uses_the_tolerant_constant():
-    ds = sample(plan_sample(None, "sine", False, None, 80, "uniform", 0.1, 0))
-    rec = fit(ds, "p3", options={"eps": "auto", "seed": 0, "width": 8, "depth": 2, "steps": 40, "polish": 0})
-    auto = rec.config["auto"]
-    assert "midpoint" in auto["scored_by"] and rec.config["eps"] == auto["chosen"]
-    assert rec.config["lipschitz_reference"] < ds.lipschitz_data
-    assert rec.certificate.upper <= rec.config["lipschitz_reference"] * 1.1 * (1 + 1e-12)
-
-
-@pytest.mark.torch
 def test_bad_auto_requests_get_one_line(cli, tmp_path):
     data = tmp_path / "d.h5"
     assert cli("sample", "--generator", "sine", "--n", "40", "--noise", "0.1", "-o", str(data)).exit_code == 0
-    for args, needle in ((["--method", "mse", "--eps", "auto"], "has none"),
-                         (["--method", "midpoint", "--eps", "auto", "--cv", "1"], "--cv"),
-                         (["--method", "p1", "--lipschitz", "auto"], "valid:"),
-                         (["--method", "midpoint", "--eps", "auto", "--lipschitz", "auto"], "one of them"),
-                         (["--method", "midpoint", "--eps", "lots"], "'auto'"),
-                         (["--method", "midpoint", "--cv", "3"], "--cv applies")):
+    cases = [(["--method", "midpoint", "--eps", "auto", "--cv", "1"], "--cv"),
+             (["--method", "midpoint", "--eps", "auto", "--lipschitz", "auto"], "one of them"),
+             (["--method", "midpoint", "--eps", "lots"], "'auto'"),
+             (["--method", "midpoint", "--cv", "3"], "--cv applies")]
+    if torch_available():  # the network methods' refusals
+        cases += [(["--method", "mse", "--eps", "auto"], "has none"),
+                  (["--method", "p1", "--lipschitz", "auto"], "valid:")]
+    for args, needle in cases:
         out = tmp_path / "m.h5"
         r = cli("fit", str(data), *args, "-o", str(out))
         assert r.exit_code == 2 and needle in r.stderr and len(r.stderr.strip().splitlines()) == 1, (args, r.stderr)

@@ -82,14 +82,13 @@ def test_every_backend_streams(cli, tmp_path, models, name):
     np.testing.assert_array_equal(np.load(out), lipfit.load(str(models[name])).predict(x))
 
 
-@pytest.mark.torch
 def test_chunks_on_a_dask_cluster(cli, tmp_path, models, dask_client):
     x, pts = _points(tmp_path, 3000, "npy")
     out = tmp_path / "y.h5"
-    r = cli("predict", str(models["p1"]), str(pts), "--with-bound", "--lg", "6", "--chunk", "250",
+    r = cli("predict", str(models["midpoint"]), str(pts), "--with-bound", "--lg", "6", "--chunk", "250",
             "--scheduler", dask_client.scheduler.address, "-o", str(out))
     assert r.exit_code == 0, r.output
-    y, bar, certified = lipfit.load(str(models["p1"])).predict(x, return_bound=True, lg=6.0)
+    y, bar, certified = lipfit.load(str(models["midpoint"])).predict(x, return_bound=True, lg=6.0)
     with h5py.File(out, "r") as f:
         np.testing.assert_array_equal(f["y"][:], y)
         np.testing.assert_array_equal(f["bound"][:], bar)
