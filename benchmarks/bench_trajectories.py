@@ -122,7 +122,7 @@ def run_system(name: str, spread: float, rng: np.random.Generator) -> None:
     ds, dropped = chord_dataset(m, NOISE, lg, "auto", wide, "given", "benchmark")
     err = np.linalg.norm(ds.y - system.func(ds.x), axis=1)
     print(f"\n## {name}, initial states in the middle {spread:.0%} of its box: {ds.n_points} samples from 12 trajectories (dropped {dropped}); l_g = {lg:.4g}")
-    print(f"| derivative | RMS error | max error |\n|---|---|---|")
+    print("| derivative | RMS error | max error |\n|---|---|---|")
     print(f"| lipfit chords (stride auto) | {np.sqrt(np.mean(err**2)):.4g} | {err.max():.4g} |")
     for k, (rms, mx) in sindy_derivative_errors(system, times, measured).items():
         print(f"| {k} | {rms:.4g} | {mx:.4g} |")
@@ -151,8 +151,8 @@ def run_system(name: str, spread: float, rng: np.random.Generator) -> None:
     pick = rng.choice(ds.n_points, 2000)
     q = np.clip(ds.x[pick] + rng.normal(scale=0.05, size=(2000, box.dim)), wide.lo, wide.hi)
     res = predict_with_bound(mid, q, True, None)
-    fails = int((np.linalg.norm(res["y"] - system.func(q), axis=1) > res["bound"]).sum())
-    print(f"certified bars of the midpoint model (certified: {res['certified']}): median {np.median(res['bound']):.4g}, "
+    fails = int((np.linalg.norm(res.y - system.func(q), axis=1) > res.bound).sum())
+    print(f"certified bars of the midpoint model (certified: {res.certified}): median {np.median(res.bound):.4g}, "
           f"{fails} of 2,000 fail")
 
 

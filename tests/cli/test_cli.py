@@ -106,8 +106,6 @@ def test_help_is_fast_and_imports_no_torch_or_scipy():
 def test_commands_reference_is_in_sync():
     from lipfit.cli.reference import render_reference
 
-    from tests.helpers import ROOT
-
     page = (ROOT / "docs" / "commands.md").read_text()
     assert page == render_reference(), "docs/commands.md is stale: python -m lipfit.cli.reference > docs/commands.md"
     for name in ("sample", "fit", "certify", "simulate", "bound", "predict", "info", "backends"):

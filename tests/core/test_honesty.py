@@ -14,7 +14,6 @@ import lipfit
 
 torch = pytest.importorskip("torch")
 
-from lipfit.exact.rigor import spectral_norm_upper  # noqa: E402
 
 from tests.helpers import edit_h5
 

@@ -5,7 +5,6 @@ the predictions 0.2.0 computed from them)."""
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest

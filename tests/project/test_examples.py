@@ -465,7 +465,6 @@ def test_a_record_keeps_the_resolved_options_and_the_commit(tmp_path):
     import lipfit
     from lipfit.fitting.record import write_model
 
-    mr = _make_results()
     ds = lipfit.sample(str(ROOT / "examples/box.yaml"), n=30, seed=0)
     rec = lipfit.fit(ds, method="midpoint", lipschitz=9.0).record
     write_model(str(tmp_path / "m.h5"), rec, {"command": "fit", "options": {"method": "midpoint", "lipschitz": 9.0},

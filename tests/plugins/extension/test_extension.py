@@ -1,6 +1,5 @@
 """The exact backend: interpolation, Lipschitz constant over data and queries, brute force."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest

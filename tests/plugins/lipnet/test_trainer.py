@@ -256,8 +256,6 @@ def test_lipnets_do_not_take_a_training_precision():
 
 
 def test_the_paper_mlp_preset_is_a_valid_fit_config():
-    from pathlib import Path
-
     from lipfit.fitting.stage import load_fit_config, plan_fit
 
     path = ROOT / "examples" / "presets" / "mlp-paper.yaml"
