@@ -47,7 +47,7 @@ class AffinePredictor(Predictor):
 
 class AffineBackend(Backend):
     name = "affine"
-    version = "0.3.0"
+    version = "0.4.0"
     methods = ("lstsq",)
 
     def fit(self, ds, method, options, progress) -> ModelRecord:

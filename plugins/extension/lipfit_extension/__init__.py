@@ -1,3 +1,3 @@
 """Exact minimal-Lipschitz extensions for lipfit (backend ``extension``)."""
 
-__version__ = "0.3.0"
+__version__ = "0.4.0"

@@ -1,3 +1,3 @@
 """Lipschitz-bounded networks for lipfit (backends ``lipnet`` and ``mlp``)."""
 
-__version__ = "0.3.0"
+__version__ = "0.4.0"
