@@ -6,12 +6,15 @@ STAMP := $(VENV)/.installed
 # torch is pinned to the CPU build that installs from a local wheel here; see README for CUDA.
 TORCH ?= torch==2.13.0
 
-.PHONY: install demo full test test-slow test-fast bench clean
+.PHONY: install demo full test test-slow test-fast bench wheels clean
 
 $(STAMP): pyproject.toml plugins/extension/pyproject.toml plugins/lipnet/pyproject.toml
 	$(PY) -m venv $(VENV)
-	$(BIN)/pip install -q "$(TORCH)" -e ".[test,plot,sklearn,xarray,onnx,dask,sindy]" -e plugins/extension -e plugins/lipnet \
-	  -e examples/plugin
+	@# the distributions were named lipfit, lipfit-extension and lipfit-lipnet before 0.4: a venv
+	@# made before then holds them under those names
+	-@$(BIN)/pip uninstall -q -y lipfit lipfit-extension lipfit-lipnet 2>/dev/null
+	$(BIN)/pip install -q "$(TORCH)" -e ".[test,plot,sklearn,xarray,onnx,dask,sindy,release]" -e plugins/extension \
+	  -e plugins/lipnet -e examples/plugin
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -38,8 +41,14 @@ test-slow: $(STAMP)
 test-fast: $(STAMP)
 	LIPFIT_TEST_WITHOUT_TORCH=1 $(PYTEST) -m "not slow and not torch" tests/core tests/cli
 
+# wheels and sdists of the core and both plugins into dist/ (with the set-up's setuptools; the
+# version of each is its package's __version__)
+wheels: $(STAMP)
+	rm -rf dist
+	for src in . plugins/extension plugins/lipnet; do $(BIN)/python -m build -q --no-isolation -o dist $$src || exit 1; done
+
 bench: $(STAMP)
 	PATH="$(CURDIR)/$(BIN):$$PATH" bash benchmarks/run_all.sh
 
 clean:
-	rm -rf $(VENV) out
+	rm -rf $(VENV) out dist

@@ -1,4 +1,4 @@
-"""scikit-learn estimators (the optional extra ``lipfit[sklearn]``).
+"""scikit-learn estimators (the optional extra ``lipfit-certified[sklearn]``).
 
 :class:`LipschitzRegressor` fits any lipfit method — the exact extensions (``mcshane``,
 ``whitney``, ``midpoint``, ``kirszbraun``), the LipNets (``p1``, ``p2``, ``p3``) and the plain MLP

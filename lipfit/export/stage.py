@@ -52,7 +52,7 @@ class ExportFormat:
 FORMATS: dict[str, ExportFormat] = {
     # torch lives in the lipnet plugin (the core never imports it)
     "torch": ExportFormat(".pt2", 1e-12, "the lipnet plugin and torch", "lipfit_lipnet.export_torch"),
-    "onnx": ExportFormat(".onnx", 1e-9, "the onnx extra: pip install 'lipfit[onnx]'", "lipfit.export.onnx_graph"),
+    "onnx": ExportFormat(".onnx", 1e-9, "the onnx extra: pip install 'lipfit-certified[onnx]'", "lipfit.export.onnx_graph"),
 }
 
 CERTIFICATE_RTOL = 1e-12

@@ -1,4 +1,4 @@
-"""Report figures (matplotlib, an optional extra: ``pip install 'lipfit[plot]'``).
+"""Report figures (matplotlib, an optional extra: ``pip install 'lipfit-certified[plot]'``).
 
 * error over time of one or more simulations (the paper's Fig. 2);
 * the learned model's error against measured trajectories, with the certified bound;
@@ -25,7 +25,7 @@ def _pyplot():
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError as exc:
-        raise LipfitError("plots need matplotlib: pip install 'lipfit[plot]'") from exc
+        raise LipfitError("plots need matplotlib: pip install 'lipfit-certified[plot]'") from exc
     return plt
 
 

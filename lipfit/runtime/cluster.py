@@ -25,7 +25,7 @@ def connect(scheduler: str | None, workers: int | None):
         import dask
         from dask.distributed import Client, LocalCluster
     except ImportError:
-        raise LipfitError("this needs Dask: pip install 'lipfit[dask]'") from None
+        raise LipfitError("this needs Dask: pip install 'lipfit-certified[dask]'") from None
     import logging
 
     if scheduler:
