@@ -15,14 +15,15 @@ from typing import Any
 import numpy as np
 
 from lipfit.bounds.stage import BoundRequest, bound_model
-from lipfit.certify.certificates import best_certificate
 from lipfit.certify.stage import certify_record
 from lipfit.data.dataset import Dataset
 from lipfit.dynamics.simulate import simulate_model
 from lipfit.errors import UsageError
 from lipfit.export.stage import export_model
 from lipfit.fitting.backend import load_predictor
+from lipfit.fitting.certificates import best_certificate
 from lipfit.fitting.record import ModelRecord, write_model
+from lipfit.fitting.stage import extend_stage
 from lipfit.predict.stage import check_points, predict_with_bound
 
 
@@ -75,6 +76,13 @@ class Model:
     @property
     def lipschitz_data(self) -> float:
         return float(self.dataset.lipschitz_data)
+
+    def with_residual_extension(self) -> Model:
+        """This model plus the least-Lipschitz extension of its training residuals
+        (``lipfit fit MODEL --residual-extension``): it interpolates every training datum and is
+        certified the sum of the parts' bounds (:mod:`lipfit.fitting.residual`)."""
+
+        return Model(*extend_stage(self.record, {}))
 
     # --- the stages -------------------------------------------------------------------------
     def predict(self, x: Any, return_bound: bool = False, lg: float | None = None,

@@ -21,6 +21,8 @@ from lipfit.dynamics.simulate import simulate as simulate_dynamics
 from lipfit.export.stage import Exported, export_model
 from lipfit.fitting.backend import discover, load_backend, load_predictor, register_backend, unregister_backend
 from lipfit.fitting.record import Certificate, ModelRecord, read_model, write_model
+from lipfit.fitting.residual import add_residual_extension
+from lipfit.predict.bars import certified_bars
 from lipfit.predict.stage import Prediction, predict_with_bound
 from lipfit.systems.registry import System, registered_systems, resolve_generator
 
@@ -28,9 +30,9 @@ __all__ = [
     "load_domain", "parse_domain", "System", "resolve_generator", "registered_systems",
     "SampleRequest", "plan_sample", "import_dataset", "make_dataset", "lipschitz_data",
     "lipschitz_data_reference", "read_dataset", "write_dataset", "ModelRecord", "Certificate",
-    "read_model", "write_model", "discover", "load_backend", "load_predictor", "register_backend",
+    "read_model", "write_model", "add_residual_extension", "discover", "load_backend", "load_predictor", "register_backend",
     "unregister_backend", "CertifyRow", "certify_record", "empirical_lipschitz", "simulate_dynamics",
     "covering_radius", "weighted_covering", "BoundRequest", "BoundReport", "bound_model", "pointwise_bound",
     "SamplePlan", "plan_samples", "CoveringPlan", "probable_covering_radius", "Prediction", "predict_with_bound",
-    "Exported", "export_model",
+    "certified_bars", "Exported", "export_model",
 ]

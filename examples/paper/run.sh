@@ -48,9 +48,11 @@ lipfit fit data.h5 --method kirszbraun -o kirszbraun.h5
 lipfit fit data.h5 --method p1 --layer sandwich --seed 0 "${p1_args[@]}" -o p1.h5
 lipfit fit data.h5 --method p3 --rho 0.1 --layer sandwich --seed 0 "${p3_args[@]}" -o p3.h5
 lipfit fit data.h5 --method mse --seed 0 "${mlp_args[@]}" -o mlp.h5
+echo "== the P1 network plus the exact extension of its residuals: it interpolates (seconds, no refit)"
+lipfit fit p1.h5 --residual-extension -o p1_exact.h5
 echo "== certify (Table I, short; the quick search for the empirical constants)"
 # shellcheck disable=SC2086
-lipfit certify mlp.h5 p1.h5 p3.h5 kirszbraun.h5 --test test.h5 ${CERTIFY_EXTRA:---effort quick}
+lipfit certify mlp.h5 p1.h5 p3.h5 kirszbraun.h5 p1_exact.h5 --test test.h5 ${CERTIFY_EXTRA:---effort quick}
 n_sim="${SIM_N:-50}"
 t_final="${T_FINAL:-10}"
 echo "== simulate $n_sim test initial conditions for $t_final s (Figs. 2-4)"

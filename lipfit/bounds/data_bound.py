@@ -22,6 +22,20 @@ and — with the backend's evaluation-error bound charged — of the values ``pr
 ||x - x_i|| is the model's :class:`~lipfit.metric.Metric` on the inputs (Euclidean by default) and
 l_g, l_f are constants in it; outputs are Euclidean.  A cell's half-diagonal rho is then the
 metric's norm of its half-widths.
+
+**The envelope bar.**  Each output g_k of such a g is l_g-Lipschitz too and within eps_i of y_ik,
+so it lies between the envelopes l_k(x) = max_i (y_ik - eps_i - l_g ||x - x_i||) and
+u_k(x) = min_i (y_ik + eps_i + l_g ||x - x_i||), and for any value F delivered at x
+
+    |F_k - g_k(x)| <= e_k(x) = max(u_k(x) - F_k, F_k - l_k(x)),   ||F - g(x)|| <= ||e(x)||.
+
+For one output this is never above b (max of two minima against the minimum of maxima) and is up
+to 2x below it; it is attained (u and l are themselves such truths), so no bar from l_g, eps and
+the data alone is smaller.  For several outputs the smaller of the two bars is taken.  Any subset
+of the data gives valid (wider) envelopes, which the kd-tree path uses: its nearest points.
+:func:`pointwise_bars` is the lesser of b and the envelope bar; :func:`certified_sup` bounds the
+sup of that lesser bar over D for one output, and of b for several (over a cell, the norm of
+per-output envelope bars rarely beats b, and costs a second pass).
 """
 
 from __future__ import annotations
@@ -76,6 +90,65 @@ def pointwise_data_bound(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.nda
 
 
 TREE_ABOVE = 2048
+#: nearest data points whose envelopes the kd-tree path uses (any subset is valid, only wider)
+ENVELOPE_NEIGHBOURS = 32
+
+
+def _envelope_slack(metric: Metric, n_in: int) -> float:
+    """2 gamma_c, c the rounded operations of one envelope term y + (eps + l_g d) (the distance's
+    own and three more): the computed envelopes u~, l~ satisfy u <= u~ + slack (Y + |u~|) and
+    l >= l~ - slack (Y + |l~|), Y the largest |y| (a term's error is at most gamma_c (|y_i| + s_i)
+    and s_i <= |t_i| + Y; the factor 2 covers 1 / (1 - gamma_c))."""
+    return 2 * gamma(metric.operations(n_in) + 4)
+
+
+def _envelope_norm(up: np.ndarray, lo: np.ndarray, f: np.ndarray, ymax: np.ndarray, slack: float,
+                   extra: np.ndarray | float = 0.0) -> np.ndarray:
+    """||e|| over outputs, rounded up, from computed envelopes ``up``/``lo`` (rows, m) at values
+    ``f`` (rows, m); ``extra`` (rows,) is added to every e_k (a cell's l_f rho + evaluation)."""
+    e = np.maximum(np.maximum(up - f, f - lo), 0.0)
+    e = (e + slack * (ymax[None, :] + np.abs(up) + np.abs(lo) + np.abs(f))) * (1 + gamma(4))
+    e = e + np.asarray(extra, dtype=np.float64).reshape(-1, 1)
+    return np.sqrt((e * e).sum(axis=1)) * (1 + gamma(f.shape[1] + 3))
+
+
+def envelope_data_bound(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.ndarray, lg: float,
+                        noise: np.ndarray | float, metric: Metric = EUCLIDEAN) -> np.ndarray:
+    """The envelope bar ||e(x)|| at the rows of q for the delivered values fq (module docstring),
+    rounded up: a certified bound on ||fq - g(q)|| for every g with l_g-Lipschitz outputs within
+    eps_i of the data.  Above :data:`TREE_ABOVE` points (and l_g > 0) the envelopes of the
+    :data:`ENVELOPE_NEIGHBOURS` nearest points are used (valid, possibly wider)."""
+    q = np.ascontiguousarray(q, dtype=np.float64)
+    fq = np.asarray(fq, dtype=np.float64).reshape(q.shape[0], -1)
+    eps = _sites(noise, x.shape[0])
+    ymax = np.abs(y).max(axis=0)
+    slack = _envelope_slack(metric, x.shape[1])
+    if x.shape[0] > TREE_ABOVE and lg > 0:
+        tree = cKDTree(metric.scaled(x))
+        _, near = tree.query(metric.scaled(q), k=min(ENVELOPE_NEIGHBOURS, x.shape[0]), p=metric.kdtree_p)
+        near = np.asarray(near).reshape(q.shape[0], -1)
+        s_near = eps[near] + lg * metric.dist_sqsum(q[:, None, :], x[near])
+        ys = y[near]  # (rows, k, m)
+        return _envelope_norm((ys + s_near[:, :, None]).min(axis=1), (ys - s_near[:, :, None]).max(axis=1),
+                              fq, ymax, slack)
+    out = np.empty(q.shape[0])
+    step = _step(x.shape[0] * max(y.shape[1], 1))
+    for s0 in range(0, q.shape[0], step):
+        e = slice(s0, s0 + step)
+        s_ = eps[None, :] + lg * metric.dist_sqsum(q[e, None, :], x[None, :, :])
+        up = (y[None, :, :] + s_[:, :, None]).min(axis=1)
+        lo = (y[None, :, :] - s_[:, :, None]).max(axis=1)
+        out[e] = _envelope_norm(up, lo, fq[e], ymax, slack)
+    return out
+
+
+def pointwise_bars(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.ndarray, lg: float,
+                   noise: np.ndarray | float, metric: Metric = EUCLIDEAN) -> np.ndarray:
+    """The certified pointwise bar of any model's values fq at the rows of q: the lesser of b
+    (:func:`pointwise_data_bound`) and the envelope bar (:func:`envelope_data_bound`), each
+    rounded up; it needs nothing of the model but its values."""
+    return np.minimum(pointwise_data_bound(q, fq, x, y, lg, noise, metric),
+                      envelope_data_bound(q, fq, x, y, lg, noise, metric))
 
 
 def _tree_min(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.ndarray, lg: float, eps: np.ndarray,
@@ -120,12 +193,16 @@ def certified_sup(predict, x: np.ndarray, y: np.ndarray, box: Box, l_f: float, l
     y = np.ascontiguousarray(y, dtype=np.float64)
     margin = _margin(x.shape[1], y.shape[1])
     eps = _sites(noise, x.shape[0])
+    ymax, slack = np.abs(y).max(axis=0), _envelope_slack(metric, x.shape[1])
     last: list[np.ndarray] = []  # (points, model values) of the latest evaluation
 
     def values(p: np.ndarray) -> np.ndarray:
         fp = np.asarray(predict(p), dtype=np.float64)
         last[:] = [p, fp]
-        return pointwise_data_bound(p, fp, x, y, lg, noise, metric) / margin  # the value, not rounded up
+        # the value, not rounded up; the bar the cells bound (the envelope's for one output only,
+        # so that the bracket's two ends describe one function and the gap can close)
+        bar = pointwise_bars if y.shape[1] == 1 else pointwise_data_bound
+        return bar(p, fp, x, y, lg, noise, metric) / margin
 
     def cell_upper(lo, hi, centre, _values):
         assert last[0] is centre  # maximise() evaluates the centres just before bounding the cells
@@ -138,8 +215,18 @@ def certified_sup(predict, x: np.ndarray, y: np.ndarray, box: Box, l_f: float, l
             far = _maxdist(lo[e], hi[e], x[None, :, :], metric)
             dy = np.linalg.norm(fc[e, None, :] - y[None, :, :], axis=2)
             site = np.minimum(dy + evaluation + l_f * rho[e, None] + lg * far, (l_f + lg) * far + residuals[None, :])
-            out[e] = (site + eps[None, :]).min(axis=1)
-        return (out + evaluation) * margin
+            out[e] = ((site + eps[None, :]).min(axis=1) + evaluation) * margin
+            if y.shape[1] > 1:
+                continue
+            # the envelope bar over the cell: u_k <= min_i (y_ik + eps_i + l_g far_i) there, l_k
+            # likewise, and each f_k within l_f rho + evaluation of its value at the centre (and
+            # the delivered value within evaluation of f)
+            s_ = eps[None, :] + lg * far
+            up = (y[None, :, :] + s_[:, :, None]).min(axis=1)
+            down = (y[None, :, :] - s_[:, :, None]).max(axis=1)
+            env = _envelope_norm(up, down, fc[e], ymax, slack, (l_f * rho[e] + 2 * evaluation) * (1 + gamma(2)))
+            out[e] = np.minimum(out[e], env)
+        return out
 
     return maximise(box, values, cell_upper, tolerance, max_cells=max_cells, initial_cells=max(64, x.shape[0]),
                     scale=None if metric.weights is None else metric.w(box.dim))

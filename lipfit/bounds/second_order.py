@@ -47,7 +47,7 @@ from scipy.optimize import linprog
 from scipy.spatial import Delaunay, QhullError, cKDTree
 
 from lipfit.bounds.assumptions import Assumption, labelled
-from lipfit.bounds.data_bound import pointwise_data_bound
+from lipfit.bounds.data_bound import pointwise_bars
 from lipfit.bounds.lg_estimate import endpoint_estimate
 from lipfit.errors import LipfitError, UsageError, number_or_keyword
 from lipfit.exact.rigor import UNIT_ROUNDOFF, deflate_array, gamma, inflate_array
@@ -306,7 +306,7 @@ def summary(predict: Any, ds: Any, curv: Curvature, lg: float, base: list[Assump
     rng = np.random.default_rng([seed, 17])
     q = ds.box.lo + rng.random((n, ds.n_in)) * ds.box.widths
     fq = predict(q)
-    first = pointwise_data_bound(q, fq, ds.x, ds.y, lg, ds.noise_bound)
+    first = pointwise_bars(q, fq, ds.x, ds.y, lg, ds.noise_bound)
     finder = WeightFinder(ds.x)
     m, noise = curv.value, ds.noise_bound
     weights = finder.weights(q, lambda r2: noise + 0.5 * m * r2)

@@ -48,13 +48,13 @@ from lipfit.bounds.invariance import box_invariance
 from lipfit.bounds.report import BoundReport, CoveringPlan, SamplePlan
 from lipfit.bounds.lg_estimate import ESTIMATOR, data_lower_bound, estimate, lower_bound_summary
 from lipfit.bounds.second_order import parse_hessian_bound
-from lipfit.certify.certificates import best_certificate
 from lipfit.certify.truth import check_bound, true_function
 from lipfit.domain import Box
 from lipfit.errors import LipfitError, UsageError, number_or_keyword
 from lipfit.exact.cones import ConeEnvelope
 from lipfit.exact.rigor import gamma, inflate
 from lipfit.fitting.backend import evaluation_error, load_predictor
+from lipfit.fitting.certificates import best_certificate
 from lipfit.metric import EUCLIDEAN, Metric, parse_lg_vector
 from lipfit.systems.registry import evaluate, registered_systems, resolve_generator
 

@@ -12,7 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from lipfit.certify.certificates import certified_bounds
 from lipfit.certify.empirical import empirical_lipschitz, summary
 from lipfit.certify.metrics import fit_metrics
 from lipfit.certify.truth import check_bound, true_function
@@ -20,6 +19,8 @@ from lipfit.data.dataset import Dataset, read_dataset
 from lipfit.document import Document
 from lipfit.errors import LipfitError, unknown_choice
 from lipfit.fitting.backend import load_backend, load_predictor
+from lipfit.fitting.certificates import certified_bounds
+from lipfit.fitting.corrected import ResidualCorrected
 from lipfit.fitting.record import ModelRecord, read_model
 
 
@@ -54,12 +55,20 @@ class CertifyRow(Document):
     train: dict[str, Any]
     test: dict[str, Any] | None = None
     truth: dict[str, Any] | None = field(default=None)
+    parts: list[dict[str, Any]] | None = None
+    """For a model with a residual extension: each part's proven bound (their sum, rounded up,
+    is ``certified_upper``)."""
+    gradient_certified_upper: float | None = None
+    """For a C^{1,1} model: the proven Lipschitz bound of its Jacobian."""
 
     def to_json(self) -> dict[str, Any]:
         out = {"model": self.model, "backend": self.backend, "method": self.method, "layer": self.layer,
                "setup": self.setup, "status": self.status,
                "lipschitz": {"certified_upper": self.certified_upper, "empirical_lower": self.empirical_lower,
-                             "data": self.lipschitz_data, "metric": self.metric["label"]},
+                             "data": self.lipschitz_data, "metric": self.metric["label"],
+                             **({} if self.parts is None else {"parts": self.parts}),
+                             **({} if self.gradient_certified_upper is None
+                                else {"gradient_certified_upper": self.gradient_certified_upper})},
                "metric": self.metric, "certified_bounds": self.certified_bounds, "empirical": self.empirical,
                "train": self.train, "test": self.test}
         return out if self.truth is None else {**out, "truth": self.truth}
@@ -97,9 +106,14 @@ def certify_record(rec: ModelRecord, test: Dataset | None = None, *, seed: int =
         truth = {"generator": system.name, **check_bound(pred, system, ds.box, seed),
                  "label": "observed on dense uniform points of D and a local search: a lower bound "
                           "on the sup error, not certified"}
-    return CertifyRow(rec.name, rec.backend, rec.method, rec.layer, load_backend(rec.backend).setup_label(rec),
-                      rec.status, upper, est.value, ds.lipschitz_data, ds.metric.to_json(), bounds, summary(est),
-                      train, test_m, truth)
+    setup = load_backend(rec.backend).setup_label(rec)
+    parts = None
+    if isinstance(pred, ResidualCorrected):
+        setup += " + residual ext."
+        parts = [{"part": name, "certified_upper": value} for name, value in pred.parts()]
+    return CertifyRow(rec.name, rec.backend, rec.method, rec.layer, setup, rec.status, upper, est.value,
+                      ds.lipschitz_data, ds.metric.to_json(), bounds, summary(est), train, test_m, truth, parts,
+                      pred.certified_gradient_lipschitz)
 
 
 def certify_files(models: list[str | None], test: str | None = None, *, seed: int = 0, effort: str = "normal",

@@ -19,7 +19,7 @@ Out = Annotated[Optional[str], typer.Option("-o", "--output", help="Output file 
 @command(example="lipfit fit data.h5 --method p1 --layer sandwich -o p1.h5")
 def fit(
     data: Annotated[Optional[str], typer.Argument(help="Dataset file (default: stdin).")] = None,
-    method: Annotated[Optional[str], typer.Option(help="p1|p2|p3 (lipnet), mse (mlp), mcshane|whitney|midpoint|kirszbraun (extension).")] = None,
+    method: Annotated[Optional[str], typer.Option(help="p1|p2|p3 (lipnet), mse (mlp), mcshane|whitney|midpoint|kirszbraun|smooth (extension).")] = None,
     backend: Annotated[Optional[str], typer.Option(help="Backend; implied by --method.")] = None,
     layer: Annotated[Optional[str], typer.Option(help=help_for("layer"))] = None,
     rho: Annotated[Optional[float], typer.Option(help=help_for("rho"))] = None,
@@ -38,27 +38,41 @@ def fit(
     device: Annotated[Optional[str], typer.Option(help=help_for("device"))] = None,
     resume: Annotated[Optional[str], typer.Option(help=help_for("resume"))] = None,
     time_limit: Annotated[Optional[float], typer.Option(help=help_for("time_limit"))] = None,
+    residual_extension: Annotated[bool, typer.Option("--residual-extension", help=help_for("residual_extension"))] = False,
     config: Annotated[Optional[str], typer.Option(help="YAML file of options; command-line options win.")] = None,
     output: Out = None,
 ) -> None:
-    """Fit a Lipschitz-minimal model to a dataset."""
+    """Fit a Lipschitz-minimal model to a dataset (or to a model file's training data)."""
     given = {name: value for name, value in locals().items() if name in CLI_OPTIONS}
     from lipfit.cli._progress import progress_bar
-    from lipfit.data.dataset import read_dataset
+    from lipfit.errors import UsageError
     from lipfit.files.hdf5 import check_output
-    from lipfit.fitting.record import write_model
-    from lipfit.fitting.stage import fit_stage, plan_fit
+    from lipfit.fitting.record import read_fit_input, write_model
+    from lipfit.fitting.stage import extend_stage, fit_stage, plan_fit
 
     check_output(output)
-    plan = plan_fit(method, backend, given, config)
-    ds, digest = read_dataset(data)
-    with progress_bar(f"fit {plan.method}") as update:
-        rec, prov = fit_stage(ds, plan, {data or "-": digest}, update)
+    extend = residual_extension and method is None and backend is None and config is None
+    plan = None if extend else plan_fit(method, backend, given, config)
+    ds, model_in, digest = read_fit_input(data)
+    if extend and model_in is None:
+        plan = plan_fit(method, backend, given, config)  # a dataset: fit it (default method), then extend
+    if plan is None:
+        others = sorted(k for k, v in given.items() if v not in (None, False) and k != "residual_extension")
+        if others:
+            raise UsageError(f"--residual-extension of a model file extends that model; {', '.join(others)} would "
+                             "apply to a refit: give --method to refit its data")
+        rec, prov = extend_stage(model_in, {data or "-": digest})
+    else:
+        with progress_bar(f"fit {plan.method}") as update:
+            rec, prov = fit_stage(ds, plan, {data or "-": digest}, update)
     where = write_model(output, rec, prov)
     cert = rec.certificate.upper
     m = rec.dataset.metric
-    stderr.print(f"{plan.backend}/{plan.method}: certified Lipschitz "
-                 f"{'none' if cert is None else f'{cert:.6g}'} (L_data {rec.dataset.lipschitz_data:.6g}"
+    extended = "" if rec.residual is None else f" + residual extension ({rec.residual.backend}/{rec.residual.method})"
+    grad = rec.config.get("gradient_lipschitz")
+    grad_text = "" if grad is None else f", of its gradient {grad:.6g}"
+    stderr.print(f"{rec.backend}/{rec.method}{extended}: certified Lipschitz "
+                 f"{'none' if cert is None else f'{cert:.6g}'}{grad_text} (L_data {rec.dataset.lipschitz_data:.6g}"
                  f"{'' if m.euclidean else f'; metric {m.label}'})"
                  f"{'' if rec.status == 'complete' else f' [{rec.status}]'}; wrote {where}", markup=False)
     if rec.status == "time-limited":
@@ -258,6 +272,52 @@ def predict(
                             hessian_bound, hessian_global)
     if with_bound:
         stderr.print(bound_note(totals), markup=False)
+    if totals["files"]:
+        stderr.print("wrote " + ", ".join(totals["files"]), markup=False)
+
+
+@command(example="lipfit bars data.h5 --predictions predictions.csv --lg 4.2 -o bars.csv")
+def bars(
+    data: Annotated[str, typer.Argument(help="Dataset file (or a model file: its training data) whose data the bars use.")],
+    model: Annotated[Optional[str], typer.Option("--model", help="A model whose values to bound at --points: .onnx, or a lipfit model .h5.")] = None,
+    points: Annotated[Optional[str], typer.Option("--points", help="Points for --model: .csv, .npy or .h5.")] = None,
+    predictions: Annotated[Optional[str], typer.Option("--predictions", help="CSV of values computed elsewhere: the inputs, then the predictions (or columns named as the data's).")] = None,
+    lg: Annotated[Optional[str], typer.Option(help="Lipschitz constant l_g of the true function " + LG_NORM + ".")] = None,
+    lg_global: Annotated[bool, typer.Option("--lg-global", help="Declare --lg valid outside D too (bars outside D are otherwise not certified).")] = False,
+    hessian_bound: Annotated[Optional[str], typer.Option(help=HESSIAN_HELP)] = None,
+    hessian_global: Annotated[bool, typer.Option("--hessian-global", help="Declare --hessian-bound valid outside D too.")] = False,
+    output: Annotated[Optional[str], typer.Option("-o", "--output", help="Output: .csv, .npy or .h5; '-' or none: CSV on stdout.")] = None,
+    chunk: Annotated[int, typer.Option(help="Rows read, bounded and written at a time (memory is bounded by it).")] = 100_000,
+) -> None:
+    """Certified error bars around any model's values (an ONNX file's, or a column of predictions
+    made elsewhere), from the data alone; the same bars and columns as predict --with-bound."""
+    from lipfit.errors import UsageError
+    from lipfit.files.provenance import make_provenance, sha256_file
+    from lipfit.fitting.record import read_fit_input
+    from lipfit.predict.bars import model_from_file
+    from lipfit.predict.stage import bound_note, prepare_bars
+    from lipfit.predict.stream import stream_bars
+
+    if (model is None) == (predictions is None):
+        raise UsageError("give --model FILE with --points POINTS, or --predictions CSV (exactly one)")
+    if model is not None and points is None:
+        raise UsageError("--model needs --points POINTS: where to evaluate it")
+    if predictions is not None and points is not None:
+        raise UsageError("--points goes with --model; a --predictions file holds its own points")
+    if chunk < 1:
+        raise UsageError(f"--chunk must be >= 1, got {chunk}")
+    ds, _, digest = read_fit_input(data)
+    source = points if model is not None else predictions
+    values = None if model is None else model_from_file(model, ds.n_in, ds.n_out)
+    ctx = prepare_bars(ds, values, lg, lg_global, hessian_bound, hessian_global)
+
+    def prov() -> dict:
+        files = {data: digest, source: sha256_file(source), **({model: sha256_file(model)} if model else {})}
+        return make_provenance("bars", {"lg": lg, "lg_global": lg_global, "hessian_bound": hessian_bound,
+                                        "hessian_global": hessian_global}, None, files)
+
+    totals = stream_bars(ctx, source, output, model is None, prov, chunk)
+    stderr.print(bound_note(totals), markup=False)
     if totals["files"]:
         stderr.print("wrote " + ", ".join(totals["files"]), markup=False)
 

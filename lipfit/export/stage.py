@@ -20,13 +20,13 @@ from typing import Any
 import numpy as np
 
 from lipfit._version import __version__
-from lipfit.certify.certificates import best_certificate
 from lipfit.document import Document
 from lipfit.errors import LipfitError, UsageError, unknown_choice
 from lipfit.files.atomic import atomic_path
 from lipfit.files.hdf5 import json_safe
 from lipfit.files.provenance import make_provenance
 from lipfit.fitting.backend import load_predictor
+from lipfit.fitting.certificates import best_certificate
 
 EXPORT_FORMAT = "lipfit.export"
 EXPORT_VERSION = "1.0"

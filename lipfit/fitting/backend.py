@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from lipfit.errors import LipfitError, LipfitWarning, unknown_choice
+from lipfit.fitting.corrected import ResidualCorrected
 from lipfit.fitting.sdk import Backend, Predictor, Progress, Tuning, check_backend, check_predictor
 
 if TYPE_CHECKING:
@@ -157,7 +158,8 @@ def backend_rows(check: bool = False) -> list[dict[str, Any]]:
 
 
 def load_predictor(record: "ModelRecord") -> Predictor:
-    """Rebuild a model from its record through the backend that made it.  A file naming a backend
+    """Rebuild a model from its record through the backend that made it (with its residual
+    extension added, if it has one: :mod:`lipfit.fitting.residual`).  A file naming a backend
     that is not installed, or a method its backend does not have, is bad data (exit 1)."""
     infos = discover()
     if record.backend not in infos and record.backend not in _IN_PROCESS:
@@ -168,8 +170,11 @@ def load_predictor(record: "ModelRecord") -> Predictor:
         raise LipfitError(f"the model's method '{record.method}' is not a method of backend "
                           f"'{record.backend}' (it has: {', '.join(impl.methods)})")
     try:
-        return check_predictor(impl.load(record), record.backend)
+        pred = check_predictor(impl.load(record), record.backend)
     except (KeyError, TypeError, ValueError, IndexError, AttributeError, RuntimeError) as exc:
         # everything load() reads comes from the file: a damaged file, not a bug, is the likely cause
         raise LipfitError(f"the model's configuration or parameters are invalid for backend "
                           f"'{record.backend}' ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from exc
+    if record.residual is None:
+        return pred
+    return ResidualCorrected(pred, load_predictor(record.residual))

@@ -76,12 +76,15 @@ FIT_OPTIONS: dict[str, FitOption] = {o.name: o for o in (
     FitOption("device", "auto, cpu or cuda (torch backends)."),
     FitOption("resume", "Continue an interrupted or time-limited fit from its model file (same iterates).",
               estimator=False),
+    FitOption("residual_extension", "Add the least-Lipschitz extension of the fit's residuals: the model then "
+              "interpolates every datum, certified L_model + L_residuals. Given a model file without --method, "
+              "extends that model (no refit).", estimator=False),
     FitOption("time_limit", "Torch backends: stop after this many seconds, at the end of a step; the model is "
               "complete, certified and marked time-limited.", estimator=False),
 )}
 
 #: options the fit stage itself takes for every method (beside each backend's own)
-STAGE_OPTIONS = frozenset({"cv", "metric", "input_weights"})
+STAGE_OPTIONS = frozenset({"cv", "metric", "input_weights", "residual_extension"})
 
 #: the options of the CLI's ``fit`` and of the estimator, in declaration order
 CLI_OPTIONS = tuple(name for name, o in FIT_OPTIONS.items() if o.cli)

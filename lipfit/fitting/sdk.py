@@ -172,6 +172,12 @@ class Predictor(ABC):
     def certified_lipschitz(self) -> float | None:
         """A proven global Lipschitz upper bound (in ``metric``; Euclidean on outputs), or None."""
 
+    @property
+    def certified_gradient_lipschitz(self) -> float | None:
+        """A proven global bound of the Jacobian's Lipschitz constant, ||DF(x) - DF(x')||_op <=
+        M ||x - x'|| (a C^{1,1} model's; in ``metric``), or None (the default)."""
+        return None
+
     def jacobian(self, x: np.ndarray) -> np.ndarray | None:
         """(N, m, n) Jacobians at the rows of x, or None (the default: ``certify`` then uses
         finite differences for its estimates)."""

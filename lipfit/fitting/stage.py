@@ -14,6 +14,7 @@ from lipfit.fitting.backend import Backend, Progress, backend_for_method, discov
 from lipfit.fitting.input_weights import search_weights
 from lipfit.fitting.options import data_factor, parse_eps
 from lipfit.fitting.record import ModelRecord
+from lipfit.fitting.residual import add_residual_extension
 from lipfit.metric import Metric, parse_input_weights, parse_metric, std_weights
 from lipfit.runtime.interrupt import deferred_sigint
 
@@ -65,6 +66,8 @@ def fit(
     """Fit ``dataset`` with ``method``; ``options`` are the backend's (e.g. layer, rho, eps).
 
     Raises :class:`UsageError` for an option the backend does not take, naming those it does.
+    With ``residual_extension`` the fitted model gets the extension of its residuals
+    (:func:`~lipfit.fitting.residual.add_residual_extension`): it then interpolates the data.
     While the backend runs, Ctrl-C is deferred (:mod:`lipfit.runtime.interrupt`): a backend that polls
     :func:`~lipfit.runtime.interrupt.check_interrupt` stops at a step boundary and returns its model so
     far, marked ``interrupted``.
@@ -72,6 +75,7 @@ def fit(
     method, owner = resolve(method, backend)
     impl = load_backend(owner)
     opts = {k: v for k, v in (options or {}).items() if v is not None}
+    residual = bool(opts.pop("residual_extension", False))
     metric_name = parse_metric(opts.pop("metric", None))
     weights = parse_input_weights(opts.pop("input_weights", None))
     check_metric(impl, method, metric_name, weights)
@@ -126,7 +130,7 @@ def fit(
         source = "auto" if auto_weights else "std" if weights == "std" else "none" if weights == "none" else "given"
         rec.config = {**rec.config, "metric": metric.to_json(), "input_weights_source": source,
                       **({"input_weights_auto": chosen.to_json()} if chosen is not None else {})}
-        return rec
+        return add_residual_extension(rec) if residual else rec
 
 
 def check_metric(impl: Backend, method: str, metric: str, weights: Any) -> None:
@@ -173,6 +177,14 @@ def plan_fit(method: str | None = None, backend: str | None = None, options: dic
     opts.update({k: v for k, v in (options or {}).items() if v is not None})
     method, owner = resolve(method, backend)
     return FitPlan(method, owner, opts, {config: sha256_file(config)} if config else {})
+
+
+def extend_stage(rec: ModelRecord, inputs: dict[str, str]) -> tuple[ModelRecord, dict[str, Any]]:
+    """``lipfit fit MODEL --residual-extension`` (no ``--method``): the model with the extension of
+    its residuals added, no refit, and the provenance of the new file."""
+    out = add_residual_extension(rec)
+    return out, make_provenance("fit", {"residual_extension": True, "extended": f"{rec.backend}/{rec.method}"},
+                                None, inputs)
 
 
 def fit_stage(dataset: Dataset, plan: FitPlan, inputs: dict[str, str] | None = None,

@@ -1,10 +1,12 @@
 """`predict`: model outputs at user points, optionally with certified pointwise error bars.
 
-The bar at x is the lesser of b(x) = min_i (||f(x) - y_i|| + l_g ||x - x_i||) + eps-bar (the
+The bar at x is the least of b(x) = min_i (||f(x) - y_i|| + l_g ||x - x_i||) + eps-bar (the
 data-driven bound of the delivered value; it is never above Lemma 1's
-min_i [(l_f + l_g) ||x - x_i|| + r_i] + eps-bar, so that one is not computed) and, for a
-componentwise exact extension whose constant is at least l_g on noise-free data, the envelope
-band: every such g lies between Whitney's l and McShane's u.  With a bound M on the Lipschitz
+min_i [(l_f + l_g) ||x - x_i|| + r_i] + eps-bar, so that one is not computed), the data's
+envelope bar max(u_k - f_k, f_k - l_k) per output (every admissible g lies between the data's
+envelopes l_k <= g_k <= u_k: :mod:`lipfit.bounds.data_bound`; for one output never above b and up
+to 2x below it) and, for a componentwise exact extension whose constant is at least l_g on
+noise-free data, its own envelope band.  None of them needs more of the model than its values.  With a bound M on the Lipschitz
 constant of g's derivative (``hessian_bound``) the second-order bar of
 :mod:`lipfit.bounds.second_order` is taken too, where it is smaller.  Each row says whether its bar is certified (outside D it is not,
 unless l_g is declared global).
@@ -18,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from lipfit.bounds.assumptions import labelled, noise_bound
-from lipfit.bounds.data_bound import pointwise_data_bound
+from lipfit.bounds.data_bound import pointwise_bars
 from lipfit.bounds.second_order import (
     Curvature,
     WeightFinder,
@@ -56,10 +58,11 @@ def check_points(x: Any, n_in: int, where: str = "points") -> np.ndarray:
 
 @dataclass
 class PredictContext:
-    """What every chunk of a prediction shares: the loaded predictor and, with bars, l_g and the
+    """What every chunk of a prediction shares: the dataset whose data the bars use, the values'
+    source (a loaded predictor, or None where the values are given) and, with bars, l_g and the
     labels of the bound's assumptions (computed once, not per chunk)."""
 
-    rec: Any
+    ds: Any
     pred: Any
     with_bound: bool
     lg_global: bool = False
@@ -73,31 +76,44 @@ class PredictContext:
     data_inside: np.ndarray | None = None
 
 
-def prepare_predictions(rec, with_bound: bool, lg: float | str | tuple[float, ...] | None = None,
-                        lg_global: bool = False,
-                        pred: Any = None, hessian_bound: float | str | None = None,
-                        hessian_global: bool = False) -> PredictContext:
-    """What every chunk shares (:class:`PredictContext`), the options checked once."""
+def _check_declarations(lg, lg_global: bool, hessian_bound, hessian_global: bool) -> None:
     if lg_global and lg is None:
         raise UsageError("--lg-global declares a user's --lg valid outside D; give --lg L with it")
     if hessian_global and hessian_bound is None:
         raise UsageError("--hessian-global declares a user's --hessian-bound valid outside D; give --hessian-bound M "
                          "with it")
-    pred = pred if pred is not None else load_predictor(rec)
-    if not with_bound:
-        return PredictContext(rec, pred, False)
-    ds = rec.dataset
+
+
+def prepare_bars(ds, pred: Any = None, lg: float | str | tuple[float, ...] | None = None, lg_global: bool = False,
+                 hessian_bound: float | str | None = None, hessian_global: bool = False) -> PredictContext:
+    """What every chunk of bars around values shares, for the data ``ds`` (a
+    :class:`~lipfit.data.dataset.Dataset`); ``pred`` gives the values (anything with
+    ``predict(x)``; None where they are given to :func:`bars_at`); the options checked once."""
+    _check_declarations(lg, lg_global, hessian_bound, hessian_global)
     gc = generator_constant(parse_lg(lg), ds.generator, ds.box, ds.lipschitz_data, data=ds)
     assumptions = [gc.assumption(), noise_bound(ds)]
     m = parse_hessian_bound(hessian_bound)
     if m is None:
-        return PredictContext(rec, pred, True, lg_global, gc, labelled(assumptions))
+        return PredictContext(ds, pred, True, lg_global, gc, labelled(assumptions))
     check_metric(ds.metric)
     if hessian_global and m == "estimate":
         raise UsageError("--hessian-global declares a given M valid outside D; an estimated M cannot be declared")
     curv = curvature(m, ds.x, ds.y, ds.noise_bound, gc.value)
-    return PredictContext(rec, pred, True, lg_global, gc, labelled([*assumptions, curv.assumption()]), curv,
+    return PredictContext(ds, pred, True, lg_global, gc, labelled([*assumptions, curv.assumption()]), curv,
                           WeightFinder(ds.x), hessian_global, ds.box.contains(ds.x))
+
+
+def prepare_predictions(rec, with_bound: bool, lg: float | str | tuple[float, ...] | None = None,
+                        lg_global: bool = False,
+                        pred: Any = None, hessian_bound: float | str | None = None,
+                        hessian_global: bool = False) -> PredictContext:
+    """What every chunk of a model's predictions shares (:class:`PredictContext`), the options
+    checked once."""
+    _check_declarations(lg, lg_global, hessian_bound, hessian_global)
+    pred = pred if pred is not None else load_predictor(rec)
+    if not with_bound:
+        return PredictContext(rec.dataset, pred, False)
+    return prepare_bars(rec.dataset, pred, lg, lg_global, hessian_bound, hessian_global)
 
 
 @dataclass(frozen=True)
@@ -138,14 +154,17 @@ class Prediction(Document):
 
 def evaluate_points(ctx: PredictContext, x: np.ndarray) -> Prediction:
     """Predictions (and bars, and per-row certified flags) at the rows of x."""
-
     y = ctx.pred.predict(x)
-    if not ctx.with_bound:
-        return Prediction(y)
-    rec, gc = ctx.rec, ctx.gc
-    ds = rec.dataset
-    bar = pointwise_data_bound(x, y, ds.x, ds.y, gc.value, ds.site_noise, ds.metric)
-    b = ctx.pred.band_bound(x, gc.value)  # a predictor's own, tighter certified bar, if it offers one
+    return bars_at(ctx, x, y) if ctx.with_bound else Prediction(y)
+
+
+def bars_at(ctx: PredictContext, x: np.ndarray, y: np.ndarray) -> Prediction:
+    """Bars around the values y delivered at the rows of x (any model's: only the values are
+    used, and a lipfit predictor's own envelope band where it offers one)."""
+    ds, gc = ctx.ds, ctx.gc
+    bar = pointwise_bars(x, y, ds.x, ds.y, gc.value, ds.site_noise, ds.metric)
+    # a predictor's own, tighter certified bar, if it offers one (None: the values are given)
+    b = None if ctx.pred is None else ctx.pred.band_bound(x, gc.value)
     if b is not None:
         bar = np.minimum(bar, b)
     second, order = 0, None
@@ -171,9 +190,10 @@ def predict_with_bound(rec, x: np.ndarray, with_bound: bool = True,
     """Predictions at the rows of x and, with ``with_bound``, an error bar per row and whether it
     is certified (:class:`Prediction`).
 
-    The bar is the lesser of the data-driven b(x) (:mod:`lipfit.bounds.data_bound`, which bounds the
-    error of the delivered value, needs no l_f and is never above Lemma 1's bar) and the envelope
-    band of exact componentwise extensions.  A row's bar is certified when
+    The bar is the least of the data-driven b(x) and the data's envelope bar
+    (:func:`lipfit.bounds.data_bound.pointwise_bars`: they bound the error of the delivered value,
+    need no l_f, and b is never above Lemma 1's bar) and the envelope band of exact componentwise
+    extensions.  A row's bar is certified when
     the bound's assumptions hold (:mod:`lipfit.bounds.assumptions`: l_g proven or given, the noise bound
     given) and the row lies in D, where l_g is known to hold, unless ``lg_global`` declares l_g
     valid everywhere (only with a user-given ``lg``).  ``hessian_bound`` (M, or ``"estimate"``)

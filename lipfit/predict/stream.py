@@ -32,7 +32,9 @@ from lipfit.files.hdf5 import PREDICTIONS, label_dimensions, tag, write_provenan
 from lipfit.fitting.record import read_model
 from lipfit.predict.stage import (
     FORMATS,
+    PredictContext,
     Prediction,
+    bars_at,
     check_points,
     evaluate_points,
     prepare_predictions,
@@ -46,9 +48,11 @@ CHUNK = 100_000
 
 # --- reading -----------------------------------------------------------------------------------
 @contextmanager
-def point_chunks(path: str, n_in: int, names: tuple[str, ...], chunk: int = CHUNK) -> Iterator[tuple[int, Iterator[np.ndarray]]]:
+def point_chunks(path: str, n_in: int, names: tuple[str, ...], chunk: int = CHUNK,
+                 expect: str | None = None) -> Iterator[tuple[int, Iterator[np.ndarray]]]:
     """(number of rows, an iterator over (<= chunk, n_in) blocks of the points), checked as
-    the in-memory reader checks them (:func:`lipfit.predict.stage.check_points`)."""
+    the in-memory reader checks them (:func:`lipfit.predict.stage.check_points`); ``expect``
+    describes the columns a CSV file's error message asks for (default: the model's inputs)."""
     p = Path(path)
     suffix = p.suffix.lower()
     if suffix not in FORMATS and suffix != ".hdf5":
@@ -64,7 +68,7 @@ def point_chunks(path: str, n_in: int, names: tuple[str, ...], chunk: int = CHUN
         yield _array_rows(arr, where), _slices(arr, n_in, where, chunk)
     elif suffix == ".csv":
         with open(p, newline="") as fh:
-            cols, first, rows = _csv_layout(fh, p, n_in, names)
+            cols, first, rows = _csv_layout(fh, p, n_in, names, expect)
             fh.seek(0)
             yield rows, _csv_blocks(fh, p, cols, first, n_in, chunk)
     else:
@@ -97,7 +101,7 @@ def _slices(arr, n_in: int, where: str, chunk: int) -> Iterator[np.ndarray]:
         yield check_points(block[:, None] if block.ndim == 1 else block, n_in, where)
 
 
-def _csv_layout(fh, p: Path, n_in: int, names: tuple[str, ...]) -> tuple[list[int], int, int]:
+def _csv_layout(fh, p: Path, n_in: int, names: tuple[str, ...], expect: str | None = None) -> tuple[list[int], int, int]:
     """(columns to read, the first data line (1-based), the number of data rows)."""
     reader = csv.reader(fh)
     header = next((r for r in reader if r and any(c.strip() for c in r)), None)
@@ -110,7 +114,7 @@ def _csv_layout(fh, p: Path, n_in: int, names: tuple[str, ...]) -> tuple[list[in
         if all(n in heads for n in names):
             cols = [heads.index(n) for n in names]
     if len(cols) != n_in:
-        raise LipfitError(f"'{p}': {len(cols)} columns, the model takes {n_in} inputs")
+        raise LipfitError(f"'{p}': {len(cols)} columns, " + (expect or f"the model takes {n_in} inputs"))
     rows = sum(1 for r in reader if r and any(c.strip() for c in r)) + (0 if named else 1)
     if rows == 0:
         raise LipfitError(f"'{p}': the CSV file has a header but no data rows")
@@ -198,40 +202,74 @@ def stream_predict(rec, points: str, output: str | None, with_bound: bool, lg: f
     if chunk < 1:
         raise UsageError(f"--chunk must be >= 1, got {chunk}")
     ds = rec.dataset
-    in_names, out_names = ds.input_names, ds.output_names
-    target = None if output in (None, "-") else Path(output)
-    if target is not None and target.suffix.lower() not in FORMATS and target.suffix.lower() != ".hdf5":
-        raise UsageError(f"'{output}': unknown output format '{target.suffix.lower()}'; valid: .csv, .npy, .h5")
+    in_names = ds.input_names
+    target = _target(output)
     if scheduler is not None and model_file is None:
         raise UsageError("--scheduler needs the model as a file the workers can read")
     ctx = prepare_predictions(rec, with_bound, lg, lg_global, hessian_bound=hessian_bound,
                               hessian_global=hessian_global)
-    totals = {"rows": 0, "certified": 0, "outside": 0, "second_order": 0, "files": []}
-    client = None
     with ExitStack() as stack:
         n_rows, blocks = stack.enter_context(point_chunks(points, ds.n_in, in_names, chunk))
+        client, window = None, 1
         if scheduler is not None:
             client, _ = connect(scheduler, None)
             stack.callback(client.close)
             window = 2 * max(1, len(client.scheduler_info().get("workers", {})))
-        else:
-            window = 1
         results = _results(ctx, blocks, client, model_file, lg, hessian_bound, window)
-        sink = _Sink(stack, target, n_rows, in_names, out_names, with_bound,
-                     prov() if (prov is not None and target is not None) else {}, ctx.curvature is not None)
-        for x, res in results:
-            sink.write(x, res)
-            totals["rows"] += x.shape[0]
-            if with_bound:
-                totals["certified"] += int(res.certified_rows.sum())
-                totals["outside"] += res.outside
-                totals["second_order"] += res.second_order
-        totals["files"] = sink.finish()
+        return _drain(stack, ctx, n_rows, results, target, prov)
+
+
+def stream_bars(ctx: PredictContext, source: str, output: str | None, given: bool, prov=None,
+                chunk: int = CHUNK) -> dict[str, Any]:
+    """``lipfit bars``: bars from ``ctx``'s dataset at every row of ``source`` into ``output``, as
+    :func:`stream_predict` writes them.  ``given``: ``source`` holds each point's inputs and then
+    its values (a CSV file, columns named as the data's inputs and outputs or in that order);
+    otherwise it holds points and ``ctx.pred`` gives the values."""
+    ds = ctx.ds
+    target = _target(output)
+    n_in, n_out = ds.n_in, ds.n_out
+    with ExitStack() as stack:
+        if given:
+            if Path(source).suffix.lower() != ".csv":
+                raise UsageError(f"'{source}': --predictions takes a CSV file (inputs, then the predictions)")
+            expect = (f"expected the {n_in} input(s) then the {n_out} prediction(s), or columns named "
+                      f"{', '.join(ds.input_names + ds.output_names)}")
+            n_rows, blocks = stack.enter_context(point_chunks(source, n_in + n_out, ds.input_names + ds.output_names,
+                                                              chunk, expect))
+            results = ((b[:, :n_in], bars_at(ctx, np.ascontiguousarray(b[:, :n_in]), b[:, n_in:])) for b in blocks)
+        else:
+            n_rows, points = stack.enter_context(point_chunks(source, n_in, ds.input_names, chunk))
+            results = ((x, evaluate_points(ctx, x)) for x in points)
+        return _drain(stack, ctx, n_rows, results, target, prov)
+
+
+def _target(output: str | None) -> Path | None:
+    target = None if output in (None, "-") else Path(output)
+    if target is not None and target.suffix.lower() not in FORMATS and target.suffix.lower() != ".hdf5":
+        raise UsageError(f"'{output}': unknown output format '{target.suffix.lower()}'; valid: .csv, .npy, .h5")
+    return target
+
+
+def _drain(stack: ExitStack, ctx: PredictContext, n_rows: int, results: Iterator[tuple[np.ndarray, Prediction]],
+           target: Path | None, prov) -> dict[str, Any]:
+    """Write every (points, result) block to ``target`` and total the rows for the bar note."""
+    ds, with_bound = ctx.ds, ctx.with_bound
+    totals: dict[str, Any] = {"rows": 0, "certified": 0, "outside": 0, "second_order": 0, "files": []}
+    sink = _Sink(stack, target, n_rows, ds.input_names, ds.output_names, with_bound,
+                 prov() if (prov is not None and target is not None) else {}, ctx.curvature is not None)
+    for x, res in results:
+        sink.write(x, res)
+        totals["rows"] += x.shape[0]
+        if with_bound:
+            totals["certified"] += int(res.certified_rows.sum())
+            totals["outside"] += res.outside
+            totals["second_order"] += res.second_order
+    totals["files"] = sink.finish()
     if with_bound:
-        totals.update(l_g=ctx.gc.value, l_g_source=ctx.gc.source, metric=ctx.rec.dataset.metric.label,
+        totals.update(l_g=ctx.gc.value, l_g_source=ctx.gc.source, metric=ds.metric.label,
                       certified_all=ctx.labels["certified"],
-                      reason=ctx.labels["not_certified_because"], lg_global=lg_global,
-                      hessian_global=hessian_global,
+                      reason=ctx.labels["not_certified_because"], lg_global=ctx.lg_global,
+                      hessian_global=ctx.hessian_global,
                       hessian=None if ctx.curvature is None else ctx.curvature.to_json())
     return totals
 

@@ -283,6 +283,14 @@ CASES = [
     (["predict", "{text.h5}", "{points.npy}"], 1, "not an HDF5 file"),
     (["predict", "{model.h5}", "{points.npy}", "--hessian-bound", "1"], 2, "--with-bound"),
     (["predict", "{model.h5}", "{points.npy}", "--with-bound", "--hessian-bound", "x"], 2, "--hessian-bound"),
+    # --- bars (more in tests/core/test_envelope_bars.py)
+    (["bars", "{data.h5}", "--lg", "1", "-o", "{OUT}.csv"], 2, "exactly one"),
+    (["bars", "{text.h5}", "--predictions", "{points.npy}", "-o", "{OUT}.csv"], 1, "not an HDF5 file"),
+    (["bars", "{data.h5}", "--model", "{model.h5}", "-o", "{OUT}.csv"], 2, "--points"),
+    (["bars", "{data.h5}", "--model", "{model.h5}", "--points", "{points2d.npy}", "-o", "{OUT}.csv"], 1, "3"),
+    (["bars", "{data.h5}", "--model", "{model.h5}", "--points", "{points.npy}", "--lg", "-1", "-o", "{OUT}.csv"],
+     2, "--lg"),
+    (["bars", "{data.h5}", "--predictions", "{points.npy}", "-o", "{OUT}.csv"], 2, "CSV"),
     # --- next
     (["next", "{text.h5}", "--k", "3", "-o", "{OUT}.csv"], 1, "not an HDF5 file"),
     (["next", "missing.h5", "--k", "3", "-o", "{OUT}.csv"], 1, "no such file"),

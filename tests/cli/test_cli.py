@@ -38,7 +38,7 @@ def test_version_and_backends(cli):
     r = cli("backends", "--json")
     names = {b["name"]: b for b in json.loads(r.stdout)}
     assert {"extension", "lipnet", "mlp", "affine"} <= set(names)
-    assert names["extension"]["methods"] == ["kirszbraun", "mcshane", "midpoint", "whitney"]
+    assert names["extension"]["methods"] == ["kirszbraun", "mcshane", "midpoint", "smooth", "whitney"]
     assert "sandwich" in names["lipnet"]["layers"]
     assert set(names["lipnet"]) == {"name", "distribution", "version", "methods", "layers"}
 

@@ -79,13 +79,15 @@ def test_bound_is_never_below_the_observed_error(system, method, noise):
     bar = pointwise_bound(q, ds.x, r, b["l_f"] + b["l_g"], ds.noise_bound)
     err = np.linalg.norm(pred.predict(q) - evaluate(s, q), axis=1)
     assert np.all(err <= bar)
-    # the data-driven bar b(x) holds too, is never above Lemma 1's, and its maximum over these
-    # points is below the certified maximum over D
-    from lipfit.bounds.data_bound import pointwise_data_bound
+    # the data-driven bar b(x) holds too, is never above Lemma 1's, and the maximum over these
+    # points of the bar the sup bounds (b, or for one output the lesser of b and the envelope
+    # bar) is below the certified maximum over D
+    from lipfit.bounds.data_bound import pointwise_bars, pointwise_data_bound
 
     b_q = pointwise_data_bound(q, pred.predict(q), ds.x, ds.y, b["l_g"], ds.noise_bound)
     assert np.all(err <= b_q) and np.all(b_q <= bar * (1 + 1e-12))
-    assert b_q.max() <= data["upper"]
+    bounded = pointwise_bars(q, pred.predict(q), ds.x, ds.y, b["l_g"], ds.noise_bound) if ds.n_out == 1 else b_q
+    assert np.all(err <= bounded) and bounded.max() <= data["upper"]
 
 
 def test_uncertified_cases():

@@ -658,6 +658,6 @@ def test_a_bound_record_keeps_the_simulation_curves_and_why_one_is_not_certified
 @pytest.mark.slow  # after the full pipeline's tests: see the note above them
 def test_paper_pipeline_short(tmp_path):
     r = _run([str(ROOT / "examples/paper/run.sh"), "--quick"], tmp_path)
-    assert "sup error bound" in r.stdout and "kirszbraun.h5" in r.stdout
+    assert "sup error bound" in r.stdout and "kirszbraun.h5" in r.stdout and "p1_exact.h5" in r.stdout
     for name in ("p1_error.png", "p1_trajectory.png", "mlp_field_mid.png"):
         assert (tmp_path / "figs" / name).stat().st_size > 10_000

@@ -37,12 +37,13 @@ from . import __version__
 from .envelopes import McShane, Midpoint, Whitney
 from .kirszbraun_model import METRIC_REASON, KirszbraunModel
 from .model import ExtensionModel, FitRequest, per_sample_tolerance
+from .smooth_model import TRENDS, SmoothModel
 
 OUTPUT_NORMS = ("2", "inf")
 
 #: each method's class: how it fits, and the loaded model
 METHODS: dict[str, type[ExtensionModel]] = {"mcshane": McShane, "whitney": Whitney, "midpoint": Midpoint,
-                                            "kirszbraun": KirszbraunModel}
+                                            "kirszbraun": KirszbraunModel, "smooth": SmoothModel}
 
 
 @dataclass(frozen=True)
@@ -51,6 +52,8 @@ class ExtensionOptions(FitOptions):
     eps: float | str | None = option(option_help("eps"))
     output_norm: str | int | None = option(option_help("output_norm"))
     smoothing_steps: int | None = option("kirszbraun with a tolerance: iterations of the target smoothing (default 600).")
+    trend: str | None = option(f"smooth: the trend fitted before the C^{{1,1}} extension of the residuals, one of "
+                               f"{', '.join(TRENDS)} (default quadratic with at least twice its terms' points).")
 
 
 class ExtensionBackend(Backend):
@@ -58,7 +61,8 @@ class ExtensionBackend(Backend):
     version = __version__
     methods = tuple(METHODS)
     metrics = {m: cls.supported_metrics for m, cls in METHODS.items()}
-    metric_reasons = {"kirszbraun": METRIC_REASON}
+    metric_reasons = {"kirszbraun": METRIC_REASON,
+                      "smooth": "Wells' C^{1,1} extension condition holds in Euclidean (Hilbert) norms only"}
     Options = ExtensionOptions
     #: ``--eps data[:F]``: each sample's tolerance is F eps_i (its own noise bound)
     per_sample_eps = True

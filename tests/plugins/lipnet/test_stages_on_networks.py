@@ -8,7 +8,7 @@ import pytest
 
 import lipfit
 from lipfit.bounds.stage import bound_model
-from lipfit.certify.certificates import certified_bounds
+from lipfit.fitting.certificates import certified_bounds
 from lipfit.data.sampling import plan_sample, sample
 from lipfit.domain import Box
 from lipfit.fitting.backend import load_predictor
@@ -80,3 +80,16 @@ def test_sandwich_fused_evaluation_is_the_certified_layers_to_rounding():
         by_layer = s * net.out(h) + net.out_bias + net.y_shift
     scale = float(by_layer.abs().max())
     assert float((fused - by_layer).abs().max()) <= 1e-12 * scale
+
+
+def test_a_lipnet_with_its_residual_extension_interpolates_at_the_sum_of_the_certificates():
+    ds = sample(plan_sample(None, "paper", False, None, 80, "uniform", 0.0, 0))
+    net = lipfit.fit(ds, "p1", width=16, depth=2, steps=150, seed=0)
+    assert np.linalg.norm(net.predict(ds.x) - ds.y, axis=1).max() > 1e-3  # a short fit: far from the data
+    model = net.with_residual_extension()
+    row = model.certify(effort="quick")
+    assert row["train"]["max"] <= 1e-12 * np.abs(ds.y).max()
+    parts = [p["certified_upper"] for p in row["lipschitz"]["parts"]]
+    assert parts[0] == net.certified_lipschitz and row["lipschitz"]["certified_upper"] >= sum(parts)
+    assert row["lipschitz"]["empirical_lower"] <= row["lipschitz"]["certified_upper"]
+    assert model.bound(check=True)["check"]["within_best_bound"]

@@ -1,0 +1,122 @@
+"""The ``smooth`` method (C^{1,1} interpolation) against first-order models and peers, with the CPU.
+
+1. The paper's example (27 grid + 500 uniform, seed 0; its field is quadratic): smooth with the
+   default quadratic trend and with ``trend: none`` (the pure minimal-curvature extension), the
+   midpoint extension: fit seconds, test MSE at 2,000 uniform points, the certified gradient
+   constant, prediction speed, and median bars (first order; with M = (1 + sqrt 5)/2) at 10,000
+   points with their violations against the true field.
+2. Friedman #1 (scikit-learn's generator, 10 inputs, uniform noise +-0.5, N = 400, 2,000 test
+   points): smooth with eps = 0.5, midpoint, and a Gaussian process (RBF + white noise, its
+   hyperparameters by marginal likelihood): test MSE, fit seconds.
+3. scikit-learn's diabetes data (10 inputs, 442 rows; 5-fold cross-validated MSE): smooth,
+   midpoint, RidgeCV.
+
+    python benchmarks/bench_smooth.py
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from _common import cpu_description, paper_data, set_threads
+
+from lipfit.data.dataset import from_arrays
+from lipfit.fitting.backend import load_predictor
+from lipfit.fitting.stage import fit
+from lipfit.predict.stage import evaluate_points, prepare_predictions
+from lipfit.systems.registry import evaluate, registered_systems
+
+M_PAPER = (1 + 5 ** 0.5) / 2
+
+
+def _timed(fn):
+    t = time.perf_counter()
+    out = fn()
+    return out, time.perf_counter() - t
+
+
+def paper() -> None:
+    ds = paper_data()
+    rng = np.random.default_rng(1)
+    test = ds.box.lo + rng.random((2000, 3)) * ds.box.widths
+    q = ds.box.lo + rng.random((10_000, 3)) * ds.box.widths
+    truth_t = evaluate(registered_systems()["paper"], test)
+    truth_q = evaluate(registered_systems()["paper"], q)
+    print("| paper's example (N = 527) | fit (s) | test MSE | Lip(grad) certified | predictions/s | median bar 1st -> "
+          "with 2nd order | violations |")
+    print("|---|---|---|---|---|---|---|")
+    for label, method, options in (("smooth (quadratic trend)", "smooth", {}),
+                                   ("smooth (trend none)", "smooth", {"trend": "none"}),
+                                   ("midpoint", "midpoint", {})):
+        rec, t_fit = _timed(lambda: fit(ds, method, None, options))
+        pred = load_predictor(rec)
+        yt, t_pred = _timed(lambda: pred.predict(test))
+        mse = float(np.mean(np.sum((yt - truth_t) ** 2, axis=1)))
+        first = evaluate_points(prepare_predictions(rec, True, pred=pred), q)
+        both = evaluate_points(prepare_predictions(rec, True, pred=pred, hessian_bound=M_PAPER), q)
+        err = np.linalg.norm(both.y - truth_q, axis=1)
+        grad = pred.certified_gradient_lipschitz
+        print(f"| {label} | {t_fit:.1f} | {mse:.3g} | {'–' if grad is None else f'{grad:.6g}'} | "
+              f"{test.shape[0] / t_pred:,.0f} | {np.median(first.bound):.3g} -> {np.median(both.bound):.3g} | "
+              f"{int((err > both.bound).sum())} of {q.shape[0]} |", flush=True)
+
+
+def friedman() -> None:
+    from sklearn.datasets import make_friedman1
+    from sklearn.gaussian_process import GaussianProcessRegressor
+    from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
+
+    x, clean = make_friedman1(n_samples=2400, n_features=10, noise=0.0, random_state=0)
+    noise = np.random.default_rng(0).uniform(-0.5, 0.5, clean.shape)
+    y = clean + noise
+    xt, yt, ct = x[400:], y[400:], clean[400:]
+    x, y = x[:400], y[:400]
+    print("\n| Friedman #1 (N = 400, noise +-0.5) | fit (s) | test MSE (noisy targets) | MSE to the clean truth |")
+    print("|---|---|---|---|")
+    ds = from_arrays(x, y, {"bounds": {f"x{j + 1}": [0, 1] for j in range(10)}}, 0.5)
+    for label, method, options in (("smooth eps = 0.5", "smooth", {"eps": 0.5}), ("midpoint eps = 0.5", "midpoint", {"eps": 0.5})):
+        rec, t_fit = _timed(lambda: fit(ds, method, None, options))
+        p = load_predictor(rec).predict(xt)[:, 0]
+        print(f"| {label} | {t_fit:.1f} | {np.mean((p - yt) ** 2):.3f} | {np.mean((p - ct) ** 2):.3f} |", flush=True)
+    kernel = ConstantKernel() * RBF(np.ones(10)) + WhiteKernel(0.1)
+    gp, t_fit = _timed(lambda: GaussianProcessRegressor(kernel, normalize_y=True, random_state=0).fit(x, y))
+    p = gp.predict(xt)
+    print(f"| Gaussian process (ARD RBF + white) | {t_fit:.1f} | {np.mean((p - yt) ** 2):.3f} | "
+          f"{np.mean((p - ct) ** 2):.3f} |", flush=True)
+
+
+def diabetes() -> None:
+    from sklearn.datasets import load_diabetes
+    from sklearn.linear_model import RidgeCV
+    from sklearn.model_selection import KFold
+
+    x, y = load_diabetes(return_X_y=True)
+    folds = list(KFold(5, shuffle=True, random_state=0).split(x))
+    print("\n| diabetes (442 rows, 5-fold CV) | CV MSE |")
+    print("|---|---|")
+
+    def cv(predict_fold) -> float:
+        return float(np.mean([np.mean((predict_fold(tr, te) - y[te]) ** 2) for tr, te in folds]))
+
+    def lipfit_fold(method, options):
+        def run(tr, te):
+            ds = from_arrays(x[tr], y[tr])
+            return load_predictor(fit(ds, method, None, options)).predict(x[te])[:, 0]
+        return run
+
+    for label, method in (("smooth", "smooth"), ("midpoint", "midpoint")):
+        print(f"| {label} | {cv(lipfit_fold(method, {})):.0f} |", flush=True)
+    print(f"| RidgeCV | {cv(lambda tr, te: RidgeCV(np.logspace(-4, 2, 30)).fit(x[tr], y[tr]).predict(x[te])):.0f} |")
+
+
+def main() -> None:
+    set_threads()
+    print(f"CPU: {cpu_description()}\n")
+    paper()
+    friedman()
+    diabetes()
+
+
+if __name__ == "__main__":
+    main()

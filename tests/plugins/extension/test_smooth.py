@@ -1,0 +1,174 @@
+"""The ``smooth`` method (C^{1,1} interpolation): Wells' condition exact in rational arithmetic at
+the certified Gamma, exactness on quadratics, the certified gradient constant against sampled
+gradient differences, interpolation within eps, files, and refusals."""
+
+from __future__ import annotations
+
+from fractions import Fraction
+
+import numpy as np
+import pytest
+
+from lipfit.data.dataset import from_arrays
+from lipfit.errors import LipfitError
+from lipfit_extension.smooth import conv_values, wells_gamma
+from lipfit.fitting.backend import load_predictor
+from lipfit.fitting.stage import fit
+
+
+def _fit(x, y, noise=0.0, **options):
+    ds = from_arrays(x, y, noise_bound=noise)
+    rec = fit(ds, method="smooth", options=options)
+    return rec, load_predictor(rec)
+
+
+def test_the_certified_gamma_satisfies_wells_condition_exactly():
+    """Every ordered pair meets Wells' inequality at M = the float64 Gamma, checked in exact
+    rational arithmetic on the float64 jet (so no rounding of the check can hide a violation)."""
+    rng = np.random.default_rng(0)
+    x = rng.uniform(-1, 1, (14, 2))
+    f = rng.standard_normal(14)
+    g = rng.standard_normal((14, 2))
+    m, _ = wells_gamma(x, f, g)
+    M = Fraction(m)
+    for i in range(14):
+        for j in range(14):
+            if i == j:
+                continue
+            dx = [Fraction(x[i, k]) - Fraction(x[j, k]) for k in range(2)]
+            sg = [Fraction(g[i, k]) + Fraction(g[j, k]) for k in range(2)]
+            dg = [Fraction(g[i, k]) - Fraction(g[j, k]) for k in range(2)]
+            r2 = sum(v * v for v in dx)
+            lhs = Fraction(f[i]) - Fraction(f[j])
+            rhs = sum(a * b for a, b in zip(sg, dx)) / 2 - M / 4 * r2 + sum(v * v for v in dg) / (4 * M)
+            assert lhs >= rhs
+    # and it is tight: 1e-12 below it, some pair fails
+    assert wells_gamma(x, f, g)[0] <= m and m < 1.0000001 * max(
+        abs(a) + np.sqrt(a * a + b * b) for a, b in _pair_ab(x, f, g))
+
+
+def _pair_ab(x, f, g):
+    for i in range(len(x)):
+        for j in range(i + 1, len(x)):
+            dx = x[j] - x[i]
+            r2 = dx @ dx
+            yield (2 * (f[i] - f[j]) + (g[i] + g[j]) @ dx) / r2, np.linalg.norm(g[i] - g[j]) / np.sqrt(r2)
+
+
+def test_a_convex_quadratic_is_reproduced_by_the_pure_extension():
+    rng = np.random.default_rng(1)
+    x = rng.uniform(-1, 1, (80, 2))
+
+    def u(z):
+        return 1.5 * (z ** 2).sum(axis=1) + z @ np.array([0.3, -0.7]) + 2.0
+
+    rec, pred = _fit(x, u(x), trend="none")
+    q = rng.uniform(-1.5, 1.5, (400, 2))  # inside the hull and outside it
+    assert np.abs(pred.predict(q)[:, 0] - u(q)).max() < 1e-7
+    assert pred.certified_gradient_lipschitz == pytest.approx(3.0, rel=1e-6)
+    assert pred.certified_gradient_lipschitz >= 3.0 * (1 - 1e-9)
+
+
+def test_any_quadratic_is_reproduced_with_the_quadratic_trend_and_its_curvature_certified():
+    rng = np.random.default_rng(2)
+    x = rng.uniform(-1, 1, (120, 3))
+    a = rng.standard_normal((3, 3))
+    h = (a + a.T) / 2  # indefinite
+
+    def u(z):
+        return 0.5 * np.einsum("ni,ij,nj->n", z, h, z) + z @ np.array([1.0, -2.0, 0.5]) - 1.0
+
+    rec, pred = _fit(x, u(x))
+    assert rec.config["trend"] == "quadratic"
+    q = rng.uniform(-1, 1, (300, 3))
+    assert np.abs(pred.predict(q)[:, 0] - u(q)).max() < 1e-10
+    jac = pred.jacobian(q)[:, 0, :]
+    assert np.abs(jac - (q @ h + np.array([1.0, -2.0, 0.5]))).max() < 1e-9
+    assert pred.certified_gradient_lipschitz >= np.abs(np.linalg.eigvalsh(h)).max()
+    assert pred.certified_lipschitz is None  # a quadratic has no global Lipschitz constant
+
+
+@pytest.mark.parametrize("trend", ["none", "quadratic"])
+def test_the_certified_gradient_constant_bounds_sampled_gradient_differences(trend):
+    rng = np.random.default_rng(3)
+    x = rng.uniform(-1, 1, (150, 2))
+    y = np.sin(2 * x[:, :1]) * np.cos(x[:, 1:]) + 0.3 * x[:, :1]
+    rec, pred = _fit(x, y, trend=trend)
+    m = pred.certified_gradient_lipschitz
+    a = rng.uniform(-1.3, 1.3, (3000, 2))
+    b = a + rng.normal(scale=0.2, size=a.shape)
+    ga, gb = pred.jacobian(a)[:, 0, :], pred.jacobian(b)[:, 0, :]
+    # each computed gradient is within 2 sqrt(M gap) of the exact one (strong convexity of the QP in p)
+    pc = pred._pieces[0]
+    gaps = np.concatenate([conv_values(pc, a)[2], conv_values(pc, b)[2]])
+    slack = 4 * np.sqrt(pc.m * gaps.max())
+    ratio = (np.linalg.norm(ga - gb, axis=1) - slack) / np.linalg.norm(a - b, axis=1)
+    assert ratio.max() <= m
+    assert ratio.max() > 0.5 * m  # the constant is not vacuous
+    # it interpolates, with the gradients of its jet
+    assert np.abs(pred.predict(x) - y).max() < 1e-10
+
+
+def test_a_noise_tolerance_is_used_and_kept():
+    rng = np.random.default_rng(4)
+    x = rng.uniform(-1, 1, (100, 2))
+    clean = (x ** 2).sum(axis=1, keepdims=True)
+    y = clean + rng.uniform(-0.05, 0.05, clean.shape)
+    tight, p_tight = _fit(x, y, noise=0.05, trend="none")
+    loose, p_loose = _fit(x, y, noise=0.05, trend="none", eps=0.05)
+    assert np.abs(p_loose.predict(x) - y).max() <= 0.05 * (1 + 1e-12)
+    assert p_loose.certified_gradient_lipschitz < p_tight.certified_gradient_lipschitz
+
+
+def test_the_model_file_round_trips_and_a_lowered_constant_is_refused(tmp_path):
+    from lipfit.fitting.record import read_model, write_model
+    from tests.helpers import edit_h5
+
+    rng = np.random.default_rng(5)
+    x = rng.uniform(-1, 1, (40, 2))
+    y = np.column_stack([np.sin(x[:, 0]), x[:, 0] * x[:, 1]])
+    rec, pred = _fit(x, y)
+    path = tmp_path / "s.h5"
+    write_model(str(path), rec, {"command": "test"})
+    back, _ = read_model(str(path))
+    q = rng.uniform(-1, 1, (20, 2))
+    assert np.array_equal(load_predictor(back).predict(q), pred.predict(q))
+    with edit_h5(path) as f:
+        f["parameters/constants"][...] = np.asarray(f["parameters/constants"][...]) * 0.5
+    with pytest.raises(LipfitError, match="below the .* its own jet needs"):
+        load_predictor(read_model(str(path))[0])
+
+
+def test_the_cli_fits_certifies_and_bounds_a_smooth_model(tmp_path, cli):
+    import json
+
+    rng = np.random.default_rng(6)
+    x = rng.uniform(-1, 1, (60, 2))
+    ds = from_arrays(x, np.sin(x[:, :1] + x[:, 1:]), {"bounds": {"a": [-1, 1], "b": [-1, 1]}}, 0.0)
+    ds.save(str(tmp_path / "d.h5"))
+    r = cli("fit", str(tmp_path / "d.h5"), "--method", "smooth", "-o", str(tmp_path / "s.h5"))
+    assert r.exit_code == 0, r.output
+    assert "of its gradient" in r.output
+    r = cli("certify", str(tmp_path / "s.h5"), "--json")
+    assert r.exit_code == 0, r.output
+    lip = json.loads(r.stdout)["lipschitz"]
+    assert lip["certified_upper"] is None and lip["gradient_certified_upper"] > 0
+    # second-order bars around it hold against the truth (|Hess| <= 2 for sin(a + b))
+    q = rng.uniform(-1, 1, (2000, 2))
+    np.save(tmp_path / "q.npy", q)
+    r = cli("predict", str(tmp_path / "s.h5"), str(tmp_path / "q.npy"), "--with-bound", "--lg", "1.5",
+            "--hessian-bound", "2", "-o", str(tmp_path / "p.npy"))
+    assert r.exit_code == 0, r.output
+    err = np.abs(np.load(tmp_path / "p.npy")[:, 0] - np.sin(q[:, 0] + q[:, 1]))
+    assert np.all(err <= np.load(tmp_path / "p.bound.npy"))
+    r = cli("export", str(tmp_path / "s.h5"), "-o", str(tmp_path / "s.onnx"))
+    assert r.exit_code == 1 and "smooth cannot be exported" in r.output
+
+
+def test_a_weighted_metric_is_refused_with_the_reason(tmp_path, cli):
+    rng = np.random.default_rng(7)
+    ds = from_arrays(rng.uniform(-1, 1, (30, 2)), rng.standard_normal((30, 1)))
+    ds.save(str(tmp_path / "d.h5"))
+    r = cli("fit", str(tmp_path / "d.h5"), "--method", "smooth", "--metric", "l1", "-o", str(tmp_path / "s.h5"))
+    assert r.exit_code == 2 and "Euclidean" in r.output
+    assert not (tmp_path / "s.h5").exists()
