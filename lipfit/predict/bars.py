@@ -70,10 +70,10 @@ def onnx_model(path: str, n_in: int, n_out: int) -> ExternalModel:
     except ImportError:
         raise UsageError("reading ONNX files needs onnxruntime: pip install 'lipfit-certified[onnx]'") from None
     try:
-        session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+        runtime = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     except Exception as exc:  # onnxruntime raises its own exception types for unreadable graphs
         raise LipfitError(f"'{path}': not a readable ONNX model ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None
-    inp, out = session.get_inputs()[0], session.get_outputs()[0]
+    inp, out = runtime.get_inputs()[0], runtime.get_outputs()[0]
     dtype = {"tensor(double)": np.float64, "tensor(float)": np.float32}.get(inp.type)
     if dtype is None:
         raise LipfitError(f"'{path}': its input '{inp.name}' is {inp.type}; valid: tensor(double), tensor(float)")
@@ -82,7 +82,7 @@ def onnx_model(path: str, n_in: int, n_out: int) -> ExternalModel:
         raise LipfitError(f"'{path}': the graph takes {width} inputs, the data have {n_in}")
 
     def run(x: np.ndarray) -> np.ndarray:
-        return session.run([out.name], {inp.name: np.ascontiguousarray(x, dtype=dtype)})[0]
+        return runtime.run([out.name], {inp.name: np.ascontiguousarray(x, dtype=dtype)})[0]
 
     return ExternalModel(run, n_out, f"'{path}'")
 
