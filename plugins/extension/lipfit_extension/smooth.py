@@ -60,22 +60,29 @@ def pair_gammas(x: np.ndarray, f: np.ndarray, g: np.ndarray, i: np.ndarray, j: n
     return (a + np.sqrt(a * a + b * b)) * (1 + gamma(5))
 
 
-def wells_gamma(x: np.ndarray, f: np.ndarray, g: np.ndarray) -> tuple[float, tuple[int, int]]:
-    """Gamma of the jet over all pairs, rounded up (a certified upper bound of the least
-    Lip(grad F) of its extensions, and a valid M for :func:`conv_values`), and the pair attaining
-    it.  Coincident points with different values or gradients make it infinite."""
-    n = x.shape[0]
-    best, pair = 0.0, (0, 0)
+def _pair_blocks(n: int):
+    """Every pair i < j of n points, in blocks of :data:`_BLOCK` rows: (i, j) index arrays."""
     for s in range(0, n, _BLOCK):
         rows = np.arange(s, min(n, s + _BLOCK))
         ii, jj = np.meshgrid(rows, np.arange(n), indexing="ij")
         keep = jj > ii
-        i, j = ii[keep], jj[keep]
-        if i.size == 0:
-            continue
-        with np.errstate(divide="ignore", invalid="ignore"):
-            v = pair_gammas(x, f, g, i, j)
-        v = np.where(np.isnan(v), np.inf, v)
+        if keep.any():
+            yield ii[keep], jj[keep]
+
+
+def _block_gammas(x: np.ndarray, f: np.ndarray, g: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v = pair_gammas(x, f, g, i, j)
+    return np.where(np.isnan(v), np.inf, v)
+
+
+def wells_gamma(x: np.ndarray, f: np.ndarray, g: np.ndarray) -> tuple[float, tuple[int, int]]:
+    """Gamma of the jet over all pairs, rounded up (a certified upper bound of the least
+    Lip(grad F) of its extensions, and a valid M for :func:`conv_values`), and the pair attaining
+    it.  Coincident points with different values or gradients make it infinite."""
+    best, pair = 0.0, (0, 0)
+    for i, j in _pair_blocks(x.shape[0]):
+        v = _block_gammas(x, f, g, i, j)
         k = int(np.argmax(v))
         if v[k] > best:
             best, pair = float(v[k]), (int(i[k]), int(j[k]))
@@ -84,15 +91,9 @@ def wells_gamma(x: np.ndarray, f: np.ndarray, g: np.ndarray) -> tuple[float, tup
 
 def violated_pairs(x: np.ndarray, f: np.ndarray, g: np.ndarray, m: float, limit: int) -> np.ndarray:
     """Up to ``limit`` pairs (i < j) whose Gamma_ij exceeds m, the worst first, as a (K, 2) array."""
-    n = x.shape[0]
     found: list[tuple[np.ndarray, np.ndarray]] = []
-    for s in range(0, n, _BLOCK):
-        rows = np.arange(s, min(n, s + _BLOCK))
-        ii, jj = np.meshgrid(rows, np.arange(n), indexing="ij")
-        keep = jj > ii
-        i, j = ii[keep], jj[keep]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            v = pair_gammas(x, f, g, i, j)
+    for i, j in _pair_blocks(x.shape[0]):
+        v = _block_gammas(x, f, g, i, j)
         bad = ~(v <= m)
         if bad.any():
             found.append((np.stack([i[bad], j[bad]], axis=1), v[bad]))
