@@ -28,6 +28,16 @@ def set_threads() -> None:
     print(f"machine: {cpu_description()}; torch threads: {THREADS}", flush=True)
 
 
+def target(what: str, value: float, goal: float, unit: str = "", higher_is_better: bool = False) -> bool:
+    """Print a target beside its measured figure, met or missed (``make bench`` collects these
+    lines, prefixed ``TARGET``, into a summary at the end); returns whether it is met."""
+    met = value >= goal if higher_is_better else value <= goal
+    sign = ">=" if higher_is_better else "<="
+    print(f"TARGET {'met' if met else 'MISSED'}: {what}: {value:.4g}{unit} (target {sign} {goal:g}{unit}; "
+          f"{cpu_description()})", flush=True)
+    return met
+
+
 @contextmanager
 def timer(label: str, store: dict | None = None):
     t0 = time.perf_counter()

@@ -29,6 +29,7 @@ from lipfit.exact.rigor import (
                                 eigenvalue_upper,
                                 gamma,
                                 inflate,
+                                inflate_array,
                                 positive_definite,
                                 product_error,
                                 spectral_norm_upper,
@@ -46,6 +47,6 @@ __all__ = [
     "ModelRecord", "Certificate", "read_model", "Dataset",
     "EUCLIDEAN", "Metric", "lipschitz_data", "tolerant_lower_bound", "draw_seed", "LipfitError", "LipfitWarning", "UsageError",
     "unknown_choice", "ConeEnvelope", "graph_evaluation_error", "Graph", "Op", "activation", "affine",
-    "UNIT_ROUNDOFF", "eigenvalue_upper", "gamma", "inflate", "positive_definite", "product_error",
+    "UNIT_ROUNDOFF", "eigenvalue_upper", "gamma", "inflate", "inflate_array", "positive_definite", "product_error",
     "spectral_norm_upper", "EXPORT_METADATA", "check_interrupt",
 ]

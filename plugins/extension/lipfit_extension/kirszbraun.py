@@ -13,10 +13,12 @@ F interpolates, has Lipschitz constant L on all of R^n, and is one function: its
 does not depend on which other points are queried (unlike per-query minimax centres).  The
 primal of this QP is strongly concave in the output, so F(x) is unique even when lambda* is not.
 
-The QP is solved exactly (up to floating point) by a primal active-set method on a small
-candidate set (the query's nearest data points), grown by constraint generation until the KKT
-conditions hold for all N points; the final value is recomputed from the final active set alone,
-so it is a deterministic function of x.  The candidates' QP is posed in coordinates centred at
+The QP is solved exactly (up to floating point) on a small candidate set (the query's nearest
+data points): for a whole batch of queries at once, a face guessed by an interior-point method and
+accepted by the KKT conditions over all N points (:mod:`.faces`); where that fails, by a primal
+active-set method grown by constraint generation until the KKT conditions hold for all N points.
+Either way the final value is recomputed from the final face's affine map alone, so it is a
+deterministic function of x.  The candidates' QP is posed in coordinates centred at
 the query and the nearest datum (the extension commutes with both translations), which keeps
 near-duplicate data (1e-10 apart) distinguishable in float64; see docs/algorithms.md.
 """
@@ -28,6 +30,7 @@ from functools import lru_cache
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .faces import BLOCK_ENTRIES, combine, face_maps, kkt_accepts, map_weights, padded_faces, simplex_qp_batch
 from .kirszbraun_error import ValueErrorBound
 
 #: KKT conditions (primal feasibility, complementarity) are accepted to this tolerance relative to
@@ -116,36 +119,22 @@ def simplex_qp(c: np.ndarray, z: np.ndarray, max_iter: int = 500) -> np.ndarray:
     raise RuntimeError("Kirszbraun QP: active-set method did not converge")
 
 
-def _affine_weights(x: np.ndarray, y: np.ndarray, L: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
-    """On a fixed support the minimiser is affine in the query q: lambda(q) = l0 + l1 (q - x0).
+def _affine_weights(x: np.ndarray, y: np.ndarray, L: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """On a fixed support the minimiser is affine in the query q: lambda(q) = l0 + l1 (q - x0)
+    (:func:`.faces.face_maps`), here for a batch of supports of one size (x (G, k, n), y (G, k, m)).
 
-    KKT on the support: 2 H lambda - nu 1 = -c(q) = -a + 4 X q and 1.lambda = 1, with H = Z Z^T.
     Solving for both right-hand sides once makes F(q) an explicit affine map on the support, so
     values at nearby queries differ by an exactly linear amount (no solver noise in differences).
     The system is set up about the support's centroid (x0, y0), which the extension commutes
     with: l0 is then a weight vector of size O(1) instead of a difference of large numbers, so
-    rounding does not leak into F(q) - F(q').  The flag is False when the KKT matrix is
-    numerically singular (two support points with almost equal z, e.g. near-duplicate data):
-    the least-squares weights are then one arbitrary minimiser among many and must not be used.
-    Returns (x0, l0, l1, regular).
+    rounding does not leak into F(q) - F(q').  Returns (x0, l0, l1, regular), one row a support.
     """
-    k = x.shape[0]
-    x0 = x.mean(axis=0)
-    dx = x - x0
-    dy = (y - y.mean(axis=0)) / L
-    z = np.hstack([dx, dy])
-    h2 = 2 * (z @ z.T)
-    s = max(float(np.abs(h2).max()), np.finfo(float).tiny)  # border scaled to the block: rank
-    m = np.zeros((k + 1, k + 1))                             # then measures the support's own
-    m[:k, :k] = h2                                           # affine independence
-    m[:k, k] = -s
-    m[k, :k] = s
-    rhs = np.zeros((k + 1, 1 + x.shape[1]))
-    rhs[:k, 0] = np.einsum("ij,ij->i", dy, dy) - np.einsum("ij,ij->i", dx, dx)
-    rhs[k, 0] = s
-    rhs[:k, 1:] = 4.0 * dx
-    sol, _, rank, _ = np.linalg.lstsq(m, rhs, rcond=1e-13)
-    return x0, sol[:k, 0], sol[:k, 1:], bool(rank == k + 1)
+    x0 = x.mean(axis=1)
+    dx = x - x0[:, None, :]
+    dy = (y - y.mean(axis=1)[:, None, :]) / L
+    a = np.einsum("gij,gij->gi", dx, dx) - np.einsum("gij,gij->gi", dy, dy)
+    l0, l1, regular = face_maps(np.concatenate([dx, dy], axis=2), a, 4.0 * dx)
+    return x0, l0, l1, regular
 
 
 _MAX_MAPS = 65_536  # affine maps kept per extension (each a few hundred bytes)
@@ -178,15 +167,23 @@ class Kirszbraun:
         constant data."""
         return 0.0 if self.constant is not None else self.errors.budget(radius)
 
+    def _maps_for(self, keys: list[tuple[int, ...]]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, bool]]:
+        """The affine maps of these supports, computed together where not yet cached."""
+        missing = [key for key in dict.fromkeys(keys) if key not in self._maps]
+        if len(self._maps) + len(missing) > _MAX_MAPS:  # bounded memory on huge query sets; a map is
+            self._maps.clear()                           # a pure function of its support: safe
+        for size in {len(key) for key in missing}:
+            batch = [key for key in missing if len(key) == size]
+            idx = np.asarray(batch, dtype=np.int64)
+            x0, l0, l1, regular = _affine_weights(self.x[idx], self.y[idx], self.L)
+            for r, key in enumerate(batch):
+                self._maps[key] = (x0[r], l0[r], l1[r], bool(regular[r]))
+        return [self._maps[key] for key in keys]
+
     def _weights_on(self, support: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, bool]:
         """The affine map's weights at q on this support, and whether the map is regular."""
-        key = tuple(int(i) for i in support)
-        if key not in self._maps:
-            if len(self._maps) >= _MAX_MAPS:  # bounded memory on huge query sets; a map is a
-                self._maps.clear()             # pure function of its support, so this is safe
-            self._maps[key] = _affine_weights(self.x[support], self.y[support], self.L)
-        x0, l0, l1, regular = self._maps[key]
-        return l0 + l1 @ (q - x0), regular
+        x0, l0, l1, regular = self._maps_for([tuple(int(i) for i in support)])[0]
+        return map_weights(l0, l1, (q - x0)[None, :])[0], regular
 
     def weights(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Support indices and weights lambda* at one query point q (n,)."""
@@ -199,7 +196,7 @@ class Kirszbraun:
             lam, regular = self._weights_on(support, q)
             if not regular or lam.min() < -1e-9:  # degenerate support: keep the active-set solution
                 lam = lam_qp[lam_qp > 0]
-            v = self.z[support].T @ lam
+            v = combine(lam[None, :], self.z[support])[0]
             g = c_all + 2.0 * (self.z @ v)
             nu = float(lam @ g[support])
             # the candidates were settled by the centred QP (finer than this check can be)
@@ -239,24 +236,67 @@ class Kirszbraun:
         return support, lam
 
     def __call__(self, q: np.ndarray) -> np.ndarray:
-        """F at the rows of q (Q, n) -> (Q, m)."""
+        """F at the rows of q (Q, n) -> (Q, m).  All rows at once first: each row's face guessed by
+        a batched interior-point solve on its candidates and accepted by the exact KKT check over
+        all data (:mod:`.faces`); the rows it leaves by the active-set method one at a time.
+        Either way the value comes from the face's affine map and is checked against the error
+        budget, so it is the same value whichever path, and whatever batch, produced it."""
         q = np.ascontiguousarray(np.atleast_2d(q), dtype=np.float64)
         if self.constant is not None:
             return np.tile(self.constant, (q.shape[0], 1))
         out = np.empty((q.shape[0], self.y.shape[1]))
-        for r in range(q.shape[0]):
-            support, lam = self.weights(q[r])
-            # centred on one support value, so rounding in sum(lam) = 1 is not multiplied by |y|
-            anchor = self.y[support[0]]
-            out[r] = anchor + lam @ (self.y[support] - anchor)
-            self._verify(q[r], support, lam, anchor)
+        step = max(1, min(4096, BLOCK_ENTRIES // self.x.shape[0]))
+        for lo in range(0, q.shape[0], step):
+            rows = np.arange(lo, min(lo + step, q.shape[0]))
+            done = self._batch(q[rows], out, rows)
+            for r in rows[~done]:
+                support, lam = self.weights(q[r])
+                out[r] = self._deliver(q[r : r + 1], support[None, :], lam[None, :])[0]
         return out
 
+    def _batch(self, q: np.ndarray, out: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """Evaluate the rows of q whose guessed face passes the KKT check into out[rows]; the mask
+        of those evaluated."""
+        near = self._tree.query(q, k=self.k)[1].reshape(q.shape[0], -1)
+        cand = np.sort(near, axis=1)
+        dx = self.x[cand] - q[:, None, :]
+        dy = (self.y[cand] - self.y[near[:, 0]][:, None, :]) / self.L
+        c = np.einsum("gkd,gkd->gk", dx, dx) - np.einsum("gkd,gkd->gk", dy, dy)
+        guess = simplex_qp_batch(c, np.concatenate([dx, dy], axis=2))
+        support, lam, real = padded_faces(cand, guess, q, self._face_weights)
+        v = combine(lam, self.z[support])
+        g = (self.a[None, :] - 4.0 * (q @ self.x.T)) + 2.0 * (v @ self.z.T)
+        ok = kkt_accepts(g, lam, support, real, KKT_TOLERANCE * self.scale)
+        if ok.any():
+            out[rows[ok]] = self._deliver(q[ok], support[ok], lam[ok])
+        return ok
+
+    def _face_weights(self, faces: list[tuple[int, ...]], which: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Row r's weights at q[r] on faces[which[r]] by the face's affine map, and whether the map
+        is regular (:func:`.faces.padded_faces`)."""
+        maps = self._maps_for(faces)
+        x0 = np.stack([mp[0] for mp in maps])[which]
+        l0 = np.stack([mp[1] for mp in maps])[which]
+        l1 = np.stack([mp[2] for mp in maps])[which]
+        regular = np.array([mp[3] for mp in maps], dtype=bool)[which]
+        return map_weights(l0, l1, q - x0), regular
+
+    def _deliver(self, q: np.ndarray, support: np.ndarray, lam: np.ndarray) -> np.ndarray:
+        """The values at the rows of q (G, n) with weights lam (G, k) on supports (G, k), each
+        checked against the budget (:meth:`_verify`)."""
+        # centred on one support value, so rounding in sum(lam) = 1 is not multiplied by |y|
+        anchor = self.y[support[:, 0]]
+        values = anchor + combine(lam, self.y[support] - anchor[:, None, :])
+        self._verify(q, support, lam, anchor)
+        return values
+
     def _verify(self, q: np.ndarray, support: np.ndarray, lam: np.ndarray, anchor: np.ndarray) -> None:
-        """Refuse a value whose proven distance to F(q) exceeds the a-priori budget: the sup error
-        bounds charge that budget for every value delivered."""
-        err = self.errors.error(q, support, lam, anchor)
-        allowed = self.budget(float(np.linalg.norm(q)))
-        if not err <= allowed:
-            raise RuntimeError(f"Kirszbraun value at {q.tolist()} is proven only within {err:.3g} of the exact "
-                               f"extension, above the {allowed:.3g} its error bounds charge")
+        """Refuse values whose proven distance to F(q) exceeds the a-priori budget: the sup error
+        bounds charge that budget for every value delivered (rows of q, weights lam)."""
+        err = self.errors.errors(q, support, lam, anchor)
+        allowed = self.errors.budgets(np.sqrt(np.einsum("gi,gi->g", q, q)))
+        bad = np.flatnonzero(~(err <= allowed))
+        if bad.size:
+            r = int(bad[0])
+            raise RuntimeError(f"Kirszbraun value at {q[r].tolist()} is proven only within {err[r]:.3g} of the exact "
+                               f"extension, above the {allowed[r]:.3g} its error bounds charge")

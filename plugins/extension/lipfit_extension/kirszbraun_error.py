@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lipfit.plugin import gamma, inflate
+from lipfit.plugin import gamma, inflate_array
 
 #: the budget's allowance for the QP's KKT residual, in units of its acceptance tolerance
 KKT_ALLOWANCE = 64
@@ -57,42 +57,56 @@ class ValueErrorBound:
 
     def error(self, q: np.ndarray, support: np.ndarray, lam: np.ndarray, anchor: np.ndarray) -> float:
         """A proven bound on ||value - F(q)|| for the value anchor + lam . (y_S - anchor)."""
+        return float(self.errors(q[None, :], support[None, :], lam[None, :], anchor[None, :])[0])
+
+    def errors(self, q: np.ndarray, support: np.ndarray, lam: np.ndarray, anchor: np.ndarray) -> np.ndarray:
+        """:meth:`error` for the rows of q (G, n), each with its own support (G, k) of indices,
+        weights lam (G, k) and anchor (G, m); a support padded with repeats of its own indices at
+        weight 0 has the same bound.  Every bound below is per row; the gamma_k terms hold for
+        any summation order."""
         L, g = self.L, self.g
-        rq = float(np.linalg.norm(q)) * (1 + gamma(q.size + 2))
-        c = self.a - 4.0 * (self.x @ q)
-        tau_c = self._tau_c(rq)
-        k = support.size
-        zs, abs_lam = self.z[support], np.abs(lam)
+        rq = np.sqrt(np.einsum("gi,gi->g", q, q)) * (1 + gamma(q.shape[1] + 2))
+        c = self.a[None, :] - 4.0 * (q @ self.x.T)
+        tau_c = self.g * (self.sq[None, :] + 4 * self.nx[None, :] * rq[:, None])
+        k = support.shape[1]
+        zs, abs_lam, nzs = self.z[support], np.abs(lam), self.nz[support]
         # w = Z_S^T lam (exact) against its float value v
-        v = zs.T @ lam
-        dv = gamma(k + 2) * float(abs_lam @ self.nz[support])
-        nv = float(np.linalg.norm(v)) * (1 + gamma(v.size + 2))
+        v = np.einsum("gk,gkp->gp", lam, zs)
+        dv = gamma(k + 2) * np.einsum("gk,gk->g", abs_lam, nzs)
+        nv = np.sqrt(np.einsum("gi,gi->g", v, v)) * (1 + gamma(v.shape[1] + 2))
         # P(w) from below: min_i (c_i + 2 <w, z_i>) - ||w||^2
-        gi = c + 2.0 * (self.z @ v)
-        err_g = tau_c + 2 * self.nz * (dv + g * nv) + g * np.abs(gi)
-        p_low = float((gi - err_g).min()) - (nv + dv) ** 2
+        gi = c + 2.0 * (v @ self.z.T)
+        err_g = tau_c + 2 * self.nz[None, :] * (dv + g * nv)[:, None] + g * np.abs(gi)
+        p_low = (gi - err_g).min(axis=1) - (nv + dv) ** 2
         # Q(lambda) from above, lambda = lam_+ / sum(lam_+) (exactly in the simplex)
         lp = np.maximum(lam, 0.0)
-        lh = lp / lp.sum()
+        lh = lp / lp.sum(axis=1, keepdims=True)
         drift = gamma(k + 4)  # |lh - lambda| <= drift * lambda componentwise, and sum(lh) within k u of 1
-        cs, ts = c[support], tau_c[support]
-        q_c = float(lh @ cs) + float(lh @ ts) + drift * (float(lh @ np.abs(cs)) + float(np.abs(cs).max()))
-        vh = zs.T @ lh
-        nvh = float(np.linalg.norm(vh)) + gamma(k + 4) * (float(lh @ self.nz[support]) + float(self.nz[support].max()))
+        cs = np.take_along_axis(c, support, axis=1)
+        ts = np.take_along_axis(tau_c, support, axis=1)
+        q_c = (np.einsum("gk,gk->g", lh, cs) + np.einsum("gk,gk->g", lh, ts)
+               + drift * (np.einsum("gk,gk->g", lh, np.abs(cs)) + np.abs(cs).max(axis=1)))
+        vh = np.einsum("gk,gkp->gp", lh, zs)
+        nvh = np.sqrt(np.einsum("gi,gi->g", vh, vh)) + gamma(k + 4) * (np.einsum("gk,gk->g", lh, nzs) + nzs.max(axis=1))
         q_up = q_c + nvh**2
-        gap = inflate(max(q_up - p_low, 0.0) * (1 + 8 * g) + 8 * g * (abs(q_up) + abs(p_low)), 2)
+        gap = inflate_array(np.maximum(q_up - p_low, 0.0) * (1 + 8 * g) + 8 * g * (np.abs(q_up) + np.abs(p_low)), 2)
         # the delivered value against L * w_y = sum lam_i y_i
-        s = float(lam.sum())
-        sum_err = abs(1.0 - s) + gamma(k + 2) * float(abs_lam.sum())
-        na = float(np.linalg.norm(anchor)) * (1 + gamma(anchor.size + 2))
-        spread = float(abs_lam @ _row_norms(self.y[support] - anchor))
+        s = lam.sum(axis=1)
+        sum_err = np.abs(1.0 - s) + gamma(k + 2) * abs_lam.sum(axis=1)
+        na = np.sqrt(np.einsum("gi,gi->g", anchor, anchor)) * (1 + gamma(anchor.shape[1] + 2))
+        dy = self.y[support] - anchor[:, None, :]
+        spread = np.einsum("gk,gk->g", abs_lam, np.sqrt(np.einsum("gkm,gkm->gk", dy, dy)) * (1 + gamma(dy.shape[2] + 2)))
         form = sum_err * na + gamma(k + 4) * (na + spread)
-        return inflate(L * float(np.sqrt(gap)) * (1 + gamma(2)) + form, 3)
+        return inflate_array(L * np.sqrt(gap) * (1 + gamma(2)) + form, 3)
 
     def budget(self, rq: float) -> float:
         """The a-priori bound every delivered value at a query with ||q|| <= rq must meet."""
+        return float(self.budgets(np.array([rq], dtype=np.float64))[0])
+
+    def budgets(self, rq: np.ndarray) -> np.ndarray:
+        """:meth:`budget` elementwise."""
         nx, sq, nz, ny = self._max
         scale = self.scale + 4 * nx * rq
         gap = KKT_ALLOWANCE * self.kkt * scale + ROUNDING_ALLOWANCE * self.g * (sq + 4 * nx * rq + 8 * nz**2)
         form = ROUNDING_ALLOWANCE * gamma(64) * (ny + self.spread)
-        return inflate(self.L * float(np.sqrt(gap)) + form, 3)
+        return inflate_array(self.L * np.sqrt(gap) + form, 3)

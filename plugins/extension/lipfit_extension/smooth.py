@@ -18,15 +18,15 @@ exceeds the program's M, until none does.  The solver's answer is only a choice 
 certified is Gamma of the stored jet, computed over *all* pairs with every rounding charged
 (:func:`wells_gamma`), so an inexact solve can cost a larger constant but never a wrong one.
 
-**The extension** (Azagra, Le Gruyer and Mudarra 2018): with M >= Gamma,
+**The extension** (Azagra, Le Gruyer and Mudarra 2018; evaluated in :mod:`.smooth_conv`): with M >= Gamma,
 
     F(x) = conv(h)(x) - (M/2)|x|^2,   h(x) = min_i [f_i + <g_i, x - x_i> + (M/2)|x - x_i|^2] + (M/2)|x|^2,
 
 interpolates the jet (F(x_i) = f_i, grad F(x_i) = g_i) with Lip(grad F) <= M.  Each piece of h is
 M|x - z_i|^2 + w_i with z_i = x_i / 2 - g_i / (2M), so conv(h)(x) = min over the simplex of
-M|x - Z lam|^2 + w.lam, a small QP per query (solved by an active-set method,
-:func:`conv_values`), and grad F(x) = M x - 2M Z lam*.  Every value is bracketed by the QP's primal
-value and a dual value (any dual point gives a lower bound), so the gap is known, not trusted.
+M|x - Z lam|^2 + w.lam, a small QP per query (:func:`.smooth_conv.conv_values`), and
+grad F(x) = M x - 2M Z lam*.  Every value is bracketed by the QP's primal value and a dual value
+(any dual point gives a lower bound), so the gap is known, not trusted.
 """
 
 from __future__ import annotations
@@ -78,7 +78,7 @@ def _block_gammas(x: np.ndarray, f: np.ndarray, g: np.ndarray, i: np.ndarray, j:
 
 def wells_gamma(x: np.ndarray, f: np.ndarray, g: np.ndarray) -> tuple[float, tuple[int, int]]:
     """Gamma of the jet over all pairs, rounded up (a certified upper bound of the least
-    Lip(grad F) of its extensions, and a valid M for :func:`conv_values`), and the pair attaining
+    Lip(grad F) of its extensions, and a valid M for :func:`.smooth_conv.conv_values`), and the pair attaining
     it.  Coincident points with different values or gradients make it infinite."""
     best, pair = 0.0, (0, 0)
     for i, j in _pair_blocks(x.shape[0]):
@@ -263,110 +263,3 @@ def fit_jet(x: np.ndarray, y: np.ndarray, eps: np.ndarray, slack: float = 0.05, 
             return Jet(y.astype(np.float64).copy(), target, m_star, total, pairs.shape[0])
         f, g, _ = generate(fixed_m=cap, target=target)
     return Jet(f, g, m_star, total, pairs.shape[0])
-
-
-# --- the extension ----------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Pieces:
-    """The pieces M |x - z_i|^2 + w_i of h for a jet and an M >= its Gamma."""
-
-    z: np.ndarray
-    w: np.ndarray
-    m: float
-
-
-def pieces(x: np.ndarray, f: np.ndarray, g: np.ndarray, m: float) -> Pieces:
-    """z_i = x_i / 2 - g_i / (2M), w_i = f_i - <g_i, x_i> + (M/2)|x_i|^2 - M |z_i|^2."""
-    z = x / 2 - g / (2 * m)
-    w = f - np.einsum("nd,nd->n", g, x) + 0.5 * m * np.einsum("nd,nd->n", x, x) - m * np.einsum("nd,nd->n", z, z)
-    return Pieces(z, w, m)
-
-
-def conv_point_cone(pc: Pieces, q: np.ndarray) -> tuple[float, float, np.ndarray]:
-    """:func:`conv_point_local`'s bracket by an interior-point method (Clarabel) on the dual QP: minimise
-    |pi|^2 / (4M) - <pi, q> + t subject to t >= <pi, z_i> - w_i; its multipliers are lam.  Slower,
-    but unaffected by the degenerate ties (many pieces on one hyperplane) that stall the active
-    set; the bracket is recomputed from lam and pi, not trusted."""
-    import clarabel
-    from scipy import sparse
-
-    z, w, m = pc.z, pc.w, pc.m
-    n, d = z.shape
-    p_mat = sparse.csc_matrix(sparse.diags(np.concatenate([np.full(d, 1 / (2 * m)), [0.0]])))
-    c = np.concatenate([-q, [1.0]])
-    a = sparse.csc_matrix(np.hstack([z, -np.ones((n, 1))]))
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-13
-    settings.max_iter = 400
-    sol = clarabel.DefaultSolver(p_mat, c, a, w.astype(np.float64), [clarabel.NonnegativeConeT(n)], settings).solve()
-    lam = np.clip(np.asarray(sol.z, dtype=np.float64), 0.0, None)
-    if lam.size != n or not np.isfinite(lam).all() or lam.sum() <= 0:
-        raise LipfitError(f"the smooth model's evaluation QP failed ({sol.status})")
-    lam = lam / lam.sum()
-    p = lam @ z
-    r = q - p
-    primal = float(m * (r @ r) + lam @ w)
-    pi = np.asarray(sol.x, dtype=np.float64)[:d]
-    dual = float(pi @ q - (pi @ pi) / (4 * m) - np.max(z @ pi - w))
-    pi2 = 2 * m * r  # the dual point the primal lam implies: keep the better lower bound
-    dual = max(dual, float(pi2 @ q - (pi2 @ pi2) / (4 * m) - np.max(z @ pi2 - w)))
-    return primal, dual, p
-
-
-def _bracket(pc: Pieces, q: np.ndarray, lam: np.ndarray, idx: np.ndarray, pi: np.ndarray) -> tuple[float, float, np.ndarray]:
-    """(primal value of lam on the pieces idx, dual value at pi, p = Z lam)."""
-    p = lam @ pc.z[idx]
-    r = q - p
-    primal = float(pc.m * (r @ r) + lam @ pc.w[idx])
-    dual = float(pi @ q - (pi @ pi) / (4 * pc.m) - np.max(pc.z @ pi - pc.w))
-    return primal, dual, p
-
-
-def conv_point_local(pc: Pieces, q: np.ndarray, k: int = 24) -> tuple[float, float, np.ndarray]:
-    """conv(h)(q) bracketed: (primal value, dual value, p = Z lam), on a candidate set: the k pieces least at q, grown by constraint
-    generation until no piece has a lower reduced cost, each QP posed centred at q and at the
-    least piece's w (the objective changes by a constant on the simplex) and solved by the
-    Kirszbraun extension's active-set method (:func:`.kirszbraun.simplex_qp`: the same QP, c.lam +
-    ||Z^T lam||^2 over the simplex, with c = (w - w_0) / M and Z the pieces' z - q)."""
-    from .kirszbraun import simplex_qp
-
-    z, w, m = pc.z, pc.w, pc.m
-    diff = z - q[None, :]
-    value = m * np.einsum("nd,nd->n", diff, diff) + w
-    order = np.argsort(value, kind="stable")
-    cand = np.sort(order[: min(k, order.size)])
-    anchor = float(w[order[0]])
-    tie = 1e-13 * float(np.abs(value).max() + np.abs(w).max() + 1.0)
-    for _ in range(100):
-        lam_c = simplex_qp((w[cand] - anchor) / m, diff[cand])
-        keep = lam_c > 0
-        support, lam = cand[keep], lam_c[keep] / lam_c[keep].sum()
-        v = lam @ diff[support]
-        cost = w + 2 * m * (diff @ v)
-        nu = float(lam @ cost[support])
-        viol = cost < nu - tie
-        viol[cand] = False
-        if not viol.any():
-            break
-        worst = np.argsort(cost)[:8]
-        cand = np.union1d(cand, worst[viol[worst]])
-    return _bracket(pc, q, lam, support, -2 * m * v)
-
-
-def conv_values(pc: Pieces, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """At the rows of q: F = conv(h) - (M/2)|q|^2 (the primal end), its gradient M q - 2M p, and
-    each value's duality gap (conv(h) lies in [primal - gap, primal])."""
-    k = q.shape[0]
-    vals, gaps = np.empty(k), np.empty(k)
-    grads = np.empty_like(q)
-    for r in range(k):
-        primal, dual, p = conv_point_local(pc, q[r])
-        if primal - dual > 1e-12 * (abs(primal) + 1.0):  # stalled on ties: an interior-point solve
-            alt = conv_point_cone(pc, q[r])
-            if alt[0] - alt[1] < primal - dual:
-                primal, dual, p = alt
-        vals[r] = primal - 0.5 * pc.m * float(q[r] @ q[r])
-        gaps[r] = max(primal - dual, 0.0)
-        grads[r] = pc.m * q[r] - 2 * pc.m * p
-    return vals, grads, gaps

@@ -26,7 +26,8 @@ import numpy as np
 from lipfit.plugin import Certificate, LipfitError, ModelRecord, UsageError, gamma, inflate, spectral_norm_upper
 
 from .model import ExtensionModel, FitRequest, Fitted
-from .smooth import Pieces, conv_values, fit_jet, pieces, wells_gamma
+from .smooth import fit_jet, wells_gamma
+from .smooth_conv import Pieces, conv_values, pieces
 
 TRENDS = ("quadratic", "none")
 LABEL = ("C^{1,1} extension (Azagra-Le Gruyer-Mudarra) of a cone-program jet: no global Lipschitz bound "

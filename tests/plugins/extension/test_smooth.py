@@ -11,7 +11,8 @@ import pytest
 
 from lipfit.data.dataset import from_arrays
 from lipfit.errors import LipfitError
-from lipfit_extension.smooth import conv_values, wells_gamma
+from lipfit_extension.smooth import wells_gamma
+from lipfit_extension.smooth_conv import conv_values
 from lipfit.fitting.backend import load_predictor
 from lipfit.fitting.stage import fit
 
