@@ -27,6 +27,9 @@ from lipfit.exact.partition import balanced_tree, depth_for, node_boxes, padded_
 from lipfit.metric import EUCLIDEAN, Metric
 
 _WORKERS = max(1, min(4, os.cpu_count() or 1))
+#: at most this many (query, datum) pairs are evaluated by brute force rather than by the tree: for
+#: a handful of queries (an ODE step of a few trajectories) the tree's per-level overhead dominates
+BRUTE_PAIRS = 65_536
 
 
 def upper_bruteforce(xd: np.ndarray, yd: np.ndarray, L: float, q: np.ndarray, chunk: int = 2048,
@@ -58,18 +61,33 @@ class ConeEnvelope:
         self._leaves = padded_leaves(self._levels[-1])
         self._tree = cKDTree(metric.scaled(self.x))
 
-    def upper(self, q: np.ndarray) -> np.ndarray:
-        """McShane's u at the rows of q, exactly."""
-        return self._envelope(q, +1.0)
+    def upper(self, q: np.ndarray, distances: np.ndarray | None = None) -> np.ndarray:
+        """McShane's u at the rows of q, exactly (``distances``: :meth:`distances` of q, to share
+        between envelopes on the same points)."""
+        return self._envelope(q, +1.0, distances)
 
-    def lower(self, q: np.ndarray) -> np.ndarray:
+    def lower(self, q: np.ndarray, distances: np.ndarray | None = None) -> np.ndarray:
         """Whitney's l at the rows of q, exactly."""
-        return -self._envelope(q, -1.0)
+        return -self._envelope(q, -1.0, distances)
 
-    def _envelope(self, q: np.ndarray, sign: float, chunk: int = 4096) -> np.ndarray:
+    def distances(self, q: np.ndarray) -> np.ndarray | None:
+        """All distances (Q, N) from the rows of q to the data when there are at most
+        :data:`BRUTE_PAIRS` of them (then the envelopes are evaluated by brute force, the same
+        formula as :func:`upper_bruteforce`, so the same bits as the tree), else None."""
+        q = np.atleast_2d(q)
+        if q.shape[0] * self.x.shape[0] > BRUTE_PAIRS:
+            return None
+        return self.metric.dist(np.asarray(q, dtype=np.float64)[:, None, :], self.x[None, :, :])
+
+    def _envelope(self, q: np.ndarray, sign: float, distances: np.ndarray | None = None, chunk: int = 4096) -> np.ndarray:
         """Chunks of queries are independent; numpy releases the GIL in the heavy operations,
-        so they run on a thread per core."""
+        so they run on a thread per core.  A handful of queries (an ODE step of a few
+        trajectories) goes by brute force, where the tree's per-level overhead would dominate."""
         q = np.ascontiguousarray(np.atleast_2d(q), dtype=np.float64)
+        if distances is None:
+            distances = self.distances(q)
+        if distances is not None:
+            return (sign * self.y[None, :] + self.L * distances).min(axis=1)
         out = np.empty(q.shape[0])
         starts = range(0, q.shape[0], chunk)
 

@@ -106,8 +106,10 @@ class Envelopes(ExtensionModel):
     certificate_of = staticmethod(envelope_certificate)
 
     def _envelopes(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        u = np.stack([c.upper(x) for c in self._upper], axis=1)
-        l = np.stack([c.lower(x) for c in self._lower], axis=1)
+        # every envelope is on the same data points: few queries share one distance matrix
+        d = self._upper[0].distances(x)
+        u = np.stack([c.upper(x, d) for c in self._upper], axis=1)
+        l = np.stack([c.lower(x, d) for c in self._lower], axis=1)
         return u, l
 
     def predict(self, x: np.ndarray) -> np.ndarray:

@@ -15,6 +15,7 @@ from lipfit.fitting.stage import fit
 from tests.helpers import ROOT, random_data
 
 pytest.importorskip("lipfit_extension")
+from lipfit.exact import cones  # noqa: E402
 from lipfit.exact.cones import ConeEnvelope, upper_bruteforce  # noqa: E402
 from lipfit_extension.kirszbraun import Kirszbraun  # noqa: E402
 
@@ -100,6 +101,10 @@ def test_fast_envelope_equals_brute_force(dim):
     q = rng.uniform(-1.3, 1.3, (3000, dim))
     np.testing.assert_array_equal(env.upper(q), upper_bruteforce(x, y[:, 0], L, q))
     np.testing.assert_array_equal(env.lower(q), -upper_bruteforce(x, -y[:, 0], L, q))
+    few = q[:8]  # few queries take the brute-force branch: the same bits as the tree's
+    assert few.shape[0] * x.shape[0] <= cones.BRUTE_PAIRS < q.shape[0] * x.shape[0]
+    np.testing.assert_array_equal(env.upper(few), env.upper(q)[:8])
+    np.testing.assert_array_equal(env.lower(few), env.lower(q)[:8])
 
 
 def test_componentwise_vector_certificate_holds():
