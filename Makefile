@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 # torch is pinned to the CPU build that installs from a local wheel here; see README for CUDA.
 TORCH ?= torch==2.13.0
 
-.PHONY: install demo full test test-slow test-fast bench wheels clean
+.PHONY: install demo full test test-slow test-all test-fast bench wheels clean
 
 $(STAMP): pyproject.toml plugins/extension/pyproject.toml plugins/lipnet/pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -28,13 +28,15 @@ full: $(STAMP)
 # one torch/OpenMP thread per process: the suite runs lipfit subprocesses beside pytest, and two
 # multi-threaded torch processes on 2 cores slow each other down. Two pytest-xdist workers (one
 # a core, work stealing: the long tests do not queue behind each other); the long end-to-end
-# tests are marked slow and run by `make test-slow` (CI runs both).
+# tests are marked slow and run by `make test-slow`; `make test-all` runs both (CI runs `make test`).
 PYTEST := OMP_NUM_THREADS=$${OMP_NUM_THREADS:-1} PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python -m pytest -q -n $${TEST_WORKERS:-2} --dist worksteal --durations=15
 test: $(STAMP)
 	$(PYTEST) -m "not slow"
 
 test-slow: $(STAMP)
 	$(PYTEST) -m slow
+
+test-all: test test-slow
 
 # the core and the CLI with torch hidden in every process (tests/no_torch): tests that need a
 # LipNet are marked torch and skipped; the others use the extensions or tests/fake_backend.py

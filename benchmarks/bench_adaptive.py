@@ -25,6 +25,7 @@ import sys
 import time
 
 import numpy as np
+import _common
 from _common import ROOT, set_threads
 
 import lipfit
@@ -81,6 +82,8 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|")
     for name, target, need, n_ada, ratio, plan, sob, uni in rows:
         print(f"| {name} | {target:.4g} | {need} | {n_ada} | {ratio:.2f} | {plan:,} | {sob:.4g} | {uni:.4g} |")
+    for name, _, _, _, ratio, _, _, _ in rows:
+        _common.target(f"sample --adaptive: points for Sobol's certified bound, over Sobol's ({name})", ratio, 0.5, "x")
     if "--plot" in sys.argv:
         plot(curves, sys.argv[sys.argv.index("--plot") + 1])
 

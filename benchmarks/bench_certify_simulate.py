@@ -6,7 +6,7 @@ the timings do not depend on how well they fit."""
 
 import time
 
-from _common import paper_data, set_threads
+from _common import paper_data, set_threads, target
 
 from lipfit.certify.stage import certify_record
 from lipfit.dynamics.simulate import simulate
@@ -22,7 +22,9 @@ mlp = fit(ds, "mse", options={"seed": 0, "steps": 300, "polish": 0})
 for name, rec in (("LipNet 6x128 (sandwich)", lipnet), ("MLP 6x128 incl. LipSDP", mlp)):
     t = time.perf_counter()
     row = certify_record(rec, test)
-    print(f"certify {name}, 10,000 test points: {time.perf_counter() - t:.1f} s "
+    seconds = time.perf_counter() - t
+    target(f"certify {name}, 10,000 test points", seconds, 10.0 if rec.method == "p3" else 60.0, " s")
+    print(f"certify {name}, 10,000 test points: {seconds:.1f} s "
           f"(empirical {row['lipschitz']['empirical_lower']:.4f}, certified {row['lipschitz']['certified_upper']})")
     for b in row["certified_bounds"]:
         print(f"    {b['method']}: {b['value']:.4f}")
@@ -52,5 +54,8 @@ for method in ("rk4", "dopri5"):
                 print(f"simulate 500 trajectories x 10 s, LipNet 6x128, {method}, {label}: {times[estimate][0]:.1f} s, "
                       f"{field.points:,} model evaluations in all (estimate {sim.integration.get('error_estimate')})")
     med = {k: sorted(v)[1] for k, v in times.items()}
+    if method == "rk4":
+        target("simulate 500 trajectories x 10 s, LipNet 6x128, rk4 dt = 0.01 (median)", med[False], 10.0, " s")
+        target("... with the error estimate, over without", med[True] / med[False], 1.5, "x")
     print(f"  {method}: median of 3 alternating runs {med[False]:.1f} s without, {med[True]:.1f} s with the "
           f"estimate: {med[True] / med[False]:.2f}x")

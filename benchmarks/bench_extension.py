@@ -4,6 +4,8 @@ import time
 
 import numpy as np
 
+from _common import target
+
 from lipfit.data.lipdata import lipschitz_data
 from lipfit.exact.cones import ConeEnvelope
 from lipfit.systems.library import paper_field
@@ -20,8 +22,9 @@ t = time.perf_counter()
 env.upper(q)
 dt = time.perf_counter() - t
 print(f"McShane, N=10,000 data, 100,000 queries, 3-D: {1e5 / dt:,.0f} queries/s ({dt:.2f} s)")
+target("McShane, N = 10,000, 3-D", 1e5 / dt, 100_000, " queries/s", higher_is_better=True)
 
-for n, n_q in ((527, 2000), (100_000, 200)):
+for (n, n_q), goal in zip(((527, 2000), (100_000, 200)), (0.3, 5.0)):
     x = lo + rng.random((n, 3)) * (hi - lo)
     yv = paper_field(x)
     L = lipschitz_data(x, yv).value
@@ -34,3 +37,4 @@ for n, n_q in ((527, 2000), (100_000, 200)):
     dt = time.perf_counter() - t
     print(f"Kirszbraun, N={n:,} (3-D -> 3-D): {1e3 * dt / n_q:.2f} ms/query over {n_q} queries "
           f"(setup {setup:.2f} s)")
+    target(f"Kirszbraun, N = {n:,}, 3-D -> 3-D", 1e3 * dt / n_q, goal, " ms/query")

@@ -19,7 +19,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from _common import cpu_description, paper_data, set_threads
+from _common import cpu_description, paper_data, set_threads, target
 
 from lipfit.data.dataset import from_arrays
 from lipfit.fitting.backend import load_predictor
@@ -60,6 +60,14 @@ def paper() -> None:
         print(f"| {label} | {t_fit:.1f} | {mse:.3g} | {'–' if grad is None else f'{grad:.6g}'} | "
               f"{test.shape[0] / t_pred:,.0f} | {np.median(first.bound):.3g} -> {np.median(both.bound):.3g} | "
               f"{int((err > both.bound).sum())} of {q.shape[0]} |", flush=True)
+        if label == "smooth (quadratic trend)":
+            _, t_bars = _timed(lambda: evaluate_points(prepare_predictions(rec, True, pred=pred, hessian_bound=M_PAPER), test))
+            target("smooth on the paper's example: test MSE", mse, 1e-4)
+            target("... fit seconds (N = 527)", t_fit, 10.0, " s")
+            target("... predictions with bars a second", test.shape[0] / t_bars, 5000, "/s", higher_is_better=True)
+            target("... median bar, first order over second order", float(np.median(first.bound) / np.median(both.bound)),
+                   5.0, "x", higher_is_better=True)
+            target("... bars violated at 10,000 points", int((err > both.bound).sum()), 0)
 
 
 def friedman() -> None:
@@ -75,15 +83,18 @@ def friedman() -> None:
     print("\n| Friedman #1 (N = 400, noise +-0.5) | fit (s) | test MSE (noisy targets) | MSE to the clean truth |")
     print("|---|---|---|---|")
     ds = from_arrays(x, y, {"bounds": {f"x{j + 1}": [0, 1] for j in range(10)}}, 0.5)
+    mse = {}
     for label, method, options in (("smooth eps = 0.5", "smooth", {"eps": 0.5}), ("midpoint eps = 0.5", "midpoint", {"eps": 0.5})):
         rec, t_fit = _timed(lambda: fit(ds, method, None, options))
         p = load_predictor(rec).predict(xt)[:, 0]
+        mse[method] = float(np.mean((p - yt) ** 2))
         print(f"| {label} | {t_fit:.1f} | {np.mean((p - yt) ** 2):.3f} | {np.mean((p - ct) ** 2):.3f} |", flush=True)
     kernel = ConstantKernel() * RBF(np.ones(10)) + WhiteKernel(0.1)
     gp, t_fit = _timed(lambda: GaussianProcessRegressor(kernel, normalize_y=True, random_state=0).fit(x, y))
     p = gp.predict(xt)
     print(f"| Gaussian process (ARD RBF + white) | {t_fit:.1f} | {np.mean((p - yt) ** 2):.3f} | "
           f"{np.mean((p - ct) ** 2):.3f} |", flush=True)
+    target("Friedman #1: smooth test MSE over the GP's", mse["smooth"] / float(np.mean((p - yt) ** 2)), 3.0, "x")
 
 
 def diabetes() -> None:
@@ -105,9 +116,13 @@ def diabetes() -> None:
             return load_predictor(fit(ds, method, None, options)).predict(x[te])[:, 0]
         return run
 
+    scores = {}
     for label, method in (("smooth", "smooth"), ("midpoint", "midpoint")):
-        print(f"| {label} | {cv(lipfit_fold(method, {})):.0f} |", flush=True)
-    print(f"| RidgeCV | {cv(lambda tr, te: RidgeCV(np.logspace(-4, 2, 30)).fit(x[tr], y[tr]).predict(x[te])):.0f} |")
+        scores[method] = cv(lipfit_fold(method, {}))
+        print(f"| {label} | {scores[method]:.0f} |", flush=True)
+    ridge = cv(lambda tr, te: RidgeCV(np.logspace(-4, 2, 30)).fit(x[tr], y[tr]).predict(x[te]))
+    print(f"| RidgeCV | {ridge:.0f} |")
+    target("diabetes: smooth CV MSE over RidgeCV's", scores["smooth"] / ridge, 1.0, "x")
 
 
 def main() -> None:

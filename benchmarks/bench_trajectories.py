@@ -24,7 +24,7 @@ import time
 import warnings
 
 import numpy as np
-from _common import set_threads
+from _common import set_threads, target
 from scipy.integrate import solve_ivp
 
 NOISE = 0.002
@@ -187,8 +187,11 @@ def speed() -> None:
             done = trajectories_stage(path, time="1", trajectory="0", noise=2e-3, lg=1.0, time_limit=limit)
             ds = done.dataset
             exact = "exact" if ds.lipschitz_data == ds.lipschitz_data_upper else "bracket"
+            seconds = time.perf_counter() - t0
             print(f"sample --from-trajectories (NPY, whole stage, --time-limit {limit}): "
-                  f"{time.perf_counter() - t0:.2f} s, {ds.n_points:,} samples, L_data {exact}")
+                  f"{seconds:.2f} s, {ds.n_points:,} samples, L_data {exact}")
+            if limit is None:
+                target("sample --from-trajectories, 1,000 x 1,000 samples", seconds, 8.0, " s")
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The paper's numerical example as a pipeline of lipfit commands.
-#   bash examples/paper/run.sh            short version (a few minutes on a 2-core CPU)
+#   bash examples/paper/run.sh            short version (6x64 networks; about 2 minutes on a 2-core CPU)
 #   bash examples/paper/run.sh --full     every experiment of the paper, then RESULTS.md (hours)
 #   add --quick to either: tiny networks and few steps (what the test suite runs; numbers meaningless)
 # Outputs go to $LIPFIT_OUT (default out/paper, or out/full with --full).
@@ -38,12 +38,14 @@ fi
 if [ "$quick" = 1 ]; then
   read -r -a tiny <<< "$FIT_EXTRA"
   p1_args=("${tiny[@]}"); p3_args=("${tiny[@]}"); mlp_args=("${tiny[@]}")
+  settings="quick: 1x8 networks, 20 steps; numbers meaningless"
 else
-  p1_args=(--config "$here/short.yaml")
-  p3_args=(--steps 300 --config "$here/short_mse.yaml")
-  mlp_args=(--steps 300 --config "$here/short_mse.yaml")
+  settings="short: 6x64 networks, a few hundred steps; the paper's are 6x128, RESULTS.md has full fits"
+  p1_args=(--width 64 --config "$here/short.yaml")
+  p3_args=(--width 64 --steps 200 --config "$here/short_mse.yaml")
+  mlp_args=(--width 64 --steps 200 --config "$here/short_mse.yaml")
 fi
-echo "== fit (short settings): exact Kirszbraun extension, LipNet P1 (Sandwich), P3 rho=0.1, MLP"
+echo "== fit ($settings): exact Kirszbraun extension, LipNet P1 (Sandwich), P3 rho=0.1, MLP"
 lipfit fit data.h5 --method kirszbraun -o kirszbraun.h5
 lipfit fit data.h5 --method p1 --layer sandwich --seed 0 "${p1_args[@]}" -o p1.h5
 lipfit fit data.h5 --method p3 --rho 0.1 --layer sandwich --seed 0 "${p3_args[@]}" -o p3.h5
@@ -53,7 +55,7 @@ lipfit fit p1.h5 --residual-extension -o p1_exact.h5
 echo "== certify (Table I, short; the quick search for the empirical constants)"
 # shellcheck disable=SC2086
 lipfit certify mlp.h5 p1.h5 p3.h5 kirszbraun.h5 p1_exact.h5 --test test.h5 ${CERTIFY_EXTRA:---effort quick}
-n_sim="${SIM_N:-50}"
+n_sim="${SIM_N:-20}"
 t_final="${T_FINAL:-10}"
 echo "== simulate $n_sim test initial conditions for $t_final s (Figs. 2-4)"
 lipfit simulate p1.h5 --initial test.h5 --n "$n_sim" --t-final "$t_final" --plot figs/p1 -o traj_p1.h5

@@ -99,18 +99,28 @@ def eclipse_fast(ws: list[Tensor]) -> tuple[float | None, list[Tensor]]:
     return _verified(ws, ts, rho), ts
 
 
-def _rho(ws: list[Tensor], log_t: list[Tensor]) -> Tensor | None:
-    """Least rho for multipliers exp(log_t), or None when the hidden block is not definite."""
+def _rho(ws: list[Tensor], log_t: list[Tensor]) -> tuple[float, Tensor] | None:
+    """Least rho for multipliers exp(log_t) and a surrogate whose gradient in log_t is rho's, or
+    None when the hidden block H is not definite.
+
+    rho = lmax(R^T H^-1 R) with R = [T_1 W_1; 0] (the rows of the first hidden layer).  With v the
+    top eigenvector and a = H^-1 R v (both at the current T), d rho = 2 (dR v).a - a^T dH a, which
+    is the differential of 2 (R v).a - a^T H a with v and a held fixed: back-propagating through
+    that linear surrogate instead of the Cholesky factorisation costs a few matrix products
+    (at a repeated top eigenvalue it gives a subgradient)."""
     ts = [torch.exp(v) for v in log_t]
     hidden = lipsdp_matrix(ws, ts, 1.0)[ws[0].shape[1]:, ws[0].shape[1]:]
-    chol, info = torch.linalg.cholesky_ex(hidden)
+    chol, info = torch.linalg.cholesky_ex(hidden.detach())
     if int(info) != 0:
         return None
     n1 = ws[0].shape[0]
     rhs = torch.zeros(hidden.shape[0], ws[0].shape[1], dtype=torch.float64)
     rhs[:n1] = ts[0][:, None] * ws[0]
-    g = torch.linalg.solve_triangular(chol, rhs, upper=False)
-    return torch.linalg.matrix_norm(g, ord=2) ** 2
+    g = torch.linalg.solve_triangular(chol, rhs.detach(), upper=False)
+    _, s, vh = torch.linalg.svd(g, full_matrices=False)
+    v = vh[0]
+    a = torch.cholesky_solve((rhs.detach() @ v)[:, None], chol)[:, 0]
+    return float(s[0]) ** 2, 2 * ((rhs @ v) @ a) - a @ (hidden @ a)
 
 
 def lipsdp_neuron(ws: list[Tensor], start: list[Tensor], max_iter: int = 400, patience: int = 40,
@@ -132,21 +142,21 @@ def lipsdp_neuron(ws: list[Tensor], start: list[Tensor], max_iter: int = 400, pa
         if stale >= patience:
             break
         opt.zero_grad()
-        rho = _rho(ws, log_t)
-        if rho is None:  # left the feasible set: back to the best point, smaller steps
+        step = _rho(ws, log_t)
+        if step is None:  # left the feasible set: back to the best point, smaller steps
             with torch.no_grad():
                 for v, b in zip(log_t, best_t):
                     v.copy_(b)
             for g in opt.param_groups:
                 g["lr"] *= 0.5
             continue
-        value = float(rho.detach())
+        value, surrogate = step
         if best_rho is None or value < best_rho:
             stale = 0 if best_rho is None or value < best_rho * (1 - rtol) else stale + 1
             best_rho, best_t = value, [v.detach().clone() for v in log_t]
         else:
             stale += 1
-        rho.backward()
+        surrogate.backward()
         opt.step()
     if best_rho is None:
         return None
