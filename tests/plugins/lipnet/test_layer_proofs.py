@@ -83,3 +83,23 @@ def test_lipsdp_does_not_depend_on_the_clock(monkeypatch):
     monkeypatch.setattr(time, "perf_counter", lambda: float(next(clock)))
     b = mlp_bounds.lipsdp_neuron(ws, ts)
     assert a == b and a is not None and a >= _lipschitz_lower(ws)
+
+
+def test_lipsdp_surrogate_gradient_is_rhos():
+    """The linear surrogate's gradient in log T equals central finite differences of rho itself."""
+    from lipfit_lipnet import mlp_bounds
+
+    ws = _mlp(5)
+    _, ts = mlp_bounds.eclipse_fast(ws)
+    log_t = [torch.log(t * 1.05).clone().requires_grad_(True) for t in ts]
+    rho, surrogate = mlp_bounds._rho(ws, log_t)
+    surrogate.backward()
+    h = 1e-6
+    for layer, unit in ((0, 0), (0, 3), (len(ts) - 1, 1)):
+        values = []
+        for sign in (1, -1):
+            shifted = [v.detach().clone() for v in log_t]
+            shifted[layer][unit] += sign * h
+            values.append(mlp_bounds._rho(ws, shifted)[0])
+        fd = (values[0] - values[1]) / (2 * h)
+        assert abs(float(log_t[layer].grad[unit]) - fd) <= 1e-5 * max(1.0, abs(fd)), (layer, unit, fd)
