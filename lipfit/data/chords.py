@@ -127,11 +127,20 @@ def chord_samples(times: list[np.ndarray], states: list[np.ndarray], delta: floa
     best_eps = np.full(t.size, np.inf)
     best = {"d": np.zeros_like(x), "a": np.zeros(t.size, dtype=np.int64), "b": np.zeros(t.size, dtype=np.int64),
             "phi": np.full(t.size, np.inf)}
-    two_delta, stale = 2.0 * delta, 0
+    two_delta = 2.0 * delta
     l_delta = float(inflate_array(lg * delta, 1))
+    # a sample with a bound tries wider strides until two in a row have not improved it (wider
+    # ones then only add dynamics' error), the others go on without it; all stop when two strides
+    # in a row improved no sample
+    act = np.arange(t.size)
+    stale = np.zeros(t.size, dtype=np.int64)
+    idle = 0
     for s in stride_candidates(int(lengths.max()), stride):
-        a = np.minimum(s, k - first)
-        b = np.minimum(s, last - k)
+        if not act.size or idle == 2:
+            break
+        k = act
+        a = np.minimum(s, k - first[act])
+        b = np.minimum(s, last[act] - k)
         lo, hi = k - a, k + b
         span = t[hi] - t[lo]
         h_low = deflate_array(span, 1)                    # H~, rounded down
@@ -152,14 +161,15 @@ def chord_samples(times: list[np.ndarray], states: list[np.ndarray], delta: floa
             v = inflate_array(stretch * (d_norm + sensor) / deflate_array(1.0 - phi, 1), 3)
             dyn = inflate_array(v * (inflate_array(phi * inflate_array(1.0 + jitter, 1), 1) + jitter), 2)
             eps = np.where(usable & (phi < 1), inflate_array(dyn + sensor + l_delta + rounding, 4), np.inf)
-        better = eps < best_eps
-        stale = 0 if better.any() else stale + 1
-        if stale == 2:  # two strides in a row improved no sample: wider ones only add dynamics' error
-            break
-        best_eps = np.where(better, eps, best_eps)
-        best["d"][better] = d[better]
+        better = eps < best_eps[act]
+        idx = act[better]
+        best_eps[idx] = eps[better]
+        best["d"][idx] = d[better]
         for key, val in (("a", a), ("b", b), ("phi", phi)):
-            best[key][better] = val[better]
+            best[key][idx] = val[better]
+        idle = 0 if better.any() else idle + 1
+        stale[act] = np.where(better | ~np.isfinite(best_eps[act]), 0, stale[act] + 1)
+        act = act[stale[act] < 2]
     ok = np.isfinite(best_eps)
     return Chords(x[ok], best["d"][ok], best_eps[ok], traj[ok], t[ok],
                   np.stack([best["a"][ok], best["b"][ok]], axis=1), best["phi"][ok], int((~ok).sum()))

@@ -19,6 +19,7 @@ Inputs must be free of duplicate x (see :func:`merge_duplicates`).
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass
 
@@ -32,6 +33,9 @@ from lipfit.metric import EUCLIDEAN, Metric
 #: an upper bound of a block is inflated by this factor before it is compared with the best ratio
 #: found, so that rounding in the box distances can never prune a block that holds the maximum.
 _SAFETY = 1.0 + 1e-12
+#: threads of the nearest-neighbour queries that seed the search (scipy's cKDTree; the result
+#: does not depend on them)
+_QUERY_WORKERS = max(1, min(4, os.cpu_count() or 1))
 
 
 @dataclass(frozen=True)
@@ -112,7 +116,7 @@ def _seed(x: np.ndarray, y: np.ndarray, k: int = 8, rows: int = 500_000,
     tree = cKDTree(z)
     best, pair = -1.0, (0, 1)
     for s in range(0, x.shape[0], rows):
-        _, nbr = tree.query(z[s : s + rows], k=k, p=metric.kdtree_p)
+        _, nbr = tree.query(z[s : s + rows], k=k, p=metric.kdtree_p, workers=_QUERY_WORKERS)
         i = np.repeat(np.arange(s, s + nbr.shape[0]), k - 1)
         j = nbr[:, 1:].ravel()
         keep = i != j

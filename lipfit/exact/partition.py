@@ -13,15 +13,23 @@ def balanced_tree(x: np.ndarray, depth: int) -> tuple[np.ndarray, list[np.ndarra
     levels = [np.array([0, x.shape[0]])]
     for _ in range(depth):
         edges = levels[-1]
-        new = [0]
-        for s, e in zip(edges[:-1], edges[1:]):
-            seg = perm[s:e]
-            pts = x[seg]
-            dim = int(np.argmax(pts.max(axis=0) - pts.min(axis=0)))
-            half = (e - s) // 2
-            perm[s:e] = seg[np.argpartition(pts[:, dim], half)]
-            new += [s + half, e]
-        levels.append(np.array(new))
+        starts, sizes = edges[:-1], np.diff(edges)
+        # the nodes of a level have at most two sizes: split each size's nodes in one batch
+        for size in np.unique(sizes):
+            if size < 2:
+                continue
+            s = starts[sizes == size]
+            pos = s[:, None] + np.arange(size)[None, :]          # (nodes, size) positions
+            seg = perm[pos]
+            pts = x[seg]                                         # (nodes, size, d)
+            dim = np.argmax(pts.max(axis=1) - pts.min(axis=1), axis=1)
+            key = np.take_along_axis(pts, dim[:, None, None], axis=2)[:, :, 0]
+            perm[pos] = np.take_along_axis(seg, np.argpartition(key, size // 2, axis=1), axis=1)
+        new = np.empty(2 * starts.size + 1, dtype=np.int64)
+        new[0] = 0
+        new[1::2] = starts + sizes // 2
+        new[2::2] = edges[1:]
+        levels.append(new)
     return perm, levels
 
 
