@@ -63,6 +63,43 @@ def face_maps(d: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, 
     return sol[:, :k, 0], sol[:, :k, 1:], regular
 
 
+Face = tuple[int, ...]
+FaceMap = tuple[np.ndarray, np.ndarray, np.ndarray, bool]
+
+
+class FaceMaps:
+    """The affine maps (q0, l0, l1, regular) of faces, computed where missing, in one batch per
+    face size, by ``compute(faces (G, k) indices) -> (q0 (G, n), l0 (G, k), l1 (G, k, n), regular
+    (G,))``, and cached.  At most ``limit`` are kept: a map is a pure function of its face, so
+    forgetting one changes no value."""
+
+    def __init__(self, compute: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]],
+                 limit: int = 65_536):
+        self._compute, self._limit = compute, limit
+        self._maps: dict[Face, FaceMap] = {}
+
+    def get(self, faces: list[Face]) -> list[FaceMap]:
+        missing = [f for f in dict.fromkeys(faces) if f not in self._maps]
+        if len(self._maps) + len(missing) > self._limit:
+            self._maps.clear()
+        for size in {len(f) for f in missing}:
+            batch = [f for f in missing if len(f) == size]
+            q0, l0, l1, regular = self._compute(np.asarray(batch, dtype=np.int64))
+            for r, f in enumerate(batch):
+                self._maps[f] = (q0[r], l0[r], l1[r], bool(regular[r]))
+        return [self._maps[f] for f in faces]
+
+    def weights(self, faces: list[Face], which: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Row r's weights at q[r] on faces[which[r]] by the face's map, and whether the map is
+        regular (the callback of :func:`padded_faces`)."""
+        maps = self.get(faces)
+        q0 = np.stack([mp[0] for mp in maps])[which]
+        l0 = np.stack([mp[1] for mp in maps])[which]
+        l1 = np.stack([mp[2] for mp in maps])[which]
+        regular = np.array([mp[3] for mp in maps], dtype=bool)[which]
+        return map_weights(l0, l1, q - q0), regular
+
+
 def map_weights(l0: np.ndarray, l1: np.ndarray, dq: np.ndarray) -> np.ndarray:
     """l0 + l1 dq for the rows of dq (G, n) -> (G, k), with one map (l0 (k,), l1 (k, n)) or one per
     row (l0 (G, k), l1 (G, k, n)), summed over n in a fixed order (the same bits for a query alone

@@ -30,7 +30,7 @@ from functools import lru_cache
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .faces import BLOCK_ENTRIES, combine, face_maps, kkt_accepts, map_weights, padded_faces, simplex_qp_batch
+from .faces import BLOCK_ENTRIES, FaceMaps, combine, face_maps, kkt_accepts, map_weights, padded_faces, simplex_qp_batch
 from .kirszbraun_error import ValueErrorBound
 
 #: KKT conditions (primal feasibility, complementarity) are accepted to this tolerance relative to
@@ -137,7 +137,6 @@ def _affine_weights(x: np.ndarray, y: np.ndarray, L: float) -> tuple[np.ndarray,
     return x0, l0, l1, regular
 
 
-_MAX_MAPS = 65_536  # affine maps kept per extension (each a few hundred bytes)
 
 
 class Kirszbraun:
@@ -158,7 +157,7 @@ class Kirszbraun:
         self.k = min(n_candidates, self.x.shape[0])
         self._tree = cKDTree(self.x)
         self.scale = max(1.0, float(np.abs(self.a).max()), float(np.einsum("ij,ij->i", self.z, self.z).max()))
-        self._maps: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray, np.ndarray, bool]] = {}
+        self._maps = FaceMaps(lambda idx: _affine_weights(self.x[idx], self.y[idx], self.L))
         self.errors = ValueErrorBound(self.x, self.y, self.L, KKT_TOLERANCE, self.scale)
 
     def budget(self, radius: float) -> float:
@@ -167,22 +166,9 @@ class Kirszbraun:
         constant data."""
         return 0.0 if self.constant is not None else self.errors.budget(radius)
 
-    def _maps_for(self, keys: list[tuple[int, ...]]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, bool]]:
-        """The affine maps of these supports, computed together where not yet cached."""
-        missing = [key for key in dict.fromkeys(keys) if key not in self._maps]
-        if len(self._maps) + len(missing) > _MAX_MAPS:  # bounded memory on huge query sets; a map is
-            self._maps.clear()                           # a pure function of its support: safe
-        for size in {len(key) for key in missing}:
-            batch = [key for key in missing if len(key) == size]
-            idx = np.asarray(batch, dtype=np.int64)
-            x0, l0, l1, regular = _affine_weights(self.x[idx], self.y[idx], self.L)
-            for r, key in enumerate(batch):
-                self._maps[key] = (x0[r], l0[r], l1[r], bool(regular[r]))
-        return [self._maps[key] for key in keys]
-
     def _weights_on(self, support: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, bool]:
         """The affine map's weights at q on this support, and whether the map is regular."""
-        x0, l0, l1, regular = self._maps_for([tuple(int(i) for i in support)])[0]
+        x0, l0, l1, regular = self._maps.get([tuple(int(i) for i in support)])[0]
         return map_weights(l0, l1, (q - x0)[None, :])[0], regular
 
     def weights(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -263,23 +249,13 @@ class Kirszbraun:
         dy = (self.y[cand] - self.y[near[:, 0]][:, None, :]) / self.L
         c = np.einsum("gkd,gkd->gk", dx, dx) - np.einsum("gkd,gkd->gk", dy, dy)
         guess = simplex_qp_batch(c, np.concatenate([dx, dy], axis=2))
-        support, lam, real = padded_faces(cand, guess, q, self._face_weights)
+        support, lam, real = padded_faces(cand, guess, q, self._maps.weights)
         v = combine(lam, self.z[support])
         g = (self.a[None, :] - 4.0 * (q @ self.x.T)) + 2.0 * (v @ self.z.T)
         ok = kkt_accepts(g, lam, support, real, KKT_TOLERANCE * self.scale)
         if ok.any():
             out[rows[ok]] = self._deliver(q[ok], support[ok], lam[ok])
         return ok
-
-    def _face_weights(self, faces: list[tuple[int, ...]], which: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Row r's weights at q[r] on faces[which[r]] by the face's affine map, and whether the map
-        is regular (:func:`.faces.padded_faces`)."""
-        maps = self._maps_for(faces)
-        x0 = np.stack([mp[0] for mp in maps])[which]
-        l0 = np.stack([mp[1] for mp in maps])[which]
-        l1 = np.stack([mp[2] for mp in maps])[which]
-        regular = np.array([mp[3] for mp in maps], dtype=bool)[which]
-        return map_weights(l0, l1, q - x0), regular
 
     def _deliver(self, q: np.ndarray, support: np.ndarray, lam: np.ndarray) -> np.ndarray:
         """The values at the rows of q (G, n) with weights lam (G, k) on supports (G, k), each

@@ -19,7 +19,7 @@ import numpy as np
 
 from lipfit.plugin import LipfitError
 
-from .faces import BLOCK_ENTRIES, combine, face_maps, kkt_accepts, map_weights, padded_faces, simplex_qp_batch
+from .faces import BLOCK_ENTRIES, FaceMaps, combine, face_maps, kkt_accepts, padded_faces, simplex_qp_batch
 
 #: candidate pieces per query (the least at the query)
 CANDIDATES = 24
@@ -29,13 +29,16 @@ CLOSED = 1e-12
 
 @dataclass(frozen=True)
 class Pieces:
-    """The pieces M |x - z_i|^2 + w_i of h for a jet and an M >= its Gamma, and the cache of the
-    affine maps of the faces met so far (a pure function of the pieces)."""
+    """The pieces M |x - z_i|^2 + w_i of h for a jet and an M >= its Gamma, and the affine maps of
+    the faces met so far (:func:`_face_maps`; a pure function of the pieces)."""
 
     z: np.ndarray
     w: np.ndarray
     m: float
-    maps: dict = field(default_factory=dict, repr=False, compare=False)
+    maps: FaceMaps = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "maps", FaceMaps(lambda idx: _face_maps(self, idx)))
 
 
 def pieces(x: np.ndarray, f: np.ndarray, g: np.ndarray, m: float) -> Pieces:
@@ -53,26 +56,14 @@ def _rowdot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-def _face_weights(pc: Pieces, faces: list[tuple[int, ...]], which: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Row r's weights at q[r] on faces[which[r]] by the face's affine map (minimising
-    |D^T lam - (q - z0)|^2 + (w_S - mean w_S) / M . lam on sum(lam) = 1, D = z_S - z0 about the
-    face's centroid z0), and whether the map is regular."""
-    missing = [f for f in dict.fromkeys(faces) if f not in pc.maps]
-    for size in {len(f) for f in missing}:
-        batch = [f for f in missing if len(f) == size]
-        idx = np.asarray(batch, dtype=np.int64)
-        zs, ws = pc.z[idx], pc.w[idx]
-        z0 = zs.mean(axis=1)
-        d = zs - z0[:, None, :]
-        l0, l1, regular = face_maps(d, (ws - ws.mean(axis=1, keepdims=True)) / pc.m, 2.0 * d)
-        for r, f in enumerate(batch):
-            pc.maps[f] = (z0[r], l0[r], l1[r], bool(regular[r]))
-    maps = [pc.maps[f] for f in faces]
-    z0 = np.stack([mp[0] for mp in maps])[which]
-    l0 = np.stack([mp[1] for mp in maps])[which]
-    l1 = np.stack([mp[2] for mp in maps])[which]
-    regular = np.array([mp[3] for mp in maps], dtype=bool)[which]
-    return map_weights(l0, l1, q - z0), regular
+def _face_maps(pc: Pieces, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The affine maps of faces idx (G, k): the weights minimising |D^T lam - (q - z0)|^2 +
+    (w_S - mean w_S) / M . lam on sum(lam) = 1, D = z_S - z0 about the face's centroid z0."""
+    zs, ws = pc.z[idx], pc.w[idx]
+    z0 = zs.mean(axis=1)
+    d = zs - z0[:, None, :]
+    l0, l1, regular = face_maps(d, (ws - ws.mean(axis=1, keepdims=True)) / pc.m, 2.0 * d)
+    return z0, l0, l1, regular
 
 
 def _brackets(pc: Pieces, q: np.ndarray, support: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -96,7 +87,7 @@ def _batch(pc: Pieces, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarra
     near = np.take_along_axis(cand, np.take_along_axis(value, cand, axis=1).argmin(axis=1)[:, None], axis=1)[:, 0]
     d = z[cand] - q[:, None, :]
     guess = simplex_qp_batch((w[cand] - w[near][:, None]) / m, d)
-    support, lam, real = padded_faces(cand, guess, q, lambda faces, which, qs: _face_weights(pc, faces, which, qs))
+    support, lam, real = padded_faces(cand, guess, q, pc.maps.weights)
     v = combine(lam, z[support]) - q
     cost = w[None, :] + 2 * m * (v @ z.T - _rowdot(q, v)[:, None])
     # a violation beyond the one-at-a-time method's tie tolerance rejects the face; near ties do
@@ -170,7 +161,7 @@ def conv_point_local(pc: Pieces, q: np.ndarray, k: int = CANDIDATES) -> tuple[fl
             break
         worst = np.argsort(cost)[:8]
         cand = np.union1d(cand, worst[viol[worst]])
-    mapped, regular = _face_weights(pc, [tuple(support.tolist())], np.zeros(1, dtype=np.int64), q[None, :])
+    mapped, regular = pc.maps.weights([tuple(support.tolist())], np.zeros(1, dtype=np.int64), q[None, :])
     if regular[0] and mapped.min() > 0:
         lam = mapped[0]
     primal, dual, p = _brackets(pc, q[None, :], support[None, :], lam[None, :])
