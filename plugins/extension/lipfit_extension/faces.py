@@ -71,12 +71,16 @@ class FaceMaps:
     """The affine maps (q0, l0, l1, regular) of faces, computed where missing, in one batch per
     face size, by ``compute(faces (G, k) indices) -> (q0 (G, n), l0 (G, k), l1 (G, k, n), regular
     (G,))``, and cached.  At most ``limit`` are kept: a map is a pure function of its face, so
-    forgetting one changes no value."""
+    forgetting one changes no value (a pickled copy starts empty; ``compute`` must pickle: a
+    bound method or a module-level function, not a lambda)."""
 
     def __init__(self, compute: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]],
                  limit: int = 65_536):
         self._compute, self._limit = compute, limit
         self._maps: dict[Face, FaceMap] = {}
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_maps": {}}
 
     def get(self, faces: list[Face]) -> list[FaceMap]:
         missing = [f for f in dict.fromkeys(faces) if f not in self._maps]

@@ -157,7 +157,7 @@ class Kirszbraun:
         self.k = min(n_candidates, self.x.shape[0])
         self._tree = cKDTree(self.x)
         self.scale = max(1.0, float(np.abs(self.a).max()), float(np.einsum("ij,ij->i", self.z, self.z).max()))
-        self._maps = FaceMaps(lambda idx: _affine_weights(self.x[idx], self.y[idx], self.L))
+        self._maps = FaceMaps(self._affine_maps)
         self.errors = ValueErrorBound(self.x, self.y, self.L, KKT_TOLERANCE, self.scale)
 
     def budget(self, radius: float) -> float:
@@ -165,6 +165,10 @@ class Kirszbraun:
         with ||q|| <= radius (each is checked against it: :mod:`.kirszbraun_error`); 0 for
         constant data."""
         return 0.0 if self.constant is not None else self.errors.budget(radius)
+
+    def _affine_maps(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The affine maps of the supports idx (G, k) (:class:`.faces.FaceMaps`)."""
+        return _affine_weights(self.x[idx], self.y[idx], self.L)
 
     def _weights_on(self, support: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, bool]:
         """The affine map's weights at q on this support, and whether the map is regular."""

@@ -14,6 +14,7 @@ so a value does not depend on the batch.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 
@@ -38,7 +39,7 @@ class Pieces:
     maps: FaceMaps = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "maps", FaceMaps(lambda idx: _face_maps(self, idx)))
+        object.__setattr__(self, "maps", FaceMaps(partial(_face_maps, self)))
 
 
 def pieces(x: np.ndarray, f: np.ndarray, g: np.ndarray, m: float) -> Pieces:

@@ -93,3 +93,18 @@ def test_smooth_values_do_not_depend_on_the_batch_or_the_path(monkeypatch):
         np.testing.assert_allclose(together[0], other[0], rtol=0, atol=1e-12 * scale)
         np.testing.assert_allclose(together[1], other[1], rtol=0, atol=1e-9 * scale)
     assert together[2].max() <= smooth_conv.CLOSED * (scale + 1)
+
+
+def test_evaluators_pickle_without_their_cache():
+    """Both QP evaluators pickle (scikit-learn's estimators must), and a copy evaluates alike."""
+    import pickle
+
+    rng = np.random.default_rng(4)
+    x, y = random_data(rng, 60, 2, 2)
+    k = Kirszbraun(x, y, lipschitz_data_reference(x, y).value)
+    pc = smooth_conv.pieces(*_smooth_jet(rng))
+    q = rng.uniform(-1, 1, (20, 2))
+    kv, sv = k(q), smooth_conv.conv_values(pc, q)[0]
+    k2, pc2 = pickle.loads(pickle.dumps(k)), pickle.loads(pickle.dumps(pc))
+    np.testing.assert_array_equal(k2(q), kv)
+    np.testing.assert_array_equal(smooth_conv.conv_values(pc2, q)[0], sv)
