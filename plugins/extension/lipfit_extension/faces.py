@@ -63,6 +63,14 @@ def face_maps(d: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, 
     return sol[:, :k, 0], sol[:, :k, 1:], regular
 
 
+def row_blocks(n_rows: int, n_data: int):
+    """Consecutive index blocks of the query rows, each small enough that a (rows x N data) block
+    of the KKT check holds at most :data:`BLOCK_ENTRIES` entries (and at most 4,096 rows)."""
+    step = max(1, min(4096, BLOCK_ENTRIES // max(n_data, 1)))
+    for lo in range(0, n_rows, step):
+        yield np.arange(lo, min(lo + step, n_rows))
+
+
 Face = tuple[int, ...]
 FaceMap = tuple[np.ndarray, np.ndarray, np.ndarray, bool]
 

@@ -30,7 +30,7 @@ from functools import lru_cache
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .faces import BLOCK_ENTRIES, FaceMaps, combine, face_maps, kkt_accepts, map_weights, padded_faces, simplex_qp_batch
+from .faces import FaceMaps, combine, face_maps, kkt_accepts, map_weights, padded_faces, row_blocks, simplex_qp_batch
 from .kirszbraun_error import ValueErrorBound
 
 #: KKT conditions (primal feasibility, complementarity) are accepted to this tolerance relative to
@@ -137,8 +137,6 @@ def _affine_weights(x: np.ndarray, y: np.ndarray, L: float) -> tuple[np.ndarray,
     return x0, l0, l1, regular
 
 
-
-
 class Kirszbraun:
     """The extension F of data x (N, n) -> y (N, m) with constant L (L >= L_data required)."""
 
@@ -235,9 +233,7 @@ class Kirszbraun:
         if self.constant is not None:
             return np.tile(self.constant, (q.shape[0], 1))
         out = np.empty((q.shape[0], self.y.shape[1]))
-        step = max(1, min(4096, BLOCK_ENTRIES // self.x.shape[0]))
-        for lo in range(0, q.shape[0], step):
-            rows = np.arange(lo, min(lo + step, q.shape[0]))
+        for rows in row_blocks(q.shape[0], self.x.shape[0]):
             done = self._batch(q[rows], out, rows)
             for r in rows[~done]:
                 support, lam = self.weights(q[r])

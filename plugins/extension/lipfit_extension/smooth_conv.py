@@ -20,7 +20,7 @@ import numpy as np
 
 from lipfit.plugin import LipfitError
 
-from .faces import BLOCK_ENTRIES, FaceMaps, combine, face_maps, kkt_accepts, padded_faces, simplex_qp_batch
+from .faces import FaceMaps, combine, face_maps, kkt_accepts, padded_faces, row_blocks, simplex_qp_batch
 
 #: candidate pieces per query (the least at the query)
 CANDIDATES = 24
@@ -174,9 +174,7 @@ def conv_values(pc: Pieces, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.n
     each value's duality gap (conv(h) lies in [primal - gap, primal])."""
     g_n = q.shape[0]
     primal, dual, p = np.empty(g_n), np.empty(g_n), np.empty_like(q)
-    step = max(1, min(4096, BLOCK_ENTRIES // pc.z.shape[0]))
-    for lo in range(0, g_n, step):
-        rows = np.arange(lo, min(lo + step, g_n))
+    for rows in row_blocks(g_n, pc.z.shape[0]):
         b_primal, b_dual, b_p, ok = _batch(pc, q[rows])
         primal[rows[ok]], dual[rows[ok]], p[rows[ok]] = b_primal[ok], b_dual[ok], b_p[ok]
         for r in rows[~ok]:
