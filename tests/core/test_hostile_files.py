@@ -162,13 +162,16 @@ def _apply(f: h5py.File, name: str, action: str, arg) -> None:
             parent[leaf] = arg
 
 
-@pytest.mark.parametrize("kind", ["dataset", "model", "lipnet", "trajectories"])
-def test_every_single_mutation_gives_a_clean_error(valid, tmp_path, kind):
-    """Exhaustive: each object deleted or replaced by each bad array, each attribute deleted or
-    set to each bad value, one at a time."""
+KINDS = ["dataset", "model", "lipnet", "trajectories"]
+#: make test tries every SAMPLED-th single mutation (a different residue for each kind); the slow
+#: tier (make test-slow) tries them all
+SAMPLED = 6
+
+
+def _mutate_each(valid, tmp_path, kind: str, stride: int) -> None:
     cases = _single_mutations(valid[kind])
     assert len(cases) > 50
-    for k, (name, action, arg) in enumerate(cases):
+    for k, (name, action, arg) in list(enumerate(cases))[KINDS.index(kind) % stride::stride]:
         path = tmp_path / f"m{k}.h5"
         shutil.copy(valid[kind], path)
         with edit_h5(path) as f:
@@ -178,6 +181,20 @@ def test_every_single_mutation_gives_a_clean_error(valid, tmp_path, kind):
         except Exception as exc:  # noqa: BLE001 - report which mutation escaped
             raise AssertionError(f"{kind}: {action} {name} {arg!r}: {type(exc).__name__}: {exc}") from exc
         path.unlink()
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_a_sample_of_single_mutations_gives_clean_errors(valid, tmp_path, kind):
+    """Every SAMPLED-th of the exhaustive cases below."""
+    _mutate_each(valid, tmp_path, kind, SAMPLED)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", KINDS)
+def test_every_single_mutation_gives_a_clean_error(valid, tmp_path, kind):
+    """Exhaustive: each object deleted or replaced by each bad array, each attribute deleted or
+    set to each bad value, one at a time."""
+    _mutate_each(valid, tmp_path, kind, 1)
 
 
 BYTE_FLIPPER = r"""

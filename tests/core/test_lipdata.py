@@ -1,3 +1,5 @@
+import functools
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -46,13 +48,18 @@ def test_close_pairs_are_computed_from_direct_differences():
     assert lipschitz_data(x, y).value == pytest.approx(expected, rel=1e-12)
 
 
+@functools.lru_cache(maxsize=None)
+def _bracket_case(kind: str) -> tuple[np.ndarray, np.ndarray, float]:
+    """20,000 points in 3-D and their exact L_data (computed once for all the time limits)."""
+    x, y = random_data(np.random.default_rng(5), 20000, 3, 2, kind)
+    return x, y, lipschitz_data(x, y).value
+
+
 @pytest.mark.parametrize("limit", [0.0, 0.02, 0.1, 0.3])
 @pytest.mark.parametrize("kind", ["linear", "smooth"])
 def test_time_limit_gives_a_bracket(kind, limit):
     """Stopped in the tree refinement or in the leaf phase, the bracket contains the exact value."""
-    rng = np.random.default_rng(5)
-    x, y = random_data(rng, 20000, 3, 2, kind)
-    exact = lipschitz_data(x, y).value
+    x, y, exact = _bracket_case(kind)
     bracket = lipschitz_data(x, y, time_limit=limit)
     assert bracket.lower <= exact <= bracket.upper
     assert bracket.exact == (bracket.lower == bracket.upper)

@@ -24,7 +24,9 @@ LIPNET_SKIPS = {
 ESTIMATORS = [
     LipschitzRegressor("midpoint"),
     LipschitzRegressor("kirszbraun"),
-    *([LipschitzRegressor("p1", width=8, depth=2, steps=40)] if TORCH else []),
+    # the API contract is the same for every LipNet method; P3 is the quickest to train (P1
+    # through the estimator: test_a_p1_lipnet_estimator_is_certified)
+    *([LipschitzRegressor("p3", width=8, depth=2, steps=20)] if TORCH else []),
 ]
 
 
@@ -54,6 +56,16 @@ def test_attributes_are_the_lipfit_certificate():
     ratio = np.abs(est.predict(a) - est.predict(b)) / np.linalg.norm(a - b, axis=1)
     assert ratio.max() <= est.certified_lipschitz_ * (1 + 1e-12)
     np.testing.assert_allclose(est.predict(x), y, atol=1e-12)
+
+
+@pytest.mark.skipif(not TORCH, reason="needs torch")
+def test_a_p1_lipnet_estimator_is_certified():
+    x, y = _data()
+    est = LipschitzRegressor("p1", width=8, depth=2, steps=40).fit(x, y)
+    a, b = np.random.default_rng(1).uniform(-1.5, 1.5, (2, 4000, 2))
+    ratio = np.abs(est.predict(a) - est.predict(b)) / np.linalg.norm(a - b, axis=1)
+    assert ratio.max() <= est.certified_lipschitz_
+    assert est.score(x, y) > 0.5
 
 
 def test_return_bound_needs_lg_and_bars_hold():

@@ -90,6 +90,7 @@ def test_a_failed_task_is_recorded_and_the_rest_run(client, tmp_path):
     assert sum(r["status"] == "done" for r in records) == 5
 
 
+@pytest.mark.slow
 @pytest.mark.torch
 def test_a_worker_killed_mid_task_still_completes(client, tmp_path):
     plan = load_spec(_spec(tmp_path, steps=400))

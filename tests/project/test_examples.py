@@ -346,6 +346,7 @@ def test_paper_pipeline_full_keeps_recorded_fits(tmp_path):
     assert "## Theorem 2 for the LipNet rows" in text and "## Proposition 1: the simulation error" in text
 
 
+@pytest.mark.slow
 def test_trajectories_example_certifies_against_held_out_measurements(tmp_path):
     r = _run([str(ROOT / "examples/trajectories/run.sh")], tmp_path)
     assert "l_g = 1.2808 given" in r.stderr and "midpoint eps=data" in r.stdout

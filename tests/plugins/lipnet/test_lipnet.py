@@ -124,12 +124,23 @@ def _small_dataset():
 TINY = {"width": 16, "depth": 2, "seed": 0, "polish": 3}
 
 
-@pytest.mark.parametrize("method,extra", [("p1", {"outer": 3, "inner": 5, "warm_steps": 50, "polish": 3}),
-                                          ("p2", {"rho": 0.1, "outer": 3, "inner": 5, "warm_steps": 50, "polish": 3}),
-                                          ("p2", {"rho": 0.0, "outer": 3, "inner": 5, "warm_steps": 50, "polish": 3}),
-                                          ("p3", {"rho": 0.05, "steps": 100}),
-                                          ("p3", {"rho": 0.0, "steps": 60})])
-@pytest.mark.parametrize("layer", sorted(LAYERS))
+RUNS = [("p1", {"outer": 3, "inner": 5, "warm_steps": 50, "polish": 3}),
+        ("p2", {"rho": 0.1, "outer": 3, "inner": 5, "warm_steps": 50, "polish": 3}),
+        ("p2", {"rho": 0.0, "outer": 3, "inner": 5, "warm_steps": 50, "polish": 3}),
+        ("p3", {"rho": 0.05, "steps": 100}),
+        ("p3", {"rho": 0.0, "steps": 60})]
+
+
+def _layer_runs():
+    """Every (run, layer) pair; make test takes a Latin-square diagonal of them (each layer once,
+    each run once), the slow tier the rest."""
+    for j, layer in enumerate(sorted(LAYERS)):
+        for i, (method, extra) in enumerate(RUNS):
+            marks = () if (i - j) % len(RUNS) == 0 else (pytest.mark.slow,)
+            yield pytest.param(method, extra, layer, marks=marks, id=f"{layer}-{method}-{i}")
+
+
+@pytest.mark.parametrize("method,extra,layer", list(_layer_runs()))
 def test_methods_run_and_certify(method, extra, layer):
     ds = _small_dataset()
     rec = fit(ds, method, options={**TINY, "layer": layer, **extra})

@@ -40,7 +40,12 @@ def _weights(rec) -> dict[str, np.ndarray]:
     return {k: np.asarray(v) for k, v in rec.parameters.items() if not k.startswith("_trainer.")}
 
 
-@pytest.mark.parametrize("method", sorted(CASES))
+# make test: P1 (warm start, augmented-Lagrangian steps, polish) and P3 (main phase, polish);
+# the slow tier adds P2 and the MLP, whose phases are the same
+QUICK = ("p1", "p3")
+
+
+@pytest.mark.parametrize("method", [m if m in QUICK else pytest.param(m, marks=pytest.mark.slow) for m in sorted(CASES)])
 def test_resume_equals_uninterrupted(method, paper_data, tmp_path, monkeypatch):
     ds = read_dataset(str(paper_data))[0]
     opts = {**SMALL, **CASES[method][0]}

@@ -131,6 +131,7 @@ def _kill_during(cmd: list[str], target: Path, delays: list[float], valid) -> li
     return seen
 
 
+@pytest.mark.slow
 def test_sigkill_during_sample_leaves_no_partial_file(tmp_path):
     from lipfit.data.dataset import read_dataset
     out = tmp_path / "big.h5"
@@ -145,6 +146,7 @@ def test_sigkill_during_sample_leaves_no_partial_file(tmp_path):
     assert sha(out) == old or read_dataset(str(out))[0].n_points == 150_000
 
 
+@pytest.mark.slow
 def test_sigkill_during_fit_keeps_the_old_model(tmp_path, paper_data):
     from lipfit.fitting.record import read_model
 
