@@ -18,7 +18,8 @@ internal modules: those may move between releases, this module's names do not.
 from __future__ import annotations
 
 from lipfit.data.dataset import Dataset
-from lipfit.data.lipdata import lipschitz_data, tolerant_lower_bound
+from lipfit.data.lipdata import lipschitz_data
+from lipfit.data.tolerant import gap_ratio, tolerant_lower_bound
 from lipfit.data.sampling import draw_seed
 from lipfit.errors import LipfitError, LipfitWarning, UsageError, unknown_choice
 from lipfit.exact.cones import ConeEnvelope
@@ -45,7 +46,7 @@ from lipfit.runtime.interrupt import check_interrupt
 __all__ = [
     "Backend", "FitOptions", "option", "option_help", "Predictor", "Progress", "Tuning", "data_factor",
     "ModelRecord", "Certificate", "read_model", "Dataset",
-    "EUCLIDEAN", "Metric", "lipschitz_data", "tolerant_lower_bound", "draw_seed", "LipfitError", "LipfitWarning", "UsageError",
+    "EUCLIDEAN", "Metric", "lipschitz_data", "tolerant_lower_bound", "gap_ratio", "draw_seed", "LipfitError", "LipfitWarning", "UsageError",
     "unknown_choice", "ConeEnvelope", "graph_evaluation_error", "Graph", "Op", "activation", "affine",
     "UNIT_ROUNDOFF", "eigenvalue_upper", "gamma", "inflate", "inflate_array", "positive_definite", "product_error",
     "spectral_norm_upper", "EXPORT_METADATA", "check_interrupt",

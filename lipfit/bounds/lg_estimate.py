@@ -22,7 +22,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from lipfit.bounds.assumptions import labelled, noise_bound
-from lipfit.data.lipdata import noisy_slopes, tolerant_lower_bound
+from lipfit.data.tolerant import noisy_slopes, tolerant_lower_bound
 from lipfit.metric import EUCLIDEAN, Metric
 
 ESTIMATOR = "reverse-Weibull fit to batch maxima of nearest-neighbour slopes (after Wood & Zhang 1996)"

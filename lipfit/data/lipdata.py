@@ -22,12 +22,12 @@ from __future__ import annotations
 import os
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from lipfit.errors import LipfitError
 from lipfit.exact.partition import balanced_tree, depth_for, node_boxes, padded_leaves
-from lipfit.exact.rigor import gamma
 from lipfit.metric import EUCLIDEAN, Metric
 
 #: an upper bound of a block is inflated by this factor before it is compared with the best ratio
@@ -105,11 +105,15 @@ def _sorted_1d(x: np.ndarray, y: np.ndarray, metric: Metric = EUCLIDEAN) -> LDat
     return LDataResult(float(r[k]), float(r[k]), (i, j), "sorted (n = 1)")
 
 
-def _seed(x: np.ndarray, y: np.ndarray, k: int = 8, rows: int = 500_000,
-          metric: Metric = EUCLIDEAN) -> tuple[float, tuple[int, int]]:
-    """The best ratio over each point's k nearest neighbours in ``metric`` (queried ``rows``
-    points at a time, so memory stays bounded for large N)."""
+def _seed(x: np.ndarray, y: np.ndarray | None, k: int = 8, rows: int = 500_000,
+          metric: Metric = EUCLIDEAN, terms=None) -> tuple[float, tuple[int, int]]:
+    """The best ratio (or pair term ``terms(i, j)``) over each point's k nearest neighbours in
+    ``metric`` (queried ``rows`` points at a time, so memory stays bounded for large N)."""
     from scipy.spatial import cKDTree
+
+    if terms is None:
+        def terms(i, j):
+            return pair_ratios(x, y, i, j, metric)
 
     k = min(k + 1, x.shape[0])
     z = metric.scaled(x)
@@ -121,7 +125,7 @@ def _seed(x: np.ndarray, y: np.ndarray, k: int = 8, rows: int = 500_000,
         j = nbr[:, 1:].ravel()
         keep = i != j
         i, j = i[keep], j[keep]
-        r = pair_ratios(x, y, i, j, metric)
+        r = terms(i, j)
         m = int(np.argmax(r))
         if r[m] > best:
             best, pair = float(r[m]), tuple(sorted((int(i[m]), int(j[m]))))
@@ -180,22 +184,41 @@ def level_boxes(xs: np.ndarray, ys: np.ndarray, starts: list[np.ndarray]) -> lis
     return [node_boxes(xs, e) + node_boxes(ys, e) for e in starts]
 
 
-def refine_pairs(xs: np.ndarray, ys: np.ndarray, starts: list[np.ndarray], depth: int, d: int,
+class _Ratios:
+    """L_data's pair objective ||y_i - y_j|| / d(x_i, x_j) for :func:`refine_pairs` (on the tree
+    order's ``xs``, ``ys``)."""
+
+    def __init__(self, xs: np.ndarray, ys: np.ndarray, metric: Metric):
+        self.xs, self.ys, self.metric = xs, ys, metric
+
+    def boxes(self, edges: np.ndarray) -> tuple[np.ndarray, ...]:
+        return node_boxes(self.xs, edges) + node_boxes(self.ys, edges)
+
+    def bounds(self, box: tuple[np.ndarray, ...], a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return _block_bounds(*box, a, b, self.metric)
+
+    def best(self, idx: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[float, tuple[int, int]]:
+        return _best_in_blocks(self.xs, self.ys, idx, a, b, self.metric)
+
+
+def refine_pairs(xs: np.ndarray | None, ys: np.ndarray | None, starts: list[np.ndarray], depth: int, d: int,
                  a: np.ndarray, b: np.ndarray, best: float, batch_pairs: int = 2_000_000,
-                 deadline: float | None = None, boxes: list | None = None, metric: Metric = EUCLIDEAN
-                 ) -> tuple[float, tuple[int, int] | None, float | None]:
+                 deadline: float | None = None, boxes: list | None = None, metric: Metric = EUCLIDEAN,
+                 objective: Any = None) -> tuple[float, tuple[int, int] | None, float | None]:
     """The largest ratio above ``best`` among point pairs under the node pairs (a_k <= b_k) of
     level ``d`` of the tree (``xs``, ``ys`` in tree order, ``starts`` its level edges, ``boxes``
-    its :func:`level_boxes`, computed here when not given).
+    its :func:`level_boxes`, computed here when not given) — or, with ``objective`` (a
+    :class:`lipfit.data.tolerant.PairTerms` on the tree order's points), the largest of its pair terms.
 
     Returns (the best ratio, the positions of a pair attaining it or None when nothing beats
     ``best``, None) — or, when ``deadline`` (a ``time.perf_counter()`` reading) passes first,
     (best so far, its positions or None, an upper bound on every ratio not yet examined)."""
     positions = None
+    obj = objective if objective is not None else _Ratios(xs, ys, metric)  # type: ignore[arg-type]
     if boxes is None:
-        boxes = [None] * d + level_boxes(xs, ys, starts[d:])
+        boxes = [None] * d + [obj.boxes(e) for e in starts[d:]]
     while True:
-        ub = _block_bounds(*boxes[d], a, b, metric)
+        ub = obj.bounds(boxes[d], a, b)
         live = ub > best
         a, b, ub = a[live], b[live], ub[live]
         if d == depth:
@@ -213,7 +236,7 @@ def refine_pairs(xs: np.ndarray, ys: np.ndarray, starts: list[np.ndarray], depth
         if deadline is not None and time.perf_counter() > deadline:
             return best, positions, float(ub[pos])
         stop = pos + int(np.searchsorted(-ub[pos : pos + per_batch], -best, side="left"))
-        r, p = _best_in_blocks(xs, ys, idx, a[pos:stop], b[pos:stop], metric)
+        r, p = obj.best(idx, a[pos:stop], b[pos:stop])
         if r > best:
             best, positions = r, p
         pos = max(stop, pos + 1)
@@ -292,44 +315,3 @@ def merge_duplicates(x: np.ndarray, y: np.ndarray) -> MergeReport:
             )
     keep = np.sort(first)
     return MergeReport(keep, int(x.shape[0] - keep.size))
-
-
-def noisy_slopes(dy: np.ndarray, dx: np.ndarray, eps: float | np.ndarray, n_in: int, n_out: int,
-                 round_down: bool = False) -> np.ndarray:
-    """(dy - 2 eps)_+ / dx per pair, from the float64 norms dy = ||y_i - y_j||, dx = ||x_i - x_j||
-    (any :class:`~lipfit.metric.Metric`: its distances round at most n + 3 times, within the charge).
-
-    With ``round_down`` each slope is at most the exact one: dy is lowered and dx raised by the
-    rounding of the norms that made them (gamma_{m+4}, gamma_{n+4}) *before* 2 eps is taken off,
-    so the cancellation of dy - 2 eps cannot lift the result, then the subtraction and the
-    division are charged (gamma_3)."""
-    if not round_down:
-        return np.maximum(dy - 2 * eps, 0.0) / dx
-    num = np.maximum(dy * (1 - gamma(n_out + 4)) - 2 * eps, 0.0)
-    return num / (dx * (1 + gamma(n_in + 4))) * (1 - gamma(3))
-
-
-def tolerant_lower_bound(x: np.ndarray, y: np.ndarray, eps: float | np.ndarray, chunk_pairs: int = 4_000_000,
-                         round_down: bool = False, metric: Metric = EUCLIDEAN) -> float:
-    """max_{i<j} (||y_i - y_j|| - 2 eps)_+ / ||x_i - x_j|| over all pairs (exact, O(N^2)); with
-    per-sample tolerances ``eps`` (N,), eps_i + eps_j in place of 2 eps.
-
-    With ||y_i - g(x_i)|| <= eps_i for every i, each term is at most ||g(x_i) - g(x_j)|| / ||x_i - x_j||,
-    so the value bounds the Lipschitz constant of g from below; with eps = 0 it is L_data.  With
-    ``round_down`` the float64 value is never above the exact one (:func:`noisy_slopes`; the half
-    sums (eps_i + eps_j) / 2 are rounded up)."""
-    per_sample = np.ndim(eps) > 0
-    x = np.ascontiguousarray(x, dtype=np.float64)
-    y = np.ascontiguousarray(y, dtype=np.float64)
-    n = x.shape[0]
-    best = 0.0
-    rows = max(1, chunk_pairs // max(n, 1))
-    for s in range(0, n - 1, rows):
-        i = np.arange(s, min(s + rows, n - 1))
-        ii = np.repeat(i, n - 1 - i)
-        jj = np.concatenate([np.arange(k + 1, n) for k in i])
-        dy = np.sqrt(((y[ii] - y[jj]) ** 2).sum(axis=1))
-        dx = metric.dist_sqsum(x[ii], x[jj])
-        e = np.nextafter((eps[ii] + eps[jj]) / 2, np.inf) if per_sample else eps  # type: ignore[index]
-        best = max(best, float(noisy_slopes(dy, dx, e, x.shape[1], y.shape[1], round_down).max(initial=0.0)))
-    return best

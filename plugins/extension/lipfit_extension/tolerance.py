@@ -15,28 +15,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lipfit.plugin import EUCLIDEAN, Metric, lipschitz_data, tolerant_lower_bound
+from lipfit.plugin import EUCLIDEAN, Metric, gap_ratio, lipschitz_data, tolerant_lower_bound
 
 __all__ = ["envelope_gap_ratio", "smooth_targets", "tolerant_lower_bound"]
 
 
 def envelope_gap_ratio(x: np.ndarray, lower: np.ndarray, upper: np.ndarray, chunk_pairs: int = 4_000_000,
                        metric: Metric = EUCLIDEAN) -> float:
-    """max_{i != j} (lower_i - upper_j)_+ / ||x_i - x_j|| for scalar targets (exact, O(N^2), in
-    ``metric``): the least L for which McShane's envelope of ``upper`` stays above ``lower`` at
+    """max_{i != j} (lower_i - upper_j)_+ / ||x_i - x_j|| for scalar targets (exact, in ``metric``;
+    memory O(N)): the least L for which McShane's envelope of ``upper`` stays above ``lower`` at
     every datum (and Whitney's of ``lower`` below ``upper``).  With lower = upper = y it is L_data."""
     if np.array_equal(lower, upper):
         return lipschitz_data(x, upper[:, None], metric=metric).upper if x.shape[0] > 1 else 0.0
-    n = x.shape[0]
-    best = 0.0
-    rows = max(1, chunk_pairs // max(n, 1))
-    for s in range(0, n, rows):
-        i = np.arange(s, min(s + rows, n))
-        d = metric.dist_sqsum(x[i, None, :], x[None, :, :])
-        gap = lower[i, None] - upper[None, :]
-        d[np.arange(i.size), i] = np.inf  # i == j: no constraint
-        best = max(best, float((np.maximum(gap, 0.0) / d).max(initial=0.0)))
-    return best
+    return gap_ratio(x, lower, upper, chunk_pairs, metric)
 
 
 @dataclass(frozen=True)
