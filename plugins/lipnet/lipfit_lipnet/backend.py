@@ -213,6 +213,8 @@ class TorchPredictor(Predictor):
         with torch.no_grad():
             for s in range(0, x.shape[0], batch):
                 out.append(self.net(torch.as_tensor(x[s : s + batch])).numpy())
+        if len(out) == 1:
+            return out[0]
         return np.concatenate(out) if out else np.empty((0, self.n_out))
 
     def certificates(self) -> list[dict]:

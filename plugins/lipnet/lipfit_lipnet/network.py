@@ -103,13 +103,22 @@ class LipNet(nn.Module):
             z = torch.addmm(self.hidden[k].bias, self.hidden[k - 1].act(z), mats[k])
         return torch.addmm(self.out.bias, self.hidden[-1].act(z), mats[-1])
 
+    def _parameter_list(self) -> list[torch.Tensor]:
+        """The parameters (a module's parameters are fixed once it is built; their data may
+        change, which the cache key sees)."""
+        if getattr(self, "_parameters_once", None) is None:
+            self._parameters_once = list(self.parameters())
+        return self._parameters_once
+
     def _chain_matrices(self) -> list[torch.Tensor]:
         """[W1_1, W2_1 W1_2, ..., W2_K B_out]; cached in eval mode without grad (keyed on the
         parameters' versions, so optimiser steps and loads invalidate it)."""
         use_cache = not (self.training or torch.is_grad_enabled())
         # the key is formed only when caching: functorch's transforms (the Gauss-Newton finish)
         # pass tensors without storage, whose data_ptr() raises
-        key = tuple((p._version, p.data_ptr(), p.dtype) for p in self.parameters()) if use_cache else None
+        # (over a list of the parameters made once: walking the module tree on every call costs
+        # ~0.3 ms, a tenth of a 500-point forward of a 6x128 network)
+        key = tuple((p._version, p.data_ptr(), p.dtype) for p in self._parameter_list()) if use_cache else None
         if use_cache and getattr(self, "_chain_cache", None) is not None and self._chain_cache[0] == key:
             return self._chain_cache[1]
         weights = [layer.weights() for layer in self.hidden]
