@@ -109,9 +109,10 @@ def rk4(f: Field, x0: np.ndarray, t_final: float, dt: float, t_out: np.ndarray,
             out[k, alive] = x[alive]
         if step == n_steps or not alive.any():
             break
-        xa = x[alive]
-        if have_next[alive].all():
-            k1 = f_next[alive]
+        every = alive.all()  # the common case: no gathers and scatters (the same numbers)
+        xa = x if every else x[alive]
+        if have_next.all() if every else have_next[alive].all():
+            k1 = f_next.copy() if every else f_next[alive]
         else:
             k1 = f(xa)
             evals += xa.shape[0]
@@ -120,7 +121,10 @@ def rk4(f: Field, x0: np.ndarray, t_final: float, dt: float, t_out: np.ndarray,
         k3 = f(xa + 0.5 * dt * k2)
         k4 = f(xa + dt * k3)
         evals += 3 * xa.shape[0]
-        x[alive] = xa + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        if every:
+            x = xa + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        else:
+            x[alive] = xa + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         t_now = (step + 1) * dt
         idx = np.flatnonzero(alive)
         bad = _bad(x[idx], blowup)
