@@ -39,9 +39,10 @@ test-slow: $(STAMP)
 test-all: test test-slow
 
 # the core and the CLI with torch hidden in every process (tests/no_torch): tests that need a
-# LipNet are marked torch and skipped; the others use the extensions or tests/fake_backend.py
+# LipNet are marked torch and skipped; the others use the extensions or tests/fake_backend.py;
+# the core tests of a second or more (tests/heavy.txt) are left to make test
 test-fast: $(STAMP)
-	LIPFIT_TEST_WITHOUT_TORCH=1 $(PYTEST) -m "not slow and not torch" tests/core tests/cli
+	LIPFIT_TEST_WITHOUT_TORCH=1 $(PYTEST) -m "not slow and not torch and not heavy" tests/core tests/cli
 
 # wheels and sdists of the core and both plugins into dist/ (with the set-up's setuptools; the
 # version of each is its package's __version__)

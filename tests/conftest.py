@@ -18,12 +18,27 @@ if WITHOUT_TORCH:
     runpy.run_path(os.path.join(_hide, "sitecustomize.py"))  # here; subprocesses run it at start-up
 
 
+def _node_ids(name: str) -> frozenset[str]:
+    lines = (ROOT / "tests" / name).read_text().splitlines()
+    return frozenset(line.strip() for line in lines if line.strip() and not line.startswith("#"))
+
+
+#: node ids that make test leaves to the slow tier, and that make test-fast leaves to make test
+#: (see each file's header)
+SLOW_TIER, HEAVY = _node_ids("slow_tier.txt"), _node_ids("heavy.txt")
+
+
 def pytest_collection_modifyitems(config, items):
     """Tests under tests/plugins/lipnet need torch (marked ``torch`` here; a core test that fits a
-    LipNet is marked by hand); without torch they are skipped."""
+    LipNet is marked by hand); without torch they are skipped.  Tests listed in
+    tests/slow_tier.txt are marked ``slow``, those in tests/heavy.txt ``heavy``."""
     for item in items:
         if "plugins/lipnet" in item.nodeid:
             item.add_marker(pytest.mark.torch)
+        if item.nodeid in SLOW_TIER:
+            item.add_marker(pytest.mark.slow)
+        if item.nodeid in HEAVY:
+            item.add_marker(pytest.mark.heavy)
     if WITHOUT_TORCH:
         skip = pytest.mark.skip(reason="needs torch (LIPFIT_TEST_WITHOUT_TORCH=1)")
         for item in items:

@@ -192,19 +192,23 @@ def _noise_only_data(noise_given: bool):
     return make_dataset(x, y, Box.from_arrays([0, 0], [1, 1]), noise_bound=0.05 if noise_given else None)
 
 
+#: coarse certified sups (what the test checks is the lower bound on l_g beside them)
+LOOSE_SUPS = {"tolerance": 0.1, "data_tolerance": 0.3}
+
+
 def test_lg_lower_bound_on_a_defaulted_noise_bound_is_not_certified():
     from lipfit.bounds.stage import bound_model
     from lipfit.fitting.stage import fit
 
     ds = _noise_only_data(noise_given=False)
     assert ds.noise_assumed
-    b = bound_model(fit(ds, "midpoint"), lg="estimate")
+    b = bound_model(fit(ds, "midpoint"), lg="estimate", **LOOSE_SUPS)
     assert b["l_g_lower"]["value"] > 0.5  # a slope of pure noise: the true l_g is 0
     assert b["l_g_lower"]["certified"] is False and b["l_g_lower_certified"] is None
     assert "noise" in b["l_g_lower"]["not_certified_because"]
     assert "only if every" in b["l_g_note"]
     ds = _noise_only_data(noise_given=True)
-    b = bound_model(fit(ds, "midpoint"), lg="estimate")
+    b = bound_model(fit(ds, "midpoint"), lg="estimate", **LOOSE_SUPS)
     assert b["l_g_lower"]["certified"] is True and b["l_g_lower_certified"] == b["l_g_lower"]["value"] == 0.0
 
 
