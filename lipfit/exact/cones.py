@@ -30,6 +30,9 @@ _WORKERS = max(1, min(4, os.cpu_count() or 1))
 #: at most this many (query, datum) pairs are evaluated by brute force rather than by the tree: for
 #: a handful of queries (an ODE step of a few trajectories) the tree's per-level overhead dominates
 BRUTE_PAIRS = 65_536
+#: with at most this many data every query goes by brute force (blocks of BRUTE_PAIRS pairs):
+#: faster than the tree's descent there, and the same bits
+BRUTE_DATA = 64
 
 
 def upper_bruteforce(xd: np.ndarray, yd: np.ndarray, L: float, q: np.ndarray, chunk: int = 2048,
@@ -88,6 +91,9 @@ class ConeEnvelope:
             distances = self.distances(q)
         if distances is not None:
             return (sign * self.y[None, :] + self.L * distances).min(axis=1)
+        if self.x.shape[0] <= BRUTE_DATA:  # few data: brute force a block of queries at a time
+            rows = max(1, BRUTE_PAIRS // self.x.shape[0])
+            return np.concatenate([self._envelope(q[s : s + rows], sign) for s in range(0, q.shape[0], rows)])
         out = np.empty(q.shape[0])
         starts = range(0, q.shape[0], chunk)
 
