@@ -105,7 +105,7 @@ def _sorted_1d(x: np.ndarray, y: np.ndarray, metric: Metric = EUCLIDEAN) -> LDat
     return LDataResult(float(r[k]), float(r[k]), (i, j), "sorted (n = 1)")
 
 
-def _seed(x: np.ndarray, y: np.ndarray | None, k: int = 8, rows: int = 500_000,
+def _seed(x: np.ndarray, y: np.ndarray | None, k: int = 4, rows: int = 500_000,
           metric: Metric = EUCLIDEAN, terms=None) -> tuple[float, tuple[int, int]]:
     """The best ratio (or pair term ``terms(i, j)``) over each point's k nearest neighbours in
     ``metric`` (queried ``rows`` points at a time, so memory stays bounded for large N)."""
@@ -296,9 +296,17 @@ class MergeReport:
     merged: int
 
 
+def rows_certainly_distinct(x: np.ndarray) -> bool:
+    """True when no two rows of x are equal because no two values of its first column are (one
+    sort of a column, 10x quicker than comparing whole rows); False means "compare the rows"."""
+    return x.shape[0] < 2 or np.unique(x[:, 0]).size == x.shape[0]
+
+
 def merge_duplicates(x: np.ndarray, y: np.ndarray) -> MergeReport:
     """Find repeated inputs.  Identical (x, y) repeats are merged; a repeated x with different y
     makes L_data infinite and raises a :class:`LipfitError` naming the rows (0-based)."""
+    if rows_certainly_distinct(x):
+        return MergeReport(np.arange(x.shape[0]), 0)
     _, first, inverse, counts = np.unique(x, axis=0, return_index=True, return_inverse=True,
                                           return_counts=True)
     inverse = inverse.ravel()

@@ -143,7 +143,7 @@ def pair_maximum(terms: TolerantSlopes | GapSlopes, leaf_size: int = 12, batch_p
     n = x.shape[0]
     if n < 2:
         return 0.0
-    best = max(0.0, _seed(x, None, metric=terms.metric, terms=terms.terms)[0])
+    best = max(0.0, _seed(x, None, k=8, metric=terms.metric, terms=terms.terms)[0])
     depth = max(1, depth_for(n, leaf_size))
     perm, starts = balanced_tree(x, depth)
     d = min(depth, 6)

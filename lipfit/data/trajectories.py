@@ -15,6 +15,7 @@ import numpy as np
 
 from lipfit.data.chords import Chords, chord_samples
 from lipfit.data.dataset import Dataset, make_dataset
+from lipfit.data.lipdata import rows_certainly_distinct
 from lipfit.data.importing import Table, read_table, select_columns
 from lipfit.domain import Box
 from lipfit.errors import LipfitError, UsageError
@@ -143,6 +144,8 @@ def _subset(ch: Chords, keep: np.ndarray) -> Chords:
 def _least_at_repeats(ch: Chords) -> tuple[Chords, int]:
     """One sample per distinct state: the one with the least bound (each pair's bound holds, but
     two chords at one state would make L_data infinite)."""
+    if rows_certainly_distinct(ch.x):
+        return ch, 0
     _, group = np.unique(ch.x, axis=0, return_inverse=True)
     group = group.ravel()
     if group.max() + 1 == group.size:

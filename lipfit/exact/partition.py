@@ -10,21 +10,24 @@ def balanced_tree(x: np.ndarray, depth: int) -> tuple[np.ndarray, list[np.ndarra
     of level d holds ``perm[edges[d][k]:edges[d][k + 1]]`` (sizes differ by at most one).
     Each node is split at the median of its widest coordinate."""
     perm = np.arange(x.shape[0])
+    xs = np.array(x, dtype=np.float64)
     levels = [np.array([0, x.shape[0]])]
     for _ in range(depth):
         edges = levels[-1]
         starts, sizes = edges[:-1], np.diff(edges)
+        # each node's widest coordinate, from its contiguous run of the permuted points (xs,
+        # kept in step with perm by local moves: a global gather per level costs more)
+        widest = np.argmax(np.maximum.reduceat(xs, starts, axis=0) - np.minimum.reduceat(xs, starts, axis=0), axis=1)
         # the nodes of a level have at most two sizes: split each size's nodes in one batch
         for size in np.unique(sizes):
             if size < 2:
                 continue
-            s = starts[sizes == size]
-            pos = s[:, None] + np.arange(size)[None, :]          # (nodes, size) positions
-            seg = perm[pos]
-            pts = x[seg]                                         # (nodes, size, d)
-            dim = np.argmax(pts.max(axis=1) - pts.min(axis=1), axis=1)
-            key = np.take_along_axis(pts, dim[:, None, None], axis=2)[:, :, 0]
-            perm[pos] = np.take_along_axis(seg, np.argpartition(key, size // 2, axis=1), axis=1)
+            sel = sizes == size
+            pos = starts[sel][:, None] + np.arange(size)[None, :]  # (nodes, size) positions
+            key = xs[pos, widest[sel][:, None]]
+            src = np.take_along_axis(pos, np.argpartition(key, size // 2, axis=1), axis=1).ravel()
+            dst = pos.ravel()
+            perm[dst], xs[dst] = perm[src], xs[src]
         new = np.empty(2 * starts.size + 1, dtype=np.int64)
         new[0] = 0
         new[1::2] = starts + sizes // 2
