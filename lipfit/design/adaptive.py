@@ -33,6 +33,10 @@ from lipfit.runtime.cluster import connect
 from lipfit.systems.system import evaluate
 
 DEFAULT_METHOD = "midpoint"
+#: within LAST_MILE x the target, a batch stops early once the bound predicted over the candidates
+#: is at most ENOUGH x the target (the certified sup lies above the candidates' maximum): fewer
+#: points overshoot the target, for a few more fits
+LAST_MILE, ENOUGH = 1.1, 0.97
 
 
 class AdaptiveStopped(LipfitError):
@@ -136,7 +140,9 @@ def adaptive_sample(req: SampleRequest, plan: AdaptivePlan,
                 return with_provenance(done, make_provenance("sample", _options(req, plan), req.seed, {}))
             k = min(plan.batch, plan.max_n - ds.n_points)
             argmax = b["sup_error_bound_data"].get("argmax")
-            new = next_points(rec, k, plan.lg, req.seed + len(history), sups=False, include=argmax, pred=pred).points
+            enough = ENOUGH * plan.target if b["sup_error_bound_best"] <= LAST_MILE * plan.target else None
+            new = next_points(rec, k, plan.lg, req.seed + len(history), sups=False, include=argmax, pred=pred,
+                              enough=enough).points
             try:
                 y_new = _measure(req, new, rng, client)
             except LipfitError as exc:

@@ -112,24 +112,29 @@ def _covering_json(x: np.ndarray, box: Box, metric: Metric = EUCLIDEAN) -> dict[
 
 
 def next_points(source: ModelRecord | Dataset, k: int, lg: float | str | None = None, seed: int = 0,
-                sups: bool = True, include: Any = None, pred: Any = None) -> NextPoints:
+                sups: bool = True, include: Any = None, pred: Any = None, enough: float | None = None) -> NextPoints:
     """K new inputs in D where the certified bound is largest (see the module docstring).
     ``sups=False`` skips the certified sups before and after (a caller that has them: the
     adaptive loop); ``include`` is one more candidate point (its maximiser of the bound);
-    ``pred`` is the model's predictor, if the caller has loaded it."""
+    ``pred`` is the model's predictor, if the caller has loaded it.  With ``enough`` (a model
+    only) fewer than K may come back: the choice stops once the bound predicted over the
+    candidates is at most ``enough`` (at least one point is chosen)."""
     if not (isinstance(k, (int, np.integer)) and k >= 1):
         raise UsageError(f"--k must be an integer >= 1, got {k}")
     if isinstance(source, ModelRecord):
-        return _with_model(source, int(k), lg, seed, sups, include, pred)
+        return _with_model(source, int(k), lg, seed, sups, include, pred, enough)
     if lg is not None:
         raise UsageError("--lg applies to a model's bound; a dataset's points are chosen by the covering radius")
     return _with_dataset(source, int(k), seed)
 
 
-def _greedy(bound: np.ndarray, cand: np.ndarray, k: int, update) -> tuple[np.ndarray, np.ndarray]:
+def _greedy(bound: np.ndarray, cand: np.ndarray, k: int, update,
+            enough: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     picked, removes = [], []
     bound = bound.copy()
     for _ in range(k):
+        if picked and enough is not None and bound.max() <= enough:
+            break
         j = int(np.argmax(bound))
         picked.append(cand[j])
         removes.append(float(bound[j]))
@@ -155,7 +160,7 @@ def _sup_json(rec: ModelRecord, pred: Any, lg, seed: int, data: Dataset | None =
 
 
 def _with_model(rec: ModelRecord, k: int, lg, seed: int, sups: bool = True, include: Any = None,
-                pred: Any = None) -> NextPoints:
+                pred: Any = None, enough: float | None = None) -> NextPoints:
     ds = rec.dataset
     pred = load_predictor(rec) if pred is None else pred
     before = _sup_json(rec, pred, lg, seed) if sups else {}
@@ -170,7 +175,7 @@ def _with_model(rec: ModelRecord, k: int, lg, seed: int, sups: bool = True, incl
     def update(j: int) -> np.ndarray:  # a site at cand[j] measured as the model's value there
         return pointwise_data_bound(cand, fc, cand[j][None, :], fc[j][None, :], gc.value, ds.noise_bound, ds.metric)
 
-    pts, removes = _greedy(bound, cand, k, update)
+    pts, removes = _greedy(bound, cand, k, update, enough)
     if not sups:
         return NextPoints(pts, removes, {}, {}, "data-driven bound b(x)")
     per_sample = None if ds.noise_bounds is None else np.concatenate([ds.noise_bounds, np.full(len(pts), ds.noise_bound)])

@@ -44,11 +44,29 @@ def test_next_points_from_a_model_lower_its_certified_bound(small):
     assert ds.box.contains(res.points).all()
     assert res.sup_after["sup_error_bound"] < res.sup_before["sup_error_bound"]
     assert "model's value" in res.sup_after["predicted"]
-    truth = lipfit.stages.registered_systems()["paper"].func
+    from lipfit.stages import registered_systems
+
+    truth = registered_systems()["paper"].func
     more = lipfit.from_arrays(np.vstack([ds.x, res.points]), np.vstack([ds.y, truth(res.points)]),
                               domain=ds.box, noise_bound=0.0)
     refit = lipfit.fit(more, method="midpoint")
     assert certified_sup_bound(refit.record)["sup_error_bound_best"] < res.sup_before["sup_error_bound"]
+
+
+def test_a_batch_stops_once_the_predicted_bound_is_enough(small):
+    """``enough``: the greedy choice stops once the bound over the candidates is at most it (at
+    least one point); the points it does choose are the first of the full choice."""
+    from lipfit.design.next import next_points
+
+    _, model, _ = small
+    rec = model.record
+    full = next_points(rec, 10, sups=False)
+    assert full.points.shape[0] == 10
+    assert next_points(rec, 10, sups=False, enough=np.inf).points.shape[0] == 1
+    enough = float(full.removes[4])  # removes[j]: the largest bound left before pick j
+    part = next_points(rec, 10, sups=False, enough=enough)
+    assert part.points.shape[0] == min(j for j in range(1, 10) if full.removes[j] <= enough)
+    np.testing.assert_array_equal(part.points, full.points[: part.points.shape[0]])
 
 
 def test_the_next_command_writes_each_format(small, cli, tmp_path):
