@@ -29,6 +29,7 @@ import numpy as np
 from lipfit.errors import LipfitError
 from lipfit.exact.partition import balanced_tree, depth_for, node_boxes, padded_leaves
 from lipfit.metric import EUCLIDEAN, Metric
+from lipfit.runtime.interrupt import signals_wait
 
 #: an upper bound of a block is inflated by this factor before it is compared with the best ratio
 #: found, so that rounding in the box distances can never prune a block that holds the maximum.
@@ -120,7 +121,8 @@ def _seed(x: np.ndarray, y: np.ndarray | None, k: int = 4, rows: int = 500_000,
     tree = cKDTree(z)
     best, pair = -1.0, (0, 1)
     for s in range(0, x.shape[0], rows):
-        _, nbr = tree.query(z[s : s + rows], k=k, p=metric.kdtree_p, workers=_QUERY_WORKERS)
+        with signals_wait():  # the query's threads must not take a Ctrl-C
+            _, nbr = tree.query(z[s : s + rows], k=k, p=metric.kdtree_p, workers=_QUERY_WORKERS)
         i = np.repeat(np.arange(s, s + nbr.shape[0]), k - 1)
         j = nbr[:, 1:].ravel()
         keep = i != j

@@ -58,3 +58,21 @@ def deferred_sigint() -> Iterator[None]:
         pending, _requested = _requested, False
     if pending:
         raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def signals_wait() -> Iterator[None]:
+    """SIGINT and SIGTERM held back while native worker threads run (scipy's threaded kd-tree
+    queries): they start with this thread's signal mask, so none of them receives the signal, and
+    a signal that arrives meanwhile is delivered to this thread when the block ends (Python then
+    raises KeyboardInterrupt as usual).  Without it a Ctrl-C landing in such a call could end the
+    process with a segmentation fault instead of exit code 130.  A no-op off the main thread or
+    where the platform has no pthread_sigmask."""
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)

@@ -4,9 +4,10 @@ once, and a request nobody polled is raised when the block ends (never lost)."""
 import os
 import signal
 
+import numpy as np
 import pytest
 
-from lipfit.runtime.interrupt import check_interrupt, deferred_sigint, interrupt_requested
+from lipfit.runtime.interrupt import check_interrupt, deferred_sigint, interrupt_requested, signals_wait
 
 
 def test_first_sigint_waits_for_the_poll():
@@ -33,3 +34,18 @@ def test_unpolled_request_is_raised_at_the_end_and_handler_restored():
     assert signal.getsignal(signal.SIGINT) is before
     with deferred_sigint():  # a clean block raises nothing
         check_interrupt()
+
+
+def test_a_signal_waits_until_the_native_threads_are_done():
+    """Inside signals_wait a SIGINT is held back (native worker threads started there inherit the
+    block); it is delivered, as a KeyboardInterrupt, once the block ends."""
+    from scipy.spatial import cKDTree
+
+    x = np.random.default_rng(0).random((20_000, 3))
+    reached = False
+    with pytest.raises(KeyboardInterrupt):
+        with signals_wait():
+            os.kill(os.getpid(), signal.SIGINT)
+            cKDTree(x).query(x, k=4, workers=2)  # threads that must not take the signal
+            reached = True
+    assert reached
