@@ -15,6 +15,8 @@ two paths return the same value bit for bit.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
+
 import numpy as np
 
 from lipfit.data.lipdata import _SAFETY, _seed, refine_pairs
@@ -38,7 +40,7 @@ def noisy_slopes(dy: np.ndarray, dx: np.ndarray, eps: float | np.ndarray, n_in: 
     return num / (dx * (1 + gamma(n_in + 4))) * (1 - gamma(3))
 
 
-class PairTerms:
+class PairTerms(ABC):
     """A pair objective for :func:`refine_pairs`: a symmetric term t(i, j) of two points, bounded
     over a pair of kd-tree nodes from per-node summaries (``boxes``, per level).  ``best`` evaluates
     every pair of a batch of leaf pairs with :meth:`terms` itself, so the search's maximum is the
@@ -47,14 +49,17 @@ class PairTerms:
     def __init__(self, x: np.ndarray, metric: Metric):
         self.x, self.metric = x, metric
 
-    def terms(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abstractmethod
+    def terms(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """The term of each pair (i_k, j_k), by the formula every path uses."""
 
-    def summaries(self, edges: np.ndarray) -> tuple[np.ndarray, ...]:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abstractmethod
+    def summaries(self, edges: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Per node of a level (its ``edges``), what :meth:`numerators` needs beside the x box."""
 
-    def numerators(self, box: tuple[np.ndarray, ...], a: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cover
-        raise NotImplementedError
+    @abstractmethod
+    def numerators(self, box: tuple[np.ndarray, ...], a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Per node pair (a_k, b_k), a number at or above every pair's numerator there."""
 
     def boxes(self, edges: np.ndarray) -> tuple[np.ndarray, ...]:
         return node_boxes(self.x, edges) + self.summaries(edges)
