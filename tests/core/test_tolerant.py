@@ -61,3 +61,20 @@ def test_the_envelopes_check_their_constant_with_it():
     x, y = _data(rng, 2400, 2, 1, "smooth")
     lower, upper = y[:, 0] - 0.01, y[:, 0] + 0.01
     assert envelope_gap_ratio(x, lower, upper) == _all_pairs(GapSlopes(x, lower, upper, Metric()))
+
+
+def test_a_stored_constant_below_what_the_targets_need_is_refused():
+    """An eps-fit's envelopes at N > 2,000 (the tree's path): the fitted constant passes the load's
+    check, one just below what the stored targets need is refused."""
+    from lipfit_extension.envelopes import envelope_certificate
+
+    import lipfit
+    from lipfit.errors import LipfitError
+
+    rng = np.random.default_rng(6)
+    x, y = _data(rng, 2200, 2, 1, "smooth")
+    rec = lipfit.fit(lipfit.from_arrays(x, y, noise_bound=0.01), "midpoint", eps=0.01).record
+    constants = np.asarray(rec.parameters["constants"], dtype=np.float64)
+    assert envelope_certificate("m", rec.dataset.x, rec.parameters, constants) == pytest.approx(constants[0])
+    with pytest.raises(LipfitError, match="below the"):
+        envelope_certificate("m", rec.dataset.x, rec.parameters, constants * (1 - 1e-9))
