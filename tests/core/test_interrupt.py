@@ -4,10 +4,9 @@ once, and a request nobody polled is raised when the block ends (never lost)."""
 import os
 import signal
 
-import numpy as np
 import pytest
 
-from lipfit.runtime.interrupt import check_interrupt, deferred_sigint, interrupt_requested, signals_wait
+from lipfit.runtime.interrupt import check_interrupt, deferred_sigint, interrupt_requested
 
 
 def test_first_sigint_waits_for_the_poll():
@@ -36,16 +35,30 @@ def test_unpolled_request_is_raised_at_the_end_and_handler_restored():
         check_interrupt()
 
 
+HELD = """
+import os, signal
+import numpy as np
+from scipy.spatial import cKDTree
+from lipfit.runtime.interrupt import signals_wait
+signal.signal(signal.SIGINT, signal.default_int_handler)  # a background job may inherit SIG_IGN
+x = np.random.default_rng(0).random((20_000, 3))
+reached = False
+try:
+    with signals_wait():
+        os.kill(os.getpid(), signal.SIGINT)
+        cKDTree(x).query(x, k=4, workers=2)  # threads that must not take the signal
+        reached = True
+except KeyboardInterrupt:
+    print("interrupted after the block" if reached else "interrupted inside the block")
+"""
+
+
 def test_a_signal_waits_until_the_native_threads_are_done():
     """Inside signals_wait a SIGINT is held back (native worker threads started there inherit the
-    block); it is delivered, as a KeyboardInterrupt, once the block ends."""
-    from scipy.spatial import cKDTree
+    block); it is delivered, as a KeyboardInterrupt, once the block ends.  In a child process: the
+    block applies to the main thread, which a pytest-xdist worker's test may not run in."""
+    import subprocess
+    import sys
 
-    x = np.random.default_rng(0).random((20_000, 3))
-    reached = False
-    with pytest.raises(KeyboardInterrupt):
-        with signals_wait():
-            os.kill(os.getpid(), signal.SIGINT)
-            cKDTree(x).query(x, k=4, workers=2)  # threads that must not take the signal
-            reached = True
-    assert reached
+    r = subprocess.run([sys.executable, "-c", HELD], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and r.stdout.strip() == "interrupted after the block", r.stdout + r.stderr
