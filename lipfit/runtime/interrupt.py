@@ -62,12 +62,13 @@ def deferred_sigint() -> Iterator[None]:
 
 @contextlib.contextmanager
 def signals_wait() -> Iterator[None]:
-    """SIGINT and SIGTERM held back while native worker threads run (scipy's threaded kd-tree
-    queries): they start with this thread's signal mask, so none of them receives the signal, and
-    a signal that arrives meanwhile is delivered to this thread when the block ends (Python then
-    raises KeyboardInterrupt as usual).  Without it a Ctrl-C landing in such a call could end the
-    process with a segmentation fault instead of exit code 130.  A no-op off the main thread or
-    where the platform has no pthread_sigmask."""
+    """SIGINT and SIGTERM blocked in this thread while native worker threads run (scipy's
+    threaded kd-tree queries): threads started inside the block inherit the mask, so none of them
+    takes the signal.  A signal that arrives meanwhile waits until the block ends, or goes to a
+    thread started before it (a BLAS pool), and Python raises KeyboardInterrupt in the main
+    thread as usual.  Without it a Ctrl-C landing in such a call could end the process with a
+    segmentation fault instead of exit code 130.  A no-op off the main thread or where the
+    platform has no pthread_sigmask."""
     if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
         yield
         return

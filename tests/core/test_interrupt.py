@@ -60,5 +60,7 @@ def test_a_signal_waits_until_the_native_threads_are_done():
     import subprocess
     import sys
 
-    r = subprocess.run([sys.executable, "-c", HELD], capture_output=True, text=True, timeout=120)
+    # one BLAS thread: no thread older than the block to take the signal instead
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    r = subprocess.run([sys.executable, "-c", HELD], capture_output=True, text=True, timeout=120, env=env)
     assert r.returncode == 0 and r.stdout.strip() == "interrupted after the block", r.stdout + r.stderr
