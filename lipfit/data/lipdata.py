@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -77,20 +78,21 @@ def _check(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return x, y
 
 
+def upper_pairs(n: int, chunk_pairs: int) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """Every pair i < j of n points as index arrays (i, j), row by row, in chunks of whole rows
+    holding about ``chunk_pairs`` pairs (so memory stays bounded)."""
+    rows = max(1, chunk_pairs // max(n, 1))
+    for s in range(0, n - 1, rows):
+        i = np.arange(s, min(s + rows, n - 1))
+        yield np.repeat(i, n - 1 - i), np.concatenate([np.arange(k + 1, n) for k in i])
+
+
 def lipschitz_data_reference(x: np.ndarray, y: np.ndarray, chunk_pairs: int = 2_000_000,
                              metric: Metric = EUCLIDEAN) -> LDataResult:
     """Exact L_data over all pairs (in ``metric``), chunked so memory stays bounded."""
     x, y = _check(x, y)
-    n_pts = x.shape[0]
     best, pair = -1.0, (0, 1)
-    rows = max(1, chunk_pairs // n_pts)
-    for start in range(0, n_pts - 1, rows):
-        stop = min(start + rows, n_pts - 1)
-        ii, jj = [], []
-        for i in range(start, stop):
-            jj.append(np.arange(i + 1, n_pts))
-            ii.append(np.full(n_pts - i - 1, i))
-        i_arr, j_arr = np.concatenate(ii), np.concatenate(jj)
+    for i_arr, j_arr in upper_pairs(x.shape[0], chunk_pairs):
         r = pair_ratios(x, y, i_arr, j_arr, metric)
         k = int(np.argmax(r))
         if r[k] > best:

@@ -19,7 +19,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-from lipfit.data.lipdata import _SAFETY, _seed, refine_pairs
+from lipfit.data.lipdata import _SAFETY, _seed, refine_pairs, upper_pairs
 from lipfit.exact.partition import balanced_tree, depth_for, node_boxes
 from lipfit.exact.rigor import gamma
 from lipfit.metric import EUCLIDEAN, Metric
@@ -60,6 +60,10 @@ class PairTerms(ABC):
     @abstractmethod
     def numerators(self, box: tuple[np.ndarray, ...], a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Per node pair (a_k, b_k), a number at or above every pair's numerator there."""
+
+    @abstractmethod
+    def permuted(self, perm: np.ndarray) -> PairTerms:
+        """The same objective on the points reordered by ``perm`` (the tree's order)."""
 
     def boxes(self, edges: np.ndarray) -> tuple[np.ndarray, ...]:
         return node_boxes(self.x, edges) + self.summaries(edges)
@@ -140,7 +144,7 @@ class GapSlopes(PairTerms):
         return np.maximum(pmax[a] - qmin[b], pmax[b] - qmin[a])
 
 
-def pair_maximum(terms: TolerantSlopes | GapSlopes, leaf_size: int = 12, batch_pairs: int = 500_000) -> float:
+def pair_maximum(terms: PairTerms, leaf_size: int = 12, batch_pairs: int = 500_000) -> float:
     """max over i < j of ``terms`` (0 when every term is 0), exact: the same value as evaluating
     every pair, by the branch and bound of :func:`refine_pairs` from the best of each point's 8
     nearest neighbours."""
@@ -184,14 +188,7 @@ def gap_ratio(x: np.ndarray, lower: np.ndarray, upper: np.ndarray, chunk_pairs: 
 
 
 def _all_pairs_or_tree(terms: PairTerms, chunk_pairs: int) -> float:
-    n = terms.x.shape[0]
-    if n > 2000:
+    if terms.x.shape[0] > 2000:
         return pair_maximum(terms)
-    best = 0.0
-    rows = max(1, chunk_pairs // max(n, 1))
-    for s in range(0, n - 1, rows):
-        i = np.arange(s, min(s + rows, n - 1))
-        ii = np.repeat(i, n - 1 - i)
-        jj = np.concatenate([np.arange(k + 1, n) for k in i])
-        best = max(best, float(terms.terms(ii, jj).max(initial=0.0)))
-    return best
+    return max((float(terms.terms(i, j).max(initial=0.0)) for i, j in upper_pairs(terms.x.shape[0], chunk_pairs)),
+               default=0.0)

@@ -109,10 +109,10 @@ def rk4(f: Field, x0: np.ndarray, t_final: float, dt: float, t_out: np.ndarray,
             out[k, alive] = x[alive]
         if step == n_steps or not alive.any():
             break
-        every = alive.all()  # the common case: no gathers and scatters (the same numbers)
+        every = alive.all()  # the common case: the states without a gather and a scatter (the same numbers)
         xa = x if every else x[alive]
-        if have_next.all() if every else have_next[alive].all():
-            k1 = f_next.copy() if every else f_next[alive]
+        if have_next[alive].all():
+            k1 = f_next[alive]  # a copy: f_next is written below while k1 is still needed
         else:
             k1 = f(xa)
             evals += xa.shape[0]
