@@ -15,6 +15,8 @@ e.g. at the boundary of the domain.
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -60,7 +62,15 @@ class Solution:
 
 
 def _bad(x: np.ndarray, blowup: float) -> np.ndarray:
-    return ~np.all(np.isfinite(x), axis=1) | (np.linalg.norm(np.nan_to_num(x, nan=np.inf), axis=1) > blowup)
+    """Rows that are not finite or whose norm exceeds ``blowup``.  When every entry is finite
+    and sqrt(n) times the largest magnitude (an upper bound on every row's norm, with a margin
+    for the norm's rounding) is within ``blowup``, no row is: one reduction instead of three."""
+    peak = float(np.abs(x).max(initial=0.0))  # nan or inf: the full test below
+    if peak * math.sqrt(x.shape[1]) * (1 + 1e-12) <= blowup:
+        return np.zeros(x.shape[0], dtype=bool)
+    finite = np.all(np.isfinite(x), axis=1)
+    with np.errstate(over="ignore"):  # a square past the float range is inf: > blowup, as it should be
+        return ~finite | (np.linalg.norm(np.where(finite[:, None], x, 0.0), axis=1) > blowup)
 
 
 def _hermite(x0: np.ndarray, f0: np.ndarray, x1: np.ndarray, f1: np.ndarray, h: float, theta: float) -> np.ndarray:
@@ -127,7 +137,7 @@ def rk4(f: Field, x0: np.ndarray, t_final: float, dt: float, t_out: np.ndarray,
             x[alive] = xa + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         t_now = (step + 1) * dt
         idx = np.flatnonzero(alive)
-        bad = _bad(x[idx], blowup)
+        bad = _bad(x if every else x[idx], blowup)
         if bad.any():
             stopped[idx[bad]], reason[idx[bad]], alive[idx[bad]] = t_now, "blow-up", False
         if step in inside:  # outputs inside this step, for the trajectories that finished it

@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from lipfit.domain import Box
-from lipfit.dynamics.integrators import dopri5, rk4
+from lipfit.dynamics.integrators import _bad, dopri5, rk4
 from lipfit.dynamics.simulate import simulate
 from lipfit.systems.library import lorenz_field, paper_field, pendulum_field
 
@@ -56,6 +56,23 @@ def test_blow_up_is_flagged():
     sim = simulate(lambda x: x**2 * 10, lambda x: -x, np.array([[0.9], [-0.5]]), box, 5.0, 0.01)
     assert "blow-up" in list(sim.reason)
     json.dumps(sim.summary())
+
+
+def test_blow_up_rows_match_the_definition():
+    """The one-reduction shortcut flags exactly the rows that are not finite or whose norm
+    exceeds the threshold, near the threshold too."""
+    rng = np.random.default_rng(3)
+    limit = 1e6
+    for n in (1, 2, 3, 7):
+        rows = rng.normal(size=(400, n))
+        rows /= np.linalg.norm(rows, axis=1, keepdims=True)
+        x = rows * limit * rng.choice([0.5, 1 - 1e-15, 1.0, 1 + 1e-15, 2.0], size=(400, 1))
+        x[::50, 0] = np.nan
+        x[1::50, -1] = -np.inf
+        for part in (x, x[2:3], np.abs(x[2:40]) * 0.1, np.full((3, n), limit / np.sqrt(n))):
+            with np.errstate(over="ignore", invalid="ignore"):
+                want = ~np.all(np.isfinite(part), axis=1) | (np.linalg.norm(np.nan_to_num(part, nan=np.inf), axis=1) > limit)
+            assert np.array_equal(_bad(part, limit), want)
 
 
 def test_simulate_cli(cli, tmp_path, paper_data):

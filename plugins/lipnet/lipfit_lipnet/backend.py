@@ -212,7 +212,7 @@ class TorchPredictor(Predictor):
         out = []
         with torch.no_grad():
             for s in range(0, x.shape[0], batch):
-                out.append(self.net(torch.as_tensor(x[s : s + batch])).numpy())
+                out.append(self.net.inference(torch.as_tensor(x[s : s + batch])).numpy())
         if len(out) == 1:
             return out[0]
         return np.concatenate(out) if out else np.empty((0, self.n_out))

@@ -103,6 +103,31 @@ class LipNet(nn.Module):
             z = torch.addmm(self.hidden[k].bias, self.hidden[k - 1].act(z), mats[k])
         return torch.addmm(self.out.bias, self.hidden[-1].act(z), mats[-1])
 
+    def inference(self, x: torch.Tensor) -> torch.Tensor:
+        """``forward(x)`` for evaluation (eval mode, no grad): the same operations in the same
+        order, so the same numbers bit for bit, with a Sandwich network run as a flat list of
+        its chain's cached matrices and biases, in place where an intermediate is not reused.
+        That skips the module dispatch of every layer (~0.1 ms of a 4 ms 500-point forward of a
+        6x128 network).  Any other layer, training mode or grad: ``forward`` itself."""
+        if self.cfg.layer != "sandwich" or self.training or torch.is_grad_enabled():
+            return self(x)
+        mats = self._chain_matrices()
+        biases, activations = self._chain_parts()
+        s = torch.exp(0.5 * self.log_eta)
+        h = s * (x - self.x_shift)
+        z = torch.addmm(biases[0], h, mats[0])
+        for bias, act, mat in zip(biases[1:], activations, mats[1:]):
+            z = torch.addmm(bias, act(z), mat)
+        return z.mul_(s).add_(self.out_bias).add_(self.y_shift)
+
+    def _chain_parts(self) -> tuple[list[torch.Tensor], list[nn.Module]]:
+        """The chain's biases (the hidden layers', then the output layer's) and the hidden
+        layers' activations, listed once (the modules are fixed once the network is built)."""
+        if getattr(self, "_parts_once", None) is None:
+            self._parts_once = ([layer.bias for layer in self.hidden] + [self.out.bias],
+                                [layer.act for layer in self.hidden])
+        return self._parts_once
+
     def _parameter_list(self) -> list[torch.Tensor]:
         """The parameters (a module's parameters are fixed once it is built; their data may
         change, which the cache key sees)."""
@@ -147,6 +172,10 @@ class MLPNet(nn.Module):
         for lin in self.hidden:
             h = self.act(lin(h))
         return self.out(h) + self.y_shift
+
+    def inference(self, x: torch.Tensor) -> torch.Tensor:
+        """``forward(x)`` (the evaluation path :class:`LipNet` has; nothing to skip here)."""
+        return self(x)
 
     def weights(self) -> list[torch.Tensor]:
         """W_1 ... W_{K+1} (for the certification methods of plain networks)."""

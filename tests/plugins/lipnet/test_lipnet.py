@@ -107,6 +107,27 @@ def test_cached_weights_follow_the_parameters():
         assert moved(x.float()).dtype == torch.float32
 
 
+@pytest.mark.parametrize("layer", ["sandwich", "orthogonal"])
+def test_inference_is_forward_bit_for_bit_and_follows_the_parameters(layer):
+    """The evaluation path (a Sandwich network's flat chain, in place) gives forward's numbers
+    exactly, also after an optimiser step changes the weights it caches."""
+    torch.manual_seed(4)
+    net = LipNet(NetConfig(3, 2, layer=layer, width=16, depth=3), 2.0, np.zeros(3), np.ones(2)).double().eval()
+    _perturb(net, 0.2)
+    x = torch.randn(50, 3, dtype=torch.float64)
+    with torch.no_grad():
+        assert torch.equal(net.inference(x), net(x))
+        before = net.inference(x)
+    net.train()
+    opt = torch.optim.SGD(net.parameters(), lr=0.1)
+    net(x).pow(2).sum().backward()
+    opt.step()
+    net.eval()
+    with torch.no_grad():
+        after = net.inference(x)
+        assert torch.equal(after, net(x)) and not torch.allclose(after, before)
+
+
 def test_activations_are_monotone_with_slope_at_most_one():
     x = torch.linspace(-10, 10, 4001, dtype=torch.float64)
     for name in ACTIVATIONS:
