@@ -44,9 +44,9 @@ import numpy as np
 from lipfit.errors import UsageError
 from lipfit.exact.rigor import deflate_array, gamma, inflate_array
 
-#: terms of psi's series below l_g h = 1/2; the truncation is bounded and added, so fewer terms
-#: only loosen the bound (by at most 1e-11 of it at l_g h = 1/2, far less below)
-_SERIES_TERMS = 10
+#: the most terms of psi's series used (below l_g h = 1/2, 16 bring the tail under 2^-60 of the
+#: first term; see _terms_needed)
+_SERIES_TERMS = 16
 
 
 def psi_upper(h: np.ndarray, lg: float) -> np.ndarray:
@@ -56,20 +56,39 @@ def psi_upper(h: np.ndarray, lg: float) -> np.ndarray:
     if lg == 0:
         return np.zeros_like(h)
     z = inflate_array(lg * h, 1)  # psi grows with z: rounding z up keeps the bound
-    out = np.empty_like(h)
     small = z < 0.5
-    zs = z[small]
-    # h * sum_{j>=1} z^j / (j+1)!, Horner from the last term; remainder <= z^{J+1}/(J+2)! / (1 - z)
-    acc = np.zeros_like(zs)
-    for j in range(_SERIES_TERMS, 0, -1):
-        acc = (acc + 1.0 / math.factorial(j + 1)) * zs
-    remainder = h[small] * zs ** (_SERIES_TERMS + 1) / math.factorial(_SERIES_TERMS + 2) / (1 - zs)
-    out[small] = inflate_array(h[small] * acc, 3 * _SERIES_TERMS + 4) + inflate_array(remainder, 8)
+    if small.all():  # the usual case: no gather and scatter
+        return _psi_series(h, z)
+    out = np.empty_like(h)
+    out[small] = _psi_series(h[small], z[small])
     big = ~small
     with np.errstate(over="ignore"):
         # expm1(z) - z >= z^2 / 2 here, so the subtraction amplifies expm1's error at most 8x
         out[big] = inflate_array((np.expm1(z[big]) - z[big]) / lg, 64)
     return out
+
+
+def _psi_series(h: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """psi's upper bound for z = l_g h < 1/2: h sum_{j=1}^{J} z^j / (j+1)!, by Horner from the last
+    term, with J so large that the rest of the series is at most 2^-60 of its first term z/2 for
+    every z here (:func:`_terms_needed`).  The partial sum S_J then satisfies psi <= h S_J (1 + 2^-60)
+    <= h S_J / (1 - u): the truncation is charged as one more rounding."""
+    terms = _terms_needed(float(z.max(initial=0.0)))
+    acc = np.zeros_like(z)
+    for j in range(terms, 0, -1):
+        acc += 1.0 / math.factorial(j + 1)
+        acc *= z
+    acc *= h
+    return inflate_array(acc, 3 * terms + 4 + 1)
+
+
+def _terms_needed(z_max: float) -> int:
+    """The least J with z^{J+1} / ((J+2)! (1 - z)) <= 2^-60 z / 2 for every z <= ``z_max`` < 1/2 (the
+    tail of psi's series past J terms against its first): 5-7 at short strides, 16 at most."""
+    for terms in range(1, _SERIES_TERMS + 1):
+        if 2 * z_max**terms / math.factorial(terms + 2) / (1 - z_max) <= 2.0**-60:
+            return terms
+    raise ValueError(f"psi's series is used for l_g h < 1/2 only, got {z_max}")
 
 
 @dataclass(frozen=True)
@@ -125,8 +144,7 @@ def chord_samples(times: list[np.ndarray], states: list[np.ndarray], delta: floa
     k = np.arange(t.size)
     n = x.shape[1]
     best_eps = np.full(t.size, np.inf)
-    best = {"d": np.zeros_like(x), "a": np.zeros(t.size, dtype=np.int64), "b": np.zeros(t.size, dtype=np.int64),
-            "phi": np.full(t.size, np.inf)}
+    best = {"a": np.zeros(t.size, dtype=np.int64), "b": np.zeros(t.size, dtype=np.int64), "phi": np.full(t.size, np.inf)}
     two_delta = 2.0 * delta
     l_delta = float(inflate_array(lg * delta, 1))
     # a sample with a bound tries wider strides until two in a row have not improved it (wider
@@ -145,11 +163,13 @@ def chord_samples(times: list[np.ndarray], states: list[np.ndarray], delta: floa
         span = t[hi] - t[lo]
         h_low = deflate_array(span, 1)                    # H~, rounded down
         true_low = deflate_array(h_low - two_tau, 1)      # the true span H >= H~ - 2 tau
-        h_minus = np.where(a > 0, inflate_array(inflate_array(t[k] - t[lo], 1) + two_tau, 1), 0.0)
-        h_plus = np.where(b > 0, inflate_array(inflate_array(t[hi] - t[k], 1) + two_tau, 1), 0.0)
+        # a difference of exact stamps and a non-negative sum: two roundings, one inflation
+        h_minus = np.where(a > 0, inflate_array((t[k] - t[lo]) + two_tau, 2), 0.0)
+        h_plus = np.where(b > 0, inflate_array((t[hi] - t[k]) + two_tau, 2), 0.0)
         sensor = inflate_array(two_delta / h_low, 1)
-        d = (x[hi] - x[lo]) / span[:, None]
-        d_norm = inflate_array(np.sqrt((d * d).sum(axis=1)), n + 2)
+        # rows by np.take, not x[hi]: 7x quicker for an (N, n) array (the same values)
+        d = (np.take(x, hi, axis=0) - np.take(x, lo, axis=0)) / span[:, None]
+        d_norm = inflate_array(np.sqrt(np.einsum("ij,ij->i", d, d)), n + 2)
         d_norm = d_norm + inflate_array(gamma(6) * d_norm, 2)   # ||d|| <= ||fl(d)|| + its rounding
         rounding = inflate_array(gamma(6) * d_norm, 2)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
@@ -164,12 +184,15 @@ def chord_samples(times: list[np.ndarray], states: list[np.ndarray], delta: floa
         better = eps < best_eps[act]
         idx = act[better]
         best_eps[idx] = eps[better]
-        best["d"][idx] = d[better]
         for key, val in (("a", a), ("b", b), ("phi", phi)):
             best[key][idx] = val[better]
         idle = 0 if better.any() else idle + 1
         stale[act] = np.where(better | ~np.isfinite(best_eps[act]), 0, stale[act] + 1)
         act = act[stale[act] < 2]
-    ok = np.isfinite(best_eps)
-    return Chords(x[ok], best["d"][ok], best_eps[ok], traj[ok], t[ok],
-                  np.stack([best["a"][ok], best["b"][ok]], axis=1), best["phi"][ok], int((~ok).sum()))
+    ok = np.flatnonzero(np.isfinite(best_eps))
+    # each kept sample's chord, recomputed from its best stencil by the loop's own expression
+    # (the same bits as when it was found; cheaper than storing the rows stride by stride)
+    lo, hi = ok - best["a"][ok], ok + best["b"][ok]
+    d = (np.take(x, hi, axis=0) - np.take(x, lo, axis=0)) / (t[hi] - t[lo])[:, None]
+    return Chords(np.take(x, ok, axis=0), d, best_eps[ok], traj[ok], t[ok],
+                  np.stack([best["a"][ok], best["b"][ok]], axis=1), best["phi"][ok], int(t.size - ok.size))

@@ -64,8 +64,8 @@ class LDataResult:
 def pair_ratios(x: np.ndarray, y: np.ndarray, i: np.ndarray, j: np.ndarray,
                 metric: Metric = EUCLIDEAN) -> np.ndarray:
     """||y_i - y_j||_2 / ||x_i - x_j|| for index arrays i, j (direct differences)."""
-    dy = y[i] - y[j]
-    return np.sqrt(np.einsum("ij,ij->i", dy, dy)) / metric.dist(x[i], x[j])
+    dy = np.take(y, i, axis=0) - np.take(y, j, axis=0)  # np.take: rows several times quicker than y[i]
+    return np.sqrt(np.einsum("ij,ij->i", dy, dy)) / metric.dist(np.take(x, i, axis=0), np.take(x, j, axis=0))
 
 
 def _check(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -136,6 +136,25 @@ def _seed(x: np.ndarray, y: np.ndarray | None, k: int = 4, rows: int = 500_000,
     return best, pair  # type: ignore[return-value]
 
 
+def _order_seed(xs: np.ndarray, ys: np.ndarray, perm: np.ndarray, metric: Metric = EUCLIDEAN,
+                offsets: int = 2, rows: int = 1_000_000) -> tuple[float, tuple[int, int]]:
+    """The best ratio over the pairs of points at most ``offsets`` apart in a kd-tree's order
+    (``xs``, ``ys`` permuted by ``perm``), and that pair in the caller's numbering.  Neighbours in
+    the order are mostly neighbours in space, so this is as good a start for the branch and bound
+    as the k-nearest-neighbour seed at 10-30x less cost (docs/performance.md has the figures);
+    ``rows`` pairs at a time keep the memory bounded."""
+    n = xs.shape[0]
+    best, pair = -1.0, (0, 1)
+    for o in range(1, min(offsets, n - 1) + 1):
+        for s in range(0, n - o, rows):
+            i = np.arange(s, min(s + rows, n - o))
+            r = pair_ratios(xs, ys, i, i + o, metric)
+            m = int(np.argmax(r))
+            if r[m] > best:
+                best, pair = float(r[m]), tuple(sorted((int(perm[i[m]]), int(perm[i[m] + o]))))
+    return best, pair  # type: ignore[return-value]
+
+
 def _block_bounds(xlo, xhi, ylo, yhi, a: np.ndarray, b: np.ndarray, metric: Metric = EUCLIDEAN) -> np.ndarray:
     gap = np.maximum(0.0, np.maximum(xlo[b] - xhi[a], xlo[a] - xhi[b]))
     mind = metric.gap_norm(gap)
@@ -150,8 +169,8 @@ def _best_in_blocks(x, y, idx, a, b, metric: Metric = EUCLIDEAN) -> tuple[float,
     """Largest ratio over all point pairs of the leaf pairs (a_k, b_k), vectorised (in the
     Euclidean norm by squared ratios, in another metric by the ratios themselves)."""
     ia, ib = idx[a], idx[b]                      # (B, s)
-    dx = x[ia][:, :, None, :] - x[ib][:, None, :, :]
-    dy = y[ia][:, :, None, :] - y[ib][:, None, :, :]
+    dx = np.take(x, ia, axis=0)[:, :, None, :] - np.take(x, ib, axis=0)[:, None, :, :]
+    dy = np.take(y, ia, axis=0)[:, :, None, :] - np.take(y, ib, axis=0)[:, None, :, :]
     num = np.einsum("bijk,bijk->bij", dy, dy)  # squared ratios in l2 (no roots), the ratios otherwise
     if metric.euclidean:
         den = np.einsum("bijk,bijk->bij", dx, dx)
@@ -260,7 +279,7 @@ def lipschitz_data(
 
     Node pairs of a balanced kd-tree are refined level by level; a pair is dropped when
     maxdist(Ybox_A, Ybox_B) / mindist(Xbox_A, Xbox_B) (inflated by 1e-12 against rounding) does not
-    exceed the best ratio found, which starts from nearest-neighbour pairs.  The surviving leaf
+    exceed the best ratio found, which starts from neighbours in the tree's order.  The surviving leaf
     pairs are evaluated exhaustively, largest bound first.
 
     With ``time_limit`` (seconds) the search may stop early and return a certified bracket
@@ -274,10 +293,10 @@ def lipschitz_data(
     if n_pts <= 2000:
         return lipschitz_data_reference(x, y, metric=metric)
     t0 = time.perf_counter()
-    best, pair = _seed(x, y, metric=metric)
     depth = max(1, depth_for(n_pts, leaf_size))
     perm, starts = balanced_tree(x, depth)
     xs, ys = x[perm], y[perm]
+    best, pair = _order_seed(xs, ys, perm, metric)
     d = min(depth, 6)
     a, b = np.triu_indices(2**d)
     deadline = None if time_limit is None else t0 + time_limit

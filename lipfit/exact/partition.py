@@ -11,6 +11,11 @@ def balanced_tree(x: np.ndarray, depth: int) -> tuple[np.ndarray, list[np.ndarra
     Each node is split at the median of its widest coordinate."""
     perm = np.arange(x.shape[0])
     xs = np.array(x, dtype=np.float64)
+    n = xs.shape[1]
+    # the rows of xs as single items (a view): moving rows as one item each is ~5x quicker than
+    # fancy indexing on a 2-D array, with the same bytes moved
+    rows = xs.view(np.dtype((np.void, 8 * n))).reshape(-1)
+    flat = xs.reshape(-1)
     levels = [np.array([0, x.shape[0]])]
     for _ in range(depth):
         edges = levels[-1]
@@ -24,10 +29,10 @@ def balanced_tree(x: np.ndarray, depth: int) -> tuple[np.ndarray, list[np.ndarra
                 continue
             sel = sizes == size
             pos = starts[sel][:, None] + np.arange(size)[None, :]  # (nodes, size) positions
-            key = xs[pos, widest[sel][:, None]]
+            key = np.take(flat, pos * n + widest[sel][:, None])  # xs[pos, widest]
             src = np.take_along_axis(pos, np.argpartition(key, size // 2, axis=1), axis=1).ravel()
             dst = pos.ravel()
-            perm[dst], xs[dst] = perm[src], xs[src]
+            perm[dst], rows[dst] = perm[src], rows[src]
         new = np.empty(2 * starts.size + 1, dtype=np.int64)
         new[0] = 0
         new[1::2] = starts + sizes // 2

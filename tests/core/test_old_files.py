@@ -1,6 +1,7 @@
 """Files written by lipfit 0.2 read the same: the same predictions bit for bit, the same
-re-derived certificates (tests/data/lipfit-0.2: a dataset and two models written by 0.2.0, with
-the predictions 0.2.0 computed from them)."""
+re-derived certificates to their rounding margins' last bits (the margins are formed differently
+since 0.5: a few units in the last place; tests/data/lipfit-0.2: a dataset and two models written
+by 0.2.0, with the predictions 0.2.0 computed from them)."""
 
 from __future__ import annotations
 
@@ -29,10 +30,11 @@ def test_models_written_by_0_2_predict_and_certify_the_same(name):
     pred = load_predictor(rec)
     got = pred.predict(np.array(EXPECTED["query"]))
     assert np.array_equal(got, np.array(want["predict"]))
-    assert pred.certified_lipschitz == want["certified_lipschitz"]
+    ulps = pytest.approx(want["certified_lipschitz"], rel=8 * 2.0**-52, abs=0)
+    assert pred.certified_lipschitz == ulps and pred.certified_lipschitz >= want["lipschitz_data"]
     assert rec.dataset.lipschitz_data == want["lipschitz_data"]
     model = lipfit.load(str(OLD / name))
-    assert model.certified_lipschitz == want["certified_lipschitz"]
+    assert model.certified_lipschitz == pred.certified_lipschitz
 
 
 def test_a_dataset_written_by_0_2_reads_the_same(cli):

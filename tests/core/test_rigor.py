@@ -103,3 +103,25 @@ def test_contraction_verifier_rejects_a_metric_that_fails():
     assert verified(j, p, 0.999)
     assert not verified(j, p, 1.0)  # J^T P + P J + 2 c P = 0: not definite, never "proven"
     assert not verified(j, p, 1.001)
+
+
+def test_inflate_and_deflate_bound_every_exact_result_they_cover():
+    """For a float v from k roundings, every exact T with v = T prod(1 + d_i), |d_i| <= u, lies
+    in [v (1 - gamma_k), v (1 + gamma_k)]: the margins must contain that interval, checked in
+    exact rational arithmetic, on normal, subnormal, zero and huge values."""
+
+    from lipfit.exact.rigor import UNIT_ROUNDOFF, deflate_array, inflate_array
+
+    rng = np.random.default_rng(11)
+    values = np.concatenate([rng.random(300) * 10.0 ** rng.integers(-300, 300, 300),
+                             [0.0, 5e-324, 2.2e-308, 1e-310, 1.0, 1.7e308 / 2, 3.0]])
+    u = Fraction(UNIT_ROUNDOFF)
+    for k in (0, 1, 2, 5, 30, 64, 1000):
+        up, down = inflate_array(values, k), deflate_array(values, k)
+        for v, hi, lo in zip(values, up, down):
+            exact_hi = Fraction(float(v)) / (1 - u) ** k     # the largest T with fl chain v
+            exact_lo = Fraction(float(v)) / (1 + u) ** k
+            assert Fraction(float(hi)) >= exact_hi and Fraction(float(lo)) <= exact_lo, (v, k)
+    assert np.isinf(inflate_array(np.inf, 3)) and np.isnan(inflate_array(np.nan, 3))
+    with pytest.raises(ValueError):
+        inflate_array(1.0, 10**8)
