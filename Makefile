@@ -29,7 +29,9 @@ full: $(STAMP)
 # multi-threaded torch processes on 2 cores slow each other down. Two pytest-xdist workers (one
 # a core, work stealing: the long tests do not queue behind each other); the long end-to-end
 # tests are marked slow and run by `make test-slow`; `make test-all` runs both (CI runs `make test`).
-PYTEST := OMP_NUM_THREADS=$${OMP_NUM_THREADS:-1} PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python -m pytest -q -n $${TEST_WORKERS:-2} --dist worksteal --durations=15
+# Byte code is cached even where the environment says not to (PYTHONDONTWRITEBYTECODE): each
+# worker and each lipfit subprocess otherwise recompiles every module and test (~5 s a worker).
+PYTEST := PYTHONDONTWRITEBYTECODE= OMP_NUM_THREADS=$${OMP_NUM_THREADS:-1} PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python -m pytest -q -n $${TEST_WORKERS:-2} --dist worksteal --durations=15
 test: $(STAMP)
 	$(PYTEST) -m "not slow"
 

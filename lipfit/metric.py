@@ -31,6 +31,35 @@ METRICS = ("l2", "l1", "linf")
 _P = {"l2": 2.0, "l1": 1.0, "linf": math.inf}
 
 
+#: up to this many coordinates, sums along the last axis run column by column (see last_axis_sum)
+_BY_COLUMNS = 4
+
+
+def last_axis_sum(a: np.ndarray) -> np.ndarray:
+    """``a.sum(axis=-1)`` for non-negative ``a``, the same bits: numpy adds fewer than 8 entries left to right, and so
+    does the column loop used for at most four coordinates, 2-4x quicker than numpy's reduction
+    over a short contiguous axis (tested bit for bit)."""
+    n = a.shape[-1]
+    if not 1 <= n <= _BY_COLUMNS:
+        return a.sum(axis=-1)
+    acc = a[..., 0].copy()
+    for k in range(1, n):
+        acc += a[..., k]
+    return acc
+
+
+def last_axis_max(a: np.ndarray) -> np.ndarray:
+    """``a.max(axis=-1, initial=0.0)`` for non-negative ``a`` (a maximum is exact in any order),
+    column by column for at most four coordinates."""
+    n = a.shape[-1]
+    if not 1 <= n <= _BY_COLUMNS:
+        return a.max(axis=-1, initial=0.0)
+    acc = np.maximum(a[..., 0], 0.0)
+    for k in range(1, n):
+        np.maximum(acc, a[..., k], out=acc)
+    return acc
+
+
 @dataclass(frozen=True)
 class Metric:
     """||x|| = ||diag(w) x||_p; ``weights`` None means w = 1 (the plain p-norm)."""
@@ -91,7 +120,7 @@ class Metric:
         if self.name == "l2":
             return np.sqrt(np.einsum("...k,...k->...", v, v))
         a = np.abs(v)
-        return a.sum(axis=-1) if self.name == "l1" else a.max(axis=-1, initial=0.0)
+        return last_axis_sum(a) if self.name == "l1" else last_axis_max(a)
 
     def norm(self, v: np.ndarray) -> np.ndarray:
         """||diag(w) v||_p along the last axis."""
@@ -110,7 +139,7 @@ class Metric:
         norm): the formula lipfit's bounds and tolerant fits used before metrics, kept so their
         Euclidean results stay bit for bit."""
         v = np.asarray(v, dtype=np.float64)
-        return np.sqrt((v * v).sum(axis=-1)) if self.euclidean else self.norm(v)
+        return np.sqrt(last_axis_sum(v * v)) if self.euclidean else self.norm(v)
 
     def dist_sqsum(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """:meth:`norm_sqsum` of a - b."""

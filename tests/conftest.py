@@ -39,11 +39,24 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.slow)
         if item.nodeid in HEAVY:
             item.add_marker(pytest.mark.heavy)
+    if not WITHOUT_TORCH:  # (without torch some parameters are not generated)
+        _check_tier_lists({item.nodeid for item in items})
     if WITHOUT_TORCH:
         skip = pytest.mark.skip(reason="needs torch (LIPFIT_TEST_WITHOUT_TORCH=1)")
         for item in items:
             if "torch" in item.keywords:
                 item.add_marker(skip)
+
+def _check_tier_lists(collected: set[str]) -> None:
+    """A listed node id whose file was collected but which is not there (a renamed test or
+    parameter) would silently change tiers: refuse the run, naming it."""
+    files = {nodeid.split("::")[0] for nodeid in collected}
+    for name, ids in (("slow_tier.txt", SLOW_TIER), ("heavy.txt", HEAVY)):
+        missing = sorted(i for i in ids if i.split("::")[0] in files and i not in collected)
+        if missing:
+            raise pytest.UsageError(f"tests/{name} lists {len(missing)} test(s) that do not exist "
+                                    f"(renamed?): {', '.join(missing[:3])}")
+
 
 # Property tests draw a fixed sequence of examples by default, so a red run always points at a
 # code change and reruns reproduce it; HYPOTHESIS_PROFILE=explore draws fresh random examples on

@@ -265,3 +265,16 @@ def test_estimator_takes_metric_weights_and_vector_lg(irrelevant):
     grid = GridSearchCV(LipschitzRegressor("midpoint", input_weights="std"), {"metric": ["l2", "l1", "linf"]}, cv=3)
     grid.fit(ds.x, ds.y[:, 0])
     assert grid.best_params_["metric"] in ("l2", "l1", "linf")
+
+
+def test_column_sums_and_maxima_are_numpys_bit_for_bit():
+    """The column loops of the short last axis give numpy's own reductions exactly."""
+    from lipfit.metric import last_axis_max, last_axis_sum
+
+    rng = np.random.default_rng(8)
+    for n in range(1, 9):
+        for shape in ((5000, n), (300, 7, n)):
+            a = np.abs(rng.normal(size=shape)) * 10.0 ** rng.integers(-8, 8, shape)
+            assert np.array_equal(last_axis_sum(a), a.sum(axis=-1))
+            assert np.array_equal(last_axis_max(a), a.max(axis=-1, initial=0.0))
+            assert np.array_equal(last_axis_sum(a * a), (a * a).sum(axis=-1))
