@@ -240,19 +240,59 @@ def refine_pairs(xs: np.ndarray | None, ys: np.ndarray | None, starts: list[np.n
     obj = objective if objective is not None else _Ratios(xs, ys, metric)  # type: ignore[arg-type]
     if boxes is None:
         boxes = [None] * d + [obj.boxes(e) for e in starts[d:]]
-    while True:
+    idx = padded_leaves(starts[depth])
+    # node pairs still to refine, each group with a bound on every ratio under it; breadth first
+    # while the live pairs fit in MAX_LIVE_PAIRS, depth first past it (the groups with the
+    # largest bounds first), so the memory stays bounded where little is pruned (linear data)
+    pending: list[tuple[int, np.ndarray, np.ndarray, float]] = [(d, a, b, np.inf)]
+
+    def unexamined(now: float) -> float:
+        return max([now] + [group[3] for group in pending])
+
+    while pending:
+        d, a, b, _ = pending.pop()
         ub = obj.bounds(boxes[d], a, b)
         live = ub > best
         a, b, ub = a[live], b[live], ub[live]
-        if d == depth:
-            break
-        if deadline is not None and time.perf_counter() > deadline:
-            return best, positions, float(ub.max()) if ub.size else best
-        a, b = _children(a, b)
-        d += 1
+        if not a.size:
+            continue
+        if d < depth:
+            if deadline is not None and time.perf_counter() > deadline:
+                return best, positions, unexamined(float(ub.max()))
+            pending.extend(_split(a, b, ub, d + 1))
+            continue
+        best, positions, stopped = _leaf_pass(obj, idx, a, b, ub, best, positions, batch_pairs, deadline)
+        if stopped is not None:
+            return best, positions, unexamined(stopped)
+    return best, positions, None
+
+
+#: node pairs refined level by level at once; more are refined in groups, one after another
+MAX_LIVE_PAIRS = 2_000_000
+
+
+def _split(a: np.ndarray, b: np.ndarray, ub: np.ndarray, level: int) -> list[tuple[int, np.ndarray, np.ndarray, float]]:
+    """The child pairs of (a, b) one level down as pending groups of at most MAX_LIVE_PAIRS: one
+    group when they fit, else groups of parents by increasing bound (the list's last, the first
+    popped, holds the largest bounds), each with its parents' largest bound."""
+    if 4 * a.size <= MAX_LIVE_PAIRS:
+        return [(level, *_children(a, b), float(ub.max()))]
+    order = np.argsort(ub, kind="stable")
+    per = max(1, MAX_LIVE_PAIRS // 4)
+    groups = []
+    for s in range(0, order.size, per):
+        sel = order[s : s + per]
+        groups.append((level, *_children(a[sel], b[sel]), float(ub[sel].max())))
+    return groups
+
+
+def _leaf_pass(obj, idx: np.ndarray, a: np.ndarray, b: np.ndarray, ub: np.ndarray, best: float,
+               positions, batch_pairs: int, deadline: float | None):
+    """Every point pair of the leaf pairs (a, b) whose bound exceeds ``best``, largest bound first:
+    (best, its positions, None) — or, past ``deadline``, the bound of the first pair not examined
+    in place of None."""
     order = np.argsort(-ub, kind="stable")
     a, b, ub = a[order], b[order], ub[order]
-    idx = padded_leaves(starts[depth])
     per_batch = max(1, batch_pairs // idx.shape[1] ** 2)
     pos = 0
     while pos < a.size and ub[pos] > best:

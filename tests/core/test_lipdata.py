@@ -92,3 +92,19 @@ def test_duplicates():
     assert merged.merged == 1 and merged.keep.tolist() == [0, 1]
     with pytest.raises(LipfitError, match="rows 0 and 2"):
         merge_duplicates(x, np.array([[1.0], [2.0], [3.0]]))
+
+
+@pytest.mark.parametrize("kind", ["linear", "smooth"])
+def test_node_pairs_refined_in_groups_give_the_same_value(monkeypatch, kind):
+    """Past MAX_LIVE_PAIRS live node pairs the search refines them in groups, depth first (so
+    linear data, where almost nothing is pruned, stays in bounded memory): the same value as
+    every pair, bit for bit, and a time-limited bracket that still holds."""
+    import lipfit.data.lipdata as lipdata
+
+    rng = np.random.default_rng(5)
+    x, y = random_data(rng, 3000, 3, 2, kind)
+    exact = lipschitz_data_reference(x, y).lower
+    monkeypatch.setattr(lipdata, "MAX_LIVE_PAIRS", 40)
+    assert lipschitz_data(x, y).lower == exact
+    part = lipschitz_data(x, y, time_limit=0.0)
+    assert part.lower <= exact <= part.upper
