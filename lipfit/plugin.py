@@ -17,6 +17,7 @@ internal modules: those may move between releases, this module's names do not.
 
 from __future__ import annotations
 
+from lipfit.bounds.curvature_exact import exact_curvature_lower
 from lipfit.data.dataset import Dataset
 from lipfit.data.lipdata import lipschitz_data
 from lipfit.data.tolerant import gap_ratio, tolerant_lower_bound
@@ -49,5 +50,5 @@ __all__ = [
     "EUCLIDEAN", "Metric", "lipschitz_data", "tolerant_lower_bound", "gap_ratio", "draw_seed", "LipfitError", "LipfitWarning", "UsageError",
     "unknown_choice", "ConeEnvelope", "graph_evaluation_error", "Graph", "Op", "activation", "affine",
     "UNIT_ROUNDOFF", "eigenvalue_upper", "gamma", "inflate", "inflate_array", "positive_definite", "product_error",
-    "spectral_norm_upper", "EXPORT_METADATA", "check_interrupt",
+    "spectral_norm_upper", "EXPORT_METADATA", "check_interrupt", "exact_curvature_lower",
 ]

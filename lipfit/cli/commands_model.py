@@ -70,9 +70,13 @@ def fit(
     m = rec.dataset.metric
     extended = "" if rec.residual is None else f" + residual extension ({rec.residual.backend}/{rec.residual.method})"
     grad = rec.config.get("gradient_lipschitz")
+    grad_lower = rec.config.get("gradient_lipschitz_lower_bound")
     grad_text = "" if grad is None else f", of its gradient {grad:.6g}"
+    # what the data prove about every C^{1,1} function within their noise, the truth included
+    lower_text = "" if grad_lower is None else f"; Lip(grad g) >= {grad_lower:.6g} for every g within the noise"
     stderr.print(f"{rec.backend}/{rec.method}{extended}: certified Lipschitz "
                  f"{'none' if cert is None else f'{cert:.6g}'}{grad_text} (L_data {rec.dataset.lipschitz_data:.6g}"
+                 f"{lower_text}"
                  f"{'' if m.euclidean else f'; metric {m.label}'})"
                  f"{'' if rec.status == 'complete' else f' [{rec.status}]'}; wrote {where}", markup=False)
     if rec.status == "time-limited":

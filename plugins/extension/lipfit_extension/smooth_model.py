@@ -23,7 +23,16 @@ from typing import Any
 
 import numpy as np
 
-from lipfit.plugin import Certificate, LipfitError, ModelRecord, UsageError, gamma, inflate, spectral_norm_upper
+from lipfit.plugin import (
+    Certificate,
+    LipfitError,
+    ModelRecord,
+    UsageError,
+    exact_curvature_lower,
+    gamma,
+    inflate,
+    spectral_norm_upper,
+)
 
 from .model import ExtensionModel, FitRequest, Fitted
 from .smooth import fit_jet, wells_gamma
@@ -34,6 +43,8 @@ LABEL = ("C^{1,1} extension (Azagra-Le Gruyer-Mudarra) of a cone-program jet: no
          "(it grows quadratically); its gradient's constant is certified")
 #: each delivered value's duality gap must be below this share of the values' scale
 GAP_BUDGET = 1e-8
+#: data points of the proven lower bound on the truth's Lip(grad g) (a seeded subset above it: ~5 ms a point)
+CURVATURE_POINTS = 500
 
 
 def _monomials(x: np.ndarray, trend: str) -> np.ndarray:
@@ -119,7 +130,11 @@ class SmoothModel(ExtensionModel):
         coef_arr = coef
         params = {"targets": targets, "gradients": grads.reshape(n, -1), "trend": coef_arr, "constants": constants}
         grad_l = gradient_constant(coef_arr, constants, d)
-        config = {"trend": trend, "gradient_lipschitz": grad_l}
+        # what the data imply about every C^{1,1} function within their noise bounds, the truth's
+        # gradient included: a proven lower bound on its Lipschitz constant (in exact arithmetic)
+        req.progress({"stage": "the data's lower bound on Lip(grad g)"})
+        lower = exact_curvature_lower(x, ds.y, tol, limit=CURVATURE_POINTS)
+        config = {"trend": trend, "gradient_lipschitz": grad_l, "gradient_lipschitz_lower_bound": lower.value}
         return Fitted(config, params, Certificate(None, LABEL))
 
     # --- the checks on loading -----------------------------------------------------------------

@@ -173,3 +173,27 @@ def test_a_weighted_metric_is_refused_with_the_reason(tmp_path, cli):
     r = cli("fit", str(tmp_path / "d.h5"), "--method", "smooth", "--metric", "l1", "-o", str(tmp_path / "s.h5"))
     assert r.exit_code == 2 and "Euclidean" in r.output
     assert not (tmp_path / "s.h5").exists()
+
+
+def test_the_datas_lower_bound_on_the_curvature_is_proven_and_tight_on_quadratics():
+    """exact_curvature_lower never exceeds the M of a truth consistent with the data (quadratics,
+    sums of sines with a known bound, noisy data within eps), reaches M on a quadratic (interior
+    points have non-negative weights), and a smooth fit's certified Lip(grad F) is never below it."""
+    from lipfit.plugin import exact_curvature_lower
+
+    rng = np.random.default_rng(12)
+    for dim in (1, 2, 3):
+        x = rng.uniform(-1, 1, (120, dim))
+        y = (2.5 / 2 * (x**2).sum(axis=1) + x @ rng.normal(size=dim) + 0.7)[:, None]
+        lower = exact_curvature_lower(x, y, 1e-14 * np.abs(y).max()).value  # eps: y's own rounding
+        assert 2.5 * (1 - 1e-9) <= lower <= 2.5
+    w, a = rng.normal(size=(3, 2)), rng.normal(size=3)
+    x = rng.uniform(-1, 1, (200, 2))
+    truth = np.sin(x @ w.T) @ a
+    m_bound = float(np.sum(np.abs(a) * np.sum(w**2, axis=1)))  # >= Lip(grad) of the sum of sines
+    for eps in (1e-12, 0.01):
+        y = (truth + rng.uniform(-eps, eps, truth.shape))[:, None]
+        lower = exact_curvature_lower(x, y, eps).value
+        assert 0 < lower <= m_bound
+        config = fit(from_arrays(x, y, noise_bound=eps), "smooth").config
+        assert config["gradient_lipschitz_lower_bound"] <= config["gradient_lipschitz"]
