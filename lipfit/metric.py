@@ -40,7 +40,7 @@ def last_axis_sum(a: np.ndarray) -> np.ndarray:
     does the column loop used for at most four coordinates, 2-4x quicker than numpy's reduction
     over a short contiguous axis (tested bit for bit)."""
     n = a.shape[-1]
-    if not 1 <= n <= _BY_COLUMNS:
+    if a.ndim < 2 or not 1 <= n <= _BY_COLUMNS:  # one row: numpy's scalar, as before
         return a.sum(axis=-1)
     acc = a[..., 0].copy()
     for k in range(1, n):
@@ -48,11 +48,18 @@ def last_axis_sum(a: np.ndarray) -> np.ndarray:
     return acc
 
 
+def l2_rows(v: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(v, axis=-1)``, the same bits (numpy forms it as the root of the sum of
+    squares along the axis), by :func:`last_axis_sum`."""
+    v = np.asarray(v, dtype=np.float64)
+    return np.sqrt(last_axis_sum(v * v))
+
+
 def last_axis_max(a: np.ndarray) -> np.ndarray:
     """``a.max(axis=-1, initial=0.0)`` for non-negative ``a`` (a maximum is exact in any order),
     column by column for at most four coordinates."""
     n = a.shape[-1]
-    if not 1 <= n <= _BY_COLUMNS:
+    if a.ndim < 2 or not 1 <= n <= _BY_COLUMNS:
         return a.max(axis=-1, initial=0.0)
     acc = np.maximum(a[..., 0], 0.0)
     for k in range(1, n):
@@ -139,7 +146,7 @@ class Metric:
         norm): the formula lipfit's bounds and tolerant fits used before metrics, kept so their
         Euclidean results stay bit for bit."""
         v = np.asarray(v, dtype=np.float64)
-        return np.sqrt(last_axis_sum(v * v)) if self.euclidean else self.norm(v)
+        return l2_rows(v) if self.euclidean else self.norm(v)
 
     def dist_sqsum(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """:meth:`norm_sqsum` of a - b."""

@@ -49,7 +49,7 @@ from lipfit.bounds.covering import _maxdist
 from lipfit.domain import Box
 from lipfit.exact.branch_bound import Bracket, maximise
 from lipfit.exact.rigor import gamma
-from lipfit.metric import EUCLIDEAN, Metric
+from lipfit.metric import EUCLIDEAN, Metric, l2_rows
 
 
 def _step(width: int, budget: int = 2_000_000) -> int:
@@ -82,7 +82,7 @@ def pointwise_data_bound(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.nda
         step = _step(x.shape[0])
         for s in range(0, q.shape[0], step):
             e = slice(s, s + step)
-            dy = np.linalg.norm(fq[e, None, :] - y[None, :, :], axis=2)
+            dy = l2_rows(fq[e, None, :] - y[None, :, :])
             dx = metric.dist_sqsum(q[e, None, :], x[None, :, :])
             out[e] = (dy + lg * dx + eps[None, :]).min(axis=1)
         return out * _margin(x.shape[1], y.shape[1])
@@ -159,7 +159,7 @@ def _tree_min(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.ndarray, lg: f
     near = np.asarray(near).reshape(q.shape[0], -1)
 
     def cost(rows: np.ndarray, idx: np.ndarray) -> np.ndarray:
-        return (np.linalg.norm(fq[rows, None, :] - y[idx], axis=2)
+        return (l2_rows(fq[rows, None, :] - y[idx])
                 + lg * metric.dist_sqsum(q[rows, None, :], x[idx]) + eps[idx])
 
     best = cost(np.arange(q.shape[0]), near).min(axis=1)
@@ -213,7 +213,7 @@ def certified_sup(predict, x: np.ndarray, y: np.ndarray, box: Box, l_f: float, l
         for s in range(0, centre.shape[0], step):
             e = slice(s, s + step)
             far = _maxdist(lo[e], hi[e], x[None, :, :], metric)
-            dy = np.linalg.norm(fc[e, None, :] - y[None, :, :], axis=2)
+            dy = l2_rows(fc[e, None, :] - y[None, :, :])
             site = np.minimum(dy + evaluation + l_f * rho[e, None] + lg * far, (l_f + lg) * far + residuals[None, :])
             out[e] = ((site + eps[None, :]).min(axis=1) + evaluation) * margin
             if y.shape[1] > 1:

@@ -269,12 +269,15 @@ def test_estimator_takes_metric_weights_and_vector_lg(irrelevant):
 
 def test_column_sums_and_maxima_are_numpys_bit_for_bit():
     """The column loops of the short last axis give numpy's own reductions exactly."""
-    from lipfit.metric import last_axis_max, last_axis_sum
+    from lipfit.metric import l2_rows, last_axis_max, last_axis_sum
 
     rng = np.random.default_rng(8)
     for n in range(1, 9):
-        for shape in ((5000, n), (300, 7, n)):
+        for shape in ((5000, n), (300, 7, n), (n,)):
             a = np.abs(rng.normal(size=shape)) * 10.0 ** rng.integers(-8, 8, shape)
             assert np.array_equal(last_axis_sum(a), a.sum(axis=-1))
             assert np.array_equal(last_axis_max(a), a.max(axis=-1, initial=0.0))
             assert np.array_equal(last_axis_sum(a * a), (a * a).sum(axis=-1))
+            signed = a * rng.choice([-1.0, 1.0], shape)
+            assert np.array_equal(l2_rows(signed), np.linalg.norm(signed, axis=-1))
+            assert type(last_axis_sum(a)) is type(a.sum(axis=-1))  # a scalar for one row, as numpy gives
