@@ -43,7 +43,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.optimize import linprog
 from scipy.spatial import Delaunay, QhullError, cKDTree
 
 from lipfit.bounds.assumptions import Assumption, labelled
@@ -87,6 +86,8 @@ def _nearest_k(n_in: int, n_points: int) -> int:
 
 def _lp_weights(points: np.ndarray, q: np.ndarray, cost: np.ndarray) -> np.ndarray | None:
     """min sum |w_i| cost_i subject to sum w_i = 1, sum w_i points_i = q (None: infeasible)."""
+    from scipy.optimize import linprog  # here: scipy.optimize (0.14 s) stays off the start-up path
+
     k = points.shape[0]
     a_eq = np.vstack([np.ones(k), points.T])
     a_eq = np.hstack([a_eq, -a_eq])
