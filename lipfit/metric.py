@@ -36,9 +36,9 @@ _BY_COLUMNS = 4
 
 
 def last_axis_sum(a: np.ndarray) -> np.ndarray:
-    """``a.sum(axis=-1)`` for non-negative ``a``, the same bits: numpy adds fewer than 8 entries left to right, and so
-    does the column loop used for at most four coordinates, 2-4x quicker than numpy's reduction
-    over a short contiguous axis (tested bit for bit)."""
+    """``a.sum(axis=-1)`` for non-negative ``a``, the same bits: numpy adds fewer than 8 entries
+    left to right, and so does the column loop used for at most four coordinates, 2-4x quicker
+    than numpy's reduction over a short contiguous axis (tested bit for bit)."""
     n = a.shape[-1]
     if a.ndim < 2 or not 1 <= n <= _BY_COLUMNS:  # one row: numpy's scalar, as before
         return a.sum(axis=-1)

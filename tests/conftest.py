@@ -39,13 +39,14 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.slow)
         if item.nodeid in HEAVY:
             item.add_marker(pytest.mark.heavy)
-    if not WITHOUT_TORCH:  # (without torch some parameters are not generated)
-        _check_tier_lists({item.nodeid for item in items})
-    if WITHOUT_TORCH:
+    if WITHOUT_TORCH:  # (then some parameters are not generated: the tier lists are not checked)
         skip = pytest.mark.skip(reason="needs torch (LIPFIT_TEST_WITHOUT_TORCH=1)")
         for item in items:
             if "torch" in item.keywords:
                 item.add_marker(skip)
+    else:
+        _check_tier_lists({item.nodeid for item in items})
+
 
 def _check_tier_lists(collected: set[str]) -> None:
     """A listed node id whose file was collected but which is not there (a renamed test or

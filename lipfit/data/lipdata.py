@@ -108,15 +108,11 @@ def _sorted_1d(x: np.ndarray, y: np.ndarray, metric: Metric = EUCLIDEAN) -> LDat
     return LDataResult(float(r[k]), float(r[k]), (i, j), "sorted (n = 1)")
 
 
-def _seed(x: np.ndarray, y: np.ndarray | None, k: int = 4, rows: int = 500_000,
-          metric: Metric = EUCLIDEAN, terms=None) -> tuple[float, tuple[int, int]]:
-    """The best ratio (or pair term ``terms(i, j)``) over each point's k nearest neighbours in
-    ``metric`` (queried ``rows`` points at a time, so memory stays bounded for large N)."""
+def _seed(x: np.ndarray, terms, k: int = 8, rows: int = 500_000,
+          metric: Metric = EUCLIDEAN) -> tuple[float, tuple[int, int]]:
+    """The best pair term ``terms(i, j)`` over each point's k nearest neighbours in ``metric``
+    (queried ``rows`` points at a time, so memory stays bounded for large N)."""
     from scipy.spatial import cKDTree
-
-    if terms is None:
-        def terms(i, j):
-            return pair_ratios(x, y, i, j, metric)
 
     k = min(k + 1, x.shape[0])
     z = metric.scaled(x)
@@ -153,6 +149,29 @@ def _order_seed(xs: np.ndarray, ys: np.ndarray, perm: np.ndarray, metric: Metric
             if r[m] > best:
                 best, pair = float(r[m]), tuple(sorted((int(perm[i[m]]), int(perm[i[m] + o]))))
     return best, pair  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class SeededTree:
+    """The branch and bound's start: the balanced kd-tree (``perm``, level ``starts``), the points
+    in its order, and the best ratio of the order seed with its pair (the caller's numbering)."""
+
+    depth: int
+    perm: np.ndarray
+    starts: list[np.ndarray]
+    xs: np.ndarray
+    ys: np.ndarray
+    best: float
+    pair: tuple[int, int]
+
+
+def seeded_tree(x: np.ndarray, y: np.ndarray, leaf_size: int, metric: Metric = EUCLIDEAN) -> SeededTree:
+    """The tree of leaves of at most ``leaf_size`` points and :func:`_order_seed` over it (serial
+    and distributed L_data start alike)."""
+    depth = max(1, depth_for(x.shape[0], leaf_size))
+    perm, starts = balanced_tree(x, depth)
+    xs, ys = x[perm], y[perm]
+    return SeededTree(depth, perm, starts, xs, ys, *_order_seed(xs, ys, perm, metric))
 
 
 def _block_bounds(xlo, xhi, ylo, yhi, a: np.ndarray, b: np.ndarray, metric: Metric = EUCLIDEAN) -> np.ndarray:
@@ -317,7 +336,8 @@ def lipschitz_data(
     """Exact L_data by dual-tree branch-and-bound; equal to :func:`lipschitz_data_reference`
     (both in ``metric`` on the inputs).
 
-    Node pairs of a balanced kd-tree are refined level by level; a pair is dropped when
+    Node pairs of a balanced kd-tree are refined level by level (in groups, depth first, past
+    MAX_LIVE_PAIRS live pairs); a pair is dropped when
     maxdist(Ybox_A, Ybox_B) / mindist(Xbox_A, Xbox_B) (inflated by 1e-12 against rounding) does not
     exceed the best ratio found, which starts from neighbours in the tree's order.  The surviving leaf
     pairs are evaluated exhaustively, largest bound first.
@@ -333,10 +353,9 @@ def lipschitz_data(
     if n_pts <= 2000:
         return lipschitz_data_reference(x, y, metric=metric)
     t0 = time.perf_counter()
-    depth = max(1, depth_for(n_pts, leaf_size))
-    perm, starts = balanced_tree(x, depth)
-    xs, ys = x[perm], y[perm]
-    best, pair = _order_seed(xs, ys, perm, metric)
+    tree = seeded_tree(x, y, leaf_size, metric)
+    depth, perm, starts, xs, ys = tree.depth, tree.perm, tree.starts, tree.xs, tree.ys
+    best, pair = tree.best, tree.pair
     d = min(depth, 6)
     a, b = np.triu_indices(2**d)
     deadline = None if time_limit is None else t0 + time_limit

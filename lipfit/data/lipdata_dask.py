@@ -21,13 +21,12 @@ from lipfit.data.lipdata import (
     LDataResult,
     _block_bounds,
     _check,
-    _seed,
     level_boxes,
     lipschitz_data,
     pair_ratios,
     refine_pairs,
+    seeded_tree,
 )
-from lipfit.exact.partition import balanced_tree, depth_for
 from lipfit.metric import EUCLIDEAN, Metric
 
 
@@ -47,10 +46,9 @@ def lipschitz_data_distributed(x: np.ndarray, y: np.ndarray, client, leaf_size: 
     if x.shape[1] == 1 or x.shape[0] <= 2000:
         return lipschitz_data(x, y, time_limit=time_limit, metric=metric)
     t0 = time.perf_counter()
-    best, pair = _seed(x, y, metric=metric)
-    depth = max(1, depth_for(x.shape[0], leaf_size))
-    perm, starts = balanced_tree(x, depth)
-    xs, ys = x[perm], y[perm]
+    tree = seeded_tree(x, y, leaf_size, metric)
+    depth, perm, starts, xs, ys = tree.depth, tree.perm, tree.starts, tree.xs, tree.ys
+    best, pair = tree.best, tree.pair
     level = min(depth, tile_level)
     a, b = np.triu_indices(2**level)
     boxes = level_boxes(xs, ys, starts)

@@ -152,7 +152,7 @@ def pair_maximum(terms: PairTerms, leaf_size: int = 12, batch_pairs: int = 500_0
     n = x.shape[0]
     if n < 2:
         return 0.0
-    best = max(0.0, _seed(x, None, k=8, metric=terms.metric, terms=terms.terms)[0])
+    best = max(0.0, _seed(x, terms.terms, k=8, metric=terms.metric)[0])
     depth = max(1, depth_for(n, leaf_size))
     perm, starts = balanced_tree(x, depth)
     d = min(depth, 6)

@@ -16,7 +16,6 @@ e.g. at the boundary of the domain.
 from __future__ import annotations
 
 import math
-
 from collections.abc import Callable
 from dataclasses import dataclass
 

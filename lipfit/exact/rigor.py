@@ -52,7 +52,7 @@ def inflate_array(values: Any, operations: int) -> np.ndarray:
 
     Why it holds (k = ``operations``): the exact T satisfies T <= v (1 + gamma_k); fl(c) and the
     product each lose at most a factor (1 - u), and (1 + gamma_{k+3})(1 - u)^2 >= 1 + gamma_k for
-    every k with k u < 1/2 used here.  Where the product underflows its absolute error is at most
+    every k up to 10^7 (the counts :func:`_counted` admits; it needs k^2 u <= 1).  Where the product underflows its absolute error is at most
     2^-1075, which the added smallest subnormal covers (for a normal product the addition rounds
     back to it).  Two elementwise passes: ~8x cheaper than a ``nextafter``; tested against exact
     rational arithmetic."""
