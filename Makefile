@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml plugins/extension/pyproject.toml plugins/lipnet/pyproje
 	@# made before then holds them under those names
 	-@$(BIN)/pip uninstall -q -y lipfit lipfit-extension lipfit-lipnet 2>/dev/null
 	$(BIN)/pip install -q "$(TORCH)" -e ".[test,plot,sklearn,xarray,onnx,dask,sindy,release]" -e plugins/extension \
-	  -e plugins/lipnet -e examples/plugin
+	  -e "plugins/lipnet[train]" -e examples/plugin
 	touch $(STAMP)
 
 install: $(STAMP)

@@ -58,7 +58,7 @@ def noise_distribution(eps: np.ndarray) -> dict[str, float]:
 
 # the per-step quantities a trainer records; a history key is ``<phase>_<metric>`` or a bare
 # metric, whose phase is the augmented Lagrangian's when it has outer iterations
-_METRICS = ("max_residual", "violation", "outer", "step", "mse", "loss", "eta", "mu", "time")
+_METRICS = ("max_residual", "violation", "outer", "step", "mse", "loss", "eta", "mu", "time", "stalled")
 
 
 def _split_key(key: str) -> tuple[str, str]:

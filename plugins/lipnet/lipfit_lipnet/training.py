@@ -30,6 +30,7 @@ import torch
 from lipfit.plugin import LipfitError, UsageError, check_interrupt
 
 from .layers import exact_spectral_norms
+from .preconditioned import soap
 
 
 def _setting(default: Any, help: str) -> Any:
@@ -40,7 +41,8 @@ def _setting(default: Any, help: str) -> Any:
 class Settings:
     """Optimisation settings; every field can be set with --config (and steps with --steps)."""
 
-    optimizer: str = _setting("lbfgs", 'inner solver of the AL: lbfgs or adam (P3/MLP use adam)')
+    optimizer: str = _setting("lbfgs", 'inner solver of the AL: lbfgs, adam or soap (P3/MLP: the main phase\'s, adam)')
+    warm_optimizer: str = _setting("adam", 'P1/P2: the warm start\'s optimiser, adam or soap')
     lr: float = _setting(5e-3, 'Adam learning rate (cosine schedule to lr_final)')
     lr_final: float = _setting(1e-5, 'Adam learning rate at the end of the cosine schedule')
     outer: int = _setting(15, 'augmented-Lagrangian outer iterations')
@@ -53,7 +55,8 @@ class Settings:
     eta_init: float = _setting(1.3, 'initial eta as a multiple of L_data (P1, P2)')
     warm_steps: int = _setting(2000, 'P1/P2: Adam steps on the MSE with eta fixed, before the AL')
     polish: int = _setting(300, 'P1/P2/P3/MLP: polish steps with eta fixed, after the main phase')
-    polish_method: str = _setting("auto", 'lbfgs, lm (Levenberg-Marquardt, MLP only) or auto (see polish_solver)')
+    polish_method: str = _setting("auto", 'lbfgs, soap, lm (Levenberg-Marquardt, MLP only) or auto (see polish_solver)')
+    polish_lr: float = _setting(3e-4, 'a first-order polish\'s (soap) learning rate: linear warm-up, then cosine to lr_final')
     polish_power: float = _setting(8.0, 'L-BFGS polish minimises (mean ||r_i||^p)^(2/p): p = 2 is the MSE, large p the max')
     weight_decay: float = _setting(0.0, "MLP baseline: AdamW's decoupled decay in the Adam phase")
     history_every: int = _setting(50, 'MSE methods: record every this many steps')
@@ -126,11 +129,13 @@ class Settings:
         return s
 
 
-POLISH_METHODS = ("auto", "lbfgs", "lm")
+POLISH_METHODS = ("auto", "lbfgs", "lm", "soap")
+# the first-order optimisers: a cosine learning-rate schedule, no stop on the worst residual
+FIRST_ORDER = ("adam", "soap")
 BIAS_INITS = ("data", "zero")
 PRECISIONS: dict[str, torch.dtype] = {"float64": torch.float64, "float32": torch.float32}
 # the string settings and their valid values (checked by Settings.from_options)
-_CHOICES: dict[str, Any] = {"optimizer": ("adam", "lbfgs"), "precision": PRECISIONS, "bias_init": BIAS_INITS,
+_CHOICES: dict[str, Any] = {"optimizer": ("adam", "lbfgs", "soap"), "warm_optimizer": FIRST_ORDER, "precision": PRECISIONS, "bias_init": BIAS_INITS,
                             "polish_method": POLISH_METHODS}
 SMOOTH_ACTIVATIONS = frozenset({"tanh", "sigmoid", "softplus", "elu"})
 LM_MAX_ROWS = 8000  # Levenberg-Marquardt's kernel is (N m)^2 floats: 512 MB at this many rows
@@ -143,6 +148,8 @@ def polish_solver(net, s: Settings, n_rows: int) -> str:
     near 1e-6), L-BFGS otherwise (LipNets, ReLU networks, large data)."""
     from .network import MLPNet
 
+    if s.polish_method == "soap":
+        return "soap"
     if s.polish_method == "lm":
         if not isinstance(net, MLPNet):
             raise UsageError("polish_method 'lm' is for the mlp backend; valid choices here: auto, lbfgs")
@@ -155,7 +162,7 @@ def polish_solver(net, s: Settings, n_rows: int) -> str:
 
 # the range of each numeric setting: (lowest allowed, whether the lowest itself is allowed)
 _RANGES: dict[str, tuple[float, bool]] = {
-    "lr": (0, False), "lr_final": (0, True), "outer": (1, True), "inner": (1, True), "mu0": (0, False),
+    "lr": (0, False), "lr_final": (0, True), "polish_lr": (0, False), "outer": (1, True), "inner": (1, True), "mu0": (0, False),
     "mu_growth": (1, True), "mu_max": (0, False), "shrink": (0, False), "tol": (0, False),
     "eta_init": (0, False), "warm_steps": (0, True), "polish": (0, True), "polish_power": (2, True),
     "weight_decay": (0, True), "history_every": (1, True), "stop_mse": (0, True),
@@ -224,9 +231,18 @@ class Problem:
     eps: float = 0.0             # tolerance on ||r_i||
 
 
-def _lr_at(s: Settings, step: int) -> float:
+# a first-order polish starts a fresh optimiser from trained weights: its first steps, before the
+# moment estimates settle, are ~lr a coordinate; a linear warm-up over this many steps keeps them
+# from undoing the fit
+POLISH_WARMUP = 100
+
+
+def _lr_at(s: Settings, step: int, warmup: int = 0) -> float:
+    """Cosine schedule from ``s.lr`` to ``s.lr_final`` over the phase's steps, after a linear
+    warm-up over the first ``warmup`` steps."""
     frac = min(1.0, step / max(1, s.steps))
-    return s.lr_final + 0.5 * (s.lr - s.lr_final) * (1 + math.cos(math.pi * frac))
+    ramp = min(1.0, (step + 1) / warmup) if warmup else 1.0
+    return ramp * (s.lr_final + 0.5 * (s.lr - s.lr_final) * (1 + math.cos(math.pi * frac)))
 
 
 def _lbfgs(net, params, s: Settings):
@@ -246,6 +262,7 @@ def _levenberg_marquardt(net, params, s: Settings):
 # every method but the MLP baseline's --weight-decay
 OPTIMIZERS: dict[str, Callable] = {
     "adam": lambda net, params, s: torch.optim.AdamW(params, lr=s.lr, weight_decay=s.weight_decay),
+    "soap": lambda net, params, s: soap(params, s.lr),
     "lbfgs": _lbfgs,
     "lm": _levenberg_marquardt,
 }
@@ -288,7 +305,7 @@ def augmented_lagrangian(net, x, y, prob: Problem, s: Settings, st: State,
         st.lam = torch.zeros(n if prob.eps > 0 else y.shape, dtype=x.dtype, device=x.device)
         st.mu = s.mu0
     # warm start: fit the data with eta held at its initial value, then let the AL move it
-    _phase(net, x, y, s, st, progress, prob.eps, "warm", s.warm_steps, "adam")
+    _phase(net, x, y, s, st, progress, prob.eps, "warm", s.warm_steps, s.warm_optimizer)
     params = [p for p in net.parameters() if p.requires_grad]
     opt = _phase_optimizer(net, params, s, st, "al")
 
@@ -307,11 +324,11 @@ def augmented_lagrangian(net, x, y, prob: Problem, s: Settings, st: State,
         return j + pen, r, eta
 
     # a quasi-Newton solver needs one fixed function: spectral layers on exact norms
-    norms = exact_spectral_norms(net) if s.optimizer != "adam" else nullcontext()
+    norms = exact_spectral_norms(net) if s.optimizer not in FIRST_ORDER else nullcontext()
     with norms:
         for outer in range(st.outer_done, s.outer):
             while st.inner_done < s.inner:
-                if s.optimizer == "adam":
+                if s.optimizer in FIRST_ORDER:
                     for group in opt.param_groups:
                         group["lr"] = _lr_at(s, st.step)
 
@@ -371,7 +388,8 @@ def _phase(net, x, y, s: Settings, st: State, progress, eps: float, name: str, s
     if learn:
         eta.requires_grad_(False)
     sub = Settings(**{**s.to_dict(), "optimizer": optimizer, "outer": 1, "inner": steps, "history_every": 1
-                      if optimizer != "adam" else s.history_every})
+                      if optimizer not in FIRST_ORDER else s.history_every,
+                      **({"lr": s.polish_lr} if name == "polish" else {})})
     try:
         minimise_mse(net, x, y, sub, st, lambda info: progress({**info, "stage": name}), eps, power, phase=name)
     finally:
@@ -420,10 +438,11 @@ def _mse_steps(net, x, y, s: Settings, st: State, progress, eps: float, power: f
     loss_scale = 1.0 / s.tol**2 if s.optimizer == "lbfgs" else 1.0  # keep L-BFGS's line search in range
     stop_mse = s.stop_mse if phase == "main" and power == 2 and eps == 0 else 0.0
     done = st.phase_steps.get(phase, 0)
+    last_loss = math.nan
     while done < total:
-        if s.optimizer == "adam":
+        if s.optimizer in FIRST_ORDER:
             for group in opt.param_groups:
-                group["lr"] = _lr_at(s, done)
+                group["lr"] = _lr_at(s, done, POLISH_WARMUP if phase == "polish" else 0)
 
         def closure():
             opt.zero_grad(set_to_none=True)
@@ -439,12 +458,17 @@ def _mse_steps(net, x, y, s: Settings, st: State, progress, eps: float, power: f
             loss = torch.tensor(opt.step(x, y) / x.shape[0])
         else:
             loss = opt.step(closure)
+        # L-BFGS returns the loss its step started from: the same value twice means the last
+        # step's line search found no decrease (t = 0) and left the weights and its memory as
+        # they were, so every later step would repeat it
+        stalled = s.optimizer == "lbfgs" and float(loss.detach()) == last_loss
+        last_loss = float(loss.detach())
         done += 1
         st.step += 1
         st.phase_steps[phase] = done
         # the loss of a step is the MSE at the weights it started from
         reached = stop_mse > 0 and float(loss.detach()) <= stop_mse
-        if done % s.history_every == 0 or done == total or reached:
+        if done % s.history_every == 0 or done == total or reached or stalled:
             with torch.no_grad():
                 r = _residual(net, x, y)
                 worst = _worst(r)
@@ -454,11 +478,13 @@ def _mse_steps(net, x, y, s: Settings, st: State, progress, eps: float, power: f
                 step=done, mse=mse, max_residual=worst, loss=float(loss.detach()) / loss_scale,
                 time=time.perf_counter(), **eta).items()})
             progress({"step": done, "total": total, **eta, "mse": mse, "max residual": worst})
+        if stalled:
+            st.record(**{prefix + "stalled": done})
         st.tick()
-        if reached or (s.optimizer == "lm" and opt.stalled):
+        if reached or stalled or (s.optimizer == "lm" and opt.stalled):
             break
-        if s.optimizer != "adam" and phase != "main":
-            with torch.no_grad():  # a quasi-Newton or second-order finish stops once within tol
+        if phase == "polish":
+            with torch.no_grad():  # the polish stops once within tol
                 if _worst(_residual(net, x, y)) <= s.tol:
                     break
 
@@ -475,7 +501,7 @@ def minimise_mse(net, x, y, s: Settings, st: State, progress: Callable[[dict], N
     if phase in st.finished:
         return st
     # a quasi-Newton or second-order solver needs one fixed function: spectral layers on exact norms
-    norms = exact_spectral_norms(net) if s.optimizer != "adam" else nullcontext()
+    norms = exact_spectral_norms(net) if s.optimizer not in FIRST_ORDER else nullcontext()
     with _precision(net, x, y, PRECISIONS[s.precision] if phase == "main" else x.dtype) as (x, y), norms:
         _mse_steps(net, x, y, s, st, progress, eps, power, phase)
     st.finished.append(phase)

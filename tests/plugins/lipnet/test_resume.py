@@ -20,6 +20,9 @@ CASES = {
     "p2": ({"warm_steps": 12, "outer": 3, "inner": 4, "polish": 5, "rho": 0.05, "eps": 0.01}, (7, 17, 26)),
     "p3": ({"inner": 30, "polish": 5}, (4, 30, 33)),
     "mse": ({"inner": 30, "polish": 5}, (4, 30, 33)),
+    # SOAP (heavyball) in the warm start and the polish: its state goes through the file too
+    "p2-soap": ({"warm_steps": 12, "outer": 2, "inner": 3, "polish": 8, "rho": 0.05, "lr": 1e-3,
+                 "warm_optimizer": "soap", "polish_method": "soap"}, (6, 14, 20)),
 }
 
 
@@ -42,13 +45,16 @@ def _weights(rec) -> dict[str, np.ndarray]:
 
 # make test: P1 (warm start, augmented-Lagrangian steps, polish) and P3 (main phase, polish);
 # the slow tier adds P2 and the MLP, whose phases are the same
-QUICK = ("p1", "p3")
+QUICK = ("p1", "p3", "p2-soap")
 
 
 @pytest.mark.parametrize("method", [m if m in QUICK else pytest.param(m, marks=pytest.mark.slow) for m in sorted(CASES)])
 def test_resume_equals_uninterrupted(method, paper_data, tmp_path, monkeypatch):
     ds = read_dataset(str(paper_data))[0]
     opts = {**SMALL, **CASES[method][0]}
+    if "soap" in method:
+        pytest.importorskip("heavyball")
+    method = method.split("-")[0]
     full = fit(ds, method, options=opts)
     assert full.status == "complete"
     for k in CASES[method][1]:

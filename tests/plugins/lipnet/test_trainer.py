@@ -278,3 +278,58 @@ def test_p1_penalty_default_by_layer(layer, mu0):
     rec = fit(_data(), "p1", options={**TINY, "layer": layer, "steps": 3})
     assert rec.config["settings"]["mu0"] == mu0
     assert fit(_data(), "p1", options={**TINY, "layer": layer, "steps": 3, "mu0": 7.0}).config["settings"]["mu0"] == 7.0
+
+
+def test_soap_warm_start_and_polish_fit_within_the_cap():
+    """SOAP (heavyball) as the warm start's and the polish's optimiser: the fit descends, keeps
+    P2's certificate at its cap, and records both phases."""
+    pytest.importorskip("heavyball")
+    ds = _data()
+    rho = 0.1
+    rec = fit(ds, "p2", options={**TINY, "rho": rho, "warm_steps": 150, "outer": 1, "inner": 2, "polish": 60,
+                                 "lr": 1e-3, "warm_optimizer": "soap", "polish_method": "soap"})
+    assert rec.status == "complete"
+    h = rec.history
+    mse0 = float(((ds.y - ds.y.mean(axis=0)) ** 2).sum(axis=1).mean())  # the untrained network's, about
+    assert h["warm_mse"][-1] < 0.1 * mse0, (h["warm_mse"], mse0)
+    assert rec.config["trainer"]["phase_steps"] == {"warm": 150, "polish": 60}
+    assert [p["phase"] for p in history_summary(h)] == ["warm", "al", "polish"]
+    pred = load_predictor(rec)
+    assert pred.certified_lipschitz <= (1 + rho) * rec.config["lipschitz_reference"] * (1 + 1e-12)
+    r = np.linalg.norm(pred.predict(ds.x) - ds.y, axis=1)
+    assert np.isclose(float(np.max(r)), h["polish_max_residual"][-1], rtol=1e-9)
+
+
+def test_soap_without_heavyball_is_a_one_line_usage_error(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "heavyball", None)  # import heavyball raises ImportError
+    with pytest.raises(UsageError, match="needs heavyball.*or choose adam"):
+        fit(_data(), "p3", options={**TINY, "optimizer": "soap", "inner": 2, "polish": 0})
+
+
+@pytest.mark.parametrize("key, value", [("warm_optimizer", "lbfgs"), ("polish_method", "adam")])
+def test_bad_optimizer_choices_name_the_valid_ones(key, value):
+    with pytest.raises(UsageError, match=f"unknown {key} '{value}'; valid choices"):
+        fit(_data(), "p2", options={**TINY, key: value})
+
+
+def test_an_lbfgs_polish_stops_once_its_line_search_stalls(monkeypatch):
+    """torch's L-BFGS leaves the weights and its memory unchanged after a line search that finds
+    no decrease, so every later step would repeat it: the polish ends there and records it."""
+    calls = {"n": 0}
+    real = torch.optim.LBFGS.step
+
+    def step(self, closure):
+        calls["n"] += 1
+        if calls["n"] <= 3:
+            return real(self, closure)
+        with torch.enable_grad():
+            return closure().detach() * 0 + 1.0  # the same start loss, weights untouched
+
+    monkeypatch.setattr(torch.optim.LBFGS, "step", step)
+    rec = fit(_data(), "p3", options={**TINY, "inner": 20, "polish": 50, "tol": 1e-12})
+    # steps 1-3 are real; step 4 returns 1.0, step 5 returns 1.0 again: stalled
+    assert rec.config["trainer"]["phase_steps"]["polish"] == 5
+    assert rec.history["polish_stalled"] == [5.0]
+    assert [p["phase"] for p in history_summary(rec.history)] == ["main", "polish"]
