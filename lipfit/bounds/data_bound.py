@@ -78,15 +78,29 @@ def pointwise_data_bound(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.nda
     every eps_i >= 0."""
     eps = _sites(noise, x.shape[0])
     if x.shape[0] <= TREE_ABOVE or not lg > 0:
-        out = np.empty(q.shape[0])
-        step = _step(x.shape[0])
-        for s in range(0, q.shape[0], step):
-            e = slice(s, s + step)
-            dy = l2_rows(fq[e, None, :] - y[None, :, :])
-            dx = metric.dist_sqsum(q[e, None, :], x[None, :, :])
-            out[e] = (dy + lg * dx + eps[None, :]).min(axis=1)
-        return out * _margin(x.shape[1], y.shape[1])
+        return _dense_bars(q, fq, x, y, lg, eps, metric, envelopes=False)[0]
     return _tree_min(q, fq, x, y, lg, eps, metric=metric) * _margin(x.shape[1], y.shape[1])
+
+
+def _dense_bars(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.ndarray, lg: float, eps: np.ndarray,
+                metric: Metric, envelopes: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    """b over every data point and, with ``envelopes``, the envelope bar, at the rows of q, in
+    chunks that share one distance block: the same bits as computing each alone."""
+    b = np.empty(q.shape[0])
+    env = np.empty(q.shape[0]) if envelopes else None
+    ymax, slack = (np.abs(y).max(axis=0), _envelope_slack(metric, x.shape[1])) if envelopes else (None, 0.0)
+    step = _step(x.shape[0] * max(y.shape[1], 1))
+    for s0 in range(0, q.shape[0], step):
+        e = slice(s0, s0 + step)
+        dx = metric.dist_sqsum(q[e, None, :], x[None, :, :])
+        b[e] = (l2_rows(fq[e, None, :] - y[None, :, :]) + lg * dx + eps[None, :]).min(axis=1)
+        if env is not None:
+            s_ = eps[None, :] + lg * dx
+            # one output at a time: contiguous reductions along the data (min and max are exact)
+            up = np.stack([(s_ + y[:, k]).min(axis=1) for k in range(y.shape[1])], axis=1)
+            lo = np.stack([(y[:, k] - s_).max(axis=1) for k in range(y.shape[1])], axis=1)
+            env[e] = _envelope_norm(up, lo, fq[e], ymax, slack)
+    return b * _margin(x.shape[1], y.shape[1]), env
 
 
 TREE_ABOVE = 2048
@@ -131,15 +145,7 @@ def envelope_data_bound(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.ndar
         ys = y[near]  # (rows, k, m)
         return _envelope_norm((ys + s_near[:, :, None]).min(axis=1), (ys - s_near[:, :, None]).max(axis=1),
                               fq, ymax, slack)
-    out = np.empty(q.shape[0])
-    step = _step(x.shape[0] * max(y.shape[1], 1))
-    for s0 in range(0, q.shape[0], step):
-        e = slice(s0, s0 + step)
-        s_ = eps[None, :] + lg * metric.dist_sqsum(q[e, None, :], x[None, :, :])
-        up = (y[None, :, :] + s_[:, :, None]).min(axis=1)
-        lo = (y[None, :, :] - s_[:, :, None]).max(axis=1)
-        out[e] = _envelope_norm(up, lo, fq[e], ymax, slack)
-    return out
+    return _dense_bars(q, fq, x, y, lg, eps, metric)[1]
 
 
 def pointwise_bars(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.ndarray, lg: float,
@@ -147,6 +153,11 @@ def pointwise_bars(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.ndarray, 
     """The certified pointwise bar of any model's values fq at the rows of q: the lesser of b
     (:func:`pointwise_data_bound`) and the envelope bar (:func:`envelope_data_bound`), each
     rounded up; it needs nothing of the model but its values."""
+    if x.shape[0] <= TREE_ABOVE or not lg > 0:  # both from one distance block a chunk
+        q = np.ascontiguousarray(q, dtype=np.float64)
+        fq = np.asarray(fq, dtype=np.float64).reshape(q.shape[0], -1)
+        b, env = _dense_bars(q, fq, x, y, lg, _sites(noise, x.shape[0]), metric)
+        return np.minimum(b, env)
     return np.minimum(pointwise_data_bound(q, fq, x, y, lg, noise, metric),
                       envelope_data_bound(q, fq, x, y, lg, noise, metric))
 

@@ -237,3 +237,30 @@ def test_the_bars_command_refuses_bad_input_in_one_line(tmp_path, cli, args, cod
     assert r.exit_code == code, r.output
     assert message in r.output and "Traceback" not in r.output
     assert not (tmp_path / "out.csv").exists()
+
+
+@pytest.mark.parametrize("n_out", [1, 3])
+def test_pointwise_bars_shared_distances_give_each_bars_own_bits(n_out):
+    """pointwise_bars computes b and the envelope bar from one distance block a chunk; the
+    result is the elementwise least of the two computed alone, bit for bit, with per-sample
+    noise bounds and in a weighted metric too."""
+    from lipfit.metric import Metric
+
+    rng = np.random.default_rng(5)
+    x = rng.uniform(-1, 1, (300, 3))
+    y = rng.standard_normal((300, n_out))
+    q = rng.uniform(-1.2, 1.2, (2500, 3))
+    fq = rng.standard_normal((2500, n_out))
+    for noise, metric in ((0.05, Metric()), (rng.uniform(0, 0.1, 300), Metric("l2", (1.0, 2.0, 0.5)))):
+        alone = np.minimum(pointwise_data_bound(q, fq, x, y, 1.7, noise, metric),
+                           envelope_data_bound(q, fq, x, y, 1.7, noise, metric))
+        assert np.array_equal(pointwise_bars(q, fq, x, y, 1.7, noise, metric), alone)
+    # against the definitions, by numpy in one pass (Euclidean, eps-bar 0.05)
+    u, lo = _envelopes(q, x, y, 1.7, 0.05)
+    e = np.maximum(np.maximum(u - fq, fq - lo), 0.0)
+    env = np.sqrt((e * e).sum(axis=1))
+    d = np.linalg.norm(q[:, None, :] - x[None], axis=2)
+    b = (np.linalg.norm(fq[:, None, :] - y[None], axis=2) + 1.7 * d + 0.05).min(axis=1)
+    bars = pointwise_bars(q, fq, x, y, 1.7, 0.05)
+    assert np.all(bars >= np.minimum(b, env))
+    np.testing.assert_allclose(bars, np.minimum(b, env), rtol=1e-12, atol=1e-12)

@@ -175,6 +175,11 @@ def padded_faces(cand: np.ndarray, guess: np.ndarray, q: np.ndarray,
     return support, lam, real
 
 
+def _matvec(a: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """a[g] @ v[g] for every g: (G, r, c) by (G, c) -> (G, r)."""
+    return (a @ v[:, :, None])[:, :, 0]
+
+
 class _Newton:
     """The Newton systems (2 D D^T + diag(delta)) x - nu 1 = r, 1.x = t of a batch of problems
     (delta (G, K) > 0, d (G, K, p)), solved by the Sherman-Morrison-Woodbury identity: only one
@@ -192,9 +197,9 @@ class _Newton:
 
     def _apply(self, v: np.ndarray) -> np.ndarray:
         """(2 D D^T + diag(delta))^-1 v, row by row."""
-        w = np.einsum("gpk,gk->gp", self.dt_inv, v)
-        w = np.einsum("gpq,gq->gp", self.m_inv, w)
-        return self.inv * (v - np.einsum("gkp,gp->gk", self.d, w))
+        # batched matrix-vector products (matmul: ~3x einsum's speed at these small sizes)
+        w = _matvec(self.m_inv, _matvec(self.dt_inv, v))
+        return self.inv * (v - _matvec(self.d, w))
 
     def solve(self, r: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x_r = self._apply(r)
@@ -229,7 +234,7 @@ def simplex_qp_batch(c: np.ndarray, d: np.ndarray, iterations: int = 30, tol: fl
     tiny = np.finfo(float).tiny
     for _ in range(iterations):
         lam, s, nu, cl, dl_ = lam_all[live], s_all[live], nu_all[live], c[live], d[live]
-        r_d = 2 * np.einsum("gkp,gp->gk", dl_, np.einsum("gkp,gk->gp", dl_, lam)) + cl - nu[:, None] - s
+        r_d = 2 * _matvec(dl_, (lam[:, None, :] @ dl_)[:, 0, :]) + cl - nu[:, None] - s
         r_p = lam.sum(axis=1) - 1.0
         mu = np.einsum("gk,gk->g", lam, s) / k
         newton = _Newton(np.clip(s / lam, 1e-14, 1e14), dl_)

@@ -83,7 +83,11 @@ def _batch(pc: Pieces, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarra
     closes its bracket; the other rows' entries are meaningless."""
     z, w, m = pc.z, pc.w, pc.m
     k = min(CANDIDATES, z.shape[0])
-    value = m * (np.einsum("nd,nd->n", z, z)[None, :] - 2.0 * (q @ z.T) + np.einsum("gd,gd->g", q, q)[:, None]) + w
+    # M |z_i - q|^2 + w_i, for choosing candidates only (no value is taken from it): one product
+    # and two passes over the (rows, N) block
+    value = q @ (-2.0 * m * z.T)
+    value += (m * np.einsum("nd,nd->n", z, z) + w)[None, :]
+    value += (m * np.einsum("gd,gd->g", q, q))[:, None]
     cand = np.sort(np.argpartition(value, k - 1, axis=1)[:, :k], axis=1)
     near = np.take_along_axis(cand, np.take_along_axis(value, cand, axis=1).argmin(axis=1)[:, None], axis=1)[:, 0]
     d = z[cand] - q[:, None, :]
