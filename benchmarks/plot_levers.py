@@ -3,8 +3,8 @@
 Usage: python plot_levers.py TRACES.jsonl [OUT.png]   (default docs/levers.png)
 
 One panel a row (method and rho, in the order they first appear), one curve a lever (the
-``--label`` of the bench_fit.py run); the paper's train Max and the 180 s speed budget are
-drawn for reference.  Needs matplotlib (the ``plot`` extra).
+``--label`` of the bench_fit.py run, with its seed and test MSE); the paper's train Max and
+the 180 s speed budget are drawn for reference.  Needs matplotlib (the ``plot`` extra).
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ def main() -> None:
         for rec in (r for r in records if (r["method"], r["rho"]) == row):
             t = [p[0] for p in rec["trace"]]
             m = [p[1] for p in rec["trace"]]
-            label = f"{rec['label'] or 'default'} (seed {rec['seed']})"
+            label = f"{rec['label'] or 'default'} (seed {rec['seed']}; test MSE {rec['test_mse']:.2g})"
             ax.plot(t, m, label=label, lw=1.4)
         if row in PAPER_TRAIN_MAX:
             ax.axhline(PAPER_TRAIN_MAX[row], color="k", ls="--", lw=0.8, label="paper's train Max")
