@@ -10,6 +10,9 @@
    hyperparameters by marginal likelihood): test MSE, fit seconds.
 3. scikit-learn's diabetes data (10 inputs, 442 rows; 5-fold cross-validated MSE): smooth,
    midpoint, RidgeCV.
+4. A smooth 3-D truth at N = 1,000 (both jets) and N = 10,000 (the local-fit jet, what
+   ``jet`` auto takes there): fit seconds, certified Lip(grad F), the data's lower bound on the
+   truth's, test MSE at 2,000 uniform points and predictions a second.
 
     python benchmarks/bench_smooth.py
 """
@@ -128,10 +131,34 @@ def diabetes() -> None:
     target("diabetes: smooth CV MSE over RidgeCV's", scores["smooth"] / ridge, 1.0, "x")
 
 
+def smooth_truth(z: np.ndarray) -> np.ndarray:
+    """A smooth 3-D field: Lip(grad) at most 1 + 0.3 (the trig terms' Hessian is diagonal with
+    entries at most 1 in modulus; the x3^2 / 2 and 0.3 x1 x2 terms add a constant Hessian)."""
+    return np.sin(z[:, 0]) + np.cos(z[:, 1]) + 0.5 * z[:, 2] ** 2 + 0.3 * z[:, 0] * z[:, 1]
+
+
+def large() -> None:
+    rng = np.random.default_rng(0)
+    box = {"bounds": {f"x{j + 1}": [-2, 2] for j in range(3)}}
+    test = rng.uniform(-2, 2, (2000, 3))
+    print("\n| smooth 3-D truth | jet | fit (s) | Lip(grad F) certified | data's lower bound | test MSE | predictions/s |")
+    print("|---|---|---|---|---|---|---|")
+    for n, jet in ((1000, "local"), (1000, "program"), (10_000, "local")):
+        x = np.random.default_rng(n).uniform(-2, 2, (n, 3))
+        ds = from_arrays(x, smooth_truth(x)[:, None], box)
+        rec, t_fit = _timed(lambda: fit(ds, "smooth", None, {"jet": jet}))
+        pred = load_predictor(rec)
+        yt, t_pred = _timed(lambda: pred.predict(test))
+        mse = float(np.mean((yt[:, 0] - smooth_truth(test)) ** 2))
+        print(f"| N = {n:,} | {jet} | {t_fit:.1f} | {pred.certified_gradient_lipschitz:.4g} | "
+              f"{rec.config['gradient_lipschitz_lower_bound']:.4g} | {mse:.3g} | {test.shape[0] / t_pred:,.0f} |", flush=True)
+
+
 def main() -> None:
     set_threads()
     print(f"CPU: {cpu_description()}\n")
     paper()
+    large()
     friedman()
     diabetes()
 

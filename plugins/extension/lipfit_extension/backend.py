@@ -37,7 +37,7 @@ from . import __version__
 from .envelopes import McShane, Midpoint, Whitney
 from .kirszbraun_model import METRIC_REASON, KirszbraunModel
 from .model import ExtensionModel, FitRequest, per_sample_tolerance
-from .smooth_model import TRENDS, SmoothModel
+from .smooth_model import JET_PROGRAM_MAX, JETS, TRENDS, SmoothModel
 
 OUTPUT_NORMS = ("2", "inf")
 
@@ -54,6 +54,9 @@ class ExtensionOptions(FitOptions):
     smoothing_steps: int | None = option("kirszbraun with a tolerance: iterations of the target smoothing (default 600).")
     trend: str | None = option(f"smooth: the trend fitted before the C^{{1,1}} extension of the residuals, one of "
                                f"{', '.join(TRENDS)} (default quadratic with at least twice its terms' points).")
+    jet: str | None = option(f"smooth: how the gradients at the data are chosen, one of {', '.join(JETS)}: the "
+                             "least-M cone program, or local quadratic fits (no program; a larger certified "
+                             f"Lip(grad F)); default program up to {JET_PROGRAM_MAX:,} points, local above.")
 
 
 class ExtensionBackend(Backend):

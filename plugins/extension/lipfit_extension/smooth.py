@@ -229,6 +229,16 @@ def solve_jet(x: np.ndarray, y: np.ndarray, eps: np.ndarray, pairs: np.ndarray,
     return f, g, float(z[im])
 
 
+def local_jet(x: np.ndarray, y: np.ndarray) -> Jet:
+    """The jet of local quadratic fits, without a cone program: the values as measured and
+    :func:`local_gradients` (exact for quadratic data).  Nothing is minimised, so its Gamma (the
+    certified constant, computed over all pairs afterwards) can exceed the least any jet allows;
+    it costs a small least-squares problem a point, where the cone program's factorised KKT
+    system couples every gradient with its neighbours' (measured: 50 s a solve at N = 1,000 in
+    3-D, and several solves a fit)."""
+    return Jet(y.astype(np.float64).copy(), local_gradients(x, y), 0.0, 0, 0)
+
+
 def fit_jet(x: np.ndarray, y: np.ndarray, eps: np.ndarray, slack: float = 0.05, neighbours: int = 0,
             rounds: int = 30) -> Jet:
     """A jet for values y_i +- eps_i at x_i: first the least M any jet allows (M*, constraint

@@ -35,12 +35,18 @@ from lipfit.plugin import (
 )
 
 from .model import ExtensionModel, FitRequest, Fitted
-from .smooth import fit_jet, wells_gamma
+from .smooth import fit_jet, local_jet, wells_gamma
 from .smooth_conv import Pieces, conv_values, pieces
 
 TRENDS = ("quadratic", "none")
-LABEL = ("C^{1,1} extension (Azagra-Le Gruyer-Mudarra) of a cone-program jet: no global Lipschitz bound "
+#: how the gradients at the data are chosen: the least-M cone program, or local quadratic fits
+JETS = ("program", "local")
+#: --jet auto: the cone program up to this many points, local fits above (the program's
+#: interior-point solves grow like a dense system in the N d gradients)
+JET_PROGRAM_MAX = 1000
+LABEL = ("C^{1,1} extension (Azagra-Le Gruyer-Mudarra) of a {jet} jet: no global Lipschitz bound "
          "(it grows quadratically); its gradient's constant is certified")
+JET_NAMES = {"program": "cone-program", "local": "local-fit"}
 #: each delivered value's duality gap must be below this share of the values' scale
 GAP_BUDGET = 1e-8
 #: data points of the proven lower bound on the truth's Lip(grad g) (a seeded subset above it: ~5 ms a point)
@@ -106,14 +112,18 @@ class SmoothModel(ExtensionModel):
         trend = str(req.options.get("trend") or ("quadratic" if n >= 2 * _monomials(x[:1], "quadratic").shape[1] else "none"))
         if trend not in TRENDS:
             raise UsageError(f"unknown trend '{trend}'; valid: {', '.join(TRENDS)}")
+        jet_kind = str(req.options.get("jet") or ("program" if n <= JET_PROGRAM_MAX else "local"))
+        if jet_kind not in JETS:
+            raise UsageError(f"unknown jet '{jet_kind}'; valid: {', '.join(JETS)}")
         tol = np.broadcast_to(np.asarray(req.tol, dtype=np.float64), (n,))
         basis = _monomials(x, trend)
         coef = np.linalg.lstsq(basis, ds.y, rcond=None)[0].T
         q = trend_values(coef, x)
         targets, grads = np.empty_like(ds.y), np.empty((n, ds.n_out, d))
         for k in range(ds.n_out):
-            req.progress({"stage": f"output {k + 1} of {ds.n_out}: cone program"})
-            jet = fit_jet(x, ds.y[:, k] - q[:, k], tol)
+            req.progress({"stage": f"output {k + 1} of {ds.n_out}: {JET_NAMES[jet_kind]} jet"})
+            r = ds.y[:, k] - q[:, k]
+            jet = fit_jet(x, r, tol) if jet_kind == "program" else local_jet(x, r)
             targets[:, k] = np.clip(jet.f + q[:, k], ds.y[:, k] - tol, ds.y[:, k] + tol)
             grads[:, k, :] = jet.g
         # the constants from the residual jet exactly as a load recomputes it (targets - trend),
@@ -134,8 +144,9 @@ class SmoothModel(ExtensionModel):
         # gradient included: a proven lower bound on its Lipschitz constant (in exact arithmetic)
         req.progress({"stage": "the data's lower bound on Lip(grad g)"})
         lower = exact_curvature_lower(x, ds.y, tol, limit=CURVATURE_POINTS)
-        config = {"trend": trend, "gradient_lipschitz": grad_l, "gradient_lipschitz_lower_bound": lower.value}
-        return Fitted(config, params, Certificate(None, LABEL))
+        config = {"trend": trend, "jet": jet_kind, "gradient_lipschitz": grad_l,
+                  "gradient_lipschitz_lower_bound": lower.value}
+        return Fitted(config, params, Certificate(None, LABEL.replace("{jet}", JET_NAMES[jet_kind])))
 
     # --- the checks on loading -----------------------------------------------------------------
     def n_constants(self) -> int:

@@ -89,12 +89,13 @@ def test_any_quadratic_is_reproduced_with_the_quadratic_trend_and_its_curvature_
     assert pred.certified_lipschitz is None  # a quadratic has no global Lipschitz constant
 
 
-@pytest.mark.parametrize("trend", ["none", "quadratic"])
-def test_the_certified_gradient_constant_bounds_sampled_gradient_differences(trend):
+@pytest.mark.parametrize("trend, jet", [("none", "program"), ("quadratic", "program"), ("quadratic", "local")])
+def test_the_certified_gradient_constant_bounds_sampled_gradient_differences(trend, jet):
     rng = np.random.default_rng(3)
     x = rng.uniform(-1, 1, (150, 2))
     y = np.sin(2 * x[:, :1]) * np.cos(x[:, 1:]) + 0.3 * x[:, :1]
-    rec, pred = _fit(x, y, trend=trend)
+    rec, pred = _fit(x, y, trend=trend, jet=jet)
+    assert rec.config["jet"] == jet
     m = pred.certified_gradient_lipschitz
     a = rng.uniform(-1.3, 1.3, (3000, 2))
     b = a + rng.normal(scale=0.2, size=a.shape)
@@ -197,3 +198,37 @@ def test_the_datas_lower_bound_on_the_curvature_is_proven_and_tight_on_quadratic
         assert 0 < lower <= m_bound
         config = fit(from_arrays(x, y, noise_bound=eps), "smooth").config
         assert config["gradient_lipschitz_lower_bound"] <= config["gradient_lipschitz"]
+
+
+def test_the_local_jet_reproduces_a_quadratic_and_is_chosen_above_the_program_limit(monkeypatch):
+    """jet local (local quadratic fits, no cone program): exact on quadratics even without the
+    trend, and what auto picks above JET_PROGRAM_MAX points; its constant is never below what
+    the cone program certifies on the same data."""
+    import lipfit_extension.smooth_model as smooth_model
+
+    rng = np.random.default_rng(4)
+    x = rng.uniform(-1, 1, (90, 2))
+
+    def u(z):
+        return 1.5 * (z ** 2).sum(axis=1) + z @ np.array([0.3, -0.7]) + 2.0
+
+    rec, pred = _fit(x, u(x), trend="none", jet="local")
+    q = rng.uniform(-1.5, 1.5, (400, 2))
+    assert np.abs(pred.predict(q)[:, 0] - u(q)).max() < 1e-7
+    assert pred.certified_gradient_lipschitz == pytest.approx(3.0, rel=1e-6)
+    assert "local-fit jet" in rec.certificate.method
+    y = np.sin(2 * x[:, :1]) * np.cos(x[:, 1:])
+    program = _fit(x, y, jet="program")[1].certified_gradient_lipschitz
+    assert _fit(x, y, jet="local")[1].certified_gradient_lipschitz >= program * (1 - 1e-6)
+    monkeypatch.setattr(smooth_model, "JET_PROGRAM_MAX", 89)
+    assert _fit(x, y)[0].config["jet"] == "local"
+    monkeypatch.setattr(smooth_model, "JET_PROGRAM_MAX", 90)
+    assert _fit(x, y)[0].config["jet"] == "program"
+
+
+def test_an_unknown_jet_names_the_valid_ones():
+    from lipfit.errors import UsageError
+
+    x = np.random.default_rng(0).uniform(-1, 1, (30, 2))
+    with pytest.raises(UsageError, match="unknown jet 'dense'; valid: program, local"):
+        _fit(x, x[:, :1] ** 2, jet="dense")
