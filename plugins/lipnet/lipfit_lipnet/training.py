@@ -135,7 +135,8 @@ FIRST_ORDER = ("adam", "soap")
 BIAS_INITS = ("data", "zero")
 PRECISIONS: dict[str, torch.dtype] = {"float64": torch.float64, "float32": torch.float32}
 # the string settings and their valid values (checked by Settings.from_options)
-_CHOICES: dict[str, Any] = {"optimizer": ("adam", "lbfgs", "soap"), "warm_optimizer": FIRST_ORDER, "precision": PRECISIONS, "bias_init": BIAS_INITS,
+_CHOICES: dict[str, Any] = {"optimizer": ("adam", "lbfgs", "soap"), "warm_optimizer": FIRST_ORDER,
+                            "precision": PRECISIONS, "bias_init": BIAS_INITS,
                             "polish_method": POLISH_METHODS}
 SMOOTH_ACTIVATIONS = frozenset({"tanh", "sigmoid", "softplus", "elu"})
 LM_MAX_ROWS = 8000  # Levenberg-Marquardt's kernel is (N m)^2 floats: 512 MB at this many rows
