@@ -104,6 +104,8 @@ def _dense_bars(q: np.ndarray, fq: np.ndarray, x: np.ndarray, y: np.ndarray, lg:
 
 
 TREE_ABOVE = 2048
+#: nearest data points a certified sup's cell is bounded through above TREE_ABOVE points
+CELL_SITES = 64
 #: nearest data points whose envelopes the kd-tree path uses (any subset is valid, only wider)
 ENVELOPE_NEIGHBOURS = 32
 
@@ -215,26 +217,37 @@ def certified_sup(predict, x: np.ndarray, y: np.ndarray, box: Box, l_f: float, l
         bar = pointwise_bars if y.shape[1] == 1 else pointwise_data_bound
         return bar(p, fp, x, y, lg, noise, metric) / margin
 
+    # above TREE_ABOVE sites a cell is bounded through its centre's CELL_SITES nearest sites: the
+    # min over any subset of the sites bounds the min over all from above, and the subset's
+    # envelopes bound u from above and l from below, so every bound stays valid (only wider)
+    tree = cKDTree(metric.scaled(x)) if x.shape[0] > TREE_ABOVE else None
+
     def cell_upper(lo, hi, centre, _values):
         assert last[0] is centre  # maximise() evaluates the centres just before bounding the cells
         fc = last[1]
         rho = metric.norm_sqsum(hi - lo) / 2  # halving is exact: the norm of the half-widths
+        if tree is None:
+            sites = (x[None, :, :], y[None, :, :], eps[None, :], residuals[None, :])
+        else:
+            _, near = tree.query(metric.scaled(centre), k=CELL_SITES, p=metric.kdtree_p)
+            sites = (x[near], y[near], eps[near], residuals[near])
         out = np.empty(centre.shape[0])
-        step = _step(x.shape[0])
+        step = _step(sites[0].shape[1])
         for s in range(0, centre.shape[0], step):
             e = slice(s, s + step)
-            far = _maxdist(lo[e], hi[e], x[None, :, :], metric)
-            dy = l2_rows(fc[e, None, :] - y[None, :, :])
-            site = np.minimum(dy + evaluation + l_f * rho[e, None] + lg * far, (l_f + lg) * far + residuals[None, :])
-            out[e] = ((site + eps[None, :]).min(axis=1) + evaluation) * margin
+            xs, ys, es, rs = (a if a.shape[0] == 1 else a[e] for a in sites)
+            far = _maxdist(lo[e], hi[e], xs, metric)
+            dy = l2_rows(fc[e, None, :] - ys)
+            site = np.minimum(dy + evaluation + l_f * rho[e, None] + lg * far, (l_f + lg) * far + rs)
+            out[e] = ((site + es).min(axis=1) + evaluation) * margin
             if y.shape[1] > 1:
                 continue
             # the envelope bar over the cell: u_k <= min_i (y_ik + eps_i + l_g far_i) there, l_k
             # likewise, and each f_k within l_f rho + evaluation of its value at the centre (and
             # the delivered value within evaluation of f)
-            s_ = eps[None, :] + lg * far
-            up = (y[None, :, :] + s_[:, :, None]).min(axis=1)
-            down = (y[None, :, :] - s_[:, :, None]).max(axis=1)
+            s_ = es + lg * far
+            up = (ys + s_[:, :, None]).min(axis=1)
+            down = (ys - s_[:, :, None]).max(axis=1)
             env = _envelope_norm(up, down, fc[e], ymax, slack, (l_f * rho[e] + 2 * evaluation) * (1 + gamma(2)))
             out[e] = np.minimum(out[e], env)
         return out

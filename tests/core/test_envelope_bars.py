@@ -264,3 +264,38 @@ def test_pointwise_bars_shared_distances_give_each_bars_own_bits(n_out):
     bars = pointwise_bars(q, fq, x, y, 1.7, 0.05)
     assert np.all(bars >= np.minimum(b, env))
     np.testing.assert_allclose(bars, np.minimum(b, env), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("n_out", [1, 2])
+def test_a_certified_sup_over_many_data_bounds_cells_through_near_sites_and_holds(monkeypatch, n_out):
+    """Above TREE_ABOVE data a cell is bounded through its centre's CELL_SITES nearest sites
+    (a subset: valid, only wider): the upper end still bounds the dense maximum of the bars and
+    of the true error, and stays near the bracket computed with every site."""
+    from lipfit.bounds import data_bound
+    from lipfit.bounds.data_bound import certified_sup
+    from lipfit.domain import Box
+
+    rng = np.random.default_rng(7)
+    x = rng.uniform(-1, 1, (2600, 2))
+
+    def truth(z):
+        return np.hstack([np.sin(2 * z[:, :1]) * np.cos(z[:, 1:]), 0.5 * z[:, :1] * z[:, 1:]])[:, :n_out]
+
+    y = truth(x)
+    lg = 2.0 * np.sqrt(2.0)
+    box = Box(np.array([-1.0, -1.0]), np.array([1.0, 1.0]), ("a", "b"))
+
+    def model(z):
+        return truth(z) + 0.05 * np.cos(5 * z[:, :1])
+
+    res = np.linalg.norm(model(x) - y, axis=1)
+    near = certified_sup(model, x, y, box, lg, lg, 0.0, res, tolerance=1e-2)
+    q = rng.uniform(-1, 1, (20_000, 2))
+    fq = model(q)
+    bars = (pointwise_bars if n_out == 1 else pointwise_data_bound)(q, fq, x, y, lg, 0.0)
+    assert near.upper >= bars.max()
+    assert near.upper >= np.linalg.norm(fq - truth(q), axis=1).max()
+    monkeypatch.setattr(data_bound, "TREE_ABOVE", 10**9)
+    every = certified_sup(model, x, y, box, lg, lg, 0.0, res, tolerance=1e-2)
+    assert near.lower <= every.upper and every.lower <= near.upper
+    assert near.upper <= 1.05 * every.upper
