@@ -40,13 +40,13 @@ from .smooth_conv import Pieces, conv_values, pieces
 
 TRENDS = ("quadratic", "none")
 #: how the gradients at the data are chosen: the least-M cone program, or local quadratic fits
-JETS = ("program", "local")
+JET_NAMES = {"program": "cone-program", "local": "local-fit"}
+JETS = tuple(JET_NAMES)
 #: --jet auto: the cone program up to this many points, local fits above (the program's
 #: interior-point solves grow like a dense system in the N d gradients)
 JET_PROGRAM_MAX = 1000
 LABEL = ("C^{1,1} extension (Azagra-Le Gruyer-Mudarra) of a {jet} jet: no global Lipschitz bound "
          "(it grows quadratically); its gradient's constant is certified")
-JET_NAMES = {"program": "cone-program", "local": "local-fit"}
 #: each delivered value's duality gap must be below this share of the values' scale
 GAP_BUDGET = 1e-8
 #: data points of the proven lower bound on the truth's Lip(grad g) (a seeded subset above it: ~5 ms a point)
