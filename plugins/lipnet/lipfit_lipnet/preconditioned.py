@@ -14,10 +14,9 @@ final float64 weights, whatever produced them.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
-
-import warnings
 
 import torch
 

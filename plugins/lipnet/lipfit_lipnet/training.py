@@ -143,7 +143,7 @@ LM_MAX_ROWS = 8000  # Levenberg-Marquardt's kernel is (N m)^2 floats: 512 MB at 
 
 
 def polish_solver(net, s: Settings, n_rows: int) -> str:
-    """The polish's optimiser: ``lm`` or ``lbfgs`` as asked; ``auto`` takes Levenberg-Marquardt
+    """The polish's optimiser: ``lm``, ``lbfgs`` or ``soap`` as asked; ``auto`` takes Levenberg-Marquardt
     for an MLP with a smooth activation and at most LM_MAX_ROWS = N m residuals (measured: it
     interpolates the paper's data to a train MSE near 1e-10 in seconds, where L-BFGS stalls
     near 1e-6), L-BFGS otherwise (LipNets, ReLU networks, large data)."""
