@@ -4,7 +4,7 @@ The model is a 6x128 Sandwich LipNet (a brief P3 fit on the paper's data: the ti
 depend on how well it fits).  lipfit's `simulate` (no integration error estimate, the true
 field integrated beside it as the command does) against ``torchdiffeq.odeint(method="rk4",
 step_size=0.01)`` on the network itself (float64, no autograd), both with 1,001 output times,
-wall time as the median of three alternating runs.  torchdiffeq is not a lipfit dependency
+wall time as the median of five alternating runs.  torchdiffeq is not a lipfit dependency
 (``pip install torchdiffeq`` beside it for the run); without it only lipfit's figure is printed.
 
     python benchmarks/bench_simulate_peer.py
@@ -28,6 +28,9 @@ try:
 except ImportError:  # not a dependency
     torchdiffeq = None
 
+#: alternating runs of each, the median reported
+RUNS = 5
+
 
 def main() -> None:
     set_threads()
@@ -36,9 +39,10 @@ def main() -> None:
     x0 = paper_data(500, None, seed=1).x
     t_out = 0.01 * np.arange(1001)
     net = pred.net
+    field = pred.field()  # what `simulate` integrates: predict's values, formed once
 
     def lipfit_run() -> np.ndarray:
-        return simulate(pred.predict, paper_field, x0, ds.box, 10.0, 0.01, "rk4", error_estimate=False).model
+        return simulate(field, paper_field, x0, ds.box, 10.0, 0.01, "rk4", error_estimate=False).model
 
     def peer_run() -> np.ndarray:
         with torch.no_grad():
@@ -48,12 +52,12 @@ def main() -> None:
 
     runs = {"lipfit simulate": lipfit_run, **({"torchdiffeq odeint": peer_run} if torchdiffeq else {})}
     times: dict[str, list[float]] = {k: [] for k in runs}
-    for _ in range(3):  # alternating, so both see the same machine load
+    for _ in range(RUNS):  # alternating, so both see the same machine load
         for name, run in runs.items():
             t = time.perf_counter()
             run()
             times[name].append(time.perf_counter() - t)
-    med = {k: sorted(v)[1] for k, v in times.items()}
+    med = {k: float(np.median(v)) for k, v in times.items()}
     print(f"500 trajectories x 10 s, rk4 dt = 0.01, 6x128 LipNet, {cpu_description()}, {torch.get_num_threads()} threads")
     for name, m in med.items():
         print(f"  {name}: median {m:.1f} s (runs {', '.join(f'{v:.1f}' for v in times[name])})")

@@ -227,6 +227,6 @@ def simulate_model(rec, generator: str | None = None, initial: np.ndarray | None
     pred = load_predictor(rec)
     system, g = true_system(generator, rec.dataset.generator)
     x0 = initial_conditions(rec.dataset.box, initial, n, seed)
-    sim = simulate(pred.predict, g, x0, rec.dataset.box, t_final, dt, method, rtol=rtol, atol=atol,
+    sim = simulate(pred.field(), g, x0, rec.dataset.box, t_final, dt, method, rtol=rtol, atol=atol,
                    stop_at_boundary=stop_at_boundary, error_estimate=error_estimate)
     return sim, system

@@ -167,6 +167,12 @@ class Predictor(ABC):
     def predict(self, x: np.ndarray) -> np.ndarray:
         """(N, n) float64 -> (N, m) float64."""
 
+    def field(self) -> Callable[[np.ndarray], np.ndarray]:
+        """A callable giving :meth:`predict`'s values bit for bit, for many evaluations of the
+        unchanged model (an ODE solver's right-hand side); it may form once what every call would
+        (the default: ``predict`` itself)."""
+        return self.predict
+
     @property
     @abstractmethod
     def certified_lipschitz(self) -> float | None:

@@ -9,6 +9,7 @@ in float64), so the certificate holds in the arithmetic actually used.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 import torch
@@ -16,6 +17,18 @@ from torch import nn
 
 from .activations import make_activation
 from .layers import LAYERS, SLLBlock
+
+
+#: activations whose in-place form gives the same values (exact: a max with 0), for
+#: :meth:`LipNet.frozen`, where no intermediate is reused
+_IN_PLACE: dict[type, Callable[[torch.Tensor], torch.Tensor]] = {nn.ReLU: torch.relu_}
+
+
+def _without_grad(fn: Callable[[torch.Tensor], torch.Tensor]) -> Callable[[torch.Tensor], torch.Tensor]:
+    def run(x: torch.Tensor) -> torch.Tensor:
+        with torch.no_grad():
+            return fn(x)
+    return run
 
 
 @dataclass(frozen=True)
@@ -120,6 +133,29 @@ class LipNet(nn.Module):
             z = torch.addmm(bias, act(z), mat)
         return z.mul_(s).add_(self.out_bias).add_(self.y_shift)
 
+    def frozen(self) -> Callable[[torch.Tensor], torch.Tensor]:
+        """:meth:`inference` with everything that does not depend on x formed once: the same
+        operations in the same order, so the same numbers bit for bit, for repeated evaluation
+        of an unchanged network (an ODE solver's field).  The callable must not outlive a change
+        of the weights (it keeps the matrices of the moment)."""
+        if self.cfg.layer != "sandwich" or self.training:
+            return _without_grad(self.inference)
+        with torch.no_grad():
+            mats = self._chain_matrices()
+            biases, activations = self._chain_parts()
+            s = torch.exp(0.5 * self.log_eta)
+        acts = [_IN_PLACE.get(type(a), a) for a in activations]
+        first, rest = (biases[0], mats[0]), list(zip(biases[1:], acts, mats[1:]))
+        shift, out_bias, y_shift = self.x_shift, self.out_bias.detach(), self.y_shift
+
+        def run(x: torch.Tensor) -> torch.Tensor:
+            with torch.no_grad():
+                z = torch.addmm(first[0], s * (x - shift), first[1])
+                for bias, act, mat in rest:
+                    z = torch.addmm(bias, act(z), mat)
+                return z.mul_(s).add_(out_bias).add_(y_shift)
+        return run
+
     def _chain_parts(self) -> tuple[list[torch.Tensor], list[nn.Module]]:
         """The chain's biases (the hidden layers', then the output layer's) and the hidden
         layers' activations, listed once (the modules are fixed once the network is built)."""
@@ -176,6 +212,10 @@ class MLPNet(nn.Module):
     def inference(self, x: torch.Tensor) -> torch.Tensor:
         """``forward(x)`` (the evaluation path :class:`LipNet` has; nothing to skip here)."""
         return self(x)
+
+    def frozen(self) -> Callable[[torch.Tensor], torch.Tensor]:
+        """:meth:`inference` without grad (nothing to form once here)."""
+        return _without_grad(self.inference)
 
     def weights(self) -> list[torch.Tensor]:
         """W_1 ... W_{K+1} (for the certification methods of plain networks)."""

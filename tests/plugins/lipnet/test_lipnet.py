@@ -128,6 +128,28 @@ def test_inference_is_forward_bit_for_bit_and_follows_the_parameters(layer):
         assert torch.equal(after, net(x)) and not torch.allclose(after, before)
 
 
+@pytest.mark.parametrize("layer,activation", [("sandwich", "relu"), ("sandwich", "tanh"), ("orthogonal", "relu")])
+def test_frozen_evaluation_is_inference_bit_for_bit(layer, activation):
+    """The ODE path (matrices and scale formed once, ReLU in place) gives inference's numbers
+    exactly, and a frozen callable made after a weight change follows it."""
+    torch.manual_seed(5)
+    net = LipNet(NetConfig(3, 2, layer=layer, width=16, depth=3, activation=activation), 2.0, np.ones(3),
+                 np.ones(2)).double().eval()
+    _perturb(net, 0.2)
+    x = torch.randn(60, 3, dtype=torch.float64)
+    x_before = x.clone()
+    with torch.no_grad():
+        want = net.inference(x)
+    run = net.frozen()
+    assert torch.equal(run(x), want) and torch.equal(run(x), want)  # the in-place steps leave nothing stale
+    assert torch.equal(x, x_before)
+    with torch.no_grad():
+        for p in net.parameters():
+            p.add_(0.01)
+        moved = net.inference(x)
+    assert torch.equal(net.frozen()(x), moved) and not torch.equal(moved, want)
+
+
 def test_activations_are_monotone_with_slope_at_most_one():
     x = torch.linspace(-10, 10, 4001, dtype=torch.float64)
     for name in ACTIVATIONS:
@@ -183,6 +205,7 @@ def test_methods_run_and_certify(method, extra, layer):
     assert len(rec.history) > 0 and rec.status == "complete"
     j = pred.jacobian(ds.x)
     assert np.linalg.norm(j, ord=2, axis=(1, 2)).max() <= pred.certified_lipschitz
+    np.testing.assert_array_equal(pred.field()(ds.x), pred.predict(ds.x))  # the ODE path, the same bits
 
 
 def test_p1_reduces_the_residual():
@@ -207,6 +230,7 @@ def test_mlp_has_no_certificate_but_bounds_by_method():
     from lipfit.fitting.backend import load_predictor
 
     pred = load_predictor(rec)
+    np.testing.assert_array_equal(pred.field()(ds.x), pred.predict(ds.x))
     bounds = {b["method"]: b["value"] for b in pred.certificates()}
     assert len(bounds) == 3
     prod = bounds["product of spectral norms"]

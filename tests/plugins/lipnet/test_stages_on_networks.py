@@ -44,8 +44,10 @@ def test_networks_certified_in_the_metric(method, m):
                               domain=Box.from_arrays([-1.0] * 3, [1.0] * 3))
     model = lipfit.fit(data, method, metric=m.name, input_weights=",".join(map(str, m.w(3))), width=16, depth=2,
                        steps=60, seed=0)
-    bounds = certified_bounds(load_predictor(model.record))
+    pred = load_predictor(model.record)
+    bounds = certified_bounds(pred)
     assert bounds
+    np.testing.assert_array_equal(pred.field()(x), pred.predict(x))  # the ODE path, the same bits
     slope = pair_slopes(model.predict, m, np.random.default_rng(9))
     for b in bounds:
         assert slope <= b["value"], b
