@@ -21,6 +21,7 @@ data, the truth's and any C^{1,1} interpolant's within the eps_i, is at least th
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 
@@ -43,11 +44,16 @@ class ExactCurvatureLower:
 
 
 def exact_curvature_lower(x: np.ndarray, y: np.ndarray, eps: np.ndarray | float = 0.0, seed: int = 0,
-                          limit: int = LOWER_BOUND_POINTS, checks: int = EXACT_CHECKS) -> ExactCurvatureLower:
+                          limit: int = LOWER_BOUND_POINTS, checks: int = EXACT_CHECKS,
+                          weights: Sequence[float] | None = None) -> ExactCurvatureLower:
     """The largest proven ratio (module docstring) over at most ``limit`` points (a seeded subset
     above it), each leaving itself out against the support its least-cost affine weights over its
-    nearest neighbours use; ``eps`` a bound or per-sample bounds on ||g(x_i) - y_i||."""
-    x = np.ascontiguousarray(x, dtype=np.float64)
+    nearest neighbours use; ``eps`` a bound or per-sample bounds on ||g(x_i) - y_i||.  With
+    ``weights`` w the inputs' norm is ||diag(w) x||_2 (M in that metric): the points are the exact
+    products w_j x_ij in the exact ratios (their float64 roundings only choose the supports)."""
+    exact_w = None if weights is None else [Fraction(float(v)) for v in weights]
+    x_raw = np.ascontiguousarray(x, dtype=np.float64)
+    x = x_raw if weights is None else x_raw * np.asarray(weights, dtype=np.float64)
     y = np.ascontiguousarray(y, dtype=np.float64).reshape(x.shape[0], -1)
     n, dim = x.shape
     e = np.broadcast_to(np.asarray(eps, dtype=np.float64), (n,))
@@ -74,16 +80,25 @@ def exact_curvature_lower(x: np.ndarray, y: np.ndarray, eps: np.ndarray | float 
             candidates.append((2 * gap / denom, int(j), tuple(int(i) for i in idx[used])))
     best = ExactCurvatureLower(0.0, None, ())
     for _, j, support in sorted(candidates, reverse=True)[:checks]:
-        value = _exact_ratio(x, y, e, j, support)
+        value = _exact_ratio(x_raw, y, e, j, support, exact_w)
         if value > best.value:
             best = ExactCurvatureLower(value, j, support)
     return best
 
 
-def _exact_ratio(x: np.ndarray, y: np.ndarray, eps: np.ndarray, j: int, support: tuple[int, ...]) -> float:
+def _exact_ratio(x: np.ndarray, y: np.ndarray, eps: np.ndarray, j: int, support: tuple[int, ...],
+                 weights: list[Fraction] | None = None) -> float:
     """The module's ratio at data point j over ``support``, in exact arithmetic, rounded down
-    (0 when the system is singular or the ratio is not positive)."""
-    lam = _affine_weights([[Fraction(v) for v in x[i]] for i in support], [Fraction(v) for v in x[j]])
+    (0 when the system is singular or the ratio is not positive); the points scaled exactly by
+    ``weights`` when given."""
+    w = weights or [Fraction(1)] * x.shape[1]
+
+    def point(i: int) -> list[Fraction]:
+        return [Fraction(v) * wc for v, wc in zip(x[i], w)]
+
+    pj = point(j)
+    pts = {i: point(i) for i in support}
+    lam = _affine_weights([pts[i] for i in support], pj)
     if lam is None:
         return 0.0
     outputs = y.shape[1]
@@ -91,7 +106,7 @@ def _exact_ratio(x: np.ndarray, y: np.ndarray, eps: np.ndarray, j: int, support:
             for c in range(outputs)]
     norm = _sqrt_down(sum((d * d for d in diff), Fraction(0)))
     gap = norm - Fraction(eps[j]) - sum((abs(lam[t]) * Fraction(eps[i]) for t, i in enumerate(support)), Fraction(0))
-    denom = sum((abs(lam[t]) * sum(((Fraction(a) - Fraction(b)) ** 2 for a, b in zip(x[i], x[j])), Fraction(0))
+    denom = sum((abs(lam[t]) * sum(((a - b) ** 2 for a, b in zip(pts[i], pj)), Fraction(0))
                  for t, i in enumerate(support)), Fraction(0))
     if gap <= 0 or denom <= 0:
         return 0.0

@@ -13,8 +13,12 @@ re-derived on every load from the stored jet over all pairs (rounding charged), 
 the file.  For several outputs the bound of the Jacobian's variation in the operator norm is
 sqrt(sum_k (||Hess q_k|| + M_k)^2).  F grows quadratically away from the data, so it has no
 global Lipschitz constant: its ``certified_lipschitz`` is None, and the certified numbers are the
-gradient's constant and the bars (the data's, for any model).  Euclidean inputs only (Wells'
-condition is a Hilbert-space fact), unweighted.
+gradient's constant and the bars (the data's, for any model).
+
+Inputs in l2, plain or weighted (Wells' condition is a Hilbert-space fact, and ||diag(w) x||_2 is
+a Hilbert norm): with weights the model is F(z) with z = diag(w) x, fitted on the scaled data
+points, so Lip(grad F) is in the weighted metric (||grad F(z) - grad F(z')|| <= M ||z - z'||, the
+gradient in the dual norm), and ``evaluation_error`` charges the rounding of the scaling.
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ from lipfit.plugin import (
     Certificate,
     LipfitError,
     ModelRecord,
+    UNIT_ROUNDOFF,
     UsageError,
     exact_curvature_lower,
     gamma,
@@ -86,16 +91,16 @@ class SmoothModel(ExtensionModel):
     supported_metrics = ("l2",)
 
     def __init__(self, rec: ModelRecord):
-        if rec.dataset.metric.weights is not None:
-            raise LipfitError(f"{rec.name}: a smooth model in a weighted metric (the file is inconsistent: the method "
-                              "fits in the plain Euclidean norm)")
         super().__init__(rec)
         d, m = self.n_in, self.n_out
+        self._w = None if rec.dataset.metric.weights is None else rec.dataset.metric.w(d)
+        self._z = self._scaled(self._x)
         self._coef = np.asarray(rec.parameters["trend"], dtype=np.float64).reshape(m, -1)
         self._trend = str(rec.config.get("trend", "none"))
         grads = np.asarray(rec.parameters["gradients"], dtype=np.float64).reshape(-1, m, d)
+        self._grad_max = [float(np.sqrt((grads[:, k, :] ** 2).sum(axis=1)).max(initial=0.0)) for k in range(m)]
         resid = self._residual_values(np.asarray(rec.parameters["targets"], dtype=np.float64))
-        self._pieces = [pieces(self._x, resid[:, k], grads[:, k, :], float(self._constants[k])) for k in range(m)]
+        self._pieces = [pieces(self._z, resid[:, k], grads[:, k, :], float(self._constants[k])) for k in range(m)]
         self._gradient_constant = gradient_constant(self._coef, self._constants, d)
         self._scale = 1.0 + float(np.abs(rec.parameters["targets"]).max())
 
@@ -103,12 +108,10 @@ class SmoothModel(ExtensionModel):
     @classmethod
     def fit_parameters(cls, req: FitRequest) -> Fitted:
         ds = req.dataset
-        if ds.metric.weights is not None:
-            raise UsageError("smooth fits in the plain Euclidean norm: drop --input-weights (or rescale the inputs)")
         if req.lipschitz is not None:
             raise UsageError("--lipschitz does not apply to smooth (it has no global Lipschitz constant; its "
                              "gradient's constant is the least the data allow)")
-        x, n, d = ds.x, ds.n_points, ds.n_in
+        x, n, d = ds.metric.scaled(ds.x), ds.n_points, ds.n_in  # the fit's coordinates: z = diag(w) x
         trend = str(req.options.get("trend") or ("quadratic" if n >= 2 * _monomials(x[:1], "quadratic").shape[1] else "none"))
         if trend not in TRENDS:
             raise UsageError(f"unknown trend '{trend}'; valid: {', '.join(TRENDS)}")
@@ -143,7 +146,7 @@ class SmoothModel(ExtensionModel):
         # what the data imply about every C^{1,1} function within their noise bounds, the truth's
         # gradient included: a proven lower bound on its Lipschitz constant (in exact arithmetic)
         req.progress({"stage": "the data's lower bound on Lip(grad g)"})
-        lower = exact_curvature_lower(x, ds.y, tol, limit=CURVATURE_POINTS)
+        lower = exact_curvature_lower(ds.x, ds.y, tol, limit=CURVATURE_POINTS, weights=ds.metric.weights)
         config = {"trend": trend, "jet": jet_kind, "gradient_lipschitz": grad_l,
                   "gradient_lipschitz_lower_bound": lower.value}
         return Fitted(config, params, Certificate(None, LABEL.replace("{jet}", JET_NAMES[jet_kind])))
@@ -172,6 +175,7 @@ class SmoothModel(ExtensionModel):
     def certificate_of(name: str, x: np.ndarray, params: dict, constants: np.ndarray, metric: Any) -> float | None:
         """None (no global Lipschitz bound); first each stored M_k is checked against Gamma of its
         residual jet over all pairs (refused below it: no extension with that constant exists)."""
+        x = metric.scaled(x)
         n, d = x.shape
         m = constants.size
         coef = np.asarray(params["trend"], dtype=np.float64).reshape(m, -1)
@@ -186,14 +190,18 @@ class SmoothModel(ExtensionModel):
         return None
 
     # --- evaluation ----------------------------------------------------------------------------
+    def _scaled(self, x: np.ndarray) -> np.ndarray:
+        """z = diag(w) x, the coordinates the model is fitted in (x itself when unweighted)."""
+        return x if self._w is None else x * self._w
+
     def _residual_values(self, targets: np.ndarray) -> np.ndarray:
-        return targets - self._trend_values(self._x)
+        return targets - self._trend_values(self._z)
 
     def _trend_values(self, x: np.ndarray) -> np.ndarray:
         return trend_values(self._coef, x)
 
     def _evaluate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        x = np.ascontiguousarray(np.atleast_2d(x), dtype=np.float64)
+        x = self._scaled(np.ascontiguousarray(np.atleast_2d(x), dtype=np.float64))
         vals = self._trend_values(x)
         jac = np.empty((x.shape[0], self.n_out, self.n_in))
         for k, pc in enumerate(self._pieces):
@@ -205,7 +213,7 @@ class SmoothModel(ExtensionModel):
             vals[:, k] += v
             c, b, h = _trend_parts(self._coef[k], self.n_in)
             jac[:, k, :] = g + b[None, :] + x @ h
-        return vals, jac
+        return vals, (jac if self._w is None else jac * self._w)  # d/dx = d/dz diag(w)
 
     def predict(self, x: np.ndarray) -> np.ndarray:
         return self._evaluate(x)[0]
@@ -219,17 +227,28 @@ class SmoothModel(ExtensionModel):
 
     def evaluation_error(self, lo: np.ndarray, hi: np.ndarray) -> float | None:
         """Per output, the gap budget every value is checked against plus the rounding of the
-        value's float64 sums (at most gamma_c of the sum of their terms' magnitudes over the box);
-        the Euclidean norm over outputs."""
-        radius = float(np.sqrt((np.maximum(np.abs(lo), np.abs(hi)) ** 2).sum()))
+        value's float64 sums (at most gamma_c of the sum of their terms' magnitudes over the box)
+        and, with weights, the rounding of z = diag(w) x (at most u ||z|| in z, times a bound of
+        ||grad F|| there: the trend's, plus the largest jet gradient and M times the distance to
+        its data point); the Euclidean norm over outputs."""
+        corner = np.maximum(np.abs(lo), np.abs(hi))
+        if self._w is not None:
+            corner = corner * self._w * (1 + 4 * UNIT_ROUNDOFF)
+        radius = float(np.sqrt((corner ** 2).sum())) * (1 + 4 * UNIT_ROUNDOFF)
         out = 0.0
         trend = "quadratic" if self._coef.shape[1] > 1 + self.n_in else "none"
-        mono = np.abs(_monomials(np.maximum(np.abs(lo), np.abs(hi))[None, :], trend))[0]
+        mono = np.abs(_monomials(corner[None, :], trend))[0]
         for k, pc in enumerate(self._pieces):
             reach = radius + float(np.sqrt((pc.z ** 2).sum(axis=1)).max())
             mag = pc.m * reach ** 2 + float(np.abs(pc.w).max()) + 0.5 * pc.m * radius ** 2
             mag += float(np.abs(self._coef[k]) @ mono)
             e = GAP_BUDGET * self._scale + gamma(self._x.shape[0] + 4 * self.n_in + 20) * mag
+            if self._w is not None:
+                b = _trend_parts(self._coef[k], self.n_in)[1]
+                data_reach = radius + float(np.sqrt((self._z ** 2).sum(axis=1)).max())
+                grad = (float(np.linalg.norm(b)) + _hessian_norm(self._coef[k], self.n_in) * radius
+                        + self._grad_max[k] + float(self._constants[k]) * data_reach)
+                e += inflate(grad * 2 * UNIT_ROUNDOFF * radius, 8)
             out += e * e
         return inflate(float(np.sqrt(out)), 3)
 

@@ -167,6 +167,46 @@ def test_the_cli_fits_certifies_and_bounds_a_smooth_model(tmp_path, cli):
     assert r.exit_code == 1 and "smooth cannot be exported" in r.output
 
 
+def test_a_weighted_l2_fit_is_the_plain_fit_of_the_scaled_inputs_with_its_constants_in_the_metric():
+    """In ||diag(w) x||_2 the model is the unweighted fit of the points diag(w) x_i: the same values
+    (bit for bit) and constants; its Jacobian in x is the chain rule's, Lip(grad F) bounds sampled
+    gradient differences in the metric (dual norm on the gradients), the data's lower bound is the
+    same proven number to rounding, and the evaluation error charges the scaling's rounding."""
+    rng = np.random.default_rng(8)
+    x = rng.uniform(-1, 1, (90, 3))
+    w = np.array([2.0, 0.37, 1.3])
+    y = np.sin(2 * x[:, :1]) * np.cos(x[:, 1:2]) + 0.3 * x[:, 2:]
+    weighted = fit(from_arrays(x, y), "smooth", options={"metric": "l2", "input_weights": ",".join(map(str, w))})
+    plain = fit(from_arrays(x * w, y), "smooth")
+    pw, pp = load_predictor(weighted), load_predictor(plain)
+    assert weighted.config["metric"]["weights"] == list(w)
+    q = rng.uniform(-1.2, 1.2, (400, 3))
+    np.testing.assert_array_equal(pw.predict(q), pp.predict(q * w))
+    np.testing.assert_array_equal(pw.jacobian(q), pp.jacobian(q * w) * w)
+    m = pw.certified_gradient_lipschitz
+    assert m == pp.certified_gradient_lipschitz
+    # (the weighted one's exact ratios use the exact products w_j x_ij, the plain one their roundings)
+    lower = weighted.config["gradient_lipschitz_lower_bound"]
+    assert lower == pytest.approx(plain.config["gradient_lipschitz_lower_bound"], rel=1e-12) and 0 < lower <= m
+    b = q + rng.normal(scale=0.1, size=q.shape)
+    dual = np.linalg.norm((pw.jacobian(q) - pw.jacobian(b))[:, 0, :] / w, axis=1)
+    assert (dual / np.linalg.norm((q - b) * w, axis=1)).max() <= m * (1 + 1e-6)
+    box_lo, box_hi = x.min(axis=0), x.max(axis=0)
+    assert pw.evaluation_error(box_lo, box_hi) > pp.evaluation_error(box_lo * w, box_hi * w)
+    assert np.abs(pw.predict(x) - y).max() < 1e-10
+
+
+def test_input_weights_auto_finds_an_irrelevant_input_for_a_smooth_fit():
+    rng = np.random.default_rng(9)
+    x = rng.uniform(-1, 1, (150, 3))
+    y = np.sin(2 * x[:, :1]) + x[:, 1:2] ** 2  # x3 does not matter
+    rec = fit(from_arrays(x, y), "smooth", options={"metric": "l2", "input_weights": "auto", "seed": 0})
+    w = rec.config["metric"]["weights"]
+    assert rec.config["input_weights_source"] == "auto"
+    assert w[2] < 0.1 * min(w[0], w[1])
+    assert load_predictor(rec).certified_gradient_lipschitz >= rec.config["gradient_lipschitz_lower_bound"]
+
+
 def test_a_weighted_metric_is_refused_with_the_reason(tmp_path, cli):
     rng = np.random.default_rng(7)
     ds = from_arrays(rng.uniform(-1, 1, (30, 2)), rng.standard_normal((30, 1)))
@@ -188,6 +228,13 @@ def test_the_datas_lower_bound_on_the_curvature_is_proven_and_tight_on_quadratic
         y = (2.5 / 2 * (x**2).sum(axis=1) + x @ rng.normal(size=dim) + 0.7)[:, None]
         lower = exact_curvature_lower(x, y, 1e-14 * np.abs(y).max()).value  # eps: y's own rounding
         assert 2.5 * (1 - 1e-9) <= lower <= 2.5
+    # in ||diag(w) x||_2: (M/2)||diag(w) x||^2 has M = 2.5 there (and 2.5 * 3^2 in the plain norm)
+    w = np.array([3.0, 0.5])
+    x = rng.uniform(-1, 1, (120, 2))
+    y = (2.5 / 2 * ((x * w) ** 2).sum(axis=1))[:, None]
+    lower = exact_curvature_lower(x, y, 1e-14 * np.abs(y).max(), weights=w).value
+    assert 2.5 * (1 - 1e-9) <= lower <= 2.5
+    assert exact_curvature_lower(x, y, 1e-14 * np.abs(y).max()).value > 2.5 * 2
     w, a = rng.normal(size=(3, 2)), rng.normal(size=3)
     x = rng.uniform(-1, 1, (200, 2))
     truth = np.sin(x @ w.T) @ a
