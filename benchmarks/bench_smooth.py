@@ -6,19 +6,25 @@
    constant, prediction speed, and median bars (first order; with M = (1 + sqrt 5)/2) at 10,000
    points with their violations against the true field.
 2. Friedman #1 (scikit-learn's generator, 10 inputs, uniform noise +-0.5, N = 400, 2,000 test
-   points): smooth with eps = 0.5, midpoint, and a Gaussian process (RBF + white noise, its
-   hyperparameters by marginal likelihood): test MSE, fit seconds.
+   points): smooth with eps = 0.5 (the cone-program jet: about 18 minutes), the midpoint extension
+   (eps = 0.5; and in the cross-validated weighted l2 metric), and a Gaussian process (ARD RBF +
+   white noise, its hyperparameters by marginal likelihood): MSE to the noisy test targets and
+   to the clean truth (the target compares the latter), fit seconds.
 3. scikit-learn's diabetes data (10 inputs, 442 rows; 5-fold cross-validated MSE): smooth,
    midpoint, RidgeCV.
 4. A smooth 3-D truth at N = 1,000 (both jets) and N = 10,000 (the local-fit jet, what
    ``jet`` auto takes there): fit seconds, certified Lip(grad F), the data's lower bound on the
    truth's, test MSE at 2,000 uniform points and predictions a second.
 
-    python benchmarks/bench_smooth.py
+    python benchmarks/bench_smooth.py [paper large friedman diabetes]
+
+(the parts named, default all; the 10-input parts solve cone programs of minutes each: Friedman
+about 18 minutes, diabetes five folds of the same size)
 """
 
 from __future__ import annotations
 
+import sys
 import time
 
 import numpy as np
@@ -90,17 +96,20 @@ def friedman() -> None:
     print("|---|---|---|---|")
     ds = from_arrays(x, y, {"bounds": {f"x{j + 1}": [0, 1] for j in range(10)}}, 0.5)
     mse = {}
-    for label, method, options in (("smooth eps = 0.5", "smooth", {"eps": 0.5}), ("midpoint eps = 0.5", "midpoint", {"eps": 0.5})):
+    for label, method, options in (("smooth eps = 0.5 (cone-program jet)", "smooth", {"eps": 0.5, "jet": "program"}),
+                                   ("midpoint eps = 0.5", "midpoint", {"eps": 0.5}),
+                                   ("midpoint, weighted l2 auto", "midpoint", {"metric": "l2", "input_weights": "auto"})):
         rec, t_fit = _timed(lambda: fit(ds, method, None, options))
         p = load_predictor(rec).predict(xt)[:, 0]
-        mse[method] = float(np.mean((p - yt) ** 2))
-        print(f"| {label} | {t_fit:.1f} | {np.mean((p - yt) ** 2):.3f} | {np.mean((p - ct) ** 2):.3f} |", flush=True)
+        mse[label] = float(np.mean((p - ct) ** 2))
+        print(f"| {label} | {t_fit:.1f} | {np.mean((p - yt) ** 2):.3f} | {mse[label]:.3f} |", flush=True)
     kernel = ConstantKernel() * RBF(np.ones(10)) + WhiteKernel(0.1)
     gp, t_fit = _timed(lambda: GaussianProcessRegressor(kernel, normalize_y=True, random_state=0).fit(x, y))
     p = gp.predict(xt)
-    print(f"| Gaussian process (ARD RBF + white) | {t_fit:.1f} | {np.mean((p - yt) ** 2):.3f} | "
-          f"{np.mean((p - ct) ** 2):.3f} |", flush=True)
-    target("Friedman #1: smooth test MSE over the GP's", mse["smooth"] / float(np.mean((p - yt) ** 2)), 3.0, "x")
+    gp_mse = float(np.mean((p - ct) ** 2))
+    print(f"| Gaussian process (ARD RBF + white) | {t_fit:.1f} | {np.mean((p - yt) ** 2):.3f} | {gp_mse:.4f} |", flush=True)
+    target("Friedman #1: smooth's MSE to the clean truth over the GP's", mse["smooth eps = 0.5 (cone-program jet)"] / gp_mse,
+           3.0, "x")
 
 
 def diabetes() -> None:
@@ -154,13 +163,19 @@ def large() -> None:
               f"{rec.config['gradient_lipschitz_lower_bound']:.4g} | {mse:.3g} | {test.shape[0] / t_pred:,.0f} |", flush=True)
 
 
+#: the parts, by name, in the order they run
+PARTS = {"paper": paper, "large": large, "friedman": friedman, "diabetes": diabetes}
+
+
 def main() -> None:
+    names = sys.argv[1:] or list(PARTS)
+    unknown = [n for n in names if n not in PARTS]
+    if unknown:
+        sys.exit(f"unknown part(s) {', '.join(unknown)}; valid: {', '.join(PARTS)}")
     set_threads()
     print(f"CPU: {cpu_description()}\n")
-    paper()
-    large()
-    friedman()
-    diabetes()
+    for name in names:
+        PARTS[name]()
 
 
 if __name__ == "__main__":
