@@ -15,8 +15,10 @@
 4. A smooth 3-D truth at N = 1,000 (both jets) and N = 10,000 (the local-fit jet, what
    ``jet`` auto takes there): fit seconds, certified Lip(grad F), the data's lower bound on the
    truth's, test MSE at 2,000 uniform points and predictions a second.
+5. A learned metric: a 4-input truth that ignores two inputs, N = 300, smooth in plain l2 and
+   with ``--input-weights auto``: fit seconds, test MSE, the certified constant, the weights.
 
-    python benchmarks/bench_smooth.py [paper large friedman diabetes]
+    python benchmarks/bench_smooth.py [paper large metric friedman diabetes]
 
 (the parts named, default all; the 10-input parts solve cone programs of minutes each: Friedman
 about 18 minutes, diabetes five folds of the same size)
@@ -163,8 +165,27 @@ def large() -> None:
               f"{rec.config['gradient_lipschitz_lower_bound']:.4g} | {mse:.3g} | {test.shape[0] / t_pred:,.0f} |", flush=True)
 
 
+def metric() -> None:
+    """A learned metric: 4 inputs, the truth varies fast in x1, slowly in x2, not in x3 and x4."""
+    rng = np.random.default_rng(0)
+
+    def truth(z: np.ndarray) -> np.ndarray:
+        return np.sin(3 * z[:, 0]) * np.cos(z[:, 1]) + 0.5 * z[:, 1] ** 2
+
+    x, xt = rng.uniform(-1, 1, (300, 4)), rng.uniform(-1, 1, (2000, 4))
+    ds = from_arrays(x, truth(x)[:, None])
+    print("\n| 4 inputs, two irrelevant, N = 300 | fit (s) | test MSE | Lip(grad F) certified (its metric) | weights |")
+    print("|---|---|---|---|---|")
+    for label, options in (("smooth, plain l2", {}), ("smooth, weighted l2 auto", {"metric": "l2", "input_weights": "auto"})):
+        rec, t_fit = _timed(lambda: fit(ds, "smooth", None, options))
+        p = load_predictor(rec).predict(xt)[:, 0]
+        w = rec.config["metric"]["weights"]
+        print(f"| {label} | {t_fit:.1f} | {np.mean((p - truth(xt)) ** 2):.3g} | {rec.config['gradient_lipschitz']:.3g} | "
+              f"{'1' if w is None else ', '.join(f'{v:.3g}' for v in w)} |", flush=True)
+
+
 #: the parts, by name, in the order they run
-PARTS = {"paper": paper, "large": large, "friedman": friedman, "diabetes": diabetes}
+PARTS = {"paper": paper, "large": large, "metric": metric, "friedman": friedman, "diabetes": diabetes}
 
 
 def main() -> None:
