@@ -69,14 +69,18 @@ class ExtensionBackend(Backend):
     Options = ExtensionOptions
     #: ``--eps data[:F]``: each sample's tolerance is F eps_i (its own noise bound)
     per_sample_eps = True
-    #: every method takes --eps auto and --lipschitz auto, scored by its own fits; a Kirszbraun
-    #: tolerance fit smooths its targets iteratively (about 1 s for 240 points in 3-D at 150
-    #: steps, within 1e-4 of the final fit's constant at 600), so it gets a coarser search, and
-    #: its least tolerance for a given L has no closed form, so L is searched through eps
+    #: every first-order method takes --eps auto and --lipschitz auto (smooth: --eps auto), scored
+    #: by its own fits; a Kirszbraun tolerance fit smooths its targets iteratively (about 1 s for
+    #: 240 points in 3-D at 150 steps, within 1e-4 of the final fit's constant at 600), so it gets
+    #: a coarser search, and its least tolerance for a given L has no closed form, so L is
+    #: searched through eps
     tuning = {**{m: Tuning(m, lipschitz=True, fold_keeps=("output_norm",))
                  for m in ("mcshane", "whitney", "midpoint")},
               "kirszbraun": Tuning("kirszbraun", lipschitz=True, lipschitz_through_eps=True, grid=7, rounds=1,
-                                   per_round=3, fold_options={"smoothing_steps": 150}, fold_keeps=("output_norm",))}
+                                   per_round=3, fold_options={"smoothing_steps": 150}, fold_keeps=("output_norm",)),
+              # smooth: --eps auto only (no --lipschitz), scored by its own fits with the user's
+              # trend and jet; a fit is a cone program, so the search is coarse too
+              "smooth": Tuning("smooth", grid=7, rounds=1, per_round=3, fold_keeps=("trend", "jet"))}
 
     def fit(self, ds: Dataset, method: str, options: ExtensionOptions, progress: Progress) -> ModelRecord:
         if method not in METHODS:

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from lipfit.data.dataset import from_arrays
-from lipfit.errors import LipfitError
+from lipfit.errors import LipfitError, UsageError
 from lipfit_extension.smooth import wells_gamma
 from lipfit_extension.smooth_conv import conv_values
 from lipfit.fitting.backend import load_predictor
@@ -120,6 +120,30 @@ def test_a_noise_tolerance_is_used_and_kept():
     loose, p_loose = _fit(x, y, noise=0.05, trend="none", eps=0.05)
     assert np.abs(p_loose.predict(x) - y).max() <= 0.05 * (1 + 1e-12)
     assert p_loose.certified_gradient_lipschitz < p_tight.certified_gradient_lipschitz
+
+
+def test_eps_auto_cross_validates_the_tolerance_with_smooth_fits():
+    """--eps auto on noisy data: the tolerance is chosen by CV of smooth fits (the user's jet and
+    trend kept in the folds), it is positive, and it beats interpolating the noise on test data;
+    --lipschitz auto does not apply to smooth."""
+    rng = np.random.default_rng(4)
+
+    def f(z):
+        return np.sin(2 * z[:, :1]) + z[:, 1:] ** 2
+
+    x = rng.uniform(-1, 1, (80, 2))
+    ds = from_arrays(x, f(x) + rng.uniform(-0.1, 0.1, (80, 1)), noise_bound=0.1)
+    rec = fit(ds, "smooth", options={"eps": "auto", "cv": 3, "seed": 0, "jet": "program"})
+    auto = rec.config["auto"]
+    assert auto["parameter"] == "eps" and auto["scored_by"] == "smooth"
+    assert rec.config["eps"] == auto["chosen"] > 0
+    xt = rng.uniform(-1, 1, (1000, 2))
+    chosen = np.mean((load_predictor(rec).predict(xt) - f(xt)) ** 2)
+    interpolating = np.mean((load_predictor(fit(ds, "smooth")).predict(xt) - f(xt)) ** 2)
+    assert chosen < 0.1 * interpolating
+    assert np.abs(load_predictor(rec).predict(x) - ds.y).max() <= rec.config["eps"] * (1 + 1e-12)
+    with pytest.raises(UsageError, match="lipschitz"):
+        fit(ds, "smooth", options={"lipschitz": "auto"})
 
 
 def test_the_model_file_round_trips_and_a_lowered_constant_is_refused(tmp_path):
