@@ -223,8 +223,11 @@ class TorchPredictor(Predictor):
 
     def field(self) -> Callable[[np.ndarray], np.ndarray]:
         """:meth:`predict` with the network's matrices, biases and scale formed once
-        (:meth:`LipNet.frozen`): the same values bit for bit, a tenth less time a call for a
-        500-row batch of a 6x128 network.  Valid while the weights stay as they are."""
+        (:meth:`LipNet.frozen`): the same values bit for bit, 8 % less time a call for a
+        500-row batch of a 6x128 network.  Valid while the weights stay as they are.  Sets glibc
+        to keep freed memory (:func:`retain_freed_memory`), as training does: each call's
+        half-megabyte intermediates then reuse their pages."""
+        retain_freed_memory()
         run, scale = self.net.frozen(), self._scale
 
         def evaluate(x: np.ndarray) -> np.ndarray:
