@@ -94,7 +94,7 @@ class SmoothModel(ExtensionModel):
         super().__init__(rec)
         d, m = self.n_in, self.n_out
         self._w = None if rec.dataset.metric.weights is None else rec.dataset.metric.w(d)
-        self._z = self._scaled(self._x)
+        self._z = self.metric.scaled(self._x)
         self._coef = np.asarray(rec.parameters["trend"], dtype=np.float64).reshape(m, -1)
         self._trend = str(rec.config.get("trend", "none"))
         grads = np.asarray(rec.parameters["gradients"], dtype=np.float64).reshape(-1, m, d)
@@ -190,10 +190,6 @@ class SmoothModel(ExtensionModel):
         return None
 
     # --- evaluation ----------------------------------------------------------------------------
-    def _scaled(self, x: np.ndarray) -> np.ndarray:
-        """z = diag(w) x, the coordinates the model is fitted in (x itself when unweighted)."""
-        return x if self._w is None else x * self._w
-
     def _residual_values(self, targets: np.ndarray) -> np.ndarray:
         return targets - self._trend_values(self._z)
 
@@ -201,7 +197,7 @@ class SmoothModel(ExtensionModel):
         return trend_values(self._coef, x)
 
     def _evaluate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        x = self._scaled(np.ascontiguousarray(np.atleast_2d(x), dtype=np.float64))
+        x = self.metric.scaled(np.ascontiguousarray(np.atleast_2d(x), dtype=np.float64))
         vals = self._trend_values(x)
         jac = np.empty((x.shape[0], self.n_out, self.n_in))
         for k, pc in enumerate(self._pieces):

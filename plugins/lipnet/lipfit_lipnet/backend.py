@@ -228,15 +228,12 @@ class TorchPredictor(Predictor):
         to keep freed memory (:func:`retain_freed_memory`), as training does: each call's
         half-megabyte intermediates then reuse their pages."""
         retain_freed_memory()
-        run, scale = self.net.frozen(), self._scale
+        run = self.net.frozen()
 
         def evaluate(x: np.ndarray) -> np.ndarray:
             if x.shape[0] > PREDICT_BATCH:  # predict's own batches
                 return self.predict(x)
-            x = _writable(np.atleast_2d(x))
-            if scale is not None:
-                x = np.ascontiguousarray(x * scale)
-            return run(torch.as_tensor(x)).numpy()
+            return run(torch.as_tensor(self._inputs(x))).numpy()
         return evaluate
 
     def certificates(self) -> list[dict]:
